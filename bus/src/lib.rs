@@ -1,0 +1,22 @@
+//! The contract between the rig's processes.
+//!
+//! Everything two processes must agree on lives here and nowhere else: the `#[repr(C)]`
+//! zero-copy wire types (with a layout version in their type names, so peers of different
+//! builds refuse each other instead of misreading memory), the topic names under a per-rig
+//! namespace with their quality of service, the scenario schema, and the tick clock and wait
+//! strategies the process loops use.
+//!
+//! This crate never integrates physics or computes control: it only describes and moves data.
+
+pub mod clock;
+pub mod ports;
+pub mod scenario;
+pub mod topics;
+pub mod wire;
+
+pub use scenario::{ConfigError, Scenario};
+pub use topics::Namespace;
+pub use wire::{CommandV1, DiagnosticsV1, PlantStateV1};
+
+/// Version of the rig, recorded in every recording's metadata.
+pub const RIG_VERSION: &str = env!("CARGO_PKG_VERSION");

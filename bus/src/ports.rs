@@ -1,0 +1,248 @@
+//! Opening the rig's topics with the quality of service each mode needs.
+//!
+//! Lockstep must lose nothing: no safe overflow, and publishers retry until every subscriber
+//! has room (backpressure), giving up only when asked to stop or when a peer stalls for
+//! [`STALL_LIMIT`]. Realtime must never block the plant: safe overflow on, and subscribers
+//! detect lost samples from the tick counter.
+
+use core::fmt::Debug;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeCreateError, PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
+use iceoryx2::port::subscriber::Subscriber;
+
+use crate::scenario::Mode;
+use crate::topics::{Namespace, Topic};
+
+pub type Ipc = ipc::Service;
+pub type RigPublisher<T> = Publisher<Ipc, T, ()>;
+pub type RigSubscriber<T> = Subscriber<Ipc, T, ()>;
+
+/// Samples a subscriber can hold at most; the recorder asks for all of them.
+pub const MAX_BUFFER: usize = 4096;
+/// A lockstep publisher gives up when a subscriber has not made room for this long.
+pub const STALL_LIMIT: Duration = Duration::from_secs(10);
+
+/// Why the bus could not be used. Each message says what to do about it.
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    #[error(
+        "namespace `{namespace}` is already in use by another rig (a second {role} tried to join); stop it or pick another --namespace"
+    )]
+    NamespaceInUse { namespace: String, role: String },
+    #[error(
+        "topic `{service}`: a peer uses a different wire layout than `{type_name}`; rebuild all rig binaries from one source"
+    )]
+    IncompatibleTypes {
+        service: String,
+        type_name: &'static str,
+    },
+    #[error(
+        "topic `{service}`: a peer runs in the other mode (lockstep vs realtime); start all processes with the same scenario"
+    )]
+    IncompatibleMode { service: String },
+    #[error("{what}: {detail}")]
+    Iceoryx { what: String, detail: String },
+}
+
+fn iceoryx(what: impl Into<String>, e: impl Debug) -> BusError {
+    BusError::Iceoryx {
+        what: what.into(),
+        detail: format!("{e:?}"),
+    }
+}
+
+/// One process's connection to the rig's bus.
+#[derive(Debug)]
+pub struct RigNode {
+    node: Node<Ipc>,
+    namespace: Namespace,
+    role: String,
+    mode: Mode,
+}
+
+impl RigNode {
+    /// Creates the process's node; stale resources of dead peers are cleaned up here.
+    pub fn new(namespace: &Namespace, role: &str, mode: Mode) -> Result<Self, BusError> {
+        set_log_level_from_env_or(LogLevel::Error);
+        let name = NodeName::new(role).map_err(|e| iceoryx(format!("node name `{role}`"), e))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Ipc>()
+            .map_err(|e| iceoryx("cannot create the iceoryx2 node", e))?;
+        Ok(Self {
+            node,
+            namespace: namespace.clone(),
+            role: role.to_string(),
+            mode,
+        })
+    }
+
+    pub fn namespace(&self) -> &Namespace {
+        &self.namespace
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// Whether any service of this namespace exists already (another rig is using it).
+    pub fn namespace_in_use(&self) -> Result<bool, BusError> {
+        for topic in Topic::ALL {
+            let service = self.namespace.service(topic);
+            let name = ServiceName::new(&service).map_err(|e| iceoryx(&service, e))?;
+            let exists = Ipc::does_exist(&name, self.node.config(), MessagingPattern::PublishSubscribe)
+                .map_err(|e| iceoryx(&service, e))?;
+            if exists {
+                return Ok(true);
+            }
+        }
+        Ok(false)
+    }
+
+    /// Opens (or creates) one topic with the rig's QoS for this mode.
+    pub fn topic<T: Debug + ZeroCopySend + 'static>(&self, topic: Topic) -> Result<RigTopic<T>, BusError> {
+        let service = self.namespace.service(topic);
+        let name = ServiceName::new(&service).map_err(|e| iceoryx(&service, e))?;
+        let factory = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .enable_safe_overflow(self.mode == Mode::Realtime)
+            .subscriber_max_buffer_size(MAX_BUFFER)
+            .history_size(0)
+            .max_publishers(1)
+            .max_subscribers(4)
+            .max_nodes(8)
+            .open_or_create()
+            .map_err(|e| match e {
+                PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                    PublishSubscribeOpenError::IncompatibleTypes,
+                )
+                | PublishSubscribeOpenOrCreateError::PublishSubscribeCreateError(
+                    PublishSubscribeCreateError::AlreadyExists,
+                ) => BusError::IncompatibleTypes {
+                    service: service.clone(),
+                    type_name: core::any::type_name::<T>(),
+                },
+                PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                    PublishSubscribeOpenError::IncompatibleOverflowBehavior,
+                ) => BusError::IncompatibleMode {
+                    service: service.clone(),
+                },
+                e => iceoryx(format!("cannot open topic `{service}`"), e),
+            })?;
+        Ok(RigTopic {
+            factory,
+            service,
+            namespace: self.namespace.to_string(),
+            role: self.role.clone(),
+            mode: self.mode,
+        })
+    }
+}
+
+/// An open topic: makes ports and tells who is connected.
+#[derive(Debug)]
+pub struct RigTopic<T: Debug + ZeroCopySend + 'static> {
+    factory: PubSubFactory<Ipc, T, ()>,
+    service: String,
+    namespace: String,
+    role: String,
+    mode: Mode,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> RigTopic<T> {
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+
+    pub fn publishers(&self) -> usize {
+        self.factory.dynamic_config().number_of_publishers()
+    }
+
+    pub fn subscribers(&self) -> usize {
+        self.factory.dynamic_config().number_of_subscribers()
+    }
+
+    /// The single publisher of this topic. In lockstep it blocks while a subscriber is full,
+    /// until `stop` is raised or a subscriber stalls past [`STALL_LIMIT`].
+    pub fn publisher(&self, stop: Arc<AtomicBool>) -> Result<RigPublisher<T>, BusError> {
+        let builder = self.factory.publisher_builder().max_loaned_samples(2);
+        let builder = match self.mode {
+            Mode::Realtime => builder.backpressure_strategy(BackpressureStrategy::DiscardData),
+            Mode::Lockstep => builder
+                .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+                .set_backpressure_handler(move |info: &BackpressureInfo| {
+                    if stop.load(Ordering::Relaxed) || info.elapsed_time > STALL_LIMIT {
+                        return BackpressureAction::DiscardDataAndFail;
+                    }
+                    if info.retries > 64 {
+                        std::thread::sleep(Duration::from_micros(20));
+                    } else {
+                        std::thread::yield_now();
+                    }
+                    BackpressureAction::Retry
+                }),
+        };
+        builder.create().map_err(|e| match e {
+            PublisherCreateError::ExceedsMaxSupportedPublishers => BusError::NamespaceInUse {
+                namespace: self.namespace.clone(),
+                role: self.role.clone(),
+            },
+            e => iceoryx(format!("cannot publish on `{}`", self.service), e),
+        })
+    }
+
+    pub fn subscriber(&self, buffer: usize) -> Result<RigSubscriber<T>, BusError> {
+        self.factory
+            .subscriber_builder()
+            .buffer_size(buffer.clamp(1, MAX_BUFFER))
+            .create()
+            .map_err(|e| iceoryx(format!("cannot subscribe to `{}`", self.service), e))
+    }
+}
+
+/// Publishes one sample by copying `value` into a loaned slot.
+pub fn publish<T: Debug + ZeroCopySend + Copy + 'static>(
+    publisher: &RigPublisher<T>,
+    value: T,
+) -> Result<(), BusError> {
+    let sample = publisher
+        .loan_uninit()
+        .map_err(|e| iceoryx("cannot loan a sample", e))?;
+    sample
+        .write_payload(value)
+        .send()
+        .map_err(|e| iceoryx("cannot deliver a sample (a peer stopped reading)", e))?;
+    Ok(())
+}
+
+/// Takes the next sample, if any, by value.
+pub fn take<T: Debug + ZeroCopySend + Copy + 'static>(
+    subscriber: &RigSubscriber<T>,
+) -> Result<Option<T>, BusError> {
+    match subscriber.receive() {
+        Ok(Some(sample)) => Ok(Some(*sample.payload())),
+        Ok(None) => Ok(None),
+        Err(e) => Err(iceoryx("cannot receive", e)),
+    }
+}
+
+/// The rig's stop flag, raised by Ctrl-C (SIGINT) or SIGTERM.
+pub fn stop_flag_on_signals() -> Arc<AtomicBool> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = stop.clone();
+    // A second handler (a library that set one already) only loses the signal hook, not safety.
+    let _ = ctrlc::set_handler(move || s.store(true, Ordering::SeqCst));
+    stop
+}

@@ -1,0 +1,810 @@
+//! The scenario schema: one TOML file describes a whole run.
+//!
+//! Every key has a default (the paper's setting), so a scenario only states what it changes.
+//! Unknown keys are errors, and every number is checked (finite, in range) before any process
+//! touches shared memory. Errors are one line naming the file, the key and what is allowed.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+/// A scenario could not be used. `Display` is the one line a user sees.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{file}: cannot read: {source}")]
+    Read {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}{line}: {message}")]
+    Parse {
+        file: String,
+        /// `:LINE` when known, else empty.
+        line: String,
+        message: String,
+    },
+    #[error("{file}: key `{key}`: {message}")]
+    Invalid {
+        file: String,
+        key: String,
+        message: String,
+    },
+}
+
+/// How the plant paces the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// The plant waits for command k before integrating: a run is a pure function of the config.
+    #[default]
+    Lockstep,
+    /// The plant ticks on absolute wall-clock deadlines and holds the last command on a miss.
+    Realtime,
+}
+
+impl Mode {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Lockstep => "lockstep",
+            Mode::Realtime => "realtime",
+        }
+    }
+}
+
+/// Numerical integrator of the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Integrator {
+    /// Explicit Euler from the state at the start of the tick, as in the paper.
+    #[default]
+    Euler,
+    /// Classical Runge-Kutta 4 with the force held constant over the tick.
+    Rk4,
+}
+
+/// The control laws the controller can run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+#[repr(u32)]
+pub enum LawName {
+    /// PD-type kinematic prescription through the rough model (paper section 4).
+    Pd = 1,
+    /// Smoothed variable structure / sliding mode.
+    SlidingMode = 2,
+    /// Adaptive Slotine-Li.
+    SlotineLi = 3,
+    /// Robust Fixed Point Transformation, per coordinate.
+    #[default]
+    Rfpt = 4,
+    /// Robust Fixed Point Transformation, norm-based MIMO variant.
+    RfptNorm = 5,
+}
+
+impl LawName {
+    pub const ALL: [LawName; 5] = [
+        LawName::Pd,
+        LawName::SlidingMode,
+        LawName::SlotineLi,
+        LawName::Rfpt,
+        LawName::RfptNorm,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LawName::Pd => "pd",
+            LawName::SlidingMode => "sliding-mode",
+            LawName::SlotineLi => "slotine-li",
+            LawName::Rfpt => "rfpt",
+            LawName::RfptNorm => "rfpt-norm",
+        }
+    }
+
+    pub fn from_id(id: u32) -> Option<LawName> {
+        Self::ALL.into_iter().find(|l| *l as u32 == id)
+    }
+
+    pub fn from_name(name: &str) -> Option<LawName> {
+        Self::ALL.into_iter().find(|l| l.as_str() == name)
+    }
+}
+
+/// Mechanical parameters of the wheel + spring-mass system.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct ModelParameters {
+    /// Moment of inertia of the wheel Θ [kg m²].
+    pub inertia: f64,
+    /// Mass on the spoke m [kg].
+    pub mass: f64,
+    /// Spring stiffness k [N/m].
+    pub spring_stiffness: f64,
+    /// Spring rest length r0 [m].
+    pub spring_rest_length: f64,
+    /// Gravitational acceleration g [m/s²].
+    pub gravity: f64,
+}
+
+impl ModelParameters {
+    /// The exact plant of the paper.
+    pub const EXACT: Self = Self {
+        inertia: 50.0,
+        mass: 5.0,
+        spring_stiffness: 50.0,
+        spring_rest_length: 1.0,
+        gravity: 9.81,
+    };
+    /// The controllers' rough model of the paper.
+    pub const ROUGH: Self = Self {
+        inertia: 5.0,
+        mass: 0.5,
+        spring_stiffness: 5.0,
+        spring_rest_length: 0.8,
+        gravity: 1.0,
+    };
+}
+
+/// One term `amplitude * sin(omega t + phase)` per axis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct Sine {
+    /// Amplitude per axis [rad, m] for trajectories, [N m, N] for disturbances.
+    pub amplitude: [f64; 2],
+    /// Angular frequency per axis [rad/s].
+    pub omega: [f64; 2],
+    /// Phase per axis [rad].
+    #[serde(default)]
+    pub phase: [f64; 2],
+}
+
+/// Value and first two time derivatives of a sum of sines at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Derivatives {
+    pub value: [f64; 2],
+    pub rate: [f64; 2],
+    pub acceleration: [f64; 2],
+}
+
+/// `offset + Σ amplitude sin(omega t + phase)` and its first two derivatives at `t` [s].
+/// Uses the pure-Rust `libm` so results are the same on every machine.
+pub fn sum_of_sines(offset: [f64; 2], sines: &[Sine], t: f64) -> Derivatives {
+    let mut d = Derivatives {
+        value: offset,
+        ..Derivatives::default()
+    };
+    for s in sines {
+        for i in 0..2 {
+            let x = s.omega[i] * t + s.phase[i];
+            let (sin, cos) = (libm::sin(x), libm::cos(x));
+            d.value[i] += s.amplitude[i] * sin;
+            d.rate[i] += s.amplitude[i] * s.omega[i] * cos;
+            d.acceleration[i] -= s.amplitude[i] * s.omega[i] * s.omega[i] * sin;
+        }
+    }
+    d
+}
+
+/// The nominal trajectory the controller tracks (default: the rig's reference motion).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct Trajectory {
+    /// Constant part per axis [rad, m].
+    #[serde(default)]
+    pub offset: [f64; 2],
+    /// Sine terms [rad, m; rad/s; rad].
+    #[serde(default)]
+    pub sines: Vec<Sine>,
+}
+
+impl Default for Trajectory {
+    fn default() -> Self {
+        Self {
+            offset: [0.0, 1.0],
+            sines: vec![Sine {
+                amplitude: [1.0, 0.2],
+                omega: [0.5, 1.0],
+                phase: [0.0, 0.0],
+            }],
+        }
+    }
+}
+
+impl Trajectory {
+    /// Nominal position, velocity and acceleration at `t` [s].
+    pub fn at(&self, t: f64) -> Derivatives {
+        sum_of_sines(self.offset, &self.sines, t)
+    }
+}
+
+/// Kind of external disturbance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DisturbanceKind {
+    /// No disturbance at all.
+    None,
+    /// `offset + Σ sines`.
+    #[default]
+    Sines,
+}
+
+/// External disturbance force, unknown to the controllers, held constant over each tick.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct Disturbance {
+    /// `none` or `sines`.
+    #[serde(default)]
+    pub kind: DisturbanceKind,
+    /// Constant part per axis [N m, N].
+    #[serde(default)]
+    pub offset: [f64; 2],
+    /// Sine terms [N m, N; rad/s; rad].
+    #[serde(default)]
+    pub sines: Vec<Sine>,
+}
+
+impl Default for Disturbance {
+    /// The rig's default disturbance `[100 sin(2t), 30 cos(3t)]`.
+    fn default() -> Self {
+        Self {
+            kind: DisturbanceKind::Sines,
+            offset: [0.0, 0.0],
+            sines: vec![Sine {
+                amplitude: [100.0, 30.0],
+                omega: [2.0, 3.0],
+                phase: [0.0, core::f64::consts::FRAC_PI_2],
+            }],
+        }
+    }
+}
+
+impl Disturbance {
+    pub const NONE: Disturbance = Disturbance {
+        kind: DisturbanceKind::None,
+        offset: [0.0, 0.0],
+        sines: Vec::new(),
+    };
+
+    pub fn is_none(&self) -> bool {
+        self.kind == DisturbanceKind::None
+    }
+
+    /// Disturbance force at `t` [s].
+    pub fn at(&self, t: f64) -> [f64; 2] {
+        match self.kind {
+            DisturbanceKind::None => [0.0; 2],
+            DisturbanceKind::Sines => sum_of_sines(self.offset, &self.sines, t).value,
+        }
+    }
+}
+
+/// The emulated plant.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct PlantConfig {
+    /// `euler` (as in the paper) or `rk4`.
+    #[serde(default)]
+    pub integrator: Integrator,
+    /// Symmetric limit on the applied generalised force per axis [N m, N]; absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub force_limit: Option<[f64; 2]>,
+    /// Exact parameters of the emulated mechanics.
+    #[serde(default = "exact")]
+    pub parameters: ModelParameters,
+    /// State at t = 0.
+    #[serde(default)]
+    pub initial: InitialState,
+}
+
+fn exact() -> ModelParameters {
+    ModelParameters::EXACT
+}
+fn rough() -> ModelParameters {
+    ModelParameters::ROUGH
+}
+
+impl Default for PlantConfig {
+    fn default() -> Self {
+        Self {
+            integrator: Integrator::Euler,
+            force_limit: None,
+            parameters: ModelParameters::EXACT,
+            initial: InitialState::default(),
+        }
+    }
+}
+
+/// Initial state of the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct InitialState {
+    /// [rad, m]
+    pub q: [f64; 2],
+    /// [rad/s, m/s]
+    #[serde(default)]
+    pub qd: [f64; 2],
+}
+
+impl Default for InitialState {
+    fn default() -> Self {
+        Self {
+            q: [0.0, 1.0],
+            qd: [0.0, 0.0],
+        }
+    }
+}
+
+/// VS/SM parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct SlidingModeParameters {
+    /// Width w of the smoothed sign `tanh(S/w)` [rad/s, m/s].
+    pub width: f64,
+    /// Relaxation gain K of `S' = -K tanh(S/w)` [rad/s², m/s²].
+    pub gain: f64,
+}
+
+/// Slotine-Li parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct SlotineLiParameters {
+    /// Damping gain K_D on the sliding surface [N m s, N s/m].
+    pub kd: f64,
+    /// Γ of the Lyapunov function (Γ = gamma I); the adaptation gain is Γ⁻¹.
+    pub gamma: f64,
+}
+
+/// RFPT parameters (both variants).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RfptParameters {
+    /// A [s²/rad, s²/m]: scales the response error inside tanh.
+    pub a: f64,
+    /// B [1]: size of the deformation, 0 < |B| ≤ 1.
+    pub b: f64,
+    /// K [rad/s², m/s²]: the false fixed point sits at r = -K.
+    pub k: f64,
+    /// Cycles at start-up with `r = a_des`, before there is a response to learn from.
+    #[serde(default = "default_startup_cycles")]
+    pub startup_cycles: u32,
+    /// rfpt-norm only: below this |h| the deformation is not updated [rad/s², m/s²].
+    #[serde(default = "default_epsilon")]
+    pub epsilon: f64,
+}
+
+fn default_startup_cycles() -> u32 {
+    10
+}
+fn default_epsilon() -> f64 {
+    1e-9
+}
+
+/// The controller and its law.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct ControllerConfig {
+    /// `pd`, `sliding-mode`, `slotine-li`, `rfpt` or `rfpt-norm`.
+    #[serde(default)]
+    pub law: LawName,
+    /// Λ of the error relaxation [1/s].
+    #[serde(default = "default_lambda")]
+    pub lambda: f64,
+    /// The rough model the controller believes in.
+    #[serde(default = "rough")]
+    pub model: ModelParameters,
+    #[serde(default = "default_sliding_mode")]
+    pub sliding_mode: SlidingModeParameters,
+    #[serde(default = "default_slotine_li")]
+    pub slotine_li: SlotineLiParameters,
+    #[serde(default = "default_rfpt")]
+    pub rfpt: RfptParameters,
+}
+
+fn default_lambda() -> f64 {
+    30.0
+}
+fn default_sliding_mode() -> SlidingModeParameters {
+    SlidingModeParameters {
+        width: 0.1,
+        gain: 800.0,
+    }
+}
+fn default_slotine_li() -> SlotineLiParameters {
+    SlotineLiParameters {
+        kd: 200.0,
+        gamma: 0.05,
+    }
+}
+fn default_rfpt() -> RfptParameters {
+    RfptParameters {
+        a: 1e-3,
+        b: 0.8,
+        k: -2000.0,
+        startup_cycles: default_startup_cycles(),
+        epsilon: default_epsilon(),
+    }
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            law: LawName::default(),
+            lambda: default_lambda(),
+            model: ModelParameters::ROUGH,
+            sliding_mode: default_sliding_mode(),
+            slotine_li: default_slotine_li(),
+            rfpt: default_rfpt(),
+        }
+    }
+}
+
+/// Realtime pacing.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RealtimeConfig {
+    /// How long after publishing state k the plant waits for command k, as a fraction of the
+    /// period (0 < x < 1). Later commands are discarded and the last one is held.
+    #[serde(default = "default_deadline")]
+    pub command_deadline: f64,
+    /// How long before each deadline the loops stop sleeping and spin [s].
+    #[serde(default = "default_spin")]
+    pub spin: f64,
+}
+
+fn default_deadline() -> f64 {
+    0.5
+}
+fn default_spin() -> f64 {
+    200e-6
+}
+
+impl Default for RealtimeConfig {
+    fn default() -> Self {
+        Self {
+            command_deadline: default_deadline(),
+            spin: default_spin(),
+        }
+    }
+}
+
+/// A whole run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct Scenario {
+    /// Short name, shown in reports.
+    #[serde(default)]
+    pub name: String,
+    /// One sentence on what the scenario is for.
+    #[serde(default)]
+    pub description: String,
+    /// Tick period [s].
+    #[serde(default = "default_period")]
+    pub period: f64,
+    /// Run length [s]; the run has `duration / period` ticks after tick 0.
+    #[serde(default = "default_duration")]
+    pub duration: f64,
+    /// `lockstep` or `realtime`.
+    #[serde(default)]
+    pub mode: Mode,
+    #[serde(default)]
+    pub plant: PlantConfig,
+    #[serde(default)]
+    pub trajectory: Trajectory,
+    #[serde(default)]
+    pub disturbance: Disturbance,
+    #[serde(default)]
+    pub controller: ControllerConfig,
+    #[serde(default)]
+    pub realtime: RealtimeConfig,
+}
+
+fn default_period() -> f64 {
+    1e-3
+}
+fn default_duration() -> f64 {
+    10.0
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Self {
+            name: String::new(),
+            description: String::new(),
+            period: default_period(),
+            duration: default_duration(),
+            mode: Mode::default(),
+            plant: PlantConfig::default(),
+            trajectory: Trajectory::default(),
+            disturbance: Disturbance::default(),
+            controller: ControllerConfig::default(),
+            realtime: RealtimeConfig::default(),
+        }
+    }
+}
+
+/// Longest run a scenario may ask for, in ticks (about 11.6 days at 1 ms).
+pub const MAX_TICKS: u64 = 1_000_000_000;
+
+impl Scenario {
+    /// Reads and validates a scenario file.
+    pub fn load(path: &Path) -> Result<Scenario, ConfigError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            file: file.clone(),
+            source,
+        })?;
+        Self::from_toml(&text, &file)
+    }
+
+    /// Parses and validates scenario text; `file` names it in errors.
+    pub fn from_toml(text: &str, file: &str) -> Result<Scenario, ConfigError> {
+        let parse_error = |message: String, span: Option<core::ops::Range<usize>>| {
+            let line = span
+                .map(|s| format!(":{}", 1 + text[..s.start.min(text.len())].matches('\n').count()))
+                .unwrap_or_default();
+            ConfigError::Parse {
+                file: file.to_string(),
+                line,
+                message: message.trim().replace('\n', " "),
+            }
+        };
+        let de = toml::Deserializer::parse(text)
+            .map_err(|e| parse_error(e.message().to_string(), e.span()))?;
+        let scenario: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            let key = if path == "." || path.is_empty() {
+                String::new()
+            } else {
+                format!("key `{path}`: ")
+            };
+            parse_error(format!("{key}{}", inner.message()), inner.span())
+        })?;
+        scenario.validate(file)?;
+        Ok(scenario)
+    }
+
+    /// The scenario as TOML, exactly as it would be read back.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scenario always serialises")
+    }
+
+    /// Number of ticks after tick 0: the run publishes states 0..=ticks.
+    pub fn ticks(&self) -> u64 {
+        (self.duration / self.period).round() as u64
+    }
+
+    /// Logical time of tick `k` [s].
+    pub fn time_of(&self, tick: u64) -> f64 {
+        tick as f64 * self.period
+    }
+
+    /// Logical time of tick `k` [ns], the MCAP log time.
+    pub fn time_ns_of(&self, tick: u64) -> u64 {
+        (tick as f64 * self.period * 1e9).round() as u64
+    }
+
+    /// Checks every number; the first problem found is returned.
+    pub fn validate(&self, file: &str) -> Result<(), ConfigError> {
+        let mut v = Validator { file, first: None };
+        v.range("period", self.period, 1e-6, 1.0, "a period in seconds from 1e-6 to 1");
+        v.range("duration", self.duration, 0.0, f64::MAX, "a positive duration in seconds");
+        if self.duration <= 0.0 {
+            v.fail("duration", "must be a positive duration in seconds".into());
+        }
+        if self.period > 0.0 && (self.duration / self.period).round() > MAX_TICKS as f64 {
+            v.fail("duration", format!("asks for more than {MAX_TICKS} ticks"));
+        }
+        v.parameters("plant.parameters", &self.plant.parameters);
+        v.parameters("controller.model", &self.controller.model);
+        if let Some(limit) = self.plant.force_limit {
+            for (i, x) in limit.iter().enumerate() {
+                v.positive(&format!("plant.force-limit[{i}]"), *x);
+            }
+        }
+        for (name, xs) in [
+            ("plant.initial.q", self.plant.initial.q),
+            ("plant.initial.qd", self.plant.initial.qd),
+            ("trajectory.offset", self.trajectory.offset),
+            ("disturbance.offset", self.disturbance.offset),
+        ] {
+            for (i, x) in xs.iter().enumerate() {
+                v.finite(&format!("{name}[{i}]"), *x);
+            }
+        }
+        v.sines("trajectory.sines", &self.trajectory.sines);
+        v.sines("disturbance.sines", &self.disturbance.sines);
+        let c = &self.controller;
+        v.positive("controller.lambda", c.lambda);
+        v.positive("controller.sliding-mode.width", c.sliding_mode.width);
+        v.positive("controller.sliding-mode.gain", c.sliding_mode.gain);
+        v.positive("controller.slotine-li.kd", c.slotine_li.kd);
+        v.positive("controller.slotine-li.gamma", c.slotine_li.gamma);
+        v.rfpt(c, &self.plant.parameters, self.plant.initial.q[1]);
+        v.range(
+            "realtime.command-deadline",
+            self.realtime.command_deadline,
+            0.01,
+            0.99,
+            "a fraction of the period from 0.01 to 0.99",
+        );
+        v.range("realtime.spin", self.realtime.spin, 0.0, self.period, "seconds from 0 to one period");
+        v.first.map_or(Ok(()), Err)
+    }
+}
+
+struct Validator<'a> {
+    file: &'a str,
+    first: Option<ConfigError>,
+}
+
+impl Validator<'_> {
+    fn fail(&mut self, key: &str, message: String) {
+        if self.first.is_none() {
+            self.first = Some(ConfigError::Invalid {
+                file: self.file.to_string(),
+                key: key.to_string(),
+                message,
+            });
+        }
+    }
+
+    fn finite(&mut self, key: &str, x: f64) -> bool {
+        if !x.is_finite() {
+            self.fail(key, format!("is {x}; must be a finite number"));
+            return false;
+        }
+        true
+    }
+
+    fn positive(&mut self, key: &str, x: f64) {
+        if self.finite(key, x) && x <= 0.0 {
+            self.fail(key, format!("is {x}; must be greater than 0"));
+        }
+    }
+
+    fn range(&mut self, key: &str, x: f64, lo: f64, hi: f64, allowed: &str) {
+        if self.finite(key, x) && !(lo..=hi).contains(&x) {
+            self.fail(key, format!("is {x}; allowed: {allowed}"));
+        }
+    }
+
+    fn parameters(&mut self, prefix: &str, p: &ModelParameters) {
+        self.positive(&format!("{prefix}.inertia"), p.inertia);
+        self.positive(&format!("{prefix}.mass"), p.mass);
+        self.positive(&format!("{prefix}.spring-stiffness"), p.spring_stiffness);
+        self.finite(&format!("{prefix}.spring-rest-length"), p.spring_rest_length);
+        self.finite(&format!("{prefix}.gravity"), p.gravity);
+    }
+
+    fn sines(&mut self, prefix: &str, sines: &[Sine]) {
+        for (n, s) in sines.iter().enumerate() {
+            for i in 0..2 {
+                self.finite(&format!("{prefix}[{n}].amplitude[{i}]"), s.amplitude[i]);
+                self.finite(&format!("{prefix}[{n}].omega[{i}]"), s.omega[i]);
+                self.finite(&format!("{prefix}[{n}].phase[{i}]"), s.phase[i]);
+            }
+        }
+    }
+
+    /// RFPT contracts near its proper fixed point only if `-2 < K A B f' < 0`, with
+    /// `f' = H⁻¹ H^` the plant's response to the deformed acceleration (control.md).
+    fn rfpt(&mut self, c: &ControllerConfig, exact: &ModelParameters, q2: f64) {
+        let p = &c.rfpt;
+        self.finite("controller.rfpt.a", p.a);
+        self.finite("controller.rfpt.k", p.k);
+        self.positive("controller.rfpt.epsilon", p.epsilon);
+        if self.finite("controller.rfpt.b", p.b) && (p.b == 0.0 || p.b.abs() > 1.0) {
+            self.fail(
+                "controller.rfpt.b",
+                format!("is {}; must satisfy 0 < |B| <= 1 (B = 0 never deforms)", p.b),
+            );
+        }
+        if p.a == 0.0 {
+            self.fail("controller.rfpt.a", "is 0; the map would never deform".into());
+        }
+        if p.k == 0.0 {
+            self.fail("controller.rfpt.k", "is 0; the false fixed point -K would coincide with rest".into());
+        }
+        if !matches!(c.law, LawName::Rfpt | LawName::RfptNorm) || self.first.is_some() {
+            return;
+        }
+        let rough = &c.model;
+        let slope = [
+            (rough.inertia + rough.mass * q2 * q2) / (exact.inertia + exact.mass * q2 * q2),
+            rough.mass / exact.mass,
+        ];
+        for (axis, f) in slope.iter().enumerate() {
+            let gain = p.k * p.a * p.b * f;
+            if !(-2.0 < gain && gain < 0.0) {
+                self.fail(
+                    "controller.rfpt.k",
+                    format!(
+                        "K A B f' = {gain:.4} on axis {} (f' = {f:.4} from the exact and rough models); \
+                         the map contracts only for -2 < K A B f' < 0: choose K with the sign opposite to A B and |K A B f'| < 2",
+                        axis + 1
+                    ),
+                );
+                return;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_file_is_the_paper_default() {
+        let s = Scenario::from_toml("", "empty.toml").unwrap();
+        assert_eq!(s, Scenario::default());
+        assert_eq!(s.ticks(), 10_000);
+    }
+
+    #[test]
+    fn round_trips_through_toml_exactly() {
+        let mut s = Scenario::default();
+        s.period = 0.1 + 0.2; // not representable in few digits
+        s.disturbance.sines[0].phase[1] = core::f64::consts::FRAC_PI_2;
+        let back = Scenario::from_toml(&s.to_toml(), "rt.toml").unwrap();
+        assert_eq!(back, s);
+    }
+
+    fn err(text: &str) -> String {
+        Scenario::from_toml(text, "x.toml").unwrap_err().to_string()
+    }
+
+    #[test]
+    fn unknown_key_names_file_and_key() {
+        let e = err("[plant]\nmas = 3\n");
+        assert!(e.starts_with("x.toml:2:"), "{e}");
+        assert!(e.contains("mas"), "{e}");
+        assert!(!e.contains('\n'));
+    }
+
+    #[test]
+    fn wrong_type_names_the_key() {
+        let e = err("[controller]\nlambda = \"fast\"\n");
+        assert!(e.contains("controller.lambda"), "{e}");
+    }
+
+    #[test]
+    fn negative_mass_and_nan_are_rejected() {
+        let e = err("[plant.parameters]\ninertia = 50\nmass = -5\nspring-stiffness = 50\nspring-rest-length = 1\ngravity = 9.81\n");
+        assert!(e.contains("plant.parameters.mass") && e.contains("greater than 0"), "{e}");
+        let e = err("period = nan\n");
+        assert!(e.contains("`period`") && e.contains("finite"), "{e}");
+        let e = err("period = -0.001\n");
+        assert!(e.contains("`period`"), "{e}");
+    }
+
+    #[test]
+    fn unknown_law_lists_the_known_ones() {
+        let e = err("[controller]\nlaw = \"lqr\"\n");
+        for law in LawName::ALL {
+            assert!(e.contains(law.as_str()), "{e}");
+        }
+    }
+
+    #[test]
+    fn rfpt_with_expanding_k_is_rejected() {
+        let e = err("[controller.rfpt]\na = 1e-3\nb = 0.8\nk = 2000\n");
+        assert!(e.contains("controller.rfpt.k") && e.contains("contracts"), "{e}");
+        let e = err("[controller.rfpt]\na = 1e-3\nb = 0\nk = -2000\n");
+        assert!(e.contains("controller.rfpt.b"), "{e}");
+        // The same K is fine for a law that does not use it.
+        Scenario::from_toml("[controller]\nlaw = \"pd\"\n[controller.rfpt]\na = 1e-3\nb = 0.8\nk = 2000\n", "x").unwrap();
+    }
+
+    #[test]
+    fn sines_have_the_right_derivatives() {
+        let s = Trajectory::default();
+        let (t, h) = (1.3, 1e-5);
+        let d = s.at(t);
+        let (a, b) = (s.at(t - h), s.at(t + h));
+        for i in 0..2 {
+            assert!(((b.value[i] - a.value[i]) / (2.0 * h) - d.rate[i]).abs() < 1e-8);
+            assert!(((b.rate[i] - a.rate[i]) / (2.0 * h) - d.acceleration[i]).abs() < 1e-8);
+        }
+    }
+}

@@ -1,0 +1,259 @@
+//! The emulated mechanics: a wheel with a mass on a spoke held by a spring, in a vertical
+//! plane (control.md, paper eqs. 15-16 with the sign of the centrifugal terms corrected).
+//!
+//! Pure: no I/O, no clock, no allocation per tick. The `rig-plant` process owns the bus and the
+//! timing and calls [`Plant::step`] once per tick; tests and replay call it directly.
+
+pub mod model;
+
+use bus::scenario::{Disturbance, Integrator, Scenario};
+use bus::wire::{PlantStateV1, status};
+use nalgebra::Vector2;
+
+pub use model::WheelModel;
+
+/// The plant: model, integrator, disturbance and the current state.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    model: WheelModel,
+    integrator: Integrator,
+    force_limit: Option<[f64; 2]>,
+    disturbance: Disturbance,
+    period: f64,
+    tick: u64,
+    q: Vector2<f64>,
+    qd: Vector2<f64>,
+}
+
+/// What one tick of integration did, for the next published state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// Acceleration realised over the tick (the increment of `qd` divided by the period).
+    pub qdd: [f64; 2],
+    /// Force applied after saturation.
+    pub force: [f64; 2],
+    pub disturbance: [f64; 2],
+    pub saturated: bool,
+}
+
+impl Plant {
+    pub fn new(scenario: &Scenario) -> Self {
+        let init = scenario.plant.initial;
+        Self {
+            model: WheelModel::new(scenario.plant.parameters),
+            integrator: scenario.plant.integrator,
+            force_limit: scenario.plant.force_limit,
+            disturbance: scenario.disturbance.clone(),
+            period: scenario.period,
+            tick: 0,
+            q: Vector2::from(init.q),
+            qd: Vector2::from(init.qd),
+        }
+    }
+
+    pub fn model(&self) -> &WheelModel {
+        &self.model
+    }
+
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    pub fn q(&self) -> [f64; 2] {
+        self.q.into()
+    }
+
+    pub fn qd(&self) -> [f64; 2] {
+        self.qd.into()
+    }
+
+    /// Total mechanical energy of the current state [J].
+    pub fn energy(&self) -> f64 {
+        self.model.energy(&self.q, &self.qd)
+    }
+
+    /// The state at tick 0: nothing has been applied yet.
+    pub fn initial_state(&self) -> PlantStateV1 {
+        PlantStateV1 {
+            tick: self.tick,
+            q: self.q(),
+            qd: self.qd(),
+            ..PlantStateV1::ZERO
+        }
+    }
+
+    /// The disturbance the plant will apply over the tick starting now.
+    pub fn disturbance_now(&self) -> [f64; 2] {
+        self.disturbance.at(self.tick as f64 * self.period)
+    }
+
+    /// Applies `force` over `[t_k, t_(k+1))` with the disturbance of `t_k` and advances to
+    /// tick k+1. Force and disturbance are held constant over the tick (zero-order hold).
+    pub fn step(&mut self, force: [f64; 2]) -> Step {
+        let disturbance = self.disturbance_now();
+        self.step_with(force, disturbance)
+    }
+
+    /// Like [`Plant::step`] but with a given disturbance (replay of a recording).
+    pub fn step_with(&mut self, force: [f64; 2], disturbance: [f64; 2]) -> Step {
+        let (force, saturated) = self.saturate(force);
+        let total = Vector2::from(force) + Vector2::from(disturbance);
+        let h = self.period;
+        let acc = |q: &Vector2<f64>, qd: &Vector2<f64>| self.model.acceleration(q, qd, &total);
+        let qdd = match self.integrator {
+            Integrator::Euler => {
+                // Both updates use the state at the start of the step, as in the paper.
+                let a = acc(&self.q, &self.qd);
+                self.q += h * self.qd;
+                self.qd += h * a;
+                a
+            }
+            Integrator::Rk4 => {
+                let (q0, v0) = (self.q, self.qd);
+                let a1 = acc(&q0, &v0);
+                let (q2, v2) = (q0 + 0.5 * h * v0, v0 + 0.5 * h * a1);
+                let a2 = acc(&q2, &v2);
+                let (q3, v3) = (q0 + 0.5 * h * v2, v0 + 0.5 * h * a2);
+                let a3 = acc(&q3, &v3);
+                let (q4, v4) = (q0 + h * v3, v0 + h * a3);
+                let a4 = acc(&q4, &v4);
+                let a = (a1 + 2.0 * a2 + 2.0 * a3 + a4) / 6.0;
+                self.q = q0 + h / 6.0 * (v0 + 2.0 * v2 + 2.0 * v3 + v4);
+                self.qd = v0 + h * a;
+                a
+            }
+        };
+        self.tick += 1;
+        Step {
+            qdd: qdd.into(),
+            force,
+            disturbance,
+            saturated,
+        }
+    }
+
+    /// The state to publish after a [`Step`]: `applied_command` is the tick of the command used.
+    pub fn state_after(&self, step: &Step, applied_command: u64) -> PlantStateV1 {
+        let mut status = 0;
+        if step.saturated {
+            status |= status::SATURATED;
+        }
+        if !self.is_finite() {
+            status |= status::FAULT;
+        }
+        PlantStateV1 {
+            tick: self.tick,
+            q: self.q(),
+            qd: self.qd(),
+            qdd: step.qdd,
+            force: step.force,
+            disturbance: step.disturbance,
+            applied_command,
+            status,
+            ..PlantStateV1::ZERO
+        }
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.q.iter().chain(self.qd.iter()).all(|x| x.is_finite())
+    }
+
+    fn saturate(&self, force: [f64; 2]) -> ([f64; 2], bool) {
+        let Some(limit) = self.force_limit else {
+            return (force, false);
+        };
+        let mut out = force;
+        let mut saturated = false;
+        for i in 0..2 {
+            out[i] = force[i].clamp(-limit[i], limit[i]);
+            saturated |= out[i] != force[i];
+        }
+        (out, saturated)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bus::scenario::InitialState;
+
+    fn scenario(integrator: Integrator) -> Scenario {
+        let mut s = Scenario::default();
+        s.plant.integrator = integrator;
+        s.disturbance = Disturbance::NONE;
+        s.plant.initial = InitialState {
+            q: [0.3, 1.2],
+            qd: [0.5, 0.1],
+        };
+        s
+    }
+
+    /// Unforced, undisturbed, the system is conservative: RK4 at 1 ms keeps the energy to
+    /// 1e-6 of its scale over 10 s (the local error is O(h⁵)).
+    #[test]
+    fn rk4_conserves_energy() {
+        let mut p = Plant::new(&scenario(Integrator::Rk4));
+        let e0 = p.energy();
+        let mut scale = e0.abs();
+        let mut worst = 0.0f64;
+        for _ in 0..10_000 {
+            p.step([0.0, 0.0]);
+            let (t, v) = p.model().energy_parts(&p.q.clone(), &p.qd.clone());
+            scale = scale.max(t.abs() + v.abs());
+            worst = worst.max((p.energy() - e0).abs());
+        }
+        assert!(scale > 1.0, "the test must move the plant: scale {scale}");
+        assert!(worst / scale < 1e-6, "energy drift {worst} J of {scale} J");
+    }
+
+    /// Explicit Euler is not conservative: it must visibly drift, or the test above proves nothing
+    /// about the integrator choice.
+    #[test]
+    fn euler_drifts_more_than_rk4() {
+        let drift = |i| {
+            let mut p = Plant::new(&scenario(i));
+            let e0 = p.energy();
+            for _ in 0..10_000 {
+                p.step([0.0, 0.0]);
+            }
+            (p.energy() - e0).abs()
+        };
+        assert!(drift(Integrator::Euler) > 100.0 * drift(Integrator::Rk4));
+    }
+
+    #[test]
+    fn euler_step_is_the_papers() {
+        let mut p = Plant::new(&scenario(Integrator::Euler));
+        let (q0, qd0) = (p.q, p.qd);
+        let a = p.model().acceleration(&q0, &qd0, &Vector2::new(3.0, -2.0));
+        let s = p.step([3.0, -2.0]);
+        assert_eq!(p.q, q0 + 1e-3 * qd0);
+        assert_eq!(p.qd, qd0 + 1e-3 * a);
+        assert_eq!(s.qdd, <[f64; 2]>::from(a));
+    }
+
+    #[test]
+    fn force_limit_saturates_and_flags() {
+        let mut s = scenario(Integrator::Euler);
+        s.plant.force_limit = Some([10.0, 5.0]);
+        let mut p = Plant::new(&s);
+        let step = p.step([100.0, -1.0]);
+        assert_eq!(step.force, [10.0, -1.0]);
+        assert!(step.saturated);
+        assert_ne!(p.state_after(&step, 0).status & status::SATURATED, 0);
+    }
+
+    #[test]
+    fn disturbance_is_the_configured_one() {
+        let mut s = Scenario::default();
+        s.plant.integrator = Integrator::Euler;
+        let mut p = Plant::new(&s);
+        for _ in 0..500 {
+            p.step([0.0; 2]);
+        }
+        let d = p.step([0.0; 2]).disturbance;
+        let t = 0.5;
+        assert!((d[0] - 100.0 * (2.0 * t as f64).sin()).abs() < 1e-9);
+        assert!((d[1] - 30.0 * (3.0 * t as f64).cos()).abs() < 1e-9);
+    }
+}
