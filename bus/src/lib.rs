@@ -20,3 +20,16 @@ pub use wire::{CommandV1, DiagnosticsV1, PlantStateV1};
 
 /// Version of the rig, recorded in every recording's metadata.
 pub const RIG_VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// Exit code of a process binary for an error: 2 for bad input (a scenario or argument that
+/// does not validate), 1 for everything else.
+pub fn exit_code(e: &(dyn std::error::Error + 'static)) -> std::process::ExitCode {
+    let mut source: Option<&(dyn std::error::Error + 'static)> = Some(e);
+    while let Some(err) = source {
+        if err.is::<ConfigError>() || err.is::<topics::NamespaceError>() {
+            return std::process::ExitCode::from(2);
+        }
+        source = err.source();
+    }
+    std::process::ExitCode::FAILURE
+}

@@ -51,6 +51,14 @@ pub enum BusError {
     IncompatibleMode { service: String },
     #[error("{what}: {detail}")]
     Iceoryx { what: String, detail: String },
+    #[error("interrupted while waiting for {waiting_for}")]
+    Interrupted { waiting_for: String },
+    #[error("{waiting_for} did not appear on namespace `{namespace}` within {seconds} s")]
+    PeersMissing {
+        waiting_for: String,
+        namespace: String,
+        seconds: f64,
+    },
 }
 
 fn iceoryx(what: impl Into<String>, e: impl Debug) -> BusError {
@@ -245,4 +253,42 @@ pub fn stop_flag_on_signals() -> Arc<AtomicBool> {
     // A second handler (a library that set one already) only loses the signal hook, not safety.
     let _ = ctrlc::set_handler(move || s.store(true, Ordering::SeqCst));
     stop
+}
+
+/// Waits until `ready()` holds: the process's peers have connected. Tells the user what it is
+/// waiting for after a second, and again every ten seconds; gives up on `stop` or `timeout`.
+pub fn wait_for_peers(
+    me: &str,
+    waiting_for: &str,
+    namespace: &Namespace,
+    stop: &AtomicBool,
+    timeout: Option<Duration>,
+    mut ready: impl FnMut() -> bool,
+) -> Result<(), BusError> {
+    let start = std::time::Instant::now();
+    let mut next_notice = Duration::from_secs(1);
+    let mut backoff = crate::clock::Backoff::with_max_sleep(Duration::from_millis(2));
+    while !ready() {
+        if stop.load(Ordering::Relaxed) {
+            return Err(BusError::Interrupted {
+                waiting_for: waiting_for.to_string(),
+            });
+        }
+        let waited = start.elapsed();
+        if let Some(limit) = timeout
+            && waited > limit
+        {
+            return Err(BusError::PeersMissing {
+                waiting_for: waiting_for.to_string(),
+                namespace: namespace.to_string(),
+                seconds: limit.as_secs_f64(),
+            });
+        }
+        if waited > next_notice {
+            eprintln!("{me}: waiting for {waiting_for} on namespace `{namespace}` ...");
+            next_notice += Duration::from_secs(10);
+        }
+        backoff.snooze();
+    }
+    Ok(())
 }

@@ -1,1 +1,35 @@
-fn main() {}
+//! `rig`: the launcher users run, and the tools around recordings.
+//!
+//! Thin: parses the command line and hands each subcommand to its module.
+
+mod cli;
+mod compare;
+mod paper;
+mod replay;
+mod report;
+mod run;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+fn main() -> ExitCode {
+    let cli = cli::Cli::parse();
+    match dispatch(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("rig: {e:#}");
+            bus::exit_code(e.as_ref())
+        }
+    }
+}
+
+fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        cli::Command::Run(args) => run::run(args),
+        cli::Command::Report(args) => report::run(args),
+        cli::Command::Paper(args) => paper::run(args),
+        cli::Command::Replay(args) => replay::run(args),
+        cli::Command::Compare(args) => compare::run(args),
+    }
+}

@@ -1,1 +1,110 @@
-fn main() {}
+//! `rig-controller`: the controller process. Answers every plant state with a command and
+//! the law's diagnostics, in tick order. All timing is the plant's: this loop only waits for
+//! the next state and answers it as fast as it can.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use bus::clock::{Backoff, wall_ns};
+use bus::ports::{self, RigNode};
+use bus::scenario::Mode;
+use bus::topics::Topic;
+use bus::wire::{CommandV1, DiagnosticsV1, PlantStateV1};
+use bus::{Namespace, Scenario};
+use clap::Parser;
+use controller::Controller;
+
+/// The controller of the rig: runs one of the paper's control laws on the plant's states.
+#[derive(Debug, Parser)]
+#[command(version, about, long_about = None)]
+struct Args {
+    /// Scenario file (TOML), the same for all three processes; `[controller]` picks the law.
+    #[arg(long)]
+    config: PathBuf,
+    /// Namespace of the rig's topics.
+    #[arg(long, default_value = "default")]
+    namespace: String,
+    /// Give up if the plant and recorder have not connected after this many seconds
+    /// (default: wait until interrupted).
+    #[arg(long)]
+    peer_timeout: Option<f64>,
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("rig-controller: {e:#}");
+            bus::exit_code(e.as_ref())
+        }
+    }
+}
+
+/// How long the controller waits for a state after Ctrl-C, or after the plant went away,
+/// before it concludes the run is over.
+const LINGER: Duration = Duration::from_secs(1);
+
+fn run() -> anyhow::Result<()> {
+    let args = Args::parse();
+    let scenario = Scenario::load(&args.config)?;
+    let namespace = Namespace::new(&args.namespace)?;
+    let stop = ports::stop_flag_on_signals();
+    let node = RigNode::new(&namespace, "rig-controller", scenario.mode)?;
+    let states = node.topic::<PlantStateV1>(Topic::PlantState)?;
+    let commands = node.topic::<CommandV1>(Topic::Command)?;
+    let diagnostics = node.topic::<DiagnosticsV1>(Topic::Diagnostics)?;
+    let subscriber = states.subscriber(64)?;
+    let command_publisher = commands.publisher(stop.clone())?;
+    let diagnostics_publisher = diagnostics.publisher(stop.clone())?;
+    ports::wait_for_peers(
+        "rig-controller",
+        "rig-plant and rig-recorder",
+        &namespace,
+        &stop,
+        args.peer_timeout.map(Duration::from_secs_f64),
+        || commands.subscribers() >= 2 && diagnostics.subscribers() >= 1,
+    )?;
+
+    let mut controller = Controller::new(&scenario);
+    let mut backoff = match scenario.mode {
+        Mode::Lockstep => Backoff::lockstep(),
+        Mode::Realtime => Backoff::realtime(),
+    };
+    let mut expected = 0u64;
+    let mut idle_since = Instant::now();
+    let mut polls = 0u64;
+    loop {
+        if let Some(state) = ports::take(&subscriber)? {
+            let received = wall_ns();
+            if state.tick != expected && scenario.mode == Mode::Lockstep {
+                bail!("expected state {expected}, received state {}: samples were lost", state.tick);
+            }
+            let (mut command, diag) = controller.step(&state);
+            command.state_received_ns = received;
+            command.published_ns = wall_ns();
+            ports::publish(&command_publisher, command).with_context(|| format!("publishing command {}", state.tick))?;
+            ports::publish(&diagnostics_publisher, diag).with_context(|| format!("publishing diagnostics {}", state.tick))?;
+            if state.is_final() {
+                return Ok(());
+            }
+            expected = state.tick + 1;
+            backoff.reset();
+            idle_since = Instant::now();
+            continue;
+        }
+        polls += 1;
+        if polls % 256 == 0 && idle_since.elapsed() > LINGER {
+            if stop.load(Ordering::Relaxed) {
+                eprintln!("rig-controller: interrupted after tick {expected}");
+                return Ok(());
+            }
+            if states.publishers() == 0 && expected > 0 {
+                bail!("rig-plant went away after tick {} without a final state", expected - 1);
+            }
+        }
+        backoff.snooze();
+    }
+}
