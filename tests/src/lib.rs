@@ -1,1 +1,66 @@
-//! placeholder
+//! Helpers for the end-to-end tests: locate the workspace's binaries, give every test its own
+//! namespace, run `rig` and read what it recorded.
+//!
+//! Cargo builds every binary of the workspace before it runs any test (each binary's package
+//! has integration tests), so the binaries sit next to the test executable's `deps/` folder.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicU32, Ordering};
+
+/// Path of a workspace binary (`rig`, `rig-plant`, ...) built by the same `cargo test`.
+pub fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe.parent().and_then(Path::parent).expect("target profile folder");
+    let path = dir.join(name);
+    assert!(
+        path.exists(),
+        "{} is missing: run the tests with `cargo test --workspace` so every binary is built",
+        path.display()
+    );
+    path
+}
+
+/// A namespace no other test (or test process) uses.
+pub fn namespace(tag: &str) -> String {
+    static NEXT: AtomicU32 = AtomicU32::new(0);
+    format!("t-{tag}-{}-{}", std::process::id(), NEXT.fetch_add(1, Ordering::Relaxed))
+}
+
+/// The workspace root, for configs and golden files.
+pub fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("workspace root").to_path_buf()
+}
+
+/// Runs `rig` with `args` and returns its output (not asserting success).
+pub fn rig(args: &[&str]) -> Output {
+    Command::new(bin("rig")).args(args).output().expect("rig runs")
+}
+
+/// Runs `rig` and panics with its stderr unless it succeeds.
+pub fn rig_ok(args: &[&str]) -> Output {
+    let out = rig(args);
+    assert!(
+        out.status.success(),
+        "rig {args:?} failed ({}):\n{}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// `rig run` of `config` (or the default) in lockstep into `output` on a fresh namespace.
+pub fn run_lockstep(config: Option<&Path>, duration: f64, output: &Path) -> Output {
+    let ns = namespace("run");
+    let duration = duration.to_string();
+    let mut args = vec!["run", "--mode", "lockstep", "--duration", &duration, "--namespace", &ns, "--quiet", "--output"];
+    let out = output.to_str().expect("utf-8 path");
+    args.push(out);
+    let cfg;
+    if let Some(c) = config {
+        cfg = c.to_str().expect("utf-8 path").to_string();
+        args.insert(1, &cfg);
+    }
+    rig_ok(&args)
+}

@@ -1,0 +1,79 @@
+//! The rig end to end: three real processes on iceoryx2, recorded to MCAP, read back.
+
+use recorder::{Recording, channels};
+use rig_tests::{namespace, rig, run_lockstep, workspace};
+
+#[test]
+fn lockstep_run_records_every_tick_on_every_channel() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("a.mcap");
+    run_lockstep(None, 2.0, &out);
+    let rec = Recording::open(&out).unwrap();
+    let states = rec.states().unwrap();
+    let commands = rec.commands().unwrap();
+    let diags = rec.diagnostics().unwrap();
+    assert_eq!((states.len(), commands.len(), diags.len()), (2001, 2001, 2001));
+    rec.check_contiguous(channels::STATE, states.iter().map(|s| s.tick)).unwrap();
+    rec.check_contiguous(channels::COMMAND, commands.iter().map(|c| c.tick)).unwrap();
+    rec.check_contiguous(channels::DIAGNOSTICS, diags.iter().map(|d| d.tick)).unwrap();
+    assert_eq!(rec.timing().unwrap().len(), 2001);
+    // The contract of the tick protocol: state k+1 reports the force of command k.
+    for (s, c) in states.iter().skip(1).zip(&commands) {
+        assert_eq!(s.applied_command, Some(c.tick));
+        assert_eq!(s.force, c.force, "tick {}", s.tick);
+    }
+    assert_eq!(states[0].force, [0.0, 0.0]);
+    // log_time is logical: tick x period.
+    let logs: Vec<u64> = rec.messages(channels::STATE).iter().map(|m| m.log_time).collect();
+    assert_eq!(logs[1500], 1_500_000_000);
+    assert_eq!(rec.metadata["law"], "rfpt");
+    assert_eq!(rec.metadata["mode"], "lockstep");
+    let embedded = rec.scenario().unwrap();
+    assert_eq!(embedded.duration, 2.0);
+    let kinds: Vec<String> = rec.events().unwrap().into_iter().map(|e| e.kind).collect();
+    assert_eq!(kinds, ["start", "stop"]);
+}
+
+#[test]
+fn two_lockstep_runs_are_identical_but_for_timing() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a.mcap"), dir.path().join("b.mcap"));
+    let cfg = workspace().join("configs/paper/rfpt-disturbed.toml");
+    run_lockstep(Some(&cfg), 1.0, &a);
+    run_lockstep(Some(&cfg), 1.0, &b);
+    let (ra, rb) = (Recording::open(&a).unwrap(), Recording::open(&b).unwrap());
+    for ch in channels::ALL {
+        if channels::WALL_CLOCK.contains(&ch) {
+            assert_eq!(ra.messages(ch).len(), rb.messages(ch).len());
+            continue;
+        }
+        assert!(!ra.messages(ch).is_empty(), "{ch}");
+        assert_eq!(ra.messages(ch), rb.messages(ch), "{ch} differs");
+    }
+    assert_eq!(ra.config, rb.config);
+}
+
+#[test]
+fn bad_config_is_one_line_exit_2_and_leaves_no_service() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        ("unknown.toml", "[plant]\nmas = 5\n", "mas"),
+        ("negative.toml", "[plant.parameters]\ninertia = 50\nmass = -5\nspring-stiffness = 50\nspring-rest-length = 1\ngravity = 9.81\n", "plant.parameters.mass"),
+        ("nan.toml", "period = nan\n", "period"),
+        ("period.toml", "period = -1e-3\n", "period"),
+    ];
+    for (name, text, key) in cases {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        let ns = namespace("bad");
+        let out = rig(&["run", path.to_str().unwrap(), "--namespace", &ns, "--output", dir.path().join("x.mcap").to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{name}: {err}");
+        assert!(err.contains(name) && err.contains(key), "{name}: {err}");
+        assert!(!dir.path().join("x.mcap").exists());
+    }
+    let out = rig(&["run", dir.path().join("missing.toml").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("missing.toml"));
+}
