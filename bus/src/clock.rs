@@ -76,9 +76,10 @@ impl Backoff {
         Self::with_max_sleep(Duration::from_micros(200))
     }
 
-    /// Backoff for realtime peers: never nap longer than a small part of a 1 ms tick.
+    /// Backoff for realtime peers, used after a time-triggered sleep: the sample is due
+    /// within microseconds, so naps stay far below a 1 ms tick.
     pub fn realtime() -> Self {
-        Self::with_max_sleep(Duration::from_micros(50))
+        Self::with_max_sleep(Duration::from_micros(20))
     }
 
     pub fn with_max_sleep(max_sleep: Duration) -> Self {

@@ -10,14 +10,14 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
+use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::{
     PublishSubscribeCreateError, PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
 };
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
-use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
-use iceoryx2::port::subscriber::Subscriber;
 
 use crate::scenario::Mode;
 use crate::topics::{Namespace, Topic};
@@ -108,8 +108,12 @@ impl RigNode {
         for topic in Topic::ALL {
             let service = self.namespace.service(topic);
             let name = ServiceName::new(&service).map_err(|e| iceoryx(&service, e))?;
-            let exists = Ipc::does_exist(&name, self.node.config(), MessagingPattern::PublishSubscribe)
-                .map_err(|e| iceoryx(&service, e))?;
+            let exists = Ipc::does_exist(
+                &name,
+                self.node.config(),
+                MessagingPattern::PublishSubscribe,
+            )
+            .map_err(|e| iceoryx(&service, e))?;
             if exists {
                 return Ok(true);
             }
@@ -118,7 +122,10 @@ impl RigNode {
     }
 
     /// Opens (or creates) one topic with the rig's QoS for this mode.
-    pub fn topic<T: Debug + ZeroCopySend + 'static>(&self, topic: Topic) -> Result<RigTopic<T>, BusError> {
+    pub fn topic<T: Debug + ZeroCopySend + 'static>(
+        &self,
+        topic: Topic,
+    ) -> Result<RigTopic<T>, BusError> {
         let service = self.namespace.service(topic);
         let name = ServiceName::new(&service).map_err(|e| iceoryx(&service, e))?;
         let factory = self
@@ -291,4 +298,63 @@ pub fn wait_for_peers(
         backoff.snooze();
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wire::{CommandV1, PlantStateV1};
+
+    fn node(tag: &str) -> RigNode {
+        let ns = Namespace::new(&format!("t-ports-{tag}-{}", std::process::id())).unwrap();
+        RigNode::new(&ns, "test", Mode::Lockstep).unwrap()
+    }
+
+    /// A peer built with another wire layout (here: another type on the same topic) is refused
+    /// with an error naming the topic and the type.
+    #[test]
+    fn a_different_wire_type_is_refused_by_name() {
+        let n = node("types");
+        let _state = n.topic::<PlantStateV1>(Topic::PlantState).unwrap();
+        let e = n.topic::<CommandV1>(Topic::PlantState).unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(e, BusError::IncompatibleTypes { .. }), "{msg}");
+        assert!(
+            msg.contains("plant/state") && msg.contains("CommandV1"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn a_second_publisher_means_the_namespace_is_in_use() {
+        let n = node("busy");
+        let topic = n.topic::<PlantStateV1>(Topic::PlantState).unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let _first = topic.publisher(stop.clone()).unwrap();
+        let e = topic.publisher(stop).unwrap_err();
+        assert!(matches!(e, BusError::NamespaceInUse { .. }), "{e}");
+        assert!(n.namespace_in_use().unwrap());
+    }
+
+    #[test]
+    fn samples_arrive_in_order() {
+        let n = node("order");
+        let topic = n.topic::<PlantStateV1>(Topic::PlantState).unwrap();
+        let sub = topic.subscriber(16).unwrap();
+        let publisher = topic.publisher(Arc::new(AtomicBool::new(false))).unwrap();
+        for tick in 0..10 {
+            publish(
+                &publisher,
+                PlantStateV1 {
+                    tick,
+                    ..PlantStateV1::ZERO
+                },
+            )
+            .unwrap();
+        }
+        let got: Vec<u64> = std::iter::from_fn(|| take(&sub).unwrap())
+            .map(|s| s.tick)
+            .collect();
+        assert_eq!(got, (0..10).collect::<Vec<_>>());
+    }
 }

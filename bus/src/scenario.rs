@@ -539,7 +539,12 @@ impl Scenario {
     pub fn from_toml(text: &str, file: &str) -> Result<Scenario, ConfigError> {
         let parse_error = |message: String, span: Option<core::ops::Range<usize>>| {
             let line = span
-                .map(|s| format!(":{}", 1 + text[..s.start.min(text.len())].matches('\n').count()))
+                .map(|s| {
+                    format!(
+                        ":{}",
+                        1 + text[..s.start.min(text.len())].matches('\n').count()
+                    )
+                })
                 .unwrap_or_default();
             ConfigError::Parse {
                 file: file.to_string(),
@@ -586,8 +591,20 @@ impl Scenario {
     /// Checks every number; the first problem found is returned.
     pub fn validate(&self, file: &str) -> Result<(), ConfigError> {
         let mut v = Validator { file, first: None };
-        v.range("period", self.period, 1e-6, 1.0, "a period in seconds from 1e-6 to 1");
-        v.range("duration", self.duration, 0.0, f64::MAX, "a positive duration in seconds");
+        v.range(
+            "period",
+            self.period,
+            1e-6,
+            1.0,
+            "a period in seconds from 1e-6 to 1",
+        );
+        v.range(
+            "duration",
+            self.duration,
+            0.0,
+            f64::MAX,
+            "a positive duration in seconds",
+        );
         if self.duration <= 0.0 {
             v.fail("duration", "must be a positive duration in seconds".into());
         }
@@ -627,7 +644,13 @@ impl Scenario {
             0.99,
             "a fraction of the period from 0.01 to 0.99",
         );
-        v.range("realtime.spin", self.realtime.spin, 0.0, self.period, "seconds from 0 to one period");
+        v.range(
+            "realtime.spin",
+            self.realtime.spin,
+            0.0,
+            self.period,
+            "seconds from 0 to one period",
+        );
         v.first.map_or(Ok(()), Err)
     }
 }
@@ -672,7 +695,10 @@ impl Validator<'_> {
         self.positive(&format!("{prefix}.inertia"), p.inertia);
         self.positive(&format!("{prefix}.mass"), p.mass);
         self.positive(&format!("{prefix}.spring-stiffness"), p.spring_stiffness);
-        self.finite(&format!("{prefix}.spring-rest-length"), p.spring_rest_length);
+        self.finite(
+            &format!("{prefix}.spring-rest-length"),
+            p.spring_rest_length,
+        );
         self.finite(&format!("{prefix}.gravity"), p.gravity);
     }
 
@@ -696,14 +722,23 @@ impl Validator<'_> {
         if self.finite("controller.rfpt.b", p.b) && (p.b == 0.0 || p.b.abs() > 1.0) {
             self.fail(
                 "controller.rfpt.b",
-                format!("is {}; must satisfy 0 < |B| <= 1 (B = 0 never deforms)", p.b),
+                format!(
+                    "is {}; must satisfy 0 < |B| <= 1 (B = 0 never deforms)",
+                    p.b
+                ),
             );
         }
         if p.a == 0.0 {
-            self.fail("controller.rfpt.a", "is 0; the map would never deform".into());
+            self.fail(
+                "controller.rfpt.a",
+                "is 0; the map would never deform".into(),
+            );
         }
         if p.k == 0.0 {
-            self.fail("controller.rfpt.k", "is 0; the false fixed point -K would coincide with rest".into());
+            self.fail(
+                "controller.rfpt.k",
+                "is 0; the false fixed point -K would coincide with rest".into(),
+            );
         }
         if !matches!(c.law, LawName::Rfpt | LawName::RfptNorm) || self.first.is_some() {
             return;
@@ -743,8 +778,10 @@ mod tests {
 
     #[test]
     fn round_trips_through_toml_exactly() {
-        let mut s = Scenario::default();
-        s.period = 0.1 + 0.2; // not representable in few digits
+        let mut s = Scenario {
+            period: 0.1 + 0.2, // not representable in few digits
+            ..Scenario::default()
+        };
         s.disturbance.sines[0].phase[1] = core::f64::consts::FRAC_PI_2;
         let back = Scenario::from_toml(&s.to_toml(), "rt.toml").unwrap();
         assert_eq!(back, s);
@@ -770,8 +807,13 @@ mod tests {
 
     #[test]
     fn negative_mass_and_nan_are_rejected() {
-        let e = err("[plant.parameters]\ninertia = 50\nmass = -5\nspring-stiffness = 50\nspring-rest-length = 1\ngravity = 9.81\n");
-        assert!(e.contains("plant.parameters.mass") && e.contains("greater than 0"), "{e}");
+        let e = err(
+            "[plant.parameters]\ninertia = 50\nmass = -5\nspring-stiffness = 50\nspring-rest-length = 1\ngravity = 9.81\n",
+        );
+        assert!(
+            e.contains("plant.parameters.mass") && e.contains("greater than 0"),
+            "{e}"
+        );
         let e = err("period = nan\n");
         assert!(e.contains("`period`") && e.contains("finite"), "{e}");
         let e = err("period = -0.001\n");
@@ -789,11 +831,18 @@ mod tests {
     #[test]
     fn rfpt_with_expanding_k_is_rejected() {
         let e = err("[controller.rfpt]\na = 1e-3\nb = 0.8\nk = 2000\n");
-        assert!(e.contains("controller.rfpt.k") && e.contains("contracts"), "{e}");
+        assert!(
+            e.contains("controller.rfpt.k") && e.contains("contracts"),
+            "{e}"
+        );
         let e = err("[controller.rfpt]\na = 1e-3\nb = 0\nk = -2000\n");
         assert!(e.contains("controller.rfpt.b"), "{e}");
         // The same K is fine for a law that does not use it.
-        Scenario::from_toml("[controller]\nlaw = \"pd\"\n[controller.rfpt]\na = 1e-3\nb = 0.8\nk = 2000\n", "x").unwrap();
+        Scenario::from_toml(
+            "[controller]\nlaw = \"pd\"\n[controller.rfpt]\na = 1e-3\nb = 0.8\nk = 2000\n",
+            "x",
+        )
+        .unwrap();
     }
 
     #[test]

@@ -11,7 +11,9 @@ pub const MAX_NAMESPACE_LEN: usize = 64;
 pub struct Namespace(String);
 
 #[derive(Debug, thiserror::Error)]
-#[error("namespace `{given}`: {why} (allowed: 1 to {MAX_NAMESPACE_LEN} ASCII letters, digits, `-`, `_`)")]
+#[error(
+    "namespace `{given}`: {why} (allowed: 1 to {MAX_NAMESPACE_LEN} ASCII letters, digits, `-`, `_`)"
+)]
 pub struct NamespaceError {
     pub given: String,
     pub why: &'static str,

@@ -18,19 +18,31 @@ fn main() {
             let mut basin = 0;
             for k in 0..=s.ticks() {
                 let (cmd, d) = c.step(&state);
-                if d.flags & 1 != 0 { basin += 1; }
+                if d.flags & 1 != 0 {
+                    basin += 1;
+                }
                 for i in 0..2 {
                     let e = state.q[i] - d.q_nominal[i];
                     se[i] += e * e;
-                    if k >= 2000 { se2[i] += e * e; }
+                    if k >= 2000 {
+                        se2[i] += e * e;
+                    }
                 }
                 n += 1;
-                if k == s.ticks() { break; }
+                if k == s.ticks() {
+                    break;
+                }
                 let step = p.step(cmd.force);
                 state = p.state_after(&step, k);
             }
-            println!("{:>13} dist={disturbed:5} rms=[{:.2e}, {:.2e}] after2s=[{:.2e}, {:.2e}] basin={basin}",
-                law.as_str(), (se[0]/n as f64).sqrt(), (se[1]/n as f64).sqrt(), (se2[0]/(n-2000) as f64).sqrt(), (se2[1]/(n-2000) as f64).sqrt());
+            println!(
+                "{:>13} dist={disturbed:5} rms=[{:.2e}, {:.2e}] after2s=[{:.2e}, {:.2e}] basin={basin}",
+                law.as_str(),
+                (se[0] / n as f64).sqrt(),
+                (se[1] / n as f64).sqrt(),
+                (se2[0] / (n - 2000) as f64).sqrt(),
+                (se2[1] / (n - 2000) as f64).sqrt()
+            );
         }
     }
 }

@@ -43,7 +43,12 @@ impl Controller {
         let law: Box<dyn ControlLaw> = match c.law {
             LawName::Pd => Box::new(laws::Pd::new(rough)),
             LawName::SlidingMode => Box::new(laws::SlidingMode::new(rough, c.sliding_mode)),
-            LawName::SlotineLi => Box::new(laws::SlotineLi::new(&c.model, exact, c.slotine_li, scenario.period)),
+            LawName::SlotineLi => Box::new(laws::SlotineLi::new(
+                &c.model,
+                exact,
+                c.slotine_li,
+                scenario.period,
+            )),
             LawName::Rfpt => Box::new(laws::Rfpt::new(rough, c.rfpt)),
             LawName::RfptNorm => Box::new(laws::RfptNorm::new(rough, c.rfpt)),
         };

@@ -252,8 +252,8 @@ mod tests {
             p.step([0.0; 2]);
         }
         let d = p.step([0.0; 2]).disturbance;
-        let t = 0.5;
-        assert!((d[0] - 100.0 * (2.0 * t as f64).sin()).abs() < 1e-9);
-        assert!((d[1] - 30.0 * (3.0 * t as f64).cos()).abs() < 1e-9);
+        let t: f64 = 0.5;
+        assert!((d[0] - 100.0 * (2.0 * t).sin()).abs() < 1e-9);
+        assert!((d[1] - 30.0 * (3.0 * t).cos()).abs() < 1e-9);
     }
 }

@@ -46,18 +46,29 @@ impl WheelModel {
         let p = &self.parameters;
         Vector2::new(
             p.mass * p.gravity * q[1] * libm::cos(q[0]),
-            p.mass * p.gravity * libm::sin(q[0]) + p.spring_stiffness * (q[1] - p.spring_rest_length),
+            p.mass * p.gravity * libm::sin(q[0])
+                + p.spring_stiffness * (q[1] - p.spring_rest_length),
         )
     }
 
     /// Inverse dynamics `Q = H(q) a + C(q, q') q' + g(q)`.
-    pub fn inverse_dynamics(&self, q: &Vector2<f64>, qd: &Vector2<f64>, a: &Vector2<f64>) -> Vector2<f64> {
+    pub fn inverse_dynamics(
+        &self,
+        q: &Vector2<f64>,
+        qd: &Vector2<f64>,
+        a: &Vector2<f64>,
+    ) -> Vector2<f64> {
         self.inertia_matrix(q) * a + self.coriolis_matrix(q, qd) * qd + self.gravity_vector(q)
     }
 
     /// Forward dynamics: acceleration under the total generalised force `force`.
     /// `H` is diagonal and positive, so the inverse is exact elementwise division.
-    pub fn acceleration(&self, q: &Vector2<f64>, qd: &Vector2<f64>, force: &Vector2<f64>) -> Vector2<f64> {
+    pub fn acceleration(
+        &self,
+        q: &Vector2<f64>,
+        qd: &Vector2<f64>,
+        force: &Vector2<f64>,
+    ) -> Vector2<f64> {
         let rhs = force - self.coriolis_matrix(q, qd) * qd - self.gravity_vector(q);
         let h = self.inertia_matrix(q);
         Vector2::new(rhs[0] / h[(0, 0)], rhs[1] / h[(1, 1)])
@@ -66,9 +77,11 @@ impl WheelModel {
     /// Kinetic and potential energy [J].
     pub fn energy_parts(&self, q: &Vector2<f64>, qd: &Vector2<f64>) -> (f64, f64) {
         let p = &self.parameters;
-        let kinetic = 0.5 * p.inertia * qd[0] * qd[0] + 0.5 * p.mass * (qd[1] * qd[1] + q[1] * q[1] * qd[0] * qd[0]);
+        let kinetic = 0.5 * p.inertia * qd[0] * qd[0]
+            + 0.5 * p.mass * (qd[1] * qd[1] + q[1] * q[1] * qd[0] * qd[0]);
         let stretch = q[1] - p.spring_rest_length;
-        let potential = p.mass * p.gravity * q[1] * libm::sin(q[0]) + 0.5 * p.spring_stiffness * stretch * stretch;
+        let potential = p.mass * p.gravity * q[1] * libm::sin(q[0])
+            + 0.5 * p.spring_stiffness * stretch * stretch;
         (kinetic, potential)
     }
 

@@ -24,7 +24,9 @@ pub enum ReadError {
     NotMcap { path: PathBuf },
     #[error("{path}: corrupt or truncated MCAP: {detail}")]
     Corrupt { path: PathBuf, detail: String },
-    #[error("{path}: no `{CONFIG_ATTACHMENT}` attachment: not a recording of this rig, or written by a tool that dropped it")]
+    #[error(
+        "{path}: no `{CONFIG_ATTACHMENT}` attachment: not a recording of this rig, or written by a tool that dropped it"
+    )]
     MissingConfig { path: PathBuf },
     #[error("{path}: no `{METADATA_NAME}` metadata record: not a recording of this rig")]
     MissingMetadata { path: PathBuf },
@@ -34,7 +36,9 @@ pub enum ReadError {
         found: String,
         known: String,
     },
-    #[error("{path}: channel `{channel}` has schema `{schema}` ({encoding}), expected `{expected}` (json)")]
+    #[error(
+        "{path}: channel `{channel}` has schema `{schema}` ({encoding}), expected `{expected}` (json)"
+    )]
     UnknownSchema {
         path: PathBuf,
         channel: String,
@@ -128,23 +132,27 @@ impl Recording {
                     {
                         return Err(ReadError::Corrupt {
                             path,
-                            detail: format!("chunk claims {} bytes uncompressed", header.uncompressed_size),
+                            detail: format!(
+                                "chunk claims {} bytes uncompressed",
+                                header.uncompressed_size
+                            ),
                         });
                     }
                     // Decompress here, then parse with a reader bounded by the chunk's size:
                     // a corrupt record length inside a chunk must not allocate without bound.
                     let plain = match header.compression.as_str() {
                         "" => data.into_owned(),
-                        "zstd" => zstd::bulk::decompress(&data, header.uncompressed_size as usize).map_err(|e| {
-                            ReadError::Corrupt {
+                        "zstd" => zstd::bulk::decompress(&data, header.uncompressed_size as usize)
+                            .map_err(|e| ReadError::Corrupt {
                                 path: path.clone(),
                                 detail: format!("chunk does not decompress: {e}"),
-                            }
-                        })?,
+                            })?,
                         other => {
                             return Err(ReadError::Corrupt {
                                 path,
-                                detail: format!("chunk compression `{other}` is not one the rig writes"),
+                                detail: format!(
+                                    "chunk compression `{other}` is not one the rig writes"
+                                ),
                             });
                         }
                     };
@@ -163,7 +171,9 @@ impl Recording {
                 mcap::records::Record::Channel(c) => {
                     let (schema, encoding) = schemas.get(&c.schema_id).cloned().unwrap_or_default();
                     if let Some(expected) = expected_schema(&c.topic)
-                        && (schema != expected || encoding != "jsonschema" || c.message_encoding != "json")
+                        && (schema != expected
+                            || encoding != "jsonschema"
+                            || c.message_encoding != "json")
                     {
                         return Err(ReadError::UnknownSchema {
                             path,
@@ -188,10 +198,14 @@ impl Recording {
                         data: data.into_owned(),
                     });
                 }
-                mcap::records::Record::Attachment { header, data, .. } if header.name == CONFIG_ATTACHMENT => {
+                mcap::records::Record::Attachment { header, data, .. }
+                    if header.name == CONFIG_ATTACHMENT =>
+                {
                     config = Some(String::from_utf8_lossy(&data).into_owned());
                 }
-                mcap::records::Record::Metadata(m) if m.name == METADATA_NAME => metadata = Some(m.metadata),
+                mcap::records::Record::Metadata(m) if m.name == METADATA_NAME => {
+                    metadata = Some(m.metadata)
+                }
                 mcap::records::Record::Footer(_) => footer = true,
                 _ => {}
             }
@@ -265,7 +279,11 @@ impl Recording {
     }
 
     /// Checks that a channel's ticks run 0, 1, 2, ... without a gap.
-    pub fn check_contiguous(&self, channel: &str, ticks: impl IntoIterator<Item = u64>) -> Result<(), ReadError> {
+    pub fn check_contiguous(
+        &self,
+        channel: &str,
+        ticks: impl IntoIterator<Item = u64>,
+    ) -> Result<(), ReadError> {
         let mut prev: Option<u64> = None;
         for tick in ticks {
             let expected = prev.map_or(0, |p| p + 1);
@@ -293,13 +311,38 @@ mod tests {
 
     fn sample_recording() -> Vec<u8> {
         let scenario = Scenario::default();
-        let mut w = RecordingWriter::new(Cursor::new(Vec::new()), Path::new("mem.mcap"), &scenario, &BTreeMap::new()).unwrap();
+        let mut w = RecordingWriter::new(
+            Cursor::new(Vec::new()),
+            Path::new("mem.mcap"),
+            &scenario,
+            &BTreeMap::new(),
+        )
+        .unwrap();
         for tick in 0..50 {
-            let s = PlantStateV1 { tick, q: [tick as f64 * 0.1, 1.0 / 3.0], ..PlantStateV1::ZERO };
+            let s = PlantStateV1 {
+                tick,
+                q: [tick as f64 * 0.1, 1.0 / 3.0],
+                ..PlantStateV1::ZERO
+            };
             w.write_state(&s).unwrap();
-            let c = CommandV1 { tick, force: [1.0, -2.5e-7], state_received_ns: 0, published_ns: 0, controlword: 0, reserved: [0; 3] };
+            let c = CommandV1 {
+                tick,
+                force: [1.0, -2.5e-7],
+                state_received_ns: 0,
+                published_ns: 0,
+                controlword: 0,
+                reserved: [0; 3],
+            };
             w.write_command(&c).unwrap();
-            w.write_diagnostics(&DiagnosticsV1 { tick, law: 4, ..DiagnosticsV1::ZERO }, Some(s.q)).unwrap();
+            w.write_diagnostics(
+                &DiagnosticsV1 {
+                    tick,
+                    law: 4,
+                    ..DiagnosticsV1::ZERO
+                },
+                Some(s.q),
+            )
+            .unwrap();
         }
         w.write_event(49, "stop", "completed").unwrap();
         w.finish().unwrap().into_inner()
@@ -316,7 +359,8 @@ mod tests {
         assert_eq!(r.commands().unwrap()[3].force[1], -2.5e-7);
         assert_eq!(r.diagnostics().unwrap()[0].law, "rfpt");
         assert_eq!(r.metadata["format"], crate::FORMAT);
-        r.check_contiguous(channels::STATE, states.iter().map(|s| s.tick)).unwrap();
+        r.check_contiguous(channels::STATE, states.iter().map(|s| s.tick))
+            .unwrap();
         assert!(r.check_contiguous(channels::STATE, [0, 1, 3]).is_err());
     }
 

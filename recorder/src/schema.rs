@@ -16,7 +16,11 @@ pub struct NonFinite {
     pub value: f64,
 }
 
-fn check(channel: &'static str, tick: u64, fields: &[(&'static str, &[f64])]) -> Result<(), NonFinite> {
+fn check(
+    channel: &'static str,
+    tick: u64,
+    fields: &[(&'static str, &[f64])],
+) -> Result<(), NonFinite> {
     for (field, xs) in fields {
         if let Some(&value) = xs.iter().find(|x| !x.is_finite()) {
             return Err(NonFinite {
@@ -63,7 +67,13 @@ impl StateRecord {
         check(
             crate::channels::STATE,
             s.tick,
-            &[("q", &s.q), ("qd", &s.qd), ("qdd", &s.qdd), ("force", &s.force), ("disturbance", &s.disturbance)],
+            &[
+                ("q", &s.q),
+                ("qd", &s.qd),
+                ("qdd", &s.qdd),
+                ("force", &s.force),
+                ("disturbance", &s.disturbance),
+            ],
         )?;
         Ok(Self {
             tick: s.tick,
@@ -140,8 +150,9 @@ pub struct DiagnosticsRecord {
     pub qdd_nominal: [f64; 2],
     /// PD-type kinematic prescription `a_des` [rad/s², m/s²].
     pub qdd_desired: [f64; 2],
-    /// Tracking error `e = q - q_nominal` [rad, m].
-    pub error: [f64; 2],
+    /// Tracking error `e = q - q_nominal` [rad, m]; absent if the state was not recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<[f64; 2]>,
     /// Sliding surface `S = e' + Λ e` (sliding-mode, slotine-li) [rad/s, m/s].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sliding_surface: Option<[f64; 2]>,
@@ -170,7 +181,11 @@ pub struct DiagnosticsRecord {
 
 impl DiagnosticsRecord {
     /// `q` is the state the diagnostics answered, for the tracking error.
-    pub fn from_wire(d: &DiagnosticsV1, q: Option<[f64; 2]>, period: f64) -> Result<Self, NonFinite> {
+    pub fn from_wire(
+        d: &DiagnosticsV1,
+        q: Option<[f64; 2]>,
+        period: f64,
+    ) -> Result<Self, NonFinite> {
         let law = LawName::from_id(d.law);
         let rfpt = matches!(law, Some(LawName::Rfpt | LawName::RfptNorm));
         let surface = matches!(law, Some(LawName::SlidingMode | LawName::SlotineLi));
@@ -191,8 +206,12 @@ impl DiagnosticsRecord {
                 ("lyapunov", &[d.lyapunov]),
             ],
         )?;
-        let error = q.map_or([0.0; 2], |q| [q[0] - d.q_nominal[0], q[1] - d.q_nominal[1]]);
-        check(crate::channels::DIAGNOSTICS, d.tick, &[("error", &error)])?;
+        let error = q.map(|q| [q[0] - d.q_nominal[0], q[1] - d.q_nominal[1]]);
+        check(
+            crate::channels::DIAGNOSTICS,
+            d.tick,
+            &[("error", error.as_ref().map_or(&[], |e| e.as_slice()))],
+        )?;
         Ok(Self {
             tick: d.tick,
             t: d.tick as f64 * period,
@@ -294,9 +313,22 @@ mod tests {
 
     #[test]
     fn extremes_round_trip() {
-        for x in [f64::MIN_POSITIVE, 5e-324, f64::MAX, f64::MIN, -0.0, 0.1 + 0.2, 1.0 / 3.0] {
-            let c = CommandRecord { tick: 1, t: 0.001, force: [x, -x] };
-            let back: CommandRecord = serde_json::from_slice(&serde_json::to_vec(&c).unwrap()).unwrap();
+        for x in [
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::MAX,
+            f64::MIN,
+            -0.0,
+            0.1 + 0.2,
+            1.0 / 3.0,
+        ] {
+            let c = CommandRecord {
+                tick: 1,
+                t: 0.001,
+                force: [x, -x],
+            };
+            let back: CommandRecord =
+                serde_json::from_slice(&serde_json::to_vec(&c).unwrap()).unwrap();
             assert_eq!(back.force[0].to_bits(), x.to_bits());
             assert_eq!(back.force[1].to_bits(), (-x).to_bits());
         }
@@ -314,17 +346,23 @@ mod tests {
             controlword: 0,
             reserved: [0; 3],
         };
-        assert_eq!(CommandRecord::from_wire(&c, 1e-3).unwrap_err().field, "force");
+        assert_eq!(
+            CommandRecord::from_wire(&c, 1e-3).unwrap_err().field,
+            "force"
+        );
     }
 
     #[test]
     fn diagnostics_carry_only_their_laws_fields() {
-        let mut d = DiagnosticsV1 { law: LawName::SlidingMode as u32, ..DiagnosticsV1::ZERO };
+        let mut d = DiagnosticsV1 {
+            law: LawName::SlidingMode as u32,
+            ..DiagnosticsV1::ZERO
+        };
         d.sliding_surface = [1.0, 2.0];
         let r = DiagnosticsRecord::from_wire(&d, Some([0.5, 1.0]), 1e-3).unwrap();
         assert_eq!(r.law, "sliding-mode");
         assert_eq!(r.sliding_surface, Some([1.0, 2.0]));
         assert!(r.qdd_deformed.is_none() && r.parameter_estimate.is_none());
-        assert_eq!(r.error, [0.5, 1.0]);
+        assert_eq!(r.error, Some([0.5, 1.0]));
     }
 }

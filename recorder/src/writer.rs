@@ -10,7 +10,9 @@ use bus::wire::{CommandV1, DiagnosticsV1, PlantStateV1};
 use mcap::records::{MessageHeader, Metadata};
 use serde::Serialize;
 
-use crate::schema::{self, CommandRecord, DiagnosticsRecord, EventRecord, NonFinite, StateRecord, TimingRecord};
+use crate::schema::{
+    self, CommandRecord, DiagnosticsRecord, EventRecord, NonFinite, StateRecord, TimingRecord,
+};
 use crate::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME, channels};
 
 #[derive(Debug, thiserror::Error)]
@@ -49,13 +51,19 @@ pub struct RecordingWriter<W: Write + Seek> {
 
 impl<W: Write + Seek> core::fmt::Debug for RecordingWriter<W> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.debug_struct("RecordingWriter").field("path", &self.path).finish_non_exhaustive()
+        f.debug_struct("RecordingWriter")
+            .field("path", &self.path)
+            .finish_non_exhaustive()
     }
 }
 
 impl RecordingWriter<BufWriter<File>> {
     /// Creates `path` (replacing it) and writes the header, schemas, config and metadata.
-    pub fn create(path: &Path, scenario: &Scenario, mode_note: &BTreeMap<String, String>) -> Result<Self, WriteError> {
+    pub fn create(
+        path: &Path,
+        scenario: &Scenario,
+        mode_note: &BTreeMap<String, String>,
+    ) -> Result<Self, WriteError> {
         let file = File::create(path).map_err(|source| WriteError::Create {
             path: path.to_path_buf(),
             source,
@@ -66,7 +74,12 @@ impl RecordingWriter<BufWriter<File>> {
 
 impl<W: Write + Seek> RecordingWriter<W> {
     /// Starts a recording on `out`; `extra` goes into the `rig` metadata record.
-    pub fn new(out: W, path: &Path, scenario: &Scenario, extra: &BTreeMap<String, String>) -> Result<Self, WriteError> {
+    pub fn new(
+        out: W,
+        path: &Path,
+        scenario: &Scenario,
+        extra: &BTreeMap<String, String>,
+    ) -> Result<Self, WriteError> {
         let path = path.to_path_buf();
         let err = |source| WriteError::Mcap {
             path: path.clone(),
@@ -79,11 +92,31 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .profile("");
         let mut writer = mcap::Writer::with_options(out, options).map_err(err)?;
         let schemas: [(&str, &str, Vec<u8>); 5] = [
-            (channels::STATE, "hilrig.PlantState", schema::json_schema::<StateRecord>()),
-            (channels::COMMAND, "hilrig.Command", schema::json_schema::<CommandRecord>()),
-            (channels::DIAGNOSTICS, "hilrig.Diagnostics", schema::json_schema::<DiagnosticsRecord>()),
-            (channels::TIMING, "hilrig.Timing", schema::json_schema::<TimingRecord>()),
-            (channels::EVENTS, "hilrig.Event", schema::json_schema::<EventRecord>()),
+            (
+                channels::STATE,
+                "hilrig.PlantState",
+                schema::json_schema::<StateRecord>(),
+            ),
+            (
+                channels::COMMAND,
+                "hilrig.Command",
+                schema::json_schema::<CommandRecord>(),
+            ),
+            (
+                channels::DIAGNOSTICS,
+                "hilrig.Diagnostics",
+                schema::json_schema::<DiagnosticsRecord>(),
+            ),
+            (
+                channels::TIMING,
+                "hilrig.Timing",
+                schema::json_schema::<TimingRecord>(),
+            ),
+            (
+                channels::EVENTS,
+                "hilrig.Event",
+                schema::json_schema::<EventRecord>(),
+            ),
         ];
         let mut channel_ids = [0u16; 5];
         for (i, (topic, name, data)) in schemas.iter().enumerate() {
@@ -104,7 +137,10 @@ impl<W: Write + Seek> RecordingWriter<W> {
         let mut metadata = BTreeMap::from([
             ("format".to_string(), FORMAT.to_string()),
             ("version".to_string(), bus::RIG_VERSION.to_string()),
-            ("law".to_string(), scenario.controller.law.as_str().to_string()),
+            (
+                "law".to_string(),
+                scenario.controller.law.as_str().to_string(),
+            ),
             ("mode".to_string(), scenario.mode.as_str().to_string()),
             ("scenario".to_string(), scenario.name.clone()),
             ("period".to_string(), scenario.period.to_string()),
@@ -126,7 +162,12 @@ impl<W: Write + Seek> RecordingWriter<W> {
         })
     }
 
-    fn write<T: Serialize>(&mut self, channel: usize, tick: u64, record: &T) -> Result<(), WriteError> {
+    fn write<T: Serialize>(
+        &mut self,
+        channel: usize,
+        tick: u64,
+        record: &T,
+    ) -> Result<(), WriteError> {
         self.buffer.clear();
         serde_json::to_writer(&mut self.buffer, record).expect("records serialise");
         let log_time = (tick as f64 * self.period * 1e9).round() as u64;
@@ -156,7 +197,11 @@ impl<W: Write + Seek> RecordingWriter<W> {
     }
 
     /// `q` is the state the diagnostics answered (for the recorded tracking error).
-    pub fn write_diagnostics(&mut self, d: &DiagnosticsV1, q: Option<[f64; 2]>) -> Result<(), WriteError> {
+    pub fn write_diagnostics(
+        &mut self,
+        d: &DiagnosticsV1,
+        q: Option<[f64; 2]>,
+    ) -> Result<(), WriteError> {
         let r = DiagnosticsRecord::from_wire(d, q, self.period)?;
         self.write(DIAGNOSTICS, d.tick, &r)
     }
@@ -165,7 +210,12 @@ impl<W: Write + Seek> RecordingWriter<W> {
         self.write(TIMING, r.tick, r)
     }
 
-    pub fn write_event(&mut self, tick: u64, kind: &str, detail: impl Into<String>) -> Result<(), WriteError> {
+    pub fn write_event(
+        &mut self,
+        tick: u64,
+        kind: &str,
+        detail: impl Into<String>,
+    ) -> Result<(), WriteError> {
         let r = EventRecord {
             tick,
             t: tick as f64 * self.period,

@@ -82,7 +82,11 @@ pub struct Outcome {
 }
 
 fn display_name(s: &Scenario) -> &str {
-    if s.name.is_empty() { s.controller.law.as_str() } else { &s.name }
+    if s.name.is_empty() {
+        s.controller.law.as_str()
+    } else {
+        &s.name
+    }
 }
 
 /// `<name>.mcap`, or `<name>-N.mcap` for the first N not taken: never overwrite by default.
@@ -107,7 +111,11 @@ pub fn binary(name: &str) -> anyhow::Result<PathBuf> {
     let exe = std::env::current_exe().context("locating the rig executable")?;
     let path = exe.with_file_name(name);
     if !path.exists() {
-        bail!("{} not found next to {}: build the whole workspace (`cargo build --release`)", name, exe.display());
+        bail!(
+            "{} not found next to {}: build the whole workspace (`cargo build --release`)",
+            name,
+            exe.display()
+        );
     }
     Ok(path)
 }
@@ -182,7 +190,10 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
     }
     let wall = started.elapsed();
     if let Some(f) = failed {
-        bail!("{f}; the recording {} may be incomplete", options.output.display());
+        bail!(
+            "{f}; the recording {} may be incomplete",
+            options.output.display()
+        );
     }
     Ok(Outcome { wall, interrupted })
 }
@@ -230,8 +241,10 @@ struct ConfigFile {
 
 impl ConfigFile {
     fn write(scenario: &Scenario, namespace: &Namespace) -> anyhow::Result<Self> {
-        let path = std::env::temp_dir().join(format!("hilrig-{}-{}.toml", namespace, std::process::id()));
-        std::fs::write(&path, scenario.to_toml()).with_context(|| format!("writing {}", path.display()))?;
+        let path =
+            std::env::temp_dir().join(format!("hilrig-{}-{}.toml", namespace, std::process::id()));
+        std::fs::write(&path, scenario.to_toml())
+            .with_context(|| format!("writing {}", path.display()))?;
         Ok(Self { path })
     }
 }

@@ -11,7 +11,10 @@ use std::sync::atomic::{AtomicU32, Ordering};
 /// Path of a workspace binary (`rig`, `rig-plant`, ...) built by the same `cargo test`.
 pub fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
-    let dir = exe.parent().and_then(Path::parent).expect("target profile folder");
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target profile folder");
     let path = dir.join(name);
     assert!(
         path.exists(),
@@ -24,17 +27,27 @@ pub fn bin(name: &str) -> PathBuf {
 /// A namespace no other test (or test process) uses.
 pub fn namespace(tag: &str) -> String {
     static NEXT: AtomicU32 = AtomicU32::new(0);
-    format!("t-{tag}-{}-{}", std::process::id(), NEXT.fetch_add(1, Ordering::Relaxed))
+    format!(
+        "t-{tag}-{}-{}",
+        std::process::id(),
+        NEXT.fetch_add(1, Ordering::Relaxed)
+    )
 }
 
 /// The workspace root, for configs and golden files.
 pub fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("workspace root").to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("workspace root")
+        .to_path_buf()
 }
 
 /// Runs `rig` with `args` and returns its output (not asserting success).
 pub fn rig(args: &[&str]) -> Output {
-    Command::new(bin("rig")).args(args).output().expect("rig runs")
+    Command::new(bin("rig"))
+        .args(args)
+        .output()
+        .expect("rig runs")
 }
 
 /// Runs `rig` and panics with its stderr unless it succeeds.
@@ -54,7 +67,17 @@ pub fn rig_ok(args: &[&str]) -> Output {
 pub fn run_lockstep(config: Option<&Path>, duration: f64, output: &Path) -> Output {
     let ns = namespace("run");
     let duration = duration.to_string();
-    let mut args = vec!["run", "--mode", "lockstep", "--duration", &duration, "--namespace", &ns, "--quiet", "--output"];
+    let mut args = vec![
+        "run",
+        "--mode",
+        "lockstep",
+        "--duration",
+        &duration,
+        "--namespace",
+        &ns,
+        "--quiet",
+        "--output",
+    ];
     let out = output.to_str().expect("utf-8 path");
     args.push(out);
     let cfg;

@@ -24,6 +24,7 @@ impl ControlLaw for Pd {
     }
 
     fn control(&mut self, input: &LawInput, _: &mut DiagnosticsV1) -> Vector2<f64> {
-        self.model.inverse_dynamics(&input.q, &input.qd, &input.qdd_desired)
+        self.model
+            .inverse_dynamics(&input.q, &input.qd, &input.qdd_desired)
     }
 }

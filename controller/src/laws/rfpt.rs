@@ -14,7 +14,13 @@ pub fn deformed_acceleration(r_prev: f64, response: f64, desired: f64, p: &RfptP
 
 /// `G'(r) = 1 + (r + K) A B sech²(A h) f'(r)`: the contraction factor of the map for a
 /// response slope `f'`.
-pub fn contraction_factor(r: f64, response: f64, desired: f64, slope: f64, p: &RfptParameters) -> f64 {
+pub fn contraction_factor(
+    r: f64,
+    response: f64,
+    desired: f64,
+    slope: f64,
+    p: &RfptParameters,
+) -> f64 {
     let th = libm::tanh(p.a * (response - desired));
     1.0 + (r + p.k) * p.a * p.b * (1.0 - th * th) * slope
 }
@@ -62,8 +68,13 @@ impl Iteration {
         let mut contraction = [0.0; 2];
         let mut flags = 0;
         for i in 0..2 {
-            contraction[i] =
-                contraction_factor(self.r_prev[i], response[i], input.qdd_desired[i], self.slope[i], p);
+            contraction[i] = contraction_factor(
+                self.r_prev[i],
+                response[i],
+                input.qdd_desired[i],
+                self.slope[i],
+                p,
+            );
             // Drifting towards the false fixed point -K means the basin was left.
             if (r[i] + p.k).abs() < (r[i] - input.qdd_desired[i]).abs() {
                 flags |= diagnostics_flags::BASIN_LEFT;
@@ -120,7 +131,12 @@ impl ControlLaw for Rfpt {
             input.qdd_desired
         } else {
             Vector2::from_fn(|i, _| {
-                deformed_acceleration(self.iteration.r_prev[i], input.qdd_realised[i], input.qdd_desired[i], &p)
+                deformed_acceleration(
+                    self.iteration.r_prev[i],
+                    input.qdd_realised[i],
+                    input.qdd_desired[i],
+                    &p,
+                )
             })
         };
         self.iteration.finish(r, input, &p, startup, diagnostics);
@@ -197,9 +213,17 @@ mod tests {
         let (slope, offset, desired) = (0.1, 3.0, 7.5);
         let r_star = (desired - offset) / slope;
         let g = deformed_acceleration(r_star, response(r_star, slope, offset), desired, &p);
-        assert!((g - r_star).abs() < 1e-9 * r_star.abs(), "G(r*) = {g}, r* = {r_star}");
+        assert!(
+            (g - r_star).abs() < 1e-9 * r_star.abs(),
+            "G(r*) = {g}, r* = {r_star}"
+        );
         let false_point = -p.k;
-        let g = deformed_acceleration(false_point, response(false_point, slope, offset), desired, &p);
+        let g = deformed_acceleration(
+            false_point,
+            response(false_point, slope, offset),
+            desired,
+            &p,
+        );
         assert_eq!(g, false_point, "G(-K) = -K exactly");
     }
 
@@ -209,7 +233,10 @@ mod tests {
         let (slope, offset, desired) = (0.1, 3.0, 7.5);
         let r_star = (desired - offset) / slope;
         let g_prime = contraction_factor(r_star, desired, desired, slope, &p);
-        assert!((g_prime - 0.84).abs() < 0.01, "G'(r*) = {g_prime}, control.md gives 0.84");
+        assert!(
+            (g_prime - 0.84).abs() < 0.01,
+            "G'(r*) = {g_prime}, control.md gives 0.84"
+        );
         // Numerically too: the map shrinks a small deviation from r*.
         let dr = 1.0;
         let r = r_star + dr;
@@ -222,7 +249,12 @@ mod tests {
         }
         assert!((r - r_star).abs() < 1e-6 * r_star.abs(), "{r} vs {r_star}");
         // The robustness set of Fig. 10: ≈ 0.92.
-        let robust = RfptParameters { a: 2e-3, b: 0.4, k: -1000.0, ..p };
+        let robust = RfptParameters {
+            a: 2e-3,
+            b: 0.4,
+            k: -1000.0,
+            ..p
+        };
         let g_prime = contraction_factor(r_star, desired, desired, slope, &robust);
         assert!((g_prime - 0.92).abs() < 0.01, "{g_prime}");
     }
@@ -266,12 +298,23 @@ mod tests {
     #[test]
     fn leaving_the_basin_is_flagged() {
         let model = WheelModel::new(bus::scenario::ModelParameters::ROUGH);
-        let mut law = Rfpt::new(model, RfptParameters { startup_cycles: 0, ..paper() });
+        let mut law = Rfpt::new(
+            model,
+            RfptParameters {
+                startup_cycles: 0,
+                ..paper()
+            },
+        );
         let mut d = DiagnosticsV1::ZERO;
         // A response stuck far below the desired one makes -K = 2000 attractive: r drifts to it.
         for k in 0..400 {
             law.control(&input(k, [0.0, 0.0], [-5000.0, 0.0]), &mut d);
         }
-        assert_ne!(d.flags & diagnostics_flags::BASIN_LEFT, 0, "r = {:?}", d.qdd_deformed);
+        assert_ne!(
+            d.flags & diagnostics_flags::BASIN_LEFT,
+            0,
+            "r = {:?}",
+            d.qdd_deformed
+        );
     }
 }

@@ -33,7 +33,9 @@ impl ControlLaw for SlidingMode {
     fn control(&mut self, input: &LawInput, diagnostics: &mut DiagnosticsV1) -> Vector2<f64> {
         let SlidingModeParameters { width, gain } = self.parameters;
         let s = sliding_surface(input);
-        let a = input.qdd_nominal - input.lambda * input.error_rate - s.map(|x| gain * libm::tanh(x / width));
+        let a = input.qdd_nominal
+            - input.lambda * input.error_rate
+            - s.map(|x| gain * libm::tanh(x / width));
         diagnostics.sliding_surface = s.into();
         self.model.inverse_dynamics(&input.q, &input.qd, &a)
     }

@@ -21,7 +21,12 @@ pub fn parameter_vector(p: &ModelParameters) -> Parameters {
 
 /// The regressor `Y(q, q', v, v')` with `Y p = H v' + C v + g` (eq. 16, with the sign of
 /// `q2 q1' v1` in `Y[2,2]` corrected as in control.md).
-pub fn regressor(q: &Vector2<f64>, qd: &Vector2<f64>, v: &Vector2<f64>, vd: &Vector2<f64>) -> Matrix2x5<f64> {
+pub fn regressor(
+    q: &Vector2<f64>,
+    qd: &Vector2<f64>,
+    v: &Vector2<f64>,
+    vd: &Vector2<f64>,
+) -> Matrix2x5<f64> {
     let (q1, q2) = (q[0], q[1]);
     Matrix2x5::new(
         vd[0],
@@ -52,7 +57,12 @@ pub struct SlotineLi {
 }
 
 impl SlotineLi {
-    pub fn new(rough: &ModelParameters, exact: WheelModel, parameters: SlotineLiParameters, period: f64) -> Self {
+    pub fn new(
+        rough: &ModelParameters,
+        exact: WheelModel,
+        parameters: SlotineLiParameters,
+        period: f64,
+    ) -> Self {
         Self {
             parameter_estimate: parameter_vector(rough),
             exact_parameters: parameter_vector(&exact.parameters),
@@ -84,7 +94,8 @@ impl ControlLaw for SlotineLi {
         let h = self.exact.inertia_matrix(&input.q);
         diagnostics.sliding_surface = s.into();
         diagnostics.parameter_estimate = self.parameter_estimate.into();
-        diagnostics.lyapunov = 0.5 * (s.transpose() * h * s)[0] + 0.5 * gamma * mismatch.norm_squared();
+        diagnostics.lyapunov =
+            0.5 * (s.transpose() * h * s)[0] + 0.5 * gamma * mismatch.norm_squared();
 
         self.parameter_estimate -= self.period / gamma * (y.transpose() * s);
         force

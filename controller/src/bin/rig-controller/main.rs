@@ -56,23 +56,31 @@ fn run() -> anyhow::Result<()> {
     let states = node.topic::<PlantStateV1>(Topic::PlantState)?;
     let commands = node.topic::<CommandV1>(Topic::Command)?;
     let diagnostics = node.topic::<DiagnosticsV1>(Topic::Diagnostics)?;
-    let subscriber = states.subscriber(64)?;
+    // A full buffer: a controller descheduled for a while catches up instead of losing states.
+    let subscriber = states.subscriber(bus::ports::MAX_BUFFER)?;
     let command_publisher = commands.publisher(stop.clone())?;
     let diagnostics_publisher = diagnostics.publisher(stop.clone())?;
-    ports::wait_for_peers(
+    let ready = ports::wait_for_peers(
         "rig-controller",
         "rig-plant and rig-recorder",
         &namespace,
         &stop,
         args.peer_timeout.map(Duration::from_secs_f64),
         || commands.subscribers() >= 2 && diagnostics.subscribers() >= 1,
-    )?;
+    );
+    if let Err(bus::ports::BusError::Interrupted { .. }) = ready {
+        eprintln!("rig-controller: interrupted before the run started");
+        return Ok(());
+    }
+    ready?;
 
     let mut controller = Controller::new(&scenario);
     let mut backoff = match scenario.mode {
         Mode::Lockstep => Backoff::lockstep(),
         Mode::Realtime => Backoff::realtime(),
     };
+    let period_ns = (scenario.period * 1e9) as u64;
+    let spin_ns = (scenario.realtime.spin * 1e9) as u64;
     let mut expected = 0u64;
     let mut idle_since = Instant::now();
     let mut polls = 0u64;
@@ -80,31 +88,53 @@ fn run() -> anyhow::Result<()> {
         if let Some(state) = ports::take(&subscriber)? {
             let received = wall_ns();
             if state.tick != expected && scenario.mode == Mode::Lockstep {
-                bail!("expected state {expected}, received state {}: samples were lost", state.tick);
+                bail!(
+                    "expected state {expected}, received state {}: samples were lost",
+                    state.tick
+                );
             }
             let (mut command, diag) = controller.step(&state);
             command.state_received_ns = received;
             command.published_ns = wall_ns();
-            ports::publish(&command_publisher, command).with_context(|| format!("publishing command {}", state.tick))?;
-            ports::publish(&diagnostics_publisher, diag).with_context(|| format!("publishing diagnostics {}", state.tick))?;
+            ports::publish(&command_publisher, command)
+                .with_context(|| format!("publishing command {}", state.tick))?;
+            ports::publish(&diagnostics_publisher, diag)
+                .with_context(|| format!("publishing diagnostics {}", state.tick))?;
             if state.is_final() {
                 return Ok(());
             }
             expected = state.tick + 1;
             backoff.reset();
             idle_since = Instant::now();
+            if scenario.mode == Mode::Realtime {
+                // Time-triggered: the next state is due one period after this one was
+                // scheduled. Sleep until shortly before, then poll.
+                let due = state.scheduled_ns + period_ns;
+                sleep_until_wall(due.saturating_sub(spin_ns));
+            }
             continue;
         }
         polls += 1;
-        if polls % 256 == 0 && idle_since.elapsed() > LINGER {
+        if polls.is_multiple_of(256) && idle_since.elapsed() > LINGER {
             if stop.load(Ordering::Relaxed) {
                 eprintln!("rig-controller: interrupted after tick {expected}");
                 return Ok(());
             }
             if states.publishers() == 0 && expected > 0 {
-                bail!("rig-plant went away after tick {} without a final state", expected - 1);
+                bail!(
+                    "rig-plant went away after tick {} without a final state",
+                    expected - 1
+                );
             }
         }
         backoff.snooze();
+    }
+}
+
+/// Sleeps until the wall clock reads `at_ns` (no-op if that has passed).
+fn sleep_until_wall(at_ns: u64) {
+    let now = wall_ns();
+    if at_ns > now {
+        std::thread::sleep(Duration::from_nanos(at_ns - now));
     }
 }

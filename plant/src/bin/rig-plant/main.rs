@@ -65,23 +65,35 @@ fn run() -> anyhow::Result<()> {
         subscriber: commands.subscriber(64)?,
         commands,
     };
-    ports::wait_for_peers(
+    let ready = ports::wait_for_peers(
         "rig-plant",
         "rig-controller and rig-recorder",
         &namespace,
         &stop,
         args.peer_timeout.map(Duration::from_secs_f64),
         || states.subscribers() >= 2 && ports.commands.publishers() >= 1,
-    )?;
+    );
+    if let Err(bus::ports::BusError::Interrupted { .. }) = ready {
+        eprintln!("rig-plant: interrupted before the run started");
+        return Ok(());
+    }
+    ready?;
     let last = run_loop(&scenario, &ports, &stop)?;
     if last.status & status::FAULT != 0 {
-        bail!("the plant's state became non-finite at tick {}: the run was ended", last.tick);
+        bail!(
+            "the plant's state became non-finite at tick {}: the run was ended",
+            last.tick
+        );
     }
     Ok(())
 }
 
 /// Runs ticks 0..=N and returns the last state published.
-fn run_loop(scenario: &Scenario, ports: &Ports, stop: &Arc<AtomicBool>) -> anyhow::Result<PlantStateV1> {
+fn run_loop(
+    scenario: &Scenario,
+    ports: &Ports,
+    stop: &Arc<AtomicBool>,
+) -> anyhow::Result<PlantStateV1> {
     let mut plant = Plant::new(scenario);
     let last_tick = scenario.ticks();
     let period = Duration::from_secs_f64(scenario.period);
@@ -122,7 +134,9 @@ fn run_loop(scenario: &Scenario, ports: &Ports, stop: &Arc<AtomicBool>) -> anyho
         }
         let command = match scenario.mode {
             Mode::Lockstep => Some(wait_for_command(ports, k, stop)?),
-            Mode::Realtime => command_by_deadline(ports, k, schedule.deadline(k) + command_window, &mut late)?,
+            Mode::Realtime => {
+                command_by_deadline(ports, k, schedule.deadline(k) + command_window, &mut late)?
+            }
         };
         let mut flags = 0;
         if let Some(c) = command {
@@ -156,17 +170,25 @@ fn wait_for_command(ports: &Ports, k: u64, stop: &AtomicBool) -> anyhow::Result<
                 return Ok(c);
             }
             if c.tick > k {
-                bail!("received command {} while waiting for command {k}: is a second controller running?", c.tick);
+                bail!(
+                    "received command {} while waiting for command {k}: is a second controller running?",
+                    c.tick
+                );
             }
         }
         polls += 1;
-        if polls % 256 == 0 {
+        if polls.is_multiple_of(256) {
             if ports.commands.publishers() == 0 {
                 bail!("rig-controller went away before answering state {k}");
             }
             let waited = started.elapsed();
-            if waited > STALL_LIMIT || (stop.load(Ordering::Relaxed) && waited > Duration::from_secs(2)) {
-                bail!("no command for tick {k} after {:.1} s: is rig-controller running?", waited.as_secs_f64());
+            if waited > STALL_LIMIT
+                || (stop.load(Ordering::Relaxed) && waited > Duration::from_secs(2))
+            {
+                bail!(
+                    "no command for tick {k} after {:.1} s: is rig-controller running?",
+                    waited.as_secs_f64()
+                );
             }
         }
         backoff.snooze();

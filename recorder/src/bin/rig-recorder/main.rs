@@ -97,8 +97,14 @@ impl Recorder {
         if tick > expected {
             self.gaps += 1;
             let name = Topic::ALL[topic].channel();
-            self.writer
-                .write_event(tick, "gap", format!("{name}: ticks {expected}..{} were lost before recording", tick - 1))?;
+            self.writer.write_event(
+                tick,
+                "gap",
+                format!(
+                    "{name}: ticks {expected}..{} were lost before recording",
+                    tick - 1
+                ),
+            )?;
         }
         self.expected[topic] = self.expected[topic].max(tick + 1);
         Ok(())
@@ -118,25 +124,35 @@ impl Recorder {
     fn state(&mut self, s: PlantStateV1) -> Result<(), WriteError> {
         self.check_gap(0, s.tick)?;
         if s.tick == 0 {
-            self.writer.write_event(0, "start", "first state received")?;
+            self.writer
+                .write_event(0, "start", "first state received")?;
         }
         if let Some(prev) = self.last_state {
             if s.missed_commands > prev.missed_commands {
                 let detail = format!(
                     "command {} missed its deadline; the plant held command {}",
                     s.tick - 1,
-                    if s.applied_command == bus::wire::NO_COMMAND { "none".to_string() } else { s.applied_command.to_string() }
+                    if s.applied_command == bus::wire::NO_COMMAND {
+                        "none".to_string()
+                    } else {
+                        s.applied_command.to_string()
+                    }
                 );
                 self.writer.write_event(s.tick, "deadline-miss", detail)?;
             }
             if s.late_commands > prev.late_commands {
                 let n = s.late_commands - prev.late_commands;
-                self.writer.write_event(s.tick, "late-command", format!("{n} command(s) arrived after their deadline and were discarded"))?;
+                self.writer.write_event(
+                    s.tick,
+                    "late-command",
+                    format!("{n} command(s) arrived after their deadline and were discarded"),
+                )?;
             }
         }
         if s.status & status::FAULT != 0 {
             self.faults += 1;
-            self.writer.write_event(s.tick, "fault", "the plant's state became non-finite")?;
+            self.writer
+                .write_event(s.tick, "fault", "the plant's state became non-finite")?;
         }
         let r = self.writer.write_state(&s);
         self.guard(s.tick, r)?;
@@ -188,7 +204,8 @@ impl Recorder {
     }
 
     fn complete(&self) -> bool {
-        self.final_tick.is_some_and(|f| self.answered.iter().all(|a| a.is_some_and(|t| t >= f)))
+        self.final_tick
+            .is_some_and(|f| self.answered.iter().all(|a| a.is_some_and(|t| t >= f)))
     }
 }
 
@@ -255,7 +272,7 @@ fn run() -> anyhow::Result<()> {
             continue;
         }
         polls += 1;
-        if polls % 64 == 0 && idle_since.elapsed() > LINGER {
+        if polls.is_multiple_of(64) && idle_since.elapsed() > LINGER {
             if stop.load(Ordering::Relaxed) {
                 break "interrupted";
             }
