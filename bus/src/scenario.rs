@@ -448,6 +448,14 @@ pub struct RealtimeConfig {
     /// How long before each deadline the loops stop sleeping and spin [s].
     #[serde(default = "default_spin")]
     pub spin: f64,
+    /// `SCHED_FIFO` priority (1-99) of the plant and controller loops; 0 keeps normal
+    /// scheduling. Without the permission to raise it, the processes warn and go on.
+    #[serde(default = "default_priority")]
+    pub priority: u8,
+}
+
+fn default_priority() -> u8 {
+    50
 }
 
 fn default_deadline() -> f64 {
@@ -462,6 +470,7 @@ impl Default for RealtimeConfig {
         Self {
             command_deadline: default_deadline(),
             spin: default_spin(),
+            priority: default_priority(),
         }
     }
 }

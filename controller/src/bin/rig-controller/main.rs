@@ -74,6 +74,14 @@ fn run() -> anyhow::Result<()> {
     }
     ready?;
 
+    if scenario.mode == Mode::Realtime && scenario.realtime.priority > 0 {
+        if let Err(e) = bus::clock::use_realtime_scheduling(scenario.realtime.priority) {
+            eprintln!(
+                "rig-controller: cannot use SCHED_FIFO priority {} ({e}); normal scheduling, expect more deadline misses",
+                scenario.realtime.priority
+            );
+        }
+    }
     let mut controller = Controller::new(&scenario);
     let mut backoff = match scenario.mode {
         Mode::Lockstep => Backoff::lockstep(),

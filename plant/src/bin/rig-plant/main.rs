@@ -78,6 +78,14 @@ fn run() -> anyhow::Result<()> {
         return Ok(());
     }
     ready?;
+    if scenario.mode == Mode::Realtime && scenario.realtime.priority > 0 {
+        if let Err(e) = bus::clock::use_realtime_scheduling(scenario.realtime.priority) {
+            eprintln!(
+                "rig-plant: cannot use SCHED_FIFO priority {} ({e}); normal scheduling, expect more deadline misses",
+                scenario.realtime.priority
+            );
+        }
+    }
     let last = run_loop(&scenario, &ports, &stop)?;
     if last.status & status::FAULT != 0 {
         bail!(
