@@ -10,6 +10,7 @@
 
 pub mod clock;
 pub mod ports;
+pub mod process;
 pub mod scenario;
 pub mod topics;
 pub mod wire;
@@ -26,7 +27,11 @@ pub const RIG_VERSION: &str = env!("CARGO_PKG_VERSION");
 pub fn exit_code(e: &(dyn std::error::Error + 'static)) -> std::process::ExitCode {
     let mut source: Option<&(dyn std::error::Error + 'static)> = Some(e);
     while let Some(err) = source {
-        if err.is::<ConfigError>() || err.is::<topics::NamespaceError>() {
+        let start_input = matches!(
+            err.downcast_ref::<process::StartError>(),
+            Some(process::StartError::Config(_) | process::StartError::Namespace(_))
+        );
+        if start_input || err.is::<ConfigError>() || err.is::<topics::NamespaceError>() {
             return std::process::ExitCode::from(2);
         }
         source = err.source();

@@ -2,45 +2,31 @@
 //! the law's diagnostics, in tick order. All timing is the plant's: this loop only waits for
 //! the next state and answers it as fast as it can.
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use bus::clock::{Backoff, wall_ns};
-use bus::ports::{self, RigNode};
+use bus::ports;
+use bus::process::{self, ProcessArgs};
 use bus::scenario::Mode;
 use bus::topics::Topic;
 use bus::wire::{CommandV1, DiagnosticsV1, PlantStateV1};
-use bus::{Namespace, Scenario};
 use clap::Parser;
 use controller::Controller;
 
 /// The controller of the rig: runs one of the paper's control laws on the plant's states.
+/// `[controller]` of the scenario picks the law and its parameters.
 #[derive(Debug, Parser)]
 #[command(version, about, long_about = None)]
 struct Args {
-    /// Scenario file (TOML), the same for all three processes; `[controller]` picks the law.
-    #[arg(long)]
-    config: PathBuf,
-    /// Namespace of the rig's topics.
-    #[arg(long, default_value = "default")]
-    namespace: String,
-    /// Give up if the plant and recorder have not connected after this many seconds
-    /// (default: wait until interrupted).
-    #[arg(long)]
-    peer_timeout: Option<f64>,
+    #[command(flatten)]
+    process: ProcessArgs,
 }
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("rig-controller: {e:#}");
-            bus::exit_code(e.as_ref())
-        }
-    }
+    process::exit("rig-controller", run().map_err(Into::into))
 }
 
 /// How long the controller waits for a state after Ctrl-C, or after the plant went away,
@@ -48,41 +34,23 @@ fn main() -> ExitCode {
 const LINGER: Duration = Duration::from_secs(1);
 
 fn run() -> anyhow::Result<()> {
-    let args = Args::parse();
-    let scenario = Scenario::load(&args.config)?;
-    let namespace = Namespace::new(&args.namespace)?;
-    let stop = ports::stop_flag_on_signals();
-    let node = RigNode::new(&namespace, "rig-controller", scenario.mode)?;
-    let states = node.topic::<PlantStateV1>(Topic::PlantState)?;
-    let commands = node.topic::<CommandV1>(Topic::Command)?;
-    let diagnostics = node.topic::<DiagnosticsV1>(Topic::Diagnostics)?;
+    let p = Args::parse().process.start("rig-controller")?;
+    let (scenario, stop) = (&p.scenario, &p.stop);
+    let states = p.node.topic::<PlantStateV1>(Topic::PlantState)?;
+    let commands = p.node.topic::<CommandV1>(Topic::Command)?;
+    let diagnostics = p.node.topic::<DiagnosticsV1>(Topic::Diagnostics)?;
     // A full buffer: a controller descheduled for a while catches up instead of losing states.
     let subscriber = states.subscriber(bus::ports::MAX_BUFFER)?;
     let command_publisher = commands.publisher(stop.clone())?;
     let diagnostics_publisher = diagnostics.publisher(stop.clone())?;
-    let ready = ports::wait_for_peers(
-        "rig-controller",
-        "rig-plant and rig-recorder",
-        &namespace,
-        &stop,
-        args.peer_timeout.map(Duration::from_secs_f64),
-        || commands.subscribers() >= 2 && diagnostics.subscribers() >= 1,
-    );
-    if let Err(bus::ports::BusError::Interrupted { .. }) = ready {
-        eprintln!("rig-controller: interrupted before the run started");
+    if !p.wait_for_peers("rig-plant and rig-recorder", || {
+        commands.subscribers() >= 2 && diagnostics.subscribers() >= 1
+    })? {
         return Ok(());
     }
-    ready?;
+    p.use_realtime_scheduling();
 
-    if scenario.mode == Mode::Realtime && scenario.realtime.priority > 0 {
-        if let Err(e) = bus::clock::use_realtime_scheduling(scenario.realtime.priority) {
-            eprintln!(
-                "rig-controller: cannot use SCHED_FIFO priority {} ({e}); normal scheduling, expect more deadline misses",
-                scenario.realtime.priority
-            );
-        }
-    }
-    let mut controller = Controller::new(&scenario);
+    let mut controller = Controller::new(scenario);
     let mut backoff = match scenario.mode {
         Mode::Lockstep => Backoff::lockstep(),
         Mode::Realtime => Backoff::realtime(),

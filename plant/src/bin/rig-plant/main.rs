@@ -4,19 +4,19 @@
 //! deadlines (sleep, then spin), waits for command k until its deadline, else holds the last
 //! command and counts a miss. Physics never waits for the controller in realtime.
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use bus::Scenario;
 use bus::clock::{Backoff, TickSchedule, wall_ns};
-use bus::ports::{self, RigNode, RigPublisher, RigSubscriber, RigTopic, STALL_LIMIT};
+use bus::ports::{self, RigPublisher, RigSubscriber, RigTopic, STALL_LIMIT};
+use bus::process::{self, ProcessArgs};
 use bus::scenario::Mode;
 use bus::topics::Topic;
 use bus::wire::{CommandV1, NO_COMMAND, PlantStateV1, status};
-use bus::{Namespace, Scenario};
 use clap::Parser;
 use plant::Plant;
 
@@ -24,26 +24,12 @@ use plant::Plant;
 #[derive(Debug, Parser)]
 #[command(version, about, long_about = None)]
 struct Args {
-    /// Scenario file (TOML), the same for all three processes.
-    #[arg(long)]
-    config: PathBuf,
-    /// Namespace of the rig's topics.
-    #[arg(long, default_value = "default")]
-    namespace: String,
-    /// Give up if the controller and recorder have not connected after this many seconds
-    /// (default: wait until interrupted).
-    #[arg(long)]
-    peer_timeout: Option<f64>,
+    #[command(flatten)]
+    process: ProcessArgs,
 }
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("rig-plant: {e:#}");
-            bus::exit_code(e.as_ref())
-        }
-    }
+    process::exit("rig-plant", run().map_err(Into::into))
 }
 
 struct Ports {
@@ -53,40 +39,21 @@ struct Ports {
 }
 
 fn run() -> anyhow::Result<()> {
-    let args = Args::parse();
-    let scenario = Scenario::load(&args.config)?;
-    let namespace = Namespace::new(&args.namespace)?;
-    let stop = ports::stop_flag_on_signals();
-    let node = RigNode::new(&namespace, "rig-plant", scenario.mode)?;
-    let states = node.topic::<PlantStateV1>(Topic::PlantState)?;
-    let commands = node.topic::<CommandV1>(Topic::Command)?;
+    let p = Args::parse().process.start("rig-plant")?;
+    let states = p.node.topic::<PlantStateV1>(Topic::PlantState)?;
+    let commands = p.node.topic::<CommandV1>(Topic::Command)?;
     let ports = Ports {
-        publisher: states.publisher(stop.clone())?,
+        publisher: states.publisher(p.stop.clone())?,
         subscriber: commands.subscriber(64)?,
         commands,
     };
-    let ready = ports::wait_for_peers(
-        "rig-plant",
-        "rig-controller and rig-recorder",
-        &namespace,
-        &stop,
-        args.peer_timeout.map(Duration::from_secs_f64),
-        || states.subscribers() >= 2 && ports.commands.publishers() >= 1,
-    );
-    if let Err(bus::ports::BusError::Interrupted { .. }) = ready {
-        eprintln!("rig-plant: interrupted before the run started");
+    if !p.wait_for_peers("rig-controller and rig-recorder", || {
+        states.subscribers() >= 2 && ports.commands.publishers() >= 1
+    })? {
         return Ok(());
     }
-    ready?;
-    if scenario.mode == Mode::Realtime && scenario.realtime.priority > 0 {
-        if let Err(e) = bus::clock::use_realtime_scheduling(scenario.realtime.priority) {
-            eprintln!(
-                "rig-plant: cannot use SCHED_FIFO priority {} ({e}); normal scheduling, expect more deadline misses",
-                scenario.realtime.priority
-            );
-        }
-    }
-    let last = run_loop(&scenario, &ports, &stop)?;
+    p.use_realtime_scheduling();
+    let last = run_loop(&p.scenario, &ports, &p.stop)?;
     if last.status & status::FAULT != 0 {
         bail!(
             "the plant's state became non-finite at tick {}: the run was ended",

@@ -13,36 +13,27 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use bus::clock::Backoff;
-use bus::ports::{self, MAX_BUFFER, RigNode};
+use bus::ports::{self, MAX_BUFFER};
+use bus::process::{self, ProcessArgs};
 use bus::topics::Topic;
 use bus::wire::{CommandV1, DiagnosticsV1, PlantStateV1, status};
-use bus::{Namespace, Scenario};
 use clap::Parser;
 use recorder::{RecordingWriter, TimingRecord, WriteError};
 
-/// The recorder of the rig: writes every state, command and diagnostics sample to MCAP.
+/// The recorder of the rig: writes every state, command and diagnostics sample to MCAP,
+/// with the scenario embedded.
 #[derive(Debug, Parser)]
 #[command(version, about, long_about = None)]
 struct Args {
-    /// Scenario file (TOML), the same for all three processes; it is embedded in the recording.
-    #[arg(long)]
-    config: PathBuf,
-    /// Namespace of the rig's topics.
-    #[arg(long, default_value = "default")]
-    namespace: String,
+    #[command(flatten)]
+    process: ProcessArgs,
     /// Recording to write (replaced if it exists).
     #[arg(long, short)]
     output: PathBuf,
 }
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("rig-recorder: {e:#}");
-            bus::exit_code(e.as_ref())
-        }
-    }
+    process::exit("rig-recorder", run().map_err(Into::into))
 }
 
 /// After Ctrl-C, or once the peers are gone, the recorder drains for this long, then finishes.
@@ -211,20 +202,18 @@ impl Recorder {
 
 fn run() -> anyhow::Result<()> {
     let args = Args::parse();
-    let scenario = Scenario::load(&args.config)?;
-    let namespace = Namespace::new(&args.namespace)?;
-    let stop = ports::stop_flag_on_signals();
-    let node = RigNode::new(&namespace, "rig-recorder", scenario.mode)?;
-    let states = node.topic::<PlantStateV1>(Topic::PlantState)?;
-    let commands = node.topic::<CommandV1>(Topic::Command)?;
-    let diagnostics = node.topic::<DiagnosticsV1>(Topic::Diagnostics)?;
+    let p = args.process.start("rig-recorder")?;
+    let (scenario, namespace, stop) = (&p.scenario, &p.namespace, &p.stop);
+    let states = p.node.topic::<PlantStateV1>(Topic::PlantState)?;
+    let commands = p.node.topic::<CommandV1>(Topic::Command)?;
+    let diagnostics = p.node.topic::<DiagnosticsV1>(Topic::Diagnostics)?;
     // The state subscriber comes last: the plant starts once it sees it, and by then the
     // command and diagnostics subscribers exist too.
     let diagnostics_sub = diagnostics.subscriber(MAX_BUFFER)?;
     let commands_sub = commands.subscriber(MAX_BUFFER)?;
     let states_sub = states.subscriber(MAX_BUFFER)?;
     let extra = BTreeMap::from([("namespace".to_string(), namespace.to_string())]);
-    let writer = RecordingWriter::create(&args.output, &scenario, &extra)?;
+    let writer = RecordingWriter::create(&args.output, scenario, &extra)?;
     let mut rec = Recorder {
         writer,
         ring: vec![None; RING],
@@ -277,6 +266,9 @@ fn run() -> anyhow::Result<()> {
                 break "interrupted";
             }
             let seen_any = rec.last_state.is_some();
+            if !seen_any && p.peer_timeout.is_some_and(|t| idle_since.elapsed() > t) {
+                break NO_PEERS;
+            }
             if seen_any && states.publishers() == 0 && commands.publishers() == 0 {
                 break "peers went away before the final tick";
             }
@@ -305,8 +297,13 @@ fn run() -> anyhow::Result<()> {
         rec.faults,
         args.output.display()
     );
+    if reason == NO_PEERS {
+        anyhow::bail!("{reason} on namespace `{namespace}`");
+    }
     Ok(())
 }
+
+const NO_PEERS: &str = "no state arrived from rig-plant within the peer timeout";
 
 /// Answers whose state never arrives (lost in realtime) are written after a short wait.
 fn got_stuck(idle_since: Instant) -> bool {
