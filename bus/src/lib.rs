@@ -22,19 +22,19 @@ pub use wire::{CommandV1, DiagnosticsV1, PlantStateV1};
 /// Version of the rig, recorded in every recording's metadata.
 pub const RIG_VERSION: &str = env!("CARGO_PKG_VERSION");
 
-/// Exit code of a process binary for an error: 2 for bad input (a scenario or argument that
+/// Exit code for an error that ends a binary: 2 for bad input (a scenario or argument that
 /// does not validate), 1 for everything else.
-pub fn exit_code(e: &(dyn std::error::Error + 'static)) -> std::process::ExitCode {
-    let mut source: Option<&(dyn std::error::Error + 'static)> = Some(e);
-    while let Some(err) = source {
-        let start_input = matches!(
+pub fn exit_code(e: &anyhow::Error) -> std::process::ExitCode {
+    let bad_input = e.chain().any(|err| {
+        matches!(
             err.downcast_ref::<process::StartError>(),
             Some(process::StartError::Config(_) | process::StartError::Namespace(_))
-        );
-        if start_input || err.is::<ConfigError>() || err.is::<topics::NamespaceError>() {
-            return std::process::ExitCode::from(2);
-        }
-        source = err.source();
+        ) || err.is::<ConfigError>()
+            || err.is::<topics::NamespaceError>()
+    });
+    if bad_input {
+        std::process::ExitCode::from(2)
+    } else {
+        std::process::ExitCode::FAILURE
     }
-    std::process::ExitCode::FAILURE
 }

@@ -104,22 +104,14 @@ impl Process {
     }
 }
 
-/// Ends a process: prints the error chain on one line and picks the exit code (2 for bad
-/// input, 1 otherwise).
-pub fn exit(
-    name: &str,
-    result: Result<(), Box<dyn std::error::Error + Send + Sync + 'static>>,
-) -> ExitCode {
-    let Err(e) = result else {
-        return ExitCode::SUCCESS;
-    };
-    let mut line = e.to_string();
-    let mut source = e.source();
-    while let Some(s) = source {
-        line.push_str(": ");
-        line.push_str(&s.to_string());
-        source = s.source();
+/// Ends a process: prints the error and its causes on one line and picks the exit code
+/// (2 for bad input, 1 otherwise).
+pub fn exit(name: &str, result: anyhow::Result<()>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{name}: {e:#}");
+            crate::exit_code(&e)
+        }
     }
-    eprintln!("{name}: {line}");
-    crate::exit_code(e.as_ref())
 }

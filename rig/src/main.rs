@@ -19,7 +19,7 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             eprintln!("rig: {e:#}");
-            bus::exit_code(e.as_ref())
+            bus::exit_code(&e)
         }
     }
 }

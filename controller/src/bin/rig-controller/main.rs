@@ -26,7 +26,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    process::exit("rig-controller", run().map_err(Into::into))
+    process::exit("rig-controller", run())
 }
 
 /// How long the controller waits for a state after Ctrl-C, or after the plant went away,

@@ -29,7 +29,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    process::exit("rig-plant", run().map_err(Into::into))
+    process::exit("rig-plant", run())
 }
 
 struct Ports {

@@ -33,7 +33,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    process::exit("rig-recorder", run().map_err(Into::into))
+    process::exit("rig-recorder", run())
 }
 
 /// After Ctrl-C, or once the peers are gone, the recorder drains for this long, then finishes.
