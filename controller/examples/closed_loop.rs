@@ -1,4 +1,6 @@
-//! Runs every law in-process on the default scenario and prints RMS tracking errors.
+//! Runs every law in-process on the default scenario, with and without disturbance, and
+//! prints the RMS tracking errors over the whole run and after the first 2 s: a quick look at
+//! a law change without the bus (`cargo run --release --example closed_loop`).
 use bus::scenario::{Disturbance, LawName, Scenario};
 use controller::Controller;
 use plant::Plant;

@@ -6,6 +6,7 @@
 //! on Ctrl-C.
 
 use std::collections::{BTreeMap, VecDeque};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
@@ -229,6 +230,10 @@ fn run() -> anyhow::Result<()> {
     let mut backoff = Backoff::with_max_sleep(Duration::from_micros(500));
     let mut idle_since = Instant::now();
     let mut polls = 0u64;
+    // Status on a terminal only: logs and tests get just the final line.
+    let mut progress = std::io::stderr().is_terminal().then(|| Progress {
+        next: Instant::now() + PROGRESS_EVERY,
+    });
     let reason = loop {
         let mut got = false;
         while let Some(s) = ports::take(&states_sub)? {
@@ -258,6 +263,9 @@ fn run() -> anyhow::Result<()> {
         if got {
             backoff.reset();
             idle_since = Instant::now();
+            if let Some(p) = progress.as_mut() {
+                p.tick(&rec, scenario.ticks());
+            }
             continue;
         }
         polls += 1;
@@ -301,6 +309,31 @@ fn run() -> anyhow::Result<()> {
         anyhow::bail!("{reason} on namespace `{namespace}`");
     }
     Ok(())
+}
+
+const PROGRESS_EVERY: Duration = Duration::from_secs(2);
+
+/// A status line every few seconds of a long run.
+struct Progress {
+    next: Instant,
+}
+
+impl Progress {
+    fn tick(&mut self, rec: &Recorder, ticks: u64) {
+        if Instant::now() < self.next {
+            return;
+        }
+        self.next += PROGRESS_EVERY;
+        if let Some(s) = rec.last_state {
+            eprintln!(
+                "rig-recorder: tick {}/{ticks} (t = {:.1} s), deadline misses {}, gaps {}",
+                s.tick,
+                s.tick as f64 * rec.period_s,
+                s.missed_commands,
+                rec.gaps
+            );
+        }
+    }
 }
 
 const NO_PEERS: &str = "no state arrived from rig-plant within the peer timeout";
