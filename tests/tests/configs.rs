@@ -1,0 +1,165 @@
+//! Every scenario in `configs/` parses, is named after its file, and every key of the schema
+//! is documented in `configs/README.md`.
+
+use std::path::{Path, PathBuf};
+
+use bus::Scenario;
+use bus::scenario::{Disturbance, Integrator, LawName, Mode};
+use rig_tests::workspace;
+
+fn scenario_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            scenario_files(&path, out);
+        } else if path.extension().is_some_and(|e| e == "toml") {
+            out.push(path);
+        }
+    }
+}
+
+fn all_scenarios() -> Vec<(String, Scenario)> {
+    let mut files = Vec::new();
+    scenario_files(&workspace().join("configs"), &mut files);
+    files.sort();
+    files
+        .iter()
+        .map(|path| {
+            let scenario = Scenario::load(path).unwrap_or_else(|e| panic!("{e}"));
+            let stem = path.file_stem().unwrap().to_string_lossy().into_owned();
+            (stem, scenario)
+        })
+        .collect()
+}
+
+#[test]
+fn every_scenario_parses_and_is_named_after_its_file() {
+    let scenarios = all_scenarios();
+    assert!(scenarios.len() >= 9, "{} scenarios", scenarios.len());
+    for (stem, s) in &scenarios {
+        assert_eq!(&s.name, stem, "the name in {stem}.toml");
+        assert!(!s.description.is_empty(), "{stem}.toml has no description");
+    }
+}
+
+#[test]
+fn paper_scenarios_are_the_papers_settings() {
+    let dir = workspace().join("configs/paper");
+    let load = |stem: &str| Scenario::load(&dir.join(format!("{stem}.toml"))).unwrap();
+    let laws = [
+        ("pd", LawName::Pd),
+        ("sliding-mode", LawName::SlidingMode),
+        ("slotine-li", LawName::SlotineLi),
+        ("rfpt", LawName::Rfpt),
+    ];
+    let mut stems = Vec::new();
+    for (base, law) in laws {
+        for disturbed in [false, true] {
+            let stem = if disturbed {
+                format!("{base}-disturbed")
+            } else {
+                base.to_string()
+            };
+            let s = load(&stem);
+            assert_eq!(s.controller.law, law, "{stem}");
+            assert_eq!(s.disturbance.is_none(), !disturbed, "{stem}");
+            if disturbed {
+                assert_eq!(s.disturbance, Disturbance::default(), "{stem}");
+            }
+            stems.push(stem);
+        }
+    }
+    stems.push("rfpt-disturbed-robust".into());
+    let robust = load("rfpt-disturbed-robust");
+    assert_eq!(robust.controller.law, LawName::Rfpt);
+    assert_eq!(robust.disturbance, Disturbance::default());
+    let r = robust.controller.rfpt;
+    assert_eq!((r.a, r.b, r.k), (2e-3, 0.4, -1000.0));
+    for stem in &stems {
+        let s = load(stem);
+        // Bit-exact: these are the literals of the files.
+        assert_eq!(
+            (s.period, s.duration, s.mode),
+            (1e-3, 10.0, Mode::Lockstep),
+            "{stem}"
+        );
+        assert_eq!(s.plant.integrator, Integrator::Euler, "{stem}");
+        let c = &s.controller;
+        assert_eq!(c.lambda, 30.0, "{stem}");
+        assert_eq!(
+            (c.sliding_mode.width, c.sliding_mode.gain),
+            (0.1, 800.0),
+            "{stem}"
+        );
+        assert_eq!(
+            (c.slotine_li.kd, c.slotine_li.gamma),
+            (200.0, 0.05),
+            "{stem}"
+        );
+        if stem != "rfpt-disturbed-robust" {
+            assert_eq!(
+                (c.rfpt.a, c.rfpt.b, c.rfpt.k),
+                (1e-3, 0.8, -2000.0),
+                "{stem}"
+            );
+        }
+    }
+    let mut files = Vec::new();
+    scenario_files(&dir, &mut files);
+    assert_eq!(
+        files.len(),
+        stems.len(),
+        "configs/paper holds exactly the nine scenarios"
+    );
+}
+
+/// Dotted key paths of a TOML table, arrays of tables as `key[n].field`.
+fn keys(prefix: &str, table: &toml::Table, out: &mut Vec<String>) {
+    for (k, v) in table {
+        let path = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(t) => keys(&path, t, out),
+            toml::Value::Array(items)
+                if items.iter().all(|i| i.is_table()) && !items.is_empty() =>
+            {
+                out.push(path.clone());
+                for item in items {
+                    keys(&format!("{path}[n]"), item.as_table().unwrap(), out);
+                }
+            }
+            _ => out.push(path),
+        }
+    }
+}
+
+#[test]
+fn every_key_and_paper_scenario_is_documented() {
+    let readme = std::fs::read_to_string(workspace().join("configs/README.md")).unwrap();
+    let mut s = Scenario::default();
+    s.plant.force_limit = Some([1.0, 1.0]); // skipped when absent
+    let table: toml::Table = toml::from_str(&s.to_toml()).unwrap();
+    let mut all = Vec::new();
+    keys("", &table, &mut all);
+    all.sort();
+    all.dedup();
+    assert!(all.len() > 40, "{all:?}");
+    for key in &all {
+        assert!(
+            readme.contains(&format!("`{key}`")),
+            "configs/README.md does not document `{key}`"
+        );
+    }
+    let mut files = Vec::new();
+    scenario_files(&workspace().join("configs/paper"), &mut files);
+    for f in files {
+        let name = f.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(
+            readme.contains(&format!("`{name}`")),
+            "configs/README.md does not list {name}"
+        );
+    }
+}
