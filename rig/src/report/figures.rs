@@ -1,0 +1,613 @@
+//! One PNG per recording, laid out like the paper's figures: nominal and actual trajectories,
+//! tracking error, phase trajectories and forces for every law; the sliding surface and the
+//! error phase spaces for sliding mode (Figs. 3-4); parameter estimates and the Lyapunov
+//! function for Slotine-Li (Figs. 5-7).
+//!
+//! Text needs a font and CI machines need not have one, so DejaVu Sans comes from the `dejavu`
+//! crate, embedded in the binary.
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use anyhow::{Context, bail};
+use bus::scenario::LawName;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::{FontStyle, register_font};
+
+use super::Run;
+
+const WIDTH: u32 = 1400;
+const ROW_HEIGHT: u32 = 420;
+const TITLE_HEIGHT: u32 = 50;
+const FONT: &str = "sans-serif";
+
+/// Matplotlib's "tab10" colours: axis 1, axis 2, then the parameter estimates.
+const COLORS: [RGBColor; 5] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+];
+const NOMINAL: RGBColor = RGBColor(0, 0, 0);
+
+/// One line of a panel.
+struct Series {
+    label: String,
+    points: Vec<(f64, f64)>,
+    color: RGBColor,
+    dashed: bool,
+    /// A guide (a prescription, an exact value) that does not set the axis ranges.
+    guide: bool,
+}
+
+impl Series {
+    fn solid(label: impl Into<String>, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            label: label.into(),
+            points,
+            color,
+            dashed: false,
+            guide: false,
+        }
+    }
+
+    fn dashed(label: impl Into<String>, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            dashed: true,
+            ..Self::solid(label, color, points)
+        }
+    }
+
+    fn guide(label: impl Into<String>, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            guide: true,
+            ..Self::dashed(label, color, points)
+        }
+    }
+}
+
+/// One chart of the figure.
+struct Panel {
+    title: String,
+    x_desc: String,
+    y_desc: String,
+    series: Vec<Series>,
+    /// Fit the y range to the bulk of the samples and clip the rest: a start-up peak hundreds
+    /// of times the steady value would otherwise flatten the whole run into one line.
+    clip_peaks: bool,
+}
+
+impl Panel {
+    fn new(title: &str, x_desc: &str, y_desc: &str, series: Vec<Series>) -> Self {
+        Self {
+            title: title.into(),
+            x_desc: x_desc.into(),
+            y_desc: y_desc.into(),
+            series,
+            clip_peaks: false,
+        }
+    }
+
+    fn clipping_peaks(self) -> Self {
+        Self {
+            clip_peaks: true,
+            ..self
+        }
+    }
+}
+
+/// Draws the figure of one run into `path` (PNG).
+pub fn draw(run: &Run, path: &Path) -> anyhow::Result<()> {
+    register_fonts()?;
+    let rows = panels(run);
+    let height = TITLE_HEIGHT + ROW_HEIGHT * rows.len() as u32;
+    let root = BitMapBackend::new(path, (WIDTH, height)).into_drawing_area();
+    let context = || format!("drawing {}", path.display());
+    root.fill(&WHITE).with_context(context)?;
+    let disturbance = if run.disturbed() {
+        "with disturbance"
+    } else {
+        "without disturbance"
+    };
+    let title = format!(
+        "{}: {} law, {disturbance}, {} s",
+        run.name(),
+        run.law().as_str(),
+        run.scenario.duration
+    );
+    let body = root.titled(&title, (FONT, 28)).with_context(context)?;
+    let row_areas = body.split_evenly((rows.len(), 1));
+    for (row, area) in rows.iter().zip(&row_areas) {
+        for (panel, cell) in row.iter().zip(area.split_evenly((1, row.len()))) {
+            draw_panel(&cell, panel).with_context(context)?;
+        }
+    }
+    root.present().with_context(context)?;
+    Ok(())
+}
+
+fn register_fonts() -> anyhow::Result<()> {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| {
+        register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok()
+            && register_font(FONT, FontStyle::Bold, dejavu::sans::bold()).is_ok()
+    });
+    if !ok {
+        bail!("the embedded DejaVu Sans font does not load");
+    }
+    Ok(())
+}
+
+/// The figure's rows of panels for the run's law.
+fn panels(run: &Run) -> Vec<Vec<Panel>> {
+    let t = &run.t;
+    let axis = |xs: &[[f64; 2]], i: usize| -> Vec<(f64, f64)> {
+        t.iter().zip(xs).map(|(t, x)| (*t, x[i])).collect()
+    };
+    let errors: Vec<[f64; 2]> = (0..t.len()).map(|i| run.error(i)).collect();
+    let phase = |q: &[[f64; 2]], qd: &[[f64; 2]], i: usize| -> Vec<(f64, f64)> {
+        q.iter().zip(qd).map(|(q, qd)| (q[i], qd[i])).collect()
+    };
+
+    let trajectories = Panel::new(
+        "Trajectories: nominal (dashed) and actual",
+        "t [s]",
+        "q1 [rad], q2 [m]",
+        vec![
+            Series::solid("q1 [rad]", COLORS[0], axis(&run.q, 0)),
+            Series::solid("q2 [m]", COLORS[1], axis(&run.q, 1)),
+            Series::dashed("nominal", NOMINAL, axis(&run.q_nominal, 0)),
+            Series::dashed("", NOMINAL, axis(&run.q_nominal, 1)),
+        ],
+    );
+    let tracking_error = Panel::new(
+        "Tracking error e = q - q_nominal",
+        "t [s]",
+        "e1 [rad], e2 [m]",
+        vec![
+            Series::solid("e1 [rad]", COLORS[0], axis(&errors, 0)),
+            Series::solid("e2 [m]", COLORS[1], axis(&errors, 1)),
+        ],
+    );
+    let settle_tick = (super::SETTLE_TIME / run.scenario.period).round() as u64;
+    let settled = |i: usize| -> Vec<(f64, f64)> {
+        (0..t.len())
+            .filter(|&k| run.tick[k] >= settle_tick)
+            .map(|k| (t[k], errors[k][i]))
+            .collect()
+    };
+    let settled_error = Panel::new(
+        &format!(
+            "Tracking error after the start-up (t >= {} s)",
+            super::SETTLE_TIME
+        ),
+        "t [s]",
+        "e1 [rad], e2 [m]",
+        vec![
+            Series::solid("e1 [rad]", COLORS[0], settled(0)),
+            Series::solid("e2 [m]", COLORS[1], settled(1)),
+        ],
+    );
+    let phase_panel = |i: usize, unit: &str| {
+        Panel::new(
+            &format!(
+                "Phase trajectory of q{}: nominal (dashed) and actual",
+                i + 1
+            ),
+            &format!("q{} [{unit}]", i + 1),
+            &format!("q{}' [{unit}/s]", i + 1),
+            vec![
+                Series::solid("actual", COLORS[i], phase(&run.q, &run.qd, i)),
+                Series::dashed(
+                    "nominal",
+                    NOMINAL,
+                    phase(&run.q_nominal, &run.qd_nominal, i),
+                ),
+            ],
+        )
+    };
+    let force_axis = |i: usize| -> Vec<(f64, f64)> {
+        run.force_t
+            .iter()
+            .zip(&run.force)
+            .map(|(t, f)| (*t, f[i]))
+            .collect()
+    };
+    let mut force_series = vec![
+        Series::solid("Q1 [N m]", COLORS[0], force_axis(0)),
+        Series::solid("Q2 [N]", COLORS[1], force_axis(1)),
+    ];
+    if run.disturbed() {
+        // The paper points out the "negative" image of the disturbance in the forces.
+        for i in 0..2 {
+            let minus_d = run
+                .force_t
+                .iter()
+                .zip(&run.disturbance)
+                .map(|(t, d)| (*t, -d[i]))
+                .collect();
+            force_series.push(Series::dashed(
+                format!("-d{} (disturbance, negated)", i + 1),
+                COLORS[i],
+                minus_d,
+            ));
+        }
+    }
+    let forces = Panel::new(
+        "Generalised forces applied by the plant",
+        "t [s]",
+        "Q1 [N m], Q2 [N]",
+        force_series,
+    )
+    .clipping_peaks();
+
+    let mut rows = vec![
+        vec![trajectories, tracking_error],
+        vec![phase_panel(0, "rad"), phase_panel(1, "m")],
+        vec![settled_error, forces],
+    ];
+    match run.law() {
+        LawName::SlidingMode => {
+            rows.push(vec![sliding_surface(run), surface_phase(run)]);
+            rows.push(vec![
+                surface_rate_phase(run, 0, "rad"),
+                surface_rate_phase(run, 1, "m"),
+            ]);
+        }
+        LawName::SlotineLi => rows.push(vec![lyapunov(run), parameter_estimates(run)]),
+        LawName::Pd | LawName::Rfpt | LawName::RfptNorm => {}
+    }
+    rows
+}
+
+fn sliding_surface(run: &Run) -> Panel {
+    let s = |i: usize| -> Vec<(f64, f64)> {
+        run.t
+            .iter()
+            .zip(&run.sliding_surface)
+            .map(|(t, s)| (*t, s[i]))
+            .collect()
+    };
+    Panel::new(
+        "Sliding surface S = e' + Λ e",
+        "t [s]",
+        "S1 [rad/s], S2 [m/s]",
+        vec![
+            Series::solid("S1 [rad/s]", COLORS[0], s(0)),
+            Series::solid("S2 [m/s]", COLORS[1], s(1)),
+        ],
+    )
+    .clipping_peaks()
+}
+
+/// The sliding surface's components against each other.
+fn surface_phase(run: &Run) -> Panel {
+    let points = run.sliding_surface.iter().map(|s| (s[0], s[1])).collect();
+    Panel::new(
+        "Sliding surface (S1, S2)",
+        "S1 [rad/s]",
+        "S2 [m/s]",
+        vec![Series::solid("(S1, S2)", COLORS[2], points)],
+    )
+    .clipping_peaks()
+}
+
+/// The phase space of one component of the sliding surface, `(S_i, S_i')`, against the
+/// prescribed relaxation `S' = -K tanh(S / w)` (paper eq. 2, Figs. 3-4).
+fn surface_rate_phase(run: &Run, i: usize, unit: &str) -> Panel {
+    let period = run.scenario.period;
+    let s = &run.sliding_surface;
+    let points: Vec<(f64, f64)> = (1..s.len())
+        .map(|k| {
+            let dt = (run.tick[k] - run.tick[k - 1]) as f64 * period;
+            (s[k][i], (s[k][i] - s[k - 1][i]) / dt)
+        })
+        .collect();
+    let sm = run.scenario.controller.sliding_mode;
+    let (lo, hi) = bounds(points.iter().map(|p| p.0));
+    let prescribed = (0..=200)
+        .map(|j| {
+            let x = lo + (hi - lo) * j as f64 / 200.0;
+            (x, -sm.gain * (x / sm.width).tanh())
+        })
+        .collect();
+    Panel::new(
+        &format!("Phase space of S{}", i + 1),
+        &format!("S{} [{unit}/s]", i + 1),
+        &format!("S{}' [{unit}/s²]", i + 1),
+        vec![
+            Series::solid(format!("(S{0}, S{0}')", i + 1), COLORS[i], points),
+            Series::guide("prescribed: S' = -K tanh(S/w)", NOMINAL, prescribed),
+        ],
+    )
+    .clipping_peaks()
+}
+
+fn lyapunov(run: &Run) -> Panel {
+    let v = run
+        .t
+        .iter()
+        .zip(&run.lyapunov)
+        .map(|(t, v)| (*t, *v))
+        .collect();
+    Panel::new(
+        "Lyapunov function V = ½ Sᵀ H S + ½ Γ |p^ - p|²",
+        "t [s]",
+        "V [J]",
+        vec![Series::solid("V", COLORS[0], v)],
+    )
+}
+
+fn parameter_estimates(run: &Run) -> Panel {
+    let p = &run.scenario.plant.parameters;
+    let exact = [
+        p.inertia,
+        p.mass,
+        p.mass * p.gravity,
+        p.spring_stiffness,
+        p.spring_stiffness * p.spring_rest_length,
+    ];
+    let names = ["Θ [kg m²]", "m [kg]", "m g [N]", "k [N/m]", "k r0 [N]"];
+    let (t0, t1) = bounds(run.t.iter().copied());
+    let mut series = Vec::new();
+    for j in 0..5 {
+        let estimate = run
+            .t
+            .iter()
+            .zip(&run.parameter_estimate)
+            .map(|(t, p)| (*t, p[j]))
+            .collect();
+        series.push(Series::solid(names[j], COLORS[j], estimate));
+        series.push(Series::dashed(
+            "",
+            COLORS[j],
+            vec![(t0, exact[j]), (t1, exact[j])],
+        ));
+    }
+    Panel::new(
+        "Parameter estimates p^ (dashed: exact values)",
+        "t [s]",
+        "estimate [kg m², kg, N, N/m, N]",
+        series,
+    )
+}
+
+/// Smallest and largest finite value; `(0, 1)` for none.
+fn bounds(xs: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = xs
+        .filter(|x| x.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+            (lo.min(x), hi.max(x))
+        });
+    if lo > hi { (0.0, 1.0) } else { (lo, hi) }
+}
+
+/// A plotting range around `(lo, hi)`: `below` and `above` are margins as fractions of the
+/// span; never empty.
+fn padded((lo, hi): (f64, f64), below: f64, above: f64) -> std::ops::Range<f64> {
+    let span = hi - lo;
+    if span > 0.0 {
+        (lo - span * below)..(hi + span * above)
+    } else {
+        let pad = (lo.abs() * 0.1).max(1e-9);
+        (lo - pad)..(hi + pad)
+    }
+}
+
+/// The range of the bulk of `ys` (0.2 % to 99.8 %) with a generous margin, clamped to the full
+/// range; `None` when nothing lies outside it.
+fn bulk_range(mut ys: Vec<f64>) -> Option<(f64, f64)> {
+    ys.retain(|y| y.is_finite());
+    if ys.len() < 100 {
+        return None;
+    }
+    ys.sort_by(f64::total_cmp);
+    let at = |q: f64| ys[((ys.len() - 1) as f64 * q).round() as usize];
+    let (lo, hi) = (at(0.002), at(0.998));
+    let span = (hi - lo).max(1e-12);
+    let (lo, hi) = (
+        (lo - 0.5 * span).max(ys[0]),
+        (hi + 0.5 * span).min(ys[ys.len() - 1]),
+    );
+    (lo > ys[0] || hi < ys[ys.len() - 1]).then_some((lo, hi))
+}
+
+/// Tick labels for an axis spanning `range`: fixed decimals when the numbers read well that
+/// way, else scientific notation.
+fn tick_formatter(range: &std::ops::Range<f64>) -> impl Fn(&f64) -> String + use<> {
+    let magnitude = range.start.abs().max(range.end.abs());
+    let span = (range.end - range.start).abs().max(1e-300);
+    let fixed = (1e-2..1e4).contains(&magnitude);
+    // Plotters puts about ten labels on an axis; one more digit than their step needs.
+    let decimals = (1.0 - (span / 10.0).log10()).floor().clamp(0.0, 6.0) as usize;
+    move |v: &f64| {
+        if v.abs() < span * 1e-9 {
+            "0".into()
+        } else if fixed {
+            let s = format!("{v:.decimals$}");
+            if s.contains('.') {
+                s.trim_end_matches('0').trim_end_matches('.').to_string()
+            } else {
+                s
+            }
+        } else {
+            format!("{v:.1e}")
+        }
+    }
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let data = || {
+        panel
+            .series
+            .iter()
+            .filter(|s| !s.guide)
+            .flat_map(|s| s.points.iter())
+    };
+    let labelled = panel.series.iter().any(|s| !s.label.is_empty());
+    let mut title = panel.title.clone();
+    let mut clipped = Vec::new();
+    let mut axis_bounds = |coordinate: fn(&(f64, f64)) -> f64, name: &str| {
+        let full = bounds(data().map(coordinate));
+        match panel
+            .clip_peaks
+            .then(|| bulk_range(data().map(coordinate).collect()))
+        {
+            Some(Some(bulk)) => {
+                clipped.push(format!("{name} {} to {}", short(full.0), short(full.1)));
+                bulk
+            }
+            _ => full,
+        }
+    };
+    let x_bounds = axis_bounds(|p| p.0, "x");
+    let y_bounds = axis_bounds(|p| p.1, "y");
+    if !clipped.is_empty() {
+        title += &format!(" [clipped; {}]", clipped.join(", "));
+    }
+    let x = padded(x_bounds, 0.02, 0.02);
+    // Head room for the legend in the upper right corner.
+    let y = padded(y_bounds, 0.06, if labelled { 0.3 } else { 0.06 });
+    let (x_label, y_label) = (tick_formatter(&x), tick_formatter(&y));
+    let (x_lo, x_hi, y_lo, y_hi) = (x.start, x.end, y.start, y.end);
+    let mut chart = ChartBuilder::on(area)
+        .caption(&title, (FONT, 19))
+        .margin(12)
+        .x_label_area_size(48)
+        .y_label_area_size(84)
+        .build_cartesian_2d(x, y)?;
+    chart
+        .configure_mesh()
+        .x_desc(&panel.x_desc)
+        .y_desc(&panel.y_desc)
+        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 16))
+        .x_label_formatter(&x_label)
+        .y_label_formatter(&y_label)
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .draw()?;
+    for s in &panel.series {
+        let style = ShapeStyle {
+            color: s.color.to_rgba(),
+            filled: false,
+            stroke_width: if s.dashed { 1 } else { 2 },
+        };
+        let rect = (x_lo, x_hi, y_lo, y_hi);
+        let mut anno = None;
+        for piece in clip_polyline(&s.points, rect) {
+            let drawn = if s.dashed {
+                chart.draw_series(DashedLineSeries::new(piece, 7, 5, style))?
+            } else {
+                chart.draw_series(LineSeries::new(piece, style))?
+            };
+            anno = Some(drawn);
+        }
+        let Some(anno) = anno else { continue };
+        if !s.label.is_empty() {
+            anno.label(s.label.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], style));
+        }
+    }
+    if labelled {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(160, 160, 160))
+            .label_font((FONT, 14))
+            .draw()?;
+    }
+    Ok(())
+}
+
+/// The parts of a polyline inside `(x_lo, x_hi, y_lo, y_hi)`, each segment cut where it
+/// crosses the border (Liang-Barsky), so clipped peaks leave the chart as they would on paper.
+fn clip_polyline(points: &[(f64, f64)], rect: (f64, f64, f64, f64)) -> Vec<Vec<(f64, f64)>> {
+    let mut pieces: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut open = false;
+    for w in points.windows(2) {
+        let Some((a, b)) = clip_segment(w[0], w[1], rect) else {
+            open = false;
+            continue;
+        };
+        match pieces.last_mut() {
+            Some(piece) if open && piece.last() == Some(&a) => piece.push(b),
+            _ => pieces.push(vec![a, b]),
+        }
+        // The next segment continues this piece only if this one ended at its own end point.
+        open = b == w[1];
+    }
+    if points.len() == 1 {
+        let (x, y) = points[0];
+        if (rect.0..=rect.1).contains(&x) && (rect.2..=rect.3).contains(&y) {
+            pieces.push(vec![points[0]]);
+        }
+    }
+    pieces
+}
+
+fn clip_segment(
+    a: (f64, f64),
+    b: (f64, f64),
+    (x_lo, x_hi, y_lo, y_hi): (f64, f64, f64, f64),
+) -> Option<((f64, f64), (f64, f64))> {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q) in [
+        (-dx, a.0 - x_lo),
+        (dx, x_hi - a.0),
+        (-dy, a.1 - y_lo),
+        (dy, y_hi - a.1),
+    ] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let r = q / p;
+            if p < 0.0 {
+                t0 = t0.max(r);
+            } else {
+                t1 = t1.min(r);
+            }
+        }
+    }
+    if t0 > t1 || !(a.0.is_finite() && a.1.is_finite() && b.0.is_finite() && b.1.is_finite()) {
+        return None;
+    }
+    let at = |t: f64| {
+        if t == 0.0 {
+            a
+        } else if t == 1.0 {
+            b
+        } else {
+            (a.0 + t * dx, a.1 + t * dy)
+        }
+    };
+    Some((at(t0), at(t1)))
+}
+
+/// A number in about three significant digits, for a title.
+fn short(v: f64) -> String {
+    let a = v.abs();
+    let s = if a >= 100.0 {
+        format!("{v:.0}")
+    } else if a >= 1.0 {
+        format!("{v:.2}")
+    } else if a >= 1e-2 {
+        format!("{v:.3}")
+    } else {
+        return format!("{v:.2e}");
+    };
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
