@@ -1,7 +1,126 @@
-//! `rig paper` (not built yet).
+//! `rig paper`: runs the paper's scenarios (`configs/paper/`) one after the other through the
+//! real three-process rig in lockstep, each on its own namespace, then reports them like
+//! `rig report --out`: the table on stdout, `report.md` and the figures in the output folder.
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Instant;
 
-pub fn run(_args: crate::cli::PaperArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`rig paper` is not built yet")
+use anyhow::{Context, bail};
+use bus::scenario::{LawName, Mode};
+use bus::{Namespace, Scenario};
+
+use crate::cli::PaperArgs;
+use crate::report::{self, Metrics, Run};
+use crate::run::{self, RunOptions};
+
+pub fn run(args: PaperArgs) -> anyhow::Result<ExitCode> {
+    let started = Instant::now();
+    let scenarios = load_all(&args.configs)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    println!(
+        "paper: {} scenarios from {} -> {}",
+        scenarios.len(),
+        args.configs.display(),
+        args.out.display()
+    );
+    let total = scenarios.len();
+    let mut runs = Vec::with_capacity(total);
+    for (n, (stem, mut scenario)) in scenarios.into_iter().enumerate() {
+        // The paper's comparison is a pure function of the configs: always lockstep.
+        scenario.mode = Mode::Lockstep;
+        let namespace =
+            Namespace::new(&format!("{}-{}-{stem}", args.namespace, std::process::id()))?;
+        let options = RunOptions {
+            namespace,
+            output: args.out.join(format!("{stem}.mcap")),
+            quiet: true,
+        };
+        let outcome = run::run_scenario(&scenario, &options)?;
+        if outcome.interrupted {
+            eprintln!("paper: interrupted during {stem}");
+            return Ok(ExitCode::from(130));
+        }
+        let run = Run::load(&options.output)?;
+        // A run cut short (Ctrl-C reaches the children directly) must not enter the table.
+        let expected = scenario.ticks() as usize + 1;
+        if run.t.len() != expected {
+            bail!(
+                "{}: {} of {expected} ticks recorded; the run did not complete",
+                options.output.display(),
+                run.t.len()
+            );
+        }
+        println!(
+            "paper: [{}/{}] {stem}: {} ticks in {:.2} s wall -> {}",
+            n + 1,
+            total,
+            run.t.len(),
+            outcome.wall.as_secs_f64(),
+            options.output.display()
+        );
+        runs.push(run);
+    }
+    let metrics: Vec<Metrics> = runs.iter().map(Metrics::of).collect();
+    println!();
+    print!("{}", report::table(&metrics));
+    println!();
+    let written = report::write(&runs, &metrics, &args.out)?;
+    println!(
+        "paper: wrote {} and {} figures in {}; {:.1} s in all",
+        written.report.display(),
+        written.figures.len(),
+        args.out.join("figures").display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Every `*.toml` in `dir`, validated, in the paper's order: by law (PD, VS/SM, Slotine-Li,
+/// RFPT), undisturbed before disturbed, then by file name.
+fn load_all(dir: &Path) -> anyhow::Result<Vec<(String, Scenario)>> {
+    let entries = std::fs::read_dir(dir)
+        .with_context(|| format!("{}: cannot read the scenario folder", dir.display()))?;
+    let mut files: Vec<PathBuf> = Vec::new();
+    for entry in entries {
+        let path = entry
+            .with_context(|| format!("{}: cannot read the scenario folder", dir.display()))?
+            .path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            files.push(path);
+        }
+    }
+    if files.is_empty() {
+        bail!("{}: no scenario (*.toml) in this folder", dir.display());
+    }
+    let mut scenarios = Vec::with_capacity(files.len());
+    for path in files {
+        let scenario = Scenario::load(&path)?;
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        if Namespace::new(&stem).is_err() {
+            bail!(
+                "{}: the file name must be ASCII letters, digits, `-` or `_` (it names the run's namespace)",
+                path.display()
+            );
+        }
+        scenarios.push((stem, scenario));
+    }
+    let law_order = |l: LawName| LawName::ALL.iter().position(|x| *x == l);
+    scenarios.sort_by(|(a_stem, a), (b_stem, b)| {
+        (
+            law_order(a.controller.law),
+            !a.disturbance.is_none(),
+            a_stem,
+        )
+            .cmp(&(
+                law_order(b.controller.law),
+                !b.disturbance.is_none(),
+                b_stem,
+            ))
+    });
+    Ok(scenarios)
 }
