@@ -165,8 +165,8 @@ fn assert_table_matches(text: &str, measured: &HashMap<String, (Measured, bool, 
 /// table's numbers for both are checked here against an independent computation from the
 /// recordings. PD is the worst on both windows, which is checked too.
 ///
-/// Runtime: nine 10 s lockstep runs; about 18 s in a debug build on two cores, 6 s in release
-/// (measured; nothing here asserts a duration).
+/// Runtime: nine 10 s lockstep runs. Measured on two cores, `rig paper` takes 12 to 22 s in a
+/// debug build (about 0.2 s per run and 2.5 s in all in release); nothing here asserts a duration.
 #[test]
 fn paper_orders_the_laws_as_the_paper_and_its_report_matches_the_recordings() {
     let dir = tempfile::tempdir().unwrap();
