@@ -253,13 +253,18 @@ pub fn take<T: Debug + ZeroCopySend + Copy + 'static>(
     }
 }
 
-/// The rig's stop flag, raised by Ctrl-C (SIGINT) or SIGTERM.
+/// The process's stop flag, raised by Ctrl-C (SIGINT) or SIGTERM. One flag per process: every
+/// call returns the same one, so a tool that runs several rigs in turn sees every signal.
 pub fn stop_flag_on_signals() -> Arc<AtomicBool> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let s = stop.clone();
-    // A second handler (a library that set one already) only loses the signal hook, not safety.
-    let _ = ctrlc::set_handler(move || s.store(true, Ordering::SeqCst));
-    stop
+    static STOP: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    STOP.get_or_init(|| {
+        let stop = Arc::new(AtomicBool::new(false));
+        let s = stop.clone();
+        // If another library owns the signal already, the flag only loses the hook.
+        let _ = ctrlc::set_handler(move || s.store(true, Ordering::SeqCst));
+        stop
+    })
+    .clone()
 }
 
 /// Waits until `ready()` holds: the process's peers have connected. Tells the user what it is

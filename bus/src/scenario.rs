@@ -11,12 +11,8 @@ use serde::{Deserialize, Serialize};
 /// A scenario could not be used. `Display` is the one line a user sees.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("{file}: cannot read: {source}")]
-    Read {
-        file: String,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error("{file}: cannot read: {cause}")]
+    Read { file: String, cause: std::io::Error },
     #[error("{file}{line}: {message}")]
     Parse {
         file: String,
@@ -537,9 +533,9 @@ impl Scenario {
     /// Reads and validates a scenario file.
     pub fn load(path: &Path) -> Result<Scenario, ConfigError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read {
             file: file.clone(),
-            source,
+            cause,
         })?;
         Self::from_toml(&text, &file)
     }
@@ -660,6 +656,15 @@ impl Scenario {
             self.period,
             "seconds from 0 to one period",
         );
+        if self.realtime.priority > 99 {
+            v.fail(
+                "realtime.priority",
+                format!(
+                    "is {}; allowed: 0 (normal scheduling) to 99",
+                    self.realtime.priority
+                ),
+            );
+        }
         v.first.map_or(Ok(()), Err)
     }
 }
@@ -827,6 +832,12 @@ mod tests {
         assert!(e.contains("`period`") && e.contains("finite"), "{e}");
         let e = err("period = -0.001\n");
         assert!(e.contains("`period`"), "{e}");
+    }
+
+    #[test]
+    fn realtime_priority_is_a_posix_priority() {
+        let e = err("[realtime]\npriority = 120\n");
+        assert!(e.contains("realtime.priority") && e.contains("99"), "{e}");
     }
 
     #[test]

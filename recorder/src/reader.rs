@@ -14,11 +14,10 @@ use crate::{CONFIG_ATTACHMENT, METADATA_NAME, READABLE_FORMATS, channels};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
-    #[error("{path}: cannot read: {source}")]
+    #[error("{path}: cannot read: {cause}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     #[error("{path}: not an MCAP file (no MCAP magic at the start)")]
     NotMcap { path: PathBuf },
@@ -99,9 +98,9 @@ fn expected_schema(channel: &str) -> Option<&'static str> {
 
 impl Recording {
     pub fn open(path: &Path) -> Result<Self, ReadError> {
-        let bytes = std::fs::read(path).map_err(|source| ReadError::Io {
+        let bytes = std::fs::read(path).map_err(|cause| ReadError::Io {
             path: path.to_path_buf(),
-            source,
+            cause,
         })?;
         Self::from_bytes(&bytes, path)
     }

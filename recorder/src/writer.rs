@@ -17,17 +17,15 @@ use crate::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME, channels};
 
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
-    #[error("{path}: cannot create: {source}")]
+    #[error("{path}: cannot create: {cause}")]
     Create {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
-    #[error("{path}: MCAP write failed: {source}")]
+    #[error("{path}: MCAP write failed: {cause}")]
     Mcap {
         path: PathBuf,
-        #[source]
-        source: mcap::McapError,
+        cause: mcap::McapError,
     },
     #[error(transparent)]
     NonFinite(#[from] NonFinite),
@@ -64,9 +62,9 @@ impl RecordingWriter<BufWriter<File>> {
         scenario: &Scenario,
         mode_note: &BTreeMap<String, String>,
     ) -> Result<Self, WriteError> {
-        let file = File::create(path).map_err(|source| WriteError::Create {
+        let file = File::create(path).map_err(|cause| WriteError::Create {
             path: path.to_path_buf(),
-            source,
+            cause,
         })?;
         Self::new(BufWriter::new(file), path, scenario, mode_note)
     }
@@ -81,9 +79,9 @@ impl<W: Write + Seek> RecordingWriter<W> {
         extra: &BTreeMap<String, String>,
     ) -> Result<Self, WriteError> {
         let path = path.to_path_buf();
-        let err = |source| WriteError::Mcap {
+        let err = |cause| WriteError::Mcap {
             path: path.clone(),
-            source,
+            cause,
         };
         let options = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
@@ -180,9 +178,9 @@ impl<W: Write + Seek> RecordingWriter<W> {
         self.sequences[channel] = self.sequences[channel].wrapping_add(1);
         self.writer
             .write_to_known_channel(&header, &self.buffer)
-            .map_err(|source| WriteError::Mcap {
+            .map_err(|cause| WriteError::Mcap {
                 path: self.path.clone(),
-                source,
+                cause,
             })
     }
 
@@ -232,9 +230,9 @@ impl<W: Write + Seek> RecordingWriter<W> {
 
     /// Writes the summary and footer. Must be called: dropping the writer loses its error.
     pub fn finish(mut self) -> Result<W, WriteError> {
-        self.writer.finish().map_err(|source| WriteError::Mcap {
+        self.writer.finish().map_err(|cause| WriteError::Mcap {
             path: self.path.clone(),
-            source,
+            cause,
         })?;
         Ok(self.writer.into_inner())
     }

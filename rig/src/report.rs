@@ -111,9 +111,7 @@ pub struct Run {
 impl Run {
     /// Reads a recording; every error names the file.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
-        // The reader's message already names the file and includes its cause; flattening it
-        // keeps `rig: {e:#}` from printing the I/O cause twice.
-        let rec = Recording::open(path).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let rec = Recording::open(path)?;
         Self::of(&rec)
     }
 
