@@ -7,12 +7,16 @@
 //! `serde_json` in their shortest round-trip form and read back with `float_roundtrip`, so
 //! every recorded `f64` comes back bit for bit; non-finite values are refused, never written.
 //!
-//! The `rig-recorder` process owns the bus; this library only encodes, writes and reads.
+//! [`compare`] decides whether two message streams are the same, for replay and for comparing
+//! recordings. The `rig-recorder` process owns the bus; this library only encodes, writes,
+//! reads and compares.
 
+pub mod compare;
 pub mod reader;
 pub mod schema;
 pub mod writer;
 
+pub use compare::{ChannelComparison, CompareError, Tolerance};
 pub use reader::{ReadError, Recording};
 pub use schema::{CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, TimingRecord};
 pub use writer::{RecordingWriter, WriteError};

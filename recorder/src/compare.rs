@@ -1,0 +1,738 @@
+//! Comparing two streams of recorded JSON messages, field by field.
+//!
+//! This is the one place where "identical" is decided, for `rig replay` (recorded against
+//! replayed) and `rig compare` (one recording against another). Messages are paired by their
+//! position in the stream. Byte-equal messages are identical without parsing: the writer emits
+//! every `f64` in its shortest round-trip form, so equal values give equal bytes. Otherwise both
+//! are parsed (with `float_roundtrip`, so every float is the recorded one) and walked together.
+//!
+//! Floats are compared bit for bit by default (`-0.0` differs from `0.0`). With a relative
+//! tolerance a float pair is accepted when `|a - b| <= tol * max(|a|, |b|)`: relative because
+//! the recorded quantities span ten orders of magnitude (errors of 1e-5 rad, forces of 1e3 N),
+//! so no single absolute bound fits them all. Integers (ticks, counters, status bits),
+//! strings, booleans and the shape of a message (keys, array lengths) must always match exactly.
+
+use std::fmt::Write as _;
+
+use serde::de::{self, Deserialize, Deserializer, MapAccess, SeqAccess, Visitor};
+
+use crate::{ReadError, Recording, channels};
+
+/// How close two floats must be to count as the same.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tolerance {
+    relative: f64,
+}
+
+/// A comparison could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum CompareError {
+    #[error("tolerance {given}: must be a finite number from 0 to 1")]
+    BadTolerance { given: f64 },
+    #[error("{side}: channel `{channel}` message {index} is not valid JSON: {detail}")]
+    InvalidJson {
+        side: String,
+        channel: String,
+        index: usize,
+        detail: String,
+    },
+    #[error("channel `{channel}` is in neither recording (they have: {known})")]
+    UnknownChannel { channel: String, known: String },
+    #[error(transparent)]
+    Read(#[from] ReadError),
+}
+
+impl Tolerance {
+    /// Bit-identical floats.
+    pub const EXACT: Tolerance = Tolerance { relative: 0.0 };
+
+    /// Accept relative deviations up to `relative` (0 = bit-identical).
+    pub fn relative(relative: f64) -> Result<Self, CompareError> {
+        if !relative.is_finite() || !(0.0..=1.0).contains(&relative) {
+            return Err(CompareError::BadTolerance { given: relative });
+        }
+        Ok(Self { relative })
+    }
+
+    pub fn value(&self) -> f64 {
+        self.relative
+    }
+
+    pub fn is_exact(&self) -> bool {
+        self.relative == 0.0
+    }
+
+    fn accepts(&self, a: f64, b: f64) -> bool {
+        if self.is_exact() {
+            return a.to_bits() == b.to_bits();
+        }
+        (a - b).abs() <= self.relative * a.abs().max(b.abs())
+    }
+}
+
+/// Where and how two messages first differ beyond the tolerance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Divergence {
+    /// Position of the message in both streams.
+    pub index: usize,
+    /// The message's `tick` (from side A, else side B), if it has one.
+    pub tick: Option<u64>,
+    /// Path of the field, e.g. `force[0]` or `parameter_estimate[3]`; empty for the message.
+    pub field: String,
+    /// The value on each side, as JSON (or `<missing>`).
+    pub a: String,
+    pub b: String,
+}
+
+/// The largest deviation of one kind seen between two float fields.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Deviation {
+    pub value: f64,
+    pub tick: Option<u64>,
+    pub field: String,
+}
+
+/// The comparison of one channel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChannelComparison {
+    pub channel: String,
+    /// Messages on each side.
+    pub len_a: usize,
+    pub len_b: usize,
+    /// Messages (of the common prefix) that are not byte-identical.
+    pub differing: usize,
+    /// Messages that differ beyond the tolerance.
+    pub beyond_tolerance: usize,
+    /// The first message that differs beyond the tolerance.
+    pub first: Option<Divergence>,
+    /// Largest `|a - b|` and largest `|a - b| / max(|a|, |b|)` over all float fields.
+    pub largest_absolute: Option<Deviation>,
+    pub largest_relative: Option<Deviation>,
+    pub tolerance: Tolerance,
+}
+
+impl ChannelComparison {
+    /// Same number of messages, each byte for byte the same.
+    pub fn is_identical(&self) -> bool {
+        self.len_a == self.len_b && self.differing == 0
+    }
+
+    /// Identical, or every difference within the tolerance.
+    pub fn passes(&self) -> bool {
+        self.len_a == self.len_b && self.beyond_tolerance == 0
+    }
+
+    /// The one line `rig replay` and `rig compare` print; `a` and `b` name the two sides.
+    pub fn summary(&self, a: &str, b: &str) -> String {
+        let mut line = format!("{}: ", self.channel);
+        if self.is_identical() {
+            let _ = write!(line, "identical ({} messages)", self.len_a);
+            return line;
+        }
+        if self.passes() {
+            let _ = write!(
+                line,
+                "within tolerance {:e} ({} messages, {} not bit-identical)",
+                self.tolerance.value(),
+                self.len_a,
+                self.differing
+            );
+        } else {
+            line.push_str("DIFFERS");
+            if let Some(d) = &self.first {
+                let at = d
+                    .tick
+                    .map_or(format!("message {}", d.index), |t| format!("tick {t}"));
+                let field = if d.field.is_empty() {
+                    "the message".to_string()
+                } else {
+                    format!("`{}`", d.field)
+                };
+                let _ = write!(line, " from {at}, {field}: {a} {} vs {b} {}", d.a, d.b);
+                let _ = write!(
+                    line,
+                    "; {} of {} messages differ",
+                    self.beyond_tolerance,
+                    self.len_a.min(self.len_b)
+                );
+                if !self.tolerance.is_exact() {
+                    let _ = write!(line, " beyond tolerance {:e}", self.tolerance.value());
+                }
+            }
+            if self.len_a != self.len_b {
+                let sep = if self.first.is_some() { ";" } else { "" };
+                let _ = write!(
+                    line,
+                    "{sep} {a} has {} messages, {b} has {}",
+                    self.len_a, self.len_b
+                );
+            }
+        }
+        for (name, d) in [
+            ("abs", &self.largest_absolute),
+            ("rel", &self.largest_relative),
+        ] {
+            if let Some(d) = d {
+                let at = d.tick.map_or(String::new(), |t| format!("tick {t} "));
+                let _ = write!(
+                    line,
+                    "; largest {name} deviation {:.3e} ({at}`{}`)",
+                    d.value, d.field
+                );
+            }
+        }
+        line
+    }
+}
+
+/// Compares two message streams of `channel`; `sides` name them in errors.
+pub fn compare_messages<'a, 'b>(
+    channel: &str,
+    sides: (&str, &str),
+    a: impl IntoIterator<Item = &'a [u8]>,
+    b: impl IntoIterator<Item = &'b [u8]>,
+    tolerance: Tolerance,
+) -> Result<ChannelComparison, CompareError> {
+    let mut out = ChannelComparison {
+        channel: channel.to_string(),
+        len_a: 0,
+        len_b: 0,
+        differing: 0,
+        beyond_tolerance: 0,
+        first: None,
+        largest_absolute: None,
+        largest_relative: None,
+        tolerance,
+    };
+    let (mut a, mut b) = (a.into_iter(), b.into_iter());
+    let parse = |side: &str, index: usize, bytes: &[u8]| {
+        serde_json::from_slice::<Json>(bytes).map_err(|e| CompareError::InvalidJson {
+            side: side.to_string(),
+            channel: channel.to_string(),
+            index,
+            detail: e.to_string(),
+        })
+    };
+    loop {
+        let (x, y) = match (a.next(), b.next()) {
+            (Some(x), Some(y)) => (x, y),
+            (Some(_), None) => {
+                out.len_a += 1 + a.count();
+                break;
+            }
+            (None, Some(_)) => {
+                out.len_b += 1 + b.count();
+                break;
+            }
+            (None, None) => break,
+        };
+        let index = out.len_a;
+        out.len_a += 1;
+        out.len_b += 1;
+        if x == y {
+            continue;
+        }
+        out.differing += 1;
+        let (vx, vy) = (parse(sides.0, index, x)?, parse(sides.1, index, y)?);
+        let tick = vx.tick().or_else(|| vy.tick());
+        let mut walk = Walk {
+            tolerance,
+            tick,
+            path: String::new(),
+            first: None,
+            out: &mut out,
+        };
+        walk.value(&vx, &vy);
+        if let Some((field, va, vb)) = walk.first {
+            out.beyond_tolerance += 1;
+            if out.first.is_none() {
+                out.first = Some(Divergence {
+                    index,
+                    tick,
+                    field,
+                    a: va,
+                    b: vb,
+                });
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// A parsed message that keeps its keys in written order (so "the first field that differs"
+/// is the first in the record, not in alphabetical order) and tells floats from integers.
+#[derive(Debug, Clone, PartialEq)]
+enum Json {
+    Null,
+    Bool(bool),
+    Int(i128),
+    Float(f64),
+    Str(String),
+    Array(Vec<Json>),
+    Object(Vec<(String, Json)>),
+}
+
+impl Json {
+    fn tick(&self) -> Option<u64> {
+        match self {
+            Json::Object(fields) => {
+                fields
+                    .iter()
+                    .find(|(k, _)| k == "tick")
+                    .and_then(|(_, v)| match v {
+                        Json::Int(t) => u64::try_from(*t).ok(),
+                        _ => None,
+                    })
+            }
+            _ => None,
+        }
+    }
+
+    fn get(&self, key: &str) -> Option<&Json> {
+        match self {
+            Json::Object(fields) => fields.iter().find(|(k, _)| k == key).map(|(_, v)| v),
+            _ => None,
+        }
+    }
+}
+
+impl core::fmt::Display for Json {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Json::Null => f.write_str("null"),
+            Json::Bool(b) => write!(f, "{b}"),
+            Json::Int(i) => write!(f, "{i}"),
+            Json::Float(x) => write!(f, "{x:?}"),
+            Json::Str(s) => write!(f, "{s:?}"),
+            Json::Array(xs) => {
+                f.write_str("[")?;
+                for (i, x) in xs.iter().enumerate() {
+                    if i > 0 {
+                        f.write_str(",")?;
+                    }
+                    write!(f, "{x}")?;
+                }
+                f.write_str("]")
+            }
+            Json::Object(fields) => {
+                f.write_str("{")?;
+                for (i, (k, v)) in fields.iter().enumerate() {
+                    if i > 0 {
+                        f.write_str(",")?;
+                    }
+                    write!(f, "{k:?}:{v}")?;
+                }
+                f.write_str("}")
+            }
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Json {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Json;
+            fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                f.write_str("a JSON value")
+            }
+            fn visit_unit<E: de::Error>(self) -> Result<Json, E> {
+                Ok(Json::Null)
+            }
+            fn visit_bool<E: de::Error>(self, b: bool) -> Result<Json, E> {
+                Ok(Json::Bool(b))
+            }
+            fn visit_i64<E: de::Error>(self, i: i64) -> Result<Json, E> {
+                Ok(Json::Int(i.into()))
+            }
+            fn visit_u64<E: de::Error>(self, u: u64) -> Result<Json, E> {
+                Ok(Json::Int(u.into()))
+            }
+            fn visit_f64<E: de::Error>(self, x: f64) -> Result<Json, E> {
+                Ok(Json::Float(x))
+            }
+            fn visit_str<E: de::Error>(self, s: &str) -> Result<Json, E> {
+                Ok(Json::Str(s.to_string()))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Json, A::Error> {
+                let mut xs = Vec::new();
+                while let Some(x) = seq.next_element()? {
+                    xs.push(x);
+                }
+                Ok(Json::Array(xs))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Json, A::Error> {
+                let mut fields = Vec::new();
+                while let Some((k, v)) = map.next_entry::<String, Json>()? {
+                    fields.push((k, v));
+                }
+                Ok(Json::Object(fields))
+            }
+        }
+        deserializer.deserialize_any(V)
+    }
+}
+
+/// Walks two JSON values together, recording deviations and the first unacceptable one.
+struct Walk<'o> {
+    tolerance: Tolerance,
+    tick: Option<u64>,
+    path: String,
+    first: Option<(String, String, String)>,
+    out: &'o mut ChannelComparison,
+}
+
+const MISSING: &str = "<missing>";
+
+impl Walk<'_> {
+    fn mismatch(&mut self, a: String, b: String) {
+        if self.first.is_none() {
+            self.first = Some((self.path.clone(), a, b));
+        }
+    }
+
+    fn enter(&mut self, key: &str) -> usize {
+        let len = self.path.len();
+        if !self.path.is_empty() {
+            self.path.push('.');
+        }
+        self.path.push_str(key);
+        len
+    }
+
+    fn value(&mut self, a: &Json, b: &Json) {
+        match (a, b) {
+            (Json::Object(x), Json::Object(_)) => {
+                for (key, va) in x {
+                    let len = self.enter(key);
+                    match b.get(key) {
+                        Some(vb) => self.value(va, vb),
+                        None => self.mismatch(va.to_string(), MISSING.into()),
+                    }
+                    self.path.truncate(len);
+                }
+                if let Json::Object(y) = b {
+                    for (key, vb) in y {
+                        if a.get(key).is_none() {
+                            let len = self.enter(key);
+                            self.mismatch(MISSING.into(), vb.to_string());
+                            self.path.truncate(len);
+                        }
+                    }
+                }
+            }
+            (Json::Array(x), Json::Array(y)) if x.len() == y.len() => {
+                for (i, (va, vb)) in x.iter().zip(y).enumerate() {
+                    let len = self.path.len();
+                    let _ = write!(self.path, "[{i}]");
+                    self.value(va, vb);
+                    self.path.truncate(len);
+                }
+            }
+            (Json::Float(fa), Json::Float(fb)) => {
+                if fa.to_bits() == fb.to_bits() {
+                    return;
+                }
+                self.deviation(*fa, *fb);
+                if !self.tolerance.accepts(*fa, *fb) {
+                    self.mismatch(format!("{fa:?}"), format!("{fb:?}"));
+                }
+            }
+            (x, y) if x == y => {}
+            (x, y) => self.mismatch(x.to_string(), y.to_string()),
+        }
+    }
+
+    fn deviation(&mut self, a: f64, b: f64) {
+        let abs = (a - b).abs();
+        let scale = a.abs().max(b.abs());
+        let rel = if scale > 0.0 { abs / scale } else { 0.0 };
+        for (value, slot) in [
+            (abs, &mut self.out.largest_absolute),
+            (rel, &mut self.out.largest_relative),
+        ] {
+            if slot.as_ref().is_none_or(|d| value > d.value) {
+                *slot = Some(Deviation {
+                    value,
+                    tick: self.tick,
+                    field: self.path.clone(),
+                });
+            }
+        }
+    }
+}
+
+/// Channels compared by default: every channel either recording has, but the wall clock's.
+pub fn default_channels(a: &Recording, b: &Recording) -> Vec<String> {
+    let mut names: Vec<String> = a
+        .channels
+        .keys()
+        .chain(b.channels.keys())
+        .cloned()
+        .collect();
+    names.sort();
+    names.dedup();
+    names.retain(|c| !channels::WALL_CLOCK.contains(&c.as_str()));
+    names
+}
+
+/// Checks that the tick-carrying channels among `names` have no gaps on either side.
+pub fn check_ticks(rec: &Recording, names: &[String]) -> Result<(), CompareError> {
+    for name in names {
+        if ![channels::STATE, channels::COMMAND, channels::DIAGNOSTICS].contains(&name.as_str()) {
+            continue;
+        }
+        let ticks = rec
+            .messages(name)
+            .iter()
+            .enumerate()
+            .map(|(index, m)| {
+                #[derive(serde::Deserialize)]
+                struct Tick {
+                    tick: u64,
+                }
+                serde_json::from_slice::<Tick>(&m.data)
+                    .map(|t| t.tick)
+                    .map_err(|e| ReadError::BadMessage {
+                        path: rec.path.clone(),
+                        channel: name.clone(),
+                        index,
+                        detail: e.to_string(),
+                    })
+            })
+            .collect::<Result<Vec<u64>, ReadError>>()?;
+        rec.check_contiguous(name, ticks)?;
+    }
+    Ok(())
+}
+
+/// Compares `names` (all of them present in at least one recording) between two recordings.
+pub fn compare_recordings(
+    a: &Recording,
+    b: &Recording,
+    names: &[String],
+    tolerance: Tolerance,
+) -> Result<Vec<ChannelComparison>, CompareError> {
+    for name in names {
+        if !a.channels.contains_key(name) && !b.channels.contains_key(name) {
+            let mut all: Vec<String> = a
+                .channels
+                .keys()
+                .chain(b.channels.keys())
+                .cloned()
+                .collect();
+            all.sort();
+            all.dedup();
+            return Err(CompareError::UnknownChannel {
+                channel: name.clone(),
+                known: all.join(", "),
+            });
+        }
+    }
+    check_ticks(a, names)?;
+    check_ticks(b, names)?;
+    let (sa, sb) = (a.path.display().to_string(), b.path.display().to_string());
+    names
+        .iter()
+        .map(|name| {
+            compare_messages(
+                name,
+                (&sa, &sb),
+                a.messages(name).iter().map(|m| m.data.as_slice()),
+                b.messages(name).iter().map(|m| m.data.as_slice()),
+                tolerance,
+            )
+        })
+        .collect()
+}
+
+/// The first difference between two recordings' scenarios, if any (as `field: a vs b`).
+/// Informational: two scenarios may differ in name or mode and still produce the same messages.
+pub fn scenario_difference(a: &Recording, b: &Recording) -> Result<Option<String>, CompareError> {
+    if a.config == b.config {
+        return Ok(None);
+    }
+    let (sa, sb) = (a.scenario()?, b.scenario()?);
+    if sa == sb {
+        // The same scenario written by another version (a key added with its default).
+        return Ok(None);
+    }
+    let to_json = |s: &bus::Scenario| serde_json::to_vec(s).unwrap_or_default();
+    let (ja, jb) = (to_json(&sa), to_json(&sb));
+    let c = compare_messages(
+        "scenario",
+        ("a", "b"),
+        [ja.as_slice()],
+        [jb.as_slice()],
+        Tolerance::EXACT,
+    )?;
+    Ok(Some(match c.first {
+        Some(d) => format!("`{}`: {} vs {}", d.field, d.a, d.b),
+        None => "a value JSON does not show".to_string(),
+    }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn cmp(a: &[&str], b: &[&str], tol: f64) -> ChannelComparison {
+        compare_messages(
+            "/x",
+            ("A", "B"),
+            a.iter().map(|s| s.as_bytes()),
+            b.iter().map(|s| s.as_bytes()),
+            Tolerance::relative(tol).unwrap(),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn identical_streams() {
+        let m = [
+            r#"{"tick":0,"force":[1.0,2.0]}"#,
+            r#"{"tick":1,"force":[1.5,2.0]}"#,
+        ];
+        let c = cmp(&m, &m, 0.0);
+        assert!(c.is_identical() && c.passes());
+        assert_eq!(c.summary("A", "B"), "/x: identical (2 messages)");
+    }
+
+    #[test]
+    fn first_divergence_names_tick_field_and_values() {
+        let a = [
+            r#"{"tick":0,"force":[1.0,2.0]}"#,
+            r#"{"tick":1,"force":[1.5,2.0]}"#,
+            r#"{"tick":2,"force":[1.0,-4.0]}"#,
+        ];
+        let b = [
+            r#"{"tick":0,"force":[1.0,2.0]}"#,
+            r#"{"tick":1,"force":[1.5,2.5]}"#,
+            r#"{"tick":2,"force":[1.0,4.0]}"#,
+        ];
+        let c = cmp(&a, &b, 0.0);
+        assert!(!c.passes());
+        let d = c.first.clone().unwrap();
+        assert_eq!(
+            (
+                d.index,
+                d.tick,
+                d.field.as_str(),
+                d.a.as_str(),
+                d.b.as_str()
+            ),
+            (1, Some(1), "force[1]", "2.0", "2.5")
+        );
+        assert_eq!(c.beyond_tolerance, 2);
+        let abs = c.largest_absolute.clone().unwrap();
+        assert_eq!(
+            (abs.value, abs.tick, abs.field.as_str()),
+            (8.0, Some(2), "force[1]")
+        );
+        let rel = c.largest_relative.clone().unwrap();
+        assert_eq!((rel.value, rel.tick), (2.0, Some(2)));
+        let line = c.summary("recorded", "replayed");
+        assert!(line.starts_with("/x: DIFFERS from tick 1, `force[1]`: recorded 2.0 vs replayed 2.5; 2 of 3 messages differ"), "{line}");
+        assert!(
+            line.contains("largest abs deviation 8.000e0 (tick 2 `force[1]`)"),
+            "{line}"
+        );
+    }
+
+    #[test]
+    fn tolerance_accepts_small_relative_deviations_only_for_floats() {
+        let a = [r#"{"tick":0,"x":[1000.0]}"#];
+        let b = [r#"{"tick":0,"x":[1000.000001]}"#];
+        assert!(!cmp(&a, &b, 0.0).passes());
+        let c = cmp(&a, &b, 1e-6);
+        assert!(c.passes() && !c.is_identical());
+        assert!(
+            c.summary("A", "B").contains("within tolerance 1e-6"),
+            "{}",
+            c.summary("A", "B")
+        );
+        // Integers, strings and booleans never get a tolerance.
+        assert!(!cmp(&[r#"{"tick":1000}"#], &[r#"{"tick":1001}"#], 0.5).passes());
+        assert!(!cmp(&[r#"{"law":"pd"}"#], &[r#"{"law":"rfpt"}"#], 0.5).passes());
+        assert!(!cmp(&[r#"{"b":true}"#], &[r#"{"b":false}"#], 0.5).passes());
+    }
+
+    #[test]
+    fn signed_zero_is_not_bit_identical() {
+        let c = cmp(&[r#"{"x":0.0}"#], &[r#"{"x":-0.0}"#], 0.0);
+        assert!(!c.passes());
+        assert_eq!(c.largest_absolute.unwrap().value, 0.0);
+        assert!(cmp(&[r#"{"x":0.0}"#], &[r#"{"x":-0.0}"#], 1e-12).passes());
+    }
+
+    #[test]
+    fn shape_differences_are_reported() {
+        let c = cmp(&[r#"{"tick":3,"a":1.0}"#], &[r#"{"tick":3,"b":1.0}"#], 0.1);
+        let d = c.first.unwrap();
+        assert_eq!((d.field.as_str(), d.b.as_str()), ("a", MISSING));
+        let c = cmp(&[r#"{"x":[1.0,2.0]}"#], &[r#"{"x":[1.0]}"#], 0.1);
+        assert_eq!(c.first.unwrap().field, "x");
+    }
+
+    #[test]
+    fn different_lengths_never_pass() {
+        let m = [r#"{"tick":0}"#, r#"{"tick":1}"#];
+        let c = cmp(&m, &m[..1], 0.0);
+        assert!(!c.passes() && c.first.is_none());
+        assert_eq!((c.len_a, c.len_b), (2, 1));
+        assert!(
+            c.summary("A", "B")
+                .ends_with("DIFFERS A has 2 messages, B has 1"),
+            "{}",
+            c.summary("A", "B")
+        );
+    }
+
+    #[test]
+    fn invalid_json_is_an_error_naming_the_side() {
+        let e = compare_messages(
+            "/x",
+            ("A", "B"),
+            [b"{}".as_slice()],
+            [b"{".as_slice()],
+            Tolerance::EXACT,
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().starts_with("B: channel `/x` message 0"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn bad_tolerances_are_refused() {
+        for t in [-1e-9, f64::NAN, f64::INFINITY, 2.0] {
+            assert!(Tolerance::relative(t).is_err(), "{t}");
+        }
+    }
+
+    proptest! {
+        /// A float changed anywhere in a stream is found at its tick and field, with its
+        /// deviation; the unchanged stream compares identical to itself.
+        #[test]
+        fn a_changed_float_is_found(xs in proptest::collection::vec(-1e6f64..1e6, 2..40), at in 0usize..1000, delta in 1e-9f64..1.0) {
+            let stream: Vec<String> = xs.iter().enumerate().map(|(k, x)| {
+                serde_json::json!({"tick": k as u64, "v": [x, -x]}).to_string()
+            }).collect();
+            let at = at % xs.len();
+            let changed_value = xs[at] + delta * xs[at].abs().max(1.0);
+            prop_assume!(changed_value != xs[at]);
+            let mut other = stream.clone();
+            other[at] = serde_json::json!({"tick": at as u64, "v": [changed_value, -xs[at]]}).to_string();
+            let a: Vec<&[u8]> = stream.iter().map(|s| s.as_bytes()).collect();
+            let b: Vec<&[u8]> = other.iter().map(|s| s.as_bytes()).collect();
+            let same = compare_messages("/p", ("A", "B"), a.clone(), a.clone(), Tolerance::EXACT).unwrap();
+            prop_assert!(same.is_identical());
+            let c = compare_messages("/p", ("A", "B"), a, b, Tolerance::EXACT).unwrap();
+            let d = c.first.clone().unwrap();
+            prop_assert_eq!((d.tick, d.field.as_str()), (Some(at as u64), "v[0]"));
+            prop_assert_eq!(c.largest_absolute.unwrap().value, (changed_value - xs[at]).abs());
+        }
+    }
+}
