@@ -1,7 +1,52 @@
-//! `rig compare` (not built yet).
+//! `rig compare`: two recordings, message by message, with the comparison `rig replay` uses
+//! ([`recorder::compare`]). `/rig/timing` (the wall clock) is left out unless asked for.
 
 use std::process::ExitCode;
 
-pub fn run(_args: crate::cli::CompareArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`rig compare` is not built yet")
+use recorder::compare::{self, Tolerance};
+use recorder::{ChannelComparison, Recording};
+
+use crate::cli::CompareArgs;
+
+/// Exit codes: 0 identical (or within the tolerance), 1 different, 2 could not compare.
+pub fn run(args: CompareArgs) -> anyhow::Result<ExitCode> {
+    Ok(exit(compare(&args)))
+}
+
+/// Exit code of a comparison, like `cmp` and `diff`: trouble (2) must not look like "differs".
+pub fn exit(result: anyhow::Result<bool>) -> ExitCode {
+    match result {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(1),
+        Err(e) => {
+            eprintln!("rig: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// `--tolerance`: absent means bit-identical.
+pub fn tolerance(given: Option<f64>) -> anyhow::Result<Tolerance> {
+    Ok(match given {
+        None => Tolerance::EXACT,
+        Some(t) => Tolerance::relative(t)?,
+    })
+}
+
+fn compare(args: &CompareArgs) -> anyhow::Result<bool> {
+    let tolerance = tolerance(args.tolerance)?;
+    let a = Recording::open(&args.a)?;
+    let b = Recording::open(&args.b)?;
+    let names = match &args.channels {
+        Some(names) => names.clone(),
+        None => compare::default_channels(&a, &b),
+    };
+    let results = compare::compare_recordings(&a, &b, &names, tolerance)?;
+    if let Some(d) = compare::scenario_difference(&a, &b)? {
+        println!("note: the embedded scenarios differ, first at {d}");
+    }
+    for r in &results {
+        println!("{}", r.summary("A", "B"));
+    }
+    Ok(results.iter().all(ChannelComparison::passes))
 }

@@ -1,7 +1,489 @@
-//! `rig replay` (not built yet).
+//! `rig replay`: feeds a recording back through the controller, or through the plant, and
+//! compares every message that comes out with the recorded one.
+//!
+//! Controller replay takes the scenario embedded in the recording and answers the recorded
+//! `/plant/state` stream tick by tick: by default through the real `rig-controller` process
+//! over iceoryx2 (this process stands in for the plant and the recorder, in lockstep so nothing
+//! is lost), with `--in-process` by calling [`controller::Controller`] directly. The answers
+//! become records exactly as the recorder makes them and are compared as JSON.
+//!
+//! Plant replay (`--plant`) integrates the recorded forces and disturbances and compares the
+//! states. The applied force is looked up from the command the recorded state names
+//! (`applied_command`), so the plant saturates it again and `force` and the saturation bit are
+//! checked, not copied. Which command was applied and whether it missed its deadline are facts of
+//! the bus, not of the physics: `applied_command`, `missed_commands`, `late_commands` and the
+//! HELD, FINAL and STOPPED bits are carried over from the recording.
 
-use std::process::ExitCode;
+use std::collections::HashMap;
+use std::path::Path;
+use std::process::{Child, Command, ExitCode, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
-pub fn run(_args: crate::cli::ReplayArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`rig replay` is not built yet")
+use anyhow::{Context, bail};
+use bus::clock::{Backoff, wall_ns};
+use bus::ports::{self, RigNode, RigSubscriber, STALL_LIMIT};
+use bus::scenario::Mode;
+use bus::topics::Topic;
+use bus::wire::{CommandV1, DiagnosticsV1, NO_COMMAND, PlantStateV1, status};
+use bus::{Namespace, Scenario};
+use controller::Controller;
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use plant::Plant;
+use recorder::compare::{self, ChannelComparison, Tolerance};
+use recorder::schema::NonFinite;
+use recorder::{CommandRecord, DiagnosticsRecord, Recording, StateRecord, channels};
+
+use crate::cli::ReplayArgs;
+use crate::run::{ConfigFile, binary};
+
+/// Exit codes: 0 identical (or within the tolerance), 1 different, 2 could not replay.
+pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
+    Ok(crate::compare::exit(replay(&args)))
+}
+
+/// The recording, its scenario and its states, decoded and checked.
+struct Input {
+    recording: Recording,
+    scenario: Scenario,
+    states: Vec<StateRecord>,
+    /// Reading the file, decompressing and parsing `/plant/state`.
+    decode: Duration,
+}
+
+fn load(path: &Path, answers_needed: &[&str]) -> anyhow::Result<Input> {
+    let started = Instant::now();
+    let recording = Recording::open(path)?;
+    let scenario = recording.scenario()?;
+    let states = recording.states()?;
+    let decode = started.elapsed();
+    if states.is_empty() {
+        bail!(
+            "{}: no messages on {}: nothing to replay",
+            path.display(),
+            channels::STATE
+        );
+    }
+    recording.check_contiguous(channels::STATE, states.iter().map(|s| s.tick))?;
+    let names: Vec<String> = answers_needed.iter().map(|s| s.to_string()).collect();
+    compare::check_ticks(&recording, &names)?;
+    Ok(Input {
+        recording,
+        scenario,
+        states,
+        decode,
+    })
+}
+
+fn replay(args: &ReplayArgs) -> anyhow::Result<bool> {
+    let tolerance = crate::compare::tolerance(args.tolerance)?;
+    if args.plant {
+        return replay_plant(args, tolerance);
+    }
+    let input = load(&args.recording, &[channels::COMMAND, channels::DIAGNOSTICS])?;
+    let period = input.scenario.period;
+    let wire: Vec<PlantStateV1> = input.states.iter().map(StateRecord::to_wire).collect();
+    eprintln!(
+        "rig replay: {}: {} states, {} law, through {}",
+        args.recording.display(),
+        wire.len(),
+        input.scenario.controller.law.as_str(),
+        if args.in_process {
+            "the controller library"
+        } else {
+            "the rig-controller process"
+        }
+    );
+    let (answers, speed) = if args.in_process {
+        let mut controller = Controller::new(&input.scenario);
+        let mut answers = Vec::with_capacity(wire.len());
+        let started = Instant::now();
+        for state in &wire {
+            answers.push(controller.step(state));
+        }
+        (
+            answers,
+            Speed::law(wire.len(), started.elapsed(), input.decode),
+        )
+    } else {
+        let namespace = match &args.namespace {
+            Some(ns) => Namespace::new(ns)?,
+            None => Namespace::new(&format!(
+                "replay-{}-{}",
+                std::process::id(),
+                wall_ns() % 1_000_000
+            ))?,
+        };
+        let started = Instant::now();
+        let answers = through_process(&input.scenario, &namespace, &wire)?;
+        (answers, Speed::process(wire.len(), started.elapsed()))
+    };
+
+    // Records exactly as the recorder makes them; a value it would refuse is not recorded.
+    let mut commands = Vec::with_capacity(answers.len());
+    let mut diagnostics = Vec::with_capacity(answers.len());
+    let mut refused: Vec<NonFinite> = Vec::new();
+    for (state, (command, diag)) in wire.iter().zip(&answers) {
+        match CommandRecord::from_wire(command, period) {
+            Ok(r) => commands.push(serde_json::to_vec(&r)?),
+            Err(e) => refused.push(e),
+        }
+        match DiagnosticsRecord::from_wire(diag, Some(state.q), period) {
+            Ok(r) => diagnostics.push(serde_json::to_vec(&r)?),
+            Err(e) => refused.push(e),
+        }
+    }
+    let results = [
+        compare_channel(&input.recording, channels::COMMAND, &commands, tolerance)?,
+        compare_channel(
+            &input.recording,
+            channels::DIAGNOSTICS,
+            &diagnostics,
+            tolerance,
+        )?,
+    ];
+    for e in refused.iter().take(3) {
+        println!("note: the replay produced a value the recorder refuses, not compared: {e}");
+    }
+    Ok(report(&results, &speed))
+}
+
+fn compare_channel(
+    recording: &Recording,
+    channel: &str,
+    replayed: &[Vec<u8>],
+    tolerance: Tolerance,
+) -> anyhow::Result<ChannelComparison> {
+    Ok(compare::compare_messages(
+        channel,
+        ("recorded", "replayed"),
+        recording
+            .messages(channel)
+            .iter()
+            .map(|m| m.data.as_slice()),
+        replayed.iter().map(Vec::as_slice),
+        tolerance,
+    )?)
+}
+
+fn report(results: &[ChannelComparison], speed: &Speed) -> bool {
+    for r in results {
+        println!("{}", r.summary("recorded", "replayed"));
+    }
+    speed.print();
+    results.iter().all(ChannelComparison::passes)
+}
+
+fn replay_plant(args: &ReplayArgs, tolerance: Tolerance) -> anyhow::Result<bool> {
+    // Commands may have gaps (a realtime controller that lost states never answered them);
+    // only the ones the plant applied are needed.
+    let input = load(&args.recording, &[])?;
+    let period = input.scenario.period;
+    let commands: HashMap<u64, [f64; 2]> = input
+        .recording
+        .commands()?
+        .into_iter()
+        .map(|c| (c.tick, c.force))
+        .collect();
+    eprintln!(
+        "rig replay: {}: {} states through the plant model ({:?} integrator)",
+        args.recording.display(),
+        input.states.len(),
+        input.scenario.plant.integrator
+    );
+    let started = Instant::now();
+    let mut plant = Plant::new(&input.scenario);
+    let mut produced = Vec::with_capacity(input.states.len());
+    let mut state = plant.initial_state();
+    carry_bus_facts(&mut state, &input.states[0]);
+    produced.push(state);
+    for next in &input.states[1..] {
+        let force = match next.applied_command {
+            None => [0.0; 2],
+            Some(j) => match commands.get(&j) {
+                Some(force) => *force,
+                None => bail!(
+                    "{}: state {} says command {j} was applied, but {} has no command {j}",
+                    args.recording.display(),
+                    next.tick,
+                    channels::COMMAND
+                ),
+            },
+        };
+        let step = plant.step_with(force, next.disturbance);
+        let mut state = plant.state_after(&step, next.applied_command.unwrap_or(NO_COMMAND));
+        carry_bus_facts(&mut state, next);
+        produced.push(state);
+    }
+    let elapsed = started.elapsed();
+    let mut json = Vec::with_capacity(produced.len());
+    for s in &produced {
+        match StateRecord::from_wire(s, period) {
+            Ok(r) => json.push(serde_json::to_vec(&r)?),
+            // The recorder stops recording states here too (a fault event instead).
+            Err(e) => {
+                println!("note: the replayed plant became non-finite: {e}");
+                break;
+            }
+        }
+    }
+    let result = compare_channel(&input.recording, channels::STATE, &json, tolerance)?;
+    Ok(report(
+        &[result],
+        &Speed::plant(produced.len(), elapsed, input.decode),
+    ))
+}
+
+/// Copies what the bus decided (not the physics) from the recorded state.
+fn carry_bus_facts(state: &mut PlantStateV1, recorded: &StateRecord) {
+    const BUS_BITS: u32 = status::HELD | status::FINAL | status::STOPPED;
+    state.applied_command = recorded.applied_command.unwrap_or(NO_COMMAND);
+    state.missed_commands = recorded.missed_commands;
+    state.late_commands = recorded.late_commands;
+    state.status = (state.status & !BUS_BITS) | (recorded.status & BUS_BITS);
+}
+
+/// How fast the replay ran, printed after the comparison.
+struct Speed {
+    lines: Vec<String>,
+}
+
+fn rate(n: usize, d: Duration) -> String {
+    let s = d.as_secs_f64();
+    if s > 0.0 {
+        format!("{:.3e} ticks/s", n as f64 / s)
+    } else {
+        "too fast to time".into()
+    }
+}
+
+impl Speed {
+    fn law(n: usize, law: Duration, decode: Duration) -> Self {
+        Self {
+            lines: vec![
+                format!(
+                    "speed: control law {n} ticks in {:.3} ms = {} (Controller::step only)",
+                    law.as_secs_f64() * 1e3,
+                    rate(n, law)
+                ),
+                format!(
+                    "speed: decoding {n} states in {:.3} ms = {} (file read, zstd, MCAP records, JSON)",
+                    decode.as_secs_f64() * 1e3,
+                    rate(n, decode)
+                ),
+            ],
+        }
+    }
+
+    fn plant(n: usize, step: Duration, decode: Duration) -> Self {
+        let mut s = Self::law(n, step, decode);
+        s.lines[0] = format!(
+            "speed: plant {n} ticks in {:.3} ms = {} (Plant::step_with only)",
+            step.as_secs_f64() * 1e3,
+            rate(n, step)
+        );
+        s
+    }
+
+    fn process(n: usize, wall: Duration) -> Self {
+        Self {
+            lines: vec![format!(
+                "speed: {n} ticks through rig-controller in {:.3} s = {} (lockstep round trips, start-up included)",
+                wall.as_secs_f64(),
+                rate(n, wall)
+            )],
+        }
+    }
+
+    fn print(&self) {
+        for l in &self.lines {
+            println!("{l}");
+        }
+    }
+}
+
+/// The spawned controller: killed and reaped on every way out.
+struct ControllerProcess {
+    child: Child,
+    exited: Option<ExitStatus>,
+}
+
+impl ControllerProcess {
+    fn poll(&mut self) -> anyhow::Result<Option<ExitStatus>> {
+        if self.exited.is_none() {
+            self.exited = self
+                .child
+                .try_wait()
+                .context("waiting for rig-controller")?;
+        }
+        Ok(self.exited)
+    }
+
+    /// Waits for the controller to end by itself (it does after a final state), asks it to
+    /// stop after `grace`, and kills it if it still runs after another `grace`.
+    fn finish(&mut self, grace: Duration) -> anyhow::Result<ExitStatus> {
+        let started = Instant::now();
+        let mut signalled = false;
+        loop {
+            if let Some(status) = self.poll()? {
+                return Ok(status);
+            }
+            let waited = started.elapsed();
+            if waited > grace && !signalled {
+                let _ = kill(Pid::from_raw(self.child.id() as i32), Signal::SIGINT);
+                signalled = true;
+            }
+            if waited > 2 * grace {
+                let _ = self.child.kill();
+                let status = self.child.wait().context("reaping rig-controller")?;
+                self.exited = Some(status);
+                return Ok(status);
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+}
+
+impl Drop for ControllerProcess {
+    fn drop(&mut self) {
+        if self.exited.is_none() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// Stands in for the plant and the recorder: publishes each recorded state, and publishes the
+/// next only after command and diagnostics for this one came back.
+fn through_process(
+    scenario: &Scenario,
+    namespace: &Namespace,
+    states: &[PlantStateV1],
+) -> anyhow::Result<Vec<(CommandV1, DiagnosticsV1)>> {
+    let mut scenario = scenario.clone();
+    scenario.mode = Mode::Lockstep;
+    let stop = ports::stop_flag_on_signals();
+    let node = RigNode::new(namespace, "rig-replay", Mode::Lockstep)?;
+    if node.namespace_in_use()? {
+        bail!(
+            "namespace `{namespace}` is already in use by another rig; stop it or pick another --namespace"
+        );
+    }
+    let state_topic = node.topic::<PlantStateV1>(Topic::PlantState)?;
+    let command_topic = node.topic::<CommandV1>(Topic::Command)?;
+    let diagnostics_topic = node.topic::<DiagnosticsV1>(Topic::Diagnostics)?;
+    // The controller waits for two command subscribers (plant and recorder) and one for
+    // diagnostics: this process is both, and drains the second command port as the plant would.
+    let answers = Answers {
+        commands: command_topic.subscriber(64)?,
+        commands_as_plant: command_topic.subscriber(64)?,
+        diagnostics: diagnostics_topic.subscriber(64)?,
+    };
+    let publisher = state_topic.publisher(stop.clone())?;
+    let config = ConfigFile::write(&scenario, namespace)?;
+    let child = Command::new(binary("rig-controller")?)
+        .arg("--config")
+        .arg(&config.path)
+        .arg("--namespace")
+        .arg(namespace.as_str())
+        .arg("--peer-timeout")
+        .arg("30")
+        .stdin(Stdio::null())
+        .spawn()
+        .context("starting rig-controller")?;
+    let mut process = ControllerProcess {
+        child,
+        exited: None,
+    };
+    let mut exited = None;
+    ports::wait_for_peers(
+        "rig replay",
+        "rig-controller",
+        namespace,
+        &stop,
+        Some(Duration::from_secs(30)),
+        || {
+            exited = process.poll().ok().flatten();
+            exited.is_some()
+                || (state_topic.subscribers() >= 1
+                    && command_topic.publishers() >= 1
+                    && diagnostics_topic.publishers() >= 1)
+        },
+    )?;
+    if let Some(status) = exited {
+        bail!("rig-controller exited ({status}) before it connected");
+    }
+    let mut out = Vec::with_capacity(states.len());
+    for state in states {
+        ports::publish(&publisher, *state)
+            .with_context(|| format!("publishing state {}", state.tick))?;
+        out.push(answers.wait_for(state.tick, &mut process, &stop)?);
+    }
+    let status = process.finish(Duration::from_secs(3))?;
+    if !status.success() {
+        bail!("rig-controller failed ({status}) after answering every state");
+    }
+    Ok(out)
+}
+
+struct Answers {
+    commands: RigSubscriber<CommandV1>,
+    commands_as_plant: RigSubscriber<CommandV1>,
+    diagnostics: RigSubscriber<DiagnosticsV1>,
+}
+
+impl Answers {
+    fn wait_for(
+        &self,
+        k: u64,
+        process: &mut ControllerProcess,
+        stop: &AtomicBool,
+    ) -> anyhow::Result<(CommandV1, DiagnosticsV1)> {
+        let mut backoff = Backoff::lockstep();
+        let started = Instant::now();
+        let (mut command, mut diagnostics) = (None, None);
+        let mut polls = 0u64;
+        loop {
+            while ports::take(&self.commands_as_plant)?.is_some() {}
+            if command.is_none()
+                && let Some(c) = ports::take(&self.commands)?
+            {
+                if c.tick != k {
+                    bail!("rig-controller answered state {k} with command {}", c.tick);
+                }
+                command = Some(c);
+            }
+            if diagnostics.is_none()
+                && let Some(d) = ports::take(&self.diagnostics)?
+            {
+                if d.tick != k {
+                    bail!(
+                        "rig-controller answered state {k} with diagnostics {}",
+                        d.tick
+                    );
+                }
+                diagnostics = Some(d);
+            }
+            if let (Some(c), Some(d)) = (command, diagnostics) {
+                return Ok((c, d));
+            }
+            polls += 1;
+            if polls.is_multiple_of(256) {
+                if let Some(status) = process.poll()? {
+                    bail!("rig-controller exited ({status}) before answering state {k}");
+                }
+                if stop.load(Ordering::Relaxed) {
+                    bail!("interrupted while waiting for the answer to state {k}");
+                }
+                if started.elapsed() > STALL_LIMIT {
+                    bail!(
+                        "rig-controller did not answer state {k} within {} s",
+                        STALL_LIMIT.as_secs()
+                    );
+                }
+            }
+            backoff.snooze();
+        }
+    }
 }

@@ -224,12 +224,12 @@ fn stop_all(children: &mut Vec<(&str, Child)>) {
 }
 
 /// The resolved scenario, written for the child processes and removed afterwards.
-struct ConfigFile {
-    path: PathBuf,
+pub(crate) struct ConfigFile {
+    pub(crate) path: PathBuf,
 }
 
 impl ConfigFile {
-    fn write(scenario: &Scenario, namespace: &Namespace) -> anyhow::Result<Self> {
+    pub(crate) fn write(scenario: &Scenario, namespace: &Namespace) -> anyhow::Result<Self> {
         let path = std::env::temp_dir().join(format!("hilrig-{}-{}.toml", namespace, std::process::id()));
         std::fs::write(&path, scenario.to_toml()).with_context(|| format!("writing {}", path.display()))?;
         Ok(Self { path })
