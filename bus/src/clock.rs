@@ -76,9 +76,10 @@ impl Backoff {
         Self::with_max_sleep(Duration::from_micros(200))
     }
 
-    /// Backoff for realtime peers: never nap longer than a small part of a 1 ms tick.
+    /// Backoff for realtime peers, used after a time-triggered sleep: the sample is due
+    /// within microseconds, so naps stay far below a 1 ms tick.
     pub fn realtime() -> Self {
-        Self::with_max_sleep(Duration::from_micros(50))
+        Self::with_max_sleep(Duration::from_micros(20))
     }
 
     pub fn with_max_sleep(max_sleep: Duration) -> Self {
@@ -101,6 +102,24 @@ impl Backoff {
         }
         self.step = self.step.saturating_add(1);
     }
+}
+
+/// Moves the calling thread to `SCHED_FIFO` at `priority` (1-99) so that a busy machine does
+/// not preempt the realtime loop. Needs `CAP_SYS_NICE` (root, or an rtprio limit); the error
+/// says why it failed so the caller can warn and go on with normal scheduling.
+pub fn use_realtime_scheduling(priority: u8) -> Result<(), String> {
+    use thread_priority::unix::{
+        RealtimeThreadSchedulePolicy, ThreadSchedulePolicy, set_thread_priority_and_policy,
+        thread_native_id,
+    };
+    use thread_priority::{ThreadPriority, ThreadPriorityValue};
+    let value = ThreadPriorityValue::try_from(priority.min(99)).map_err(|e| e.to_string())?;
+    set_thread_priority_and_policy(
+        thread_native_id(),
+        ThreadPriority::Crossplatform(value),
+        ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+    )
+    .map_err(|e| format!("{e:?}"))
 }
 
 #[cfg(test)]

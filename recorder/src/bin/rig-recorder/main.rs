@@ -6,6 +6,7 @@
 //! on Ctrl-C.
 
 use std::collections::{BTreeMap, VecDeque};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
@@ -13,36 +14,27 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use bus::clock::Backoff;
-use bus::ports::{self, MAX_BUFFER, RigNode};
+use bus::ports::{self, MAX_BUFFER};
+use bus::process::{self, ProcessArgs};
 use bus::topics::Topic;
 use bus::wire::{CommandV1, DiagnosticsV1, PlantStateV1, status};
-use bus::{Namespace, Scenario};
 use clap::Parser;
 use recorder::{RecordingWriter, TimingRecord, WriteError};
 
-/// The recorder of the rig: writes every state, command and diagnostics sample to MCAP.
+/// The recorder of the rig: writes every state, command and diagnostics sample to MCAP,
+/// with the scenario embedded.
 #[derive(Debug, Parser)]
 #[command(version, about, long_about = None)]
 struct Args {
-    /// Scenario file (TOML), the same for all three processes; it is embedded in the recording.
-    #[arg(long)]
-    config: PathBuf,
-    /// Namespace of the rig's topics.
-    #[arg(long, default_value = "default")]
-    namespace: String,
+    #[command(flatten)]
+    process: ProcessArgs,
     /// Recording to write (replaced if it exists).
     #[arg(long, short)]
     output: PathBuf,
 }
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("rig-recorder: {e:#}");
-            bus::exit_code(e.as_ref())
-        }
-    }
+    process::exit("rig-recorder", run())
 }
 
 /// After Ctrl-C, or once the peers are gone, the recorder drains for this long, then finishes.
@@ -97,8 +89,14 @@ impl Recorder {
         if tick > expected {
             self.gaps += 1;
             let name = Topic::ALL[topic].channel();
-            self.writer
-                .write_event(tick, "gap", format!("{name}: ticks {expected}..{} were lost before recording", tick - 1))?;
+            self.writer.write_event(
+                tick,
+                "gap",
+                format!(
+                    "{name}: ticks {expected}..{} were lost before recording",
+                    tick - 1
+                ),
+            )?;
         }
         self.expected[topic] = self.expected[topic].max(tick + 1);
         Ok(())
@@ -118,25 +116,35 @@ impl Recorder {
     fn state(&mut self, s: PlantStateV1) -> Result<(), WriteError> {
         self.check_gap(0, s.tick)?;
         if s.tick == 0 {
-            self.writer.write_event(0, "start", "first state received")?;
+            self.writer
+                .write_event(0, "start", "first state received")?;
         }
         if let Some(prev) = self.last_state {
             if s.missed_commands > prev.missed_commands {
                 let detail = format!(
                     "command {} missed its deadline; the plant held command {}",
                     s.tick - 1,
-                    if s.applied_command == bus::wire::NO_COMMAND { "none".to_string() } else { s.applied_command.to_string() }
+                    if s.applied_command == bus::wire::NO_COMMAND {
+                        "none".to_string()
+                    } else {
+                        s.applied_command.to_string()
+                    }
                 );
                 self.writer.write_event(s.tick, "deadline-miss", detail)?;
             }
             if s.late_commands > prev.late_commands {
                 let n = s.late_commands - prev.late_commands;
-                self.writer.write_event(s.tick, "late-command", format!("{n} command(s) arrived after their deadline and were discarded"))?;
+                self.writer.write_event(
+                    s.tick,
+                    "late-command",
+                    format!("{n} command(s) arrived after their deadline and were discarded"),
+                )?;
             }
         }
         if s.status & status::FAULT != 0 {
             self.faults += 1;
-            self.writer.write_event(s.tick, "fault", "the plant's state became non-finite")?;
+            self.writer
+                .write_event(s.tick, "fault", "the plant's state became non-finite")?;
         }
         let r = self.writer.write_state(&s);
         self.guard(s.tick, r)?;
@@ -188,26 +196,25 @@ impl Recorder {
     }
 
     fn complete(&self) -> bool {
-        self.final_tick.is_some_and(|f| self.answered.iter().all(|a| a.is_some_and(|t| t >= f)))
+        self.final_tick
+            .is_some_and(|f| self.answered.iter().all(|a| a.is_some_and(|t| t >= f)))
     }
 }
 
 fn run() -> anyhow::Result<()> {
     let args = Args::parse();
-    let scenario = Scenario::load(&args.config)?;
-    let namespace = Namespace::new(&args.namespace)?;
-    let stop = ports::stop_flag_on_signals();
-    let node = RigNode::new(&namespace, "rig-recorder", scenario.mode)?;
-    let states = node.topic::<PlantStateV1>(Topic::PlantState)?;
-    let commands = node.topic::<CommandV1>(Topic::Command)?;
-    let diagnostics = node.topic::<DiagnosticsV1>(Topic::Diagnostics)?;
+    let p = args.process.start("rig-recorder")?;
+    let (scenario, namespace, stop) = (&p.scenario, &p.namespace, &p.stop);
+    let states = p.node.topic::<PlantStateV1>(Topic::PlantState)?;
+    let commands = p.node.topic::<CommandV1>(Topic::Command)?;
+    let diagnostics = p.node.topic::<DiagnosticsV1>(Topic::Diagnostics)?;
     // The state subscriber comes last: the plant starts once it sees it, and by then the
     // command and diagnostics subscribers exist too.
     let diagnostics_sub = diagnostics.subscriber(MAX_BUFFER)?;
     let commands_sub = commands.subscriber(MAX_BUFFER)?;
     let states_sub = states.subscriber(MAX_BUFFER)?;
     let extra = BTreeMap::from([("namespace".to_string(), namespace.to_string())]);
-    let writer = RecordingWriter::create(&args.output, &scenario, &extra)?;
+    let writer = RecordingWriter::create(&args.output, scenario, &extra)?;
     let mut rec = Recorder {
         writer,
         ring: vec![None; RING],
@@ -223,6 +230,10 @@ fn run() -> anyhow::Result<()> {
     let mut backoff = Backoff::with_max_sleep(Duration::from_micros(500));
     let mut idle_since = Instant::now();
     let mut polls = 0u64;
+    // Status on a terminal only: logs and tests get just the final line.
+    let mut progress = std::io::stderr().is_terminal().then(|| Progress {
+        next: Instant::now() + PROGRESS_EVERY,
+    });
     let reason = loop {
         let mut got = false;
         while let Some(s) = ports::take(&states_sub)? {
@@ -252,14 +263,20 @@ fn run() -> anyhow::Result<()> {
         if got {
             backoff.reset();
             idle_since = Instant::now();
+            if let Some(p) = progress.as_mut() {
+                p.tick(&rec, scenario.ticks());
+            }
             continue;
         }
         polls += 1;
-        if polls % 64 == 0 && idle_since.elapsed() > LINGER {
+        if polls.is_multiple_of(64) && idle_since.elapsed() > LINGER {
             if stop.load(Ordering::Relaxed) {
                 break "interrupted";
             }
             let seen_any = rec.last_state.is_some();
+            if !seen_any && p.peer_timeout.is_some_and(|t| idle_since.elapsed() > t) {
+                break NO_PEERS;
+            }
             if seen_any && states.publishers() == 0 && commands.publishers() == 0 {
                 break "peers went away before the final tick";
             }
@@ -288,8 +305,38 @@ fn run() -> anyhow::Result<()> {
         rec.faults,
         args.output.display()
     );
+    if reason == NO_PEERS {
+        anyhow::bail!("{reason} on namespace `{namespace}`");
+    }
     Ok(())
 }
+
+const PROGRESS_EVERY: Duration = Duration::from_secs(2);
+
+/// A status line every few seconds of a long run.
+struct Progress {
+    next: Instant,
+}
+
+impl Progress {
+    fn tick(&mut self, rec: &Recorder, ticks: u64) {
+        if Instant::now() < self.next {
+            return;
+        }
+        self.next += PROGRESS_EVERY;
+        if let Some(s) = rec.last_state {
+            eprintln!(
+                "rig-recorder: tick {}/{ticks} (t = {:.1} s), deadline misses {}, gaps {}",
+                s.tick,
+                s.tick as f64 * rec.period_s,
+                s.missed_commands,
+                rec.gaps
+            );
+        }
+    }
+}
+
+const NO_PEERS: &str = "no state arrived from rig-plant within the peer timeout";
 
 /// Answers whose state never arrives (lost in realtime) are written after a short wait.
 fn got_stuck(idle_since: Instant) -> bool {
