@@ -1,0 +1,698 @@
+//! Replay-based regression tests: every golden recording in `tests/golden/` replays bit for bit
+//! through the real controller process, the controller library and the plant model, and a fresh
+//! closed-loop run of its scenario compares identical to it. Bad recordings are refused with
+//! one line and exit code 2, never a panic. See `tests/README.md` for when goldens may change.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+use bus::Scenario;
+use bus::wire::{CommandV1, DiagnosticsV1, PlantStateV1, status};
+use recorder::schema::{
+    self, CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, TimingRecord,
+};
+use recorder::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME, Recording, RecordingWriter, channels};
+use rig_tests::{namespace, rig, rig_ok, workspace};
+
+fn golden_dir() -> PathBuf {
+    workspace().join("tests/golden")
+}
+
+fn golden(name: &str) -> PathBuf {
+    golden_dir().join(format!("{name}.mcap"))
+}
+
+fn text(out: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// The per-channel result lines of `rig replay` / `rig compare`.
+fn channel_lines(stdout: &str) -> Vec<&str> {
+    stdout.lines().filter(|l| l.starts_with('/')).collect()
+}
+
+/// Asserts a replay or comparison succeeded with every listed channel identical, `n` messages each.
+fn assert_identical(out: &Output, what: &str, expected_channels: &[&str], n: usize) {
+    let (stdout, stderr) = text(out);
+    assert!(
+        out.status.success(),
+        "{what} failed ({}):\n{stdout}\n{stderr}",
+        out.status
+    );
+    let lines = channel_lines(&stdout);
+    assert_eq!(lines.len(), expected_channels.len(), "{what}:\n{stdout}");
+    for (line, channel) in lines.iter().zip(expected_channels) {
+        assert_eq!(
+            *line,
+            format!("{channel}: identical ({n} messages)"),
+            "{what}:\n{stdout}"
+        );
+    }
+}
+
+fn states_in(path: &Path) -> usize {
+    Recording::open(path)
+        .unwrap()
+        .messages(channels::STATE)
+        .len()
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Replay {
+    Process,
+    InProcess,
+    Plant,
+}
+
+fn check_replay(name: &str, how: Replay) {
+    let path = golden(name);
+    let n = states_in(&path);
+    let ns = namespace("replay");
+    let p = path.to_str().unwrap();
+    let (args, expected): (Vec<&str>, &[&str]) = match how {
+        Replay::Process => (
+            vec!["replay", p, "--namespace", &ns],
+            &[channels::COMMAND, channels::DIAGNOSTICS],
+        ),
+        Replay::InProcess => (
+            vec!["replay", p, "--in-process"],
+            &[channels::COMMAND, channels::DIAGNOSTICS],
+        ),
+        Replay::Plant => (vec!["replay", p, "--plant"], &[channels::STATE]),
+    };
+    let out = rig(&args);
+    assert_identical(&out, &format!("{how:?} replay of {name}"), expected, n);
+    if let Replay::InProcess = how {
+        let (stdout, _) = text(&out);
+        assert!(
+            stdout.contains("speed: control law") && stdout.contains("speed: decoding"),
+            "{stdout}"
+        );
+    }
+}
+
+fn check_rerun(name: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let fresh = dir.path().join(format!("{name}.mcap"));
+    let scenario = golden_dir().join(format!("{name}.toml"));
+    let ns = namespace("rerun");
+    rig_ok(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--mode",
+        "lockstep",
+        "--namespace",
+        &ns,
+        "--quiet",
+        "--output",
+        fresh.to_str().unwrap(),
+    ]);
+    let out = rig(&[
+        "compare",
+        golden(name).to_str().unwrap(),
+        fresh.to_str().unwrap(),
+    ]);
+    let channels = [
+        channels::COMMAND,
+        channels::DIAGNOSTICS,
+        channels::STATE,
+        channels::EVENTS,
+    ];
+    let events = Recording::open(&fresh)
+        .unwrap()
+        .messages(channels::EVENTS)
+        .len();
+    let (stdout, _) = text(&out);
+    assert!(!stdout.contains("scenarios differ"), "{stdout}");
+    // Events are few; the other channels carry one message per tick.
+    let lines = channel_lines(&stdout);
+    assert!(
+        out.status.success(),
+        "closed-loop rerun of {name} differs from its golden:\n{stdout}"
+    );
+    assert_eq!(lines.len(), channels.len(), "{stdout}");
+    for (line, channel) in lines.iter().zip(channels) {
+        let n = if channel == channels::EVENTS {
+            events
+        } else {
+            states_in(&fresh)
+        };
+        assert_eq!(
+            *line,
+            format!("{channel}: identical ({n} messages)"),
+            "{stdout}"
+        );
+    }
+}
+
+macro_rules! goldens {
+    ($($module:ident => $name:literal),* $(,)?) => {
+        /// Every golden recording, by its file stem.
+        const GOLDENS: &[&str] = &[$($name),*];
+        $(
+            mod $module {
+                #[test]
+                fn replay_through_controller_process() {
+                    super::check_replay($name, super::Replay::Process);
+                }
+                #[test]
+                fn replay_in_process() {
+                    super::check_replay($name, super::Replay::InProcess);
+                }
+                #[test]
+                fn replay_plant() {
+                    super::check_replay($name, super::Replay::Plant);
+                }
+                #[test]
+                fn closed_loop_rerun_matches_the_golden() {
+                    super::check_rerun($name);
+                }
+            }
+        )*
+    };
+}
+
+goldens! {
+    pd_disturbed => "pd-disturbed",
+    pd_undisturbed => "pd-undisturbed",
+    sliding_mode_disturbed => "sliding-mode-disturbed",
+    sliding_mode_undisturbed => "sliding-mode-undisturbed",
+    slotine_li_disturbed => "slotine-li-disturbed",
+    slotine_li_undisturbed => "slotine-li-undisturbed",
+    rfpt_disturbed => "rfpt-disturbed",
+    rfpt_undisturbed => "rfpt-undisturbed",
+    rfpt_norm_disturbed => "rfpt-norm-disturbed",
+    rfpt_norm_undisturbed => "rfpt-norm-undisturbed",
+}
+
+/// Every scenario in `tests/golden/` has its recording and its tests, every law is covered with
+/// and without disturbance, each recording was made from its scenario as it is now, and the
+/// goldens stay small enough to live in the repository.
+#[test]
+fn goldens_are_complete_current_and_small() {
+    let mut on_disk: Vec<String> = std::fs::read_dir(golden_dir())
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.unwrap().path();
+            (p.extension()? == "toml")
+                .then(|| p.file_stem().unwrap().to_string_lossy().into_owned())
+        })
+        .collect();
+    on_disk.sort();
+    let mut listed: Vec<String> = GOLDENS.iter().map(|s| s.to_string()).collect();
+    listed.sort();
+    assert_eq!(
+        on_disk, listed,
+        "a golden scenario without tests, or tests without a scenario"
+    );
+    let mut covered = Vec::new();
+    let mut total = 0;
+    for name in GOLDENS {
+        let path = golden(name);
+        total += std::fs::metadata(&path)
+            .unwrap_or_else(|e| panic!("{}: {e}: run tests/golden/regenerate.sh", path.display()))
+            .len();
+        let rec = Recording::open(&path).unwrap();
+        let embedded = rec.scenario().unwrap();
+        let mut scenario = Scenario::load(&golden_dir().join(format!("{name}.toml"))).unwrap();
+        scenario.mode = bus::scenario::Mode::Lockstep;
+        assert_eq!(
+            embedded, scenario,
+            "{name}: the recording was not made from the scenario beside it"
+        );
+        assert_eq!(rec.metadata["mode"], "lockstep", "{name}");
+        covered.push((embedded.controller.law, embedded.disturbance.is_none()));
+    }
+    for law in bus::scenario::LawName::ALL {
+        for undisturbed in [false, true] {
+            assert!(
+                covered.contains(&(law, undisturbed)),
+                "no golden for {} (undisturbed: {undisturbed})",
+                law.as_str()
+            );
+        }
+    }
+    assert!(
+        total < 1_000_000,
+        "golden recordings take {total} bytes; keep them under 1 MB"
+    );
+}
+
+fn set_key(toml: &str, key: &str, value: &str) -> String {
+    let mut found = false;
+    let out: Vec<String> = toml
+        .lines()
+        .map(|l| {
+            if l.split('=').next().is_some_and(|k| k.trim() == key) {
+                found = true;
+                format!("{key} = {value}")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    assert!(found, "no key `{key}` in the scenario");
+    out.join("\n") + "\n"
+}
+
+/// A realtime run that met every deadline is the lockstep run of the same scenario, on every
+/// channel but the wall clock's and the events. Deadlines are missed on a loaded machine, so
+/// that branch may not be reached; every realtime run must still replay exactly: the plant
+/// from the recorded applied commands, and the controller from the recorded states.
+#[test]
+fn realtime_run_is_lockstep_when_no_deadline_is_missed_and_always_replays() {
+    let dir = tempfile::tempdir().unwrap();
+    // A 10 ms period leaves 5 ms per command, so that runs on a loaded machine can meet every
+    // deadline; the property does not depend on the period.
+    let base = std::fs::read_to_string(golden_dir().join("rfpt-disturbed.toml")).unwrap();
+    let scenario = set_key(&set_key(&base, "period", "0.01"), "duration", "0.5");
+    let config = dir.path().join("realtime.toml");
+    std::fs::write(&config, scenario).unwrap();
+    let config = config.to_str().unwrap();
+    let lockstep = dir.path().join("lockstep.mcap");
+    let ns = namespace("lockstep");
+    rig_ok(&[
+        "run",
+        config,
+        "--mode",
+        "lockstep",
+        "--namespace",
+        &ns,
+        "--quiet",
+        "--output",
+        lockstep.to_str().unwrap(),
+    ]);
+    let deterministic = [channels::STATE, channels::COMMAND, channels::DIAGNOSTICS];
+    let mut compared_with_lockstep = false;
+    for attempt in 0..4 {
+        let realtime = dir.path().join(format!("realtime-{attempt}.mcap"));
+        let rt = realtime.to_str().unwrap();
+        let ns = namespace("realtime");
+        rig_ok(&[
+            "run",
+            config,
+            "--mode",
+            "realtime",
+            "--namespace",
+            &ns,
+            "--quiet",
+            "--output",
+            rt,
+        ]);
+        let rec = Recording::open(&realtime).unwrap();
+        let states = rec.states().unwrap();
+        let last = states.last().unwrap();
+        let gaps = rec
+            .events()
+            .unwrap()
+            .iter()
+            .filter(|e| e.kind == "gap")
+            .count();
+        let n = states.len();
+        eprintln!(
+            "realtime attempt {attempt}: {} misses, {} late, {gaps} gaps",
+            last.missed_commands, last.late_commands
+        );
+        assert_ne!(
+            last.status & status::FINAL,
+            0,
+            "the realtime run did not end with a final state"
+        );
+
+        // The plant: the recording says which command was applied at each tick.
+        assert_identical(
+            &rig(&["replay", rt, "--plant"]),
+            "plant replay of a realtime run",
+            &[channels::STATE],
+            n,
+        );
+        // The controller answers states, whatever their timing: unless it lost some (a gap).
+        let controller = rig(&["replay", rt, "--in-process"]);
+        if gaps == 0 {
+            assert_identical(
+                &controller,
+                "controller replay of a realtime run",
+                &[channels::COMMAND, channels::DIAGNOSTICS],
+                n,
+            );
+        } else {
+            let (_, stderr) = text(&controller);
+            assert_eq!(controller.status.code(), Some(2), "{stderr}");
+            assert!(stderr.contains("has a gap"), "{stderr}");
+        }
+
+        if last.missed_commands == 0 && last.late_commands == 0 && gaps == 0 {
+            let list = deterministic.join(",");
+            let out = rig(&[
+                "compare",
+                rt,
+                lockstep.to_str().unwrap(),
+                "--channels",
+                &list,
+            ]);
+            assert_identical(&out, "realtime vs lockstep", &deterministic, n);
+            let (stdout, _) = text(&out);
+            assert!(
+                stdout.contains("note: the embedded scenarios differ, first at `mode`"),
+                "{stdout}"
+            );
+            compared_with_lockstep = true;
+            break;
+        }
+    }
+    if !compared_with_lockstep {
+        eprintln!(
+            "every realtime run missed a deadline: realtime == lockstep was not checked this time"
+        );
+    }
+}
+
+/// Changing one law parameter is found at the first tick it matters, with both scenarios named.
+#[test]
+fn a_changed_law_parameter_is_reported_at_its_first_tick() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(golden_dir().join("rfpt-disturbed.toml")).unwrap();
+    let config = dir.path().join("lambda.toml");
+    std::fs::write(&config, set_key(&base, "lambda", "25.0")).unwrap();
+    let changed = dir.path().join("lambda.mcap");
+    let ns = namespace("lambda");
+    rig_ok(&[
+        "run",
+        config.to_str().unwrap(),
+        "--namespace",
+        &ns,
+        "--quiet",
+        "--output",
+        changed.to_str().unwrap(),
+    ]);
+    let out = rig(&[
+        "compare",
+        golden("rfpt-disturbed").to_str().unwrap(),
+        changed.to_str().unwrap(),
+    ]);
+    let (stdout, stderr) = text(&out);
+    assert_eq!(out.status.code(), Some(1), "{stdout}{stderr}");
+    assert!(
+        stdout.contains(
+            "note: the embedded scenarios differ, first at `controller.lambda`: 30.0 vs 25.0"
+        ),
+        "{stdout}"
+    );
+    let command = stdout
+        .lines()
+        .find(|l| l.starts_with(channels::COMMAND))
+        .unwrap();
+    // State 0 has zero error, but a nonzero velocity error: the force differs from tick 0.
+    assert!(
+        command.starts_with("/controller/command: DIFFERS from tick 0, `force[0]`: A "),
+        "{command}"
+    );
+    assert!(
+        command.contains("largest abs deviation") && command.contains("largest rel deviation"),
+        "{command}"
+    );
+    // A tolerance does not hide a real change, and a tolerance of the same channel against
+    // itself passes.
+    let out = rig(&[
+        "compare",
+        golden("rfpt-disturbed").to_str().unwrap(),
+        changed.to_str().unwrap(),
+        "--tolerance",
+        "1e-3",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let g = golden("rfpt-disturbed");
+    let out = rig(&[
+        "compare",
+        g.to_str().unwrap(),
+        g.to_str().unwrap(),
+        "--tolerance",
+        "1e-9",
+    ]);
+    assert!(out.status.success());
+}
+
+/// With a force limit, the plant replay saturates the recorded command again: the applied force
+/// and the saturation bit are checked, not copied.
+#[test]
+fn plant_replay_saturates_the_recorded_commands_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(golden_dir().join("sliding-mode-disturbed.toml")).unwrap();
+    let scenario = base.replace(
+        "[plant]\nintegrator = \"euler\"\n",
+        "[plant]\nintegrator = \"rk4\"\nforce-limit = [300.0, 40.0]\n",
+    );
+    assert_ne!(scenario, base);
+    let config = dir.path().join("limited.toml");
+    std::fs::write(&config, scenario).unwrap();
+    let out = dir.path().join("limited.mcap");
+    let ns = namespace("limited");
+    rig_ok(&[
+        "run",
+        config.to_str().unwrap(),
+        "--namespace",
+        &ns,
+        "--quiet",
+        "--output",
+        out.to_str().unwrap(),
+    ]);
+    let rec = Recording::open(&out).unwrap();
+    let states = rec.states().unwrap();
+    let saturated = states
+        .iter()
+        .filter(|s| s.status & status::SATURATED != 0)
+        .count();
+    assert!(saturated > 0, "the test must saturate the plant");
+    let p = out.to_str().unwrap();
+    assert_identical(
+        &rig(&["replay", p, "--plant"]),
+        "plant replay with saturation",
+        &[channels::STATE],
+        states.len(),
+    );
+    assert_identical(
+        &rig(&["replay", p, "--in-process"]),
+        "controller replay",
+        &[channels::COMMAND, channels::DIAGNOSTICS],
+        states.len(),
+    );
+}
+
+// ---- Bad input ------------------------------------------------------------------------------
+
+/// Every way `rig replay` and `rig compare` read `bad`: each must refuse it with exit code 2 and
+/// one line naming the file and containing `needle`.
+fn assert_refused(bad: &Path, needle: &str) {
+    let good = golden("pd-disturbed");
+    let (b, g) = (bad.to_str().unwrap(), good.to_str().unwrap());
+    let ns = namespace("bad");
+    let runs: [Vec<&str>; 5] = [
+        vec!["replay", b, "--namespace", &ns],
+        vec!["replay", b, "--in-process"],
+        vec!["replay", b, "--plant"],
+        vec!["compare", b, g],
+        vec!["compare", g, b],
+    ];
+    for args in runs {
+        let out = rig(&args);
+        let (stdout, stderr) = text(&out);
+        assert_eq!(out.status.code(), Some(2), "rig {args:?}: {stdout}{stderr}");
+        assert!(!stderr.contains("panicked"), "rig {args:?}: {stderr}");
+        assert_eq!(stderr.trim().lines().count(), 1, "rig {args:?}: {stderr}");
+        assert!(
+            stderr.contains(b) && stderr.contains(needle),
+            "rig {args:?}: expected `{needle}`: {stderr}"
+        );
+        assert!(channel_lines(&stdout).is_empty(), "rig {args:?}: {stdout}");
+    }
+}
+
+#[test]
+fn a_file_that_is_not_mcap_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("notes.mcap");
+    std::fs::write(&path, "name = \"a scenario, not a recording\"\n").unwrap();
+    assert_refused(&path, "not an MCAP file");
+    let empty = dir.path().join("empty.mcap");
+    std::fs::write(&empty, "").unwrap();
+    assert_refused(&empty, "not an MCAP file");
+    assert_refused(&dir.path().join("missing.mcap"), "cannot read");
+}
+
+#[test]
+fn a_truncated_recording_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = std::fs::read(golden("pd-disturbed")).unwrap();
+    for (i, cut) in [bytes.len() - 1, bytes.len() / 2, bytes.len() / 5, 40]
+        .into_iter()
+        .enumerate()
+    {
+        let path = dir.path().join(format!("cut-{i}.mcap"));
+        std::fs::write(&path, &bytes[..cut]).unwrap();
+        assert_refused(&path, "corrupt or truncated MCAP");
+    }
+}
+
+/// Copies a recording message for message with the mcap crate itself, optionally without the
+/// embedded scenario or with another format in the `rig` metadata: what another tool might write.
+fn rewrite(from: &Path, to: &Path, attach_config: bool, format: &str) {
+    let rec = Recording::open(from).unwrap();
+    let mut w = mcap::Writer::new(BufWriter::new(File::create(to).unwrap())).unwrap();
+    let schemas: [(&str, &str, Vec<u8>); 5] = [
+        (
+            channels::STATE,
+            "hilrig.PlantState",
+            schema::json_schema::<StateRecord>(),
+        ),
+        (
+            channels::COMMAND,
+            "hilrig.Command",
+            schema::json_schema::<CommandRecord>(),
+        ),
+        (
+            channels::DIAGNOSTICS,
+            "hilrig.Diagnostics",
+            schema::json_schema::<DiagnosticsRecord>(),
+        ),
+        (
+            channels::TIMING,
+            "hilrig.Timing",
+            schema::json_schema::<TimingRecord>(),
+        ),
+        (
+            channels::EVENTS,
+            "hilrig.Event",
+            schema::json_schema::<EventRecord>(),
+        ),
+    ];
+    for (channel, name, data) in schemas {
+        let schema = w.add_schema(name, "jsonschema", &data).unwrap();
+        let id = w
+            .add_channel(schema, channel, "json", &BTreeMap::new())
+            .unwrap();
+        for (i, m) in rec.messages(channel).iter().enumerate() {
+            let header = mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: i as u32,
+                log_time: m.log_time,
+                publish_time: m.log_time,
+            };
+            w.write_to_known_channel(&header, &m.data).unwrap();
+        }
+    }
+    if attach_config {
+        w.attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: CONFIG_ATTACHMENT.to_string(),
+            media_type: "application/toml".to_string(),
+            data: rec.config.as_bytes().into(),
+        })
+        .unwrap();
+    }
+    let mut metadata = rec.metadata.clone();
+    metadata.insert("format".into(), format.into());
+    w.write_metadata(&mcap::records::Metadata {
+        name: METADATA_NAME.to_string(),
+        metadata,
+    })
+    .unwrap();
+    w.finish().unwrap();
+}
+
+#[test]
+fn a_faithful_copy_by_another_writer_replays_identically() {
+    // The control for the two tests below: the copy itself changes nothing that matters.
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("copy.mcap");
+    rewrite(&golden("pd-disturbed"), &copy, true, FORMAT);
+    let n = states_in(&copy);
+    let c = copy.to_str().unwrap();
+    assert_identical(
+        &rig(&["replay", c, "--in-process"]),
+        "replay of a copy",
+        &[channels::COMMAND, channels::DIAGNOSTICS],
+        n,
+    );
+    let out = rig(&["compare", golden("pd-disturbed").to_str().unwrap(), c]);
+    assert!(out.status.success(), "{}", text(&out).0);
+}
+
+#[test]
+fn a_recording_without_its_scenario_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("no-config.mcap");
+    rewrite(&golden("pd-disturbed"), &path, false, FORMAT);
+    assert_refused(&path, "no `config.toml` attachment");
+}
+
+#[test]
+fn a_recording_of_an_unknown_format_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("future.mcap");
+    rewrite(&golden("pd-disturbed"), &path, true, "hilrig-recording/99");
+    assert_refused(
+        &path,
+        "recording format `hilrig-recording/99` is not one this build reads",
+    );
+}
+
+#[test]
+fn a_recording_with_a_gap_in_its_ticks_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("gap.mcap");
+    let scenario = Scenario {
+        duration: 0.03,
+        ..Scenario::default()
+    };
+    let mut w = RecordingWriter::create(&path, &scenario, &BTreeMap::new()).unwrap();
+    for tick in (0..=30).filter(|&t| t != 12) {
+        let state = PlantStateV1 {
+            tick,
+            q: [0.01 * tick as f64, 1.0],
+            applied_command: tick.saturating_sub(1),
+            ..PlantStateV1::ZERO
+        };
+        w.write_state(&state).unwrap();
+        w.write_command(&CommandV1 {
+            tick,
+            force: [1.0, 2.0],
+            state_received_ns: 0,
+            published_ns: 0,
+            controlword: 0,
+            reserved: [0; 3],
+        })
+        .unwrap();
+        let diagnostics = DiagnosticsV1 {
+            tick,
+            law: scenario.controller.law as u32,
+            ..DiagnosticsV1::ZERO
+        };
+        w.write_diagnostics(&diagnostics, Some(state.q)).unwrap();
+    }
+    w.finish().unwrap();
+    assert_refused(&path, "has a gap: tick 11 is followed by tick 13");
+}
+
+#[test]
+fn bad_arguments_are_refused() {
+    let g = golden("pd-disturbed");
+    let g = g.to_str().unwrap();
+    for args in [
+        vec!["replay", g, "--in-process", "--tolerance=-1"],
+        vec!["compare", g, g, "--tolerance", "nan"],
+        vec!["compare", g, g, "--channels", "/plant/stat"],
+    ] {
+        let out = rig(&args);
+        let (_, stderr) = text(&out);
+        assert_eq!(out.status.code(), Some(2), "rig {args:?}: {stderr}");
+        assert_eq!(stderr.trim().lines().count(), 1, "rig {args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+}
