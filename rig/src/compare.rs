@@ -1,6 +1,7 @@
 //! `rig compare`: two recordings, message by message, with the comparison `rig replay` uses
 //! ([`recorder::compare`]). `/rig/timing` (the wall clock) is left out unless asked for.
 
+use std::io::Write as _;
 use std::process::ExitCode;
 
 use recorder::compare::{self, Tolerance};
@@ -25,6 +26,12 @@ pub fn exit(result: anyhow::Result<bool>) -> ExitCode {
     }
 }
 
+/// Prints a result line. A closed pipe (`rig compare a b | head -1`) is not an error: the
+/// exit code still tells the result.
+pub fn say(line: &str) {
+    let _ = writeln!(std::io::stdout().lock(), "{line}");
+}
+
 /// `--tolerance`: absent means bit-identical.
 pub fn tolerance(given: Option<f64>) -> anyhow::Result<Tolerance> {
     Ok(match given {
@@ -43,10 +50,12 @@ fn compare(args: &CompareArgs) -> anyhow::Result<bool> {
     };
     let results = compare::compare_recordings(&a, &b, &names, tolerance)?;
     if let Some(d) = compare::scenario_difference(&a, &b)? {
-        println!("note: the embedded scenarios differ, first at {d}");
+        say(&format!(
+            "note: the embedded scenarios differ, first at {d}"
+        ));
     }
     for r in &results {
-        println!("{}", r.summary("A", "B"));
+        say(&r.summary("A", "B"));
     }
     Ok(results.iter().all(ChannelComparison::passes))
 }

@@ -36,6 +36,7 @@ use recorder::schema::NonFinite;
 use recorder::{CommandRecord, DiagnosticsRecord, Recording, StateRecord, channels};
 
 use crate::cli::ReplayArgs;
+use crate::compare::say;
 use crate::run::{ConfigFile, binary};
 
 /// Exit codes: 0 identical (or within the tolerance), 1 different, 2 could not replay.
@@ -144,7 +145,9 @@ fn replay(args: &ReplayArgs) -> anyhow::Result<bool> {
         )?,
     ];
     for e in refused.iter().take(3) {
-        println!("note: the replay produced a value the recorder refuses, not compared: {e}");
+        say(&format!(
+            "note: the replay produced a value the recorder refuses, not compared: {e}"
+        ));
     }
     Ok(report(&results, &speed))
 }
@@ -169,7 +172,7 @@ fn compare_channel(
 
 fn report(results: &[ChannelComparison], speed: &Speed) -> bool {
     for r in results {
-        println!("{}", r.summary("recorded", "replayed"));
+        say(&r.summary("recorded", "replayed"));
     }
     speed.print();
     results.iter().all(ChannelComparison::passes)
@@ -223,7 +226,7 @@ fn replay_plant(args: &ReplayArgs, tolerance: Tolerance) -> anyhow::Result<bool>
             Ok(r) => json.push(serde_json::to_vec(&r)?),
             // The recorder stops recording states here too (a fault event instead).
             Err(e) => {
-                println!("note: the replayed plant became non-finite: {e}");
+                say(&format!("note: the replayed plant became non-finite: {e}"));
                 break;
             }
         }
@@ -289,7 +292,7 @@ impl Speed {
     fn process(n: usize, wall: Duration) -> Self {
         Self {
             lines: vec![format!(
-                "speed: {n} ticks through rig-controller in {:.3} s = {} (lockstep round trips, start-up included)",
+                "speed: {n} ticks through rig-controller in {:.3} s = {} (lockstep round trips, process start and stop included)",
                 wall.as_secs_f64(),
                 rate(n, wall)
             )],
@@ -298,7 +301,7 @@ impl Speed {
 
     fn print(&self) {
         for l in &self.lines {
-            println!("{l}");
+            say(l);
         }
     }
 }
@@ -321,8 +324,9 @@ impl ControllerProcess {
     }
 
     /// Waits for the controller to end by itself (it does after a final state), asks it to
-    /// stop after `grace`, and kills it if it still runs after another `grace`.
-    fn finish(&mut self, grace: Duration) -> anyhow::Result<ExitStatus> {
+    /// stop (SIGINT) after `signal_after`, and kills it if it still runs 3 s later.
+    fn finish(&mut self, signal_after: Duration) -> anyhow::Result<ExitStatus> {
+        const KILL_AFTER_SIGNAL: Duration = Duration::from_secs(3);
         let started = Instant::now();
         let mut signalled = false;
         loop {
@@ -330,11 +334,11 @@ impl ControllerProcess {
                 return Ok(status);
             }
             let waited = started.elapsed();
-            if waited > grace && !signalled {
+            if waited >= signal_after && !signalled {
                 let _ = kill(Pid::from_raw(self.child.id() as i32), Signal::SIGINT);
                 signalled = true;
             }
-            if waited > 2 * grace {
+            if waited > signal_after + KILL_AFTER_SIGNAL {
                 let _ = self.child.kill();
                 let status = self.child.wait().context("reaping rig-controller")?;
                 self.exited = Some(status);
@@ -420,7 +424,13 @@ fn through_process(
             .with_context(|| format!("publishing state {}", state.tick))?;
         out.push(answers.wait_for(state.tick, &mut process, &stop)?);
     }
-    let status = process.finish(Duration::from_secs(3))?;
+    // A recording of an interrupted run has no final state: the controller would wait for more.
+    let ended = states.last().is_some_and(PlantStateV1::is_final);
+    let status = process.finish(if ended {
+        Duration::from_secs(3)
+    } else {
+        Duration::ZERO
+    })?;
     if !status.success() {
         bail!("rig-controller failed ({status}) after answering every state");
     }
