@@ -208,13 +208,21 @@ fn run() -> anyhow::Result<()> {
     let states = p.node.topic::<PlantStateV1>(Topic::PlantState)?;
     let commands = p.node.topic::<CommandV1>(Topic::Command)?;
     let diagnostics = p.node.topic::<DiagnosticsV1>(Topic::Diagnostics)?;
+    let extra = BTreeMap::from([("namespace".to_string(), namespace.to_string())]);
+    let writer = RecordingWriter::create(&args.output, scenario, &extra)?;
+    // Subscribe only once every publisher exists (they are made before their processes wait).
+    // A subscriber made earlier connects to a publisher only on a receive after it appeared,
+    // and nothing waits for the recorder: a short lockstep run could end, its publishers taking
+    // the undelivered samples with them, before the recorder first looked. Interrupted here,
+    // the loop below ends the recording.
+    p.wait_for_peers("rig-plant and rig-controller", || {
+        states.publishers() >= 1 && commands.publishers() >= 1 && diagnostics.publishers() >= 1
+    })?;
     // The state subscriber comes last: the plant starts once it sees it, and by then the
     // command and diagnostics subscribers exist too.
     let diagnostics_sub = diagnostics.subscriber(MAX_BUFFER)?;
     let commands_sub = commands.subscriber(MAX_BUFFER)?;
     let states_sub = states.subscriber(MAX_BUFFER)?;
-    let extra = BTreeMap::from([("namespace".to_string(), namespace.to_string())]);
-    let writer = RecordingWriter::create(&args.output, scenario, &extra)?;
     let mut rec = Recorder {
         writer,
         ring: vec![None; RING],
