@@ -377,13 +377,6 @@ fn through_process(
     let state_topic = node.topic::<PlantStateV1>(Topic::PlantState)?;
     let command_topic = node.topic::<CommandV1>(Topic::Command)?;
     let diagnostics_topic = node.topic::<DiagnosticsV1>(Topic::Diagnostics)?;
-    // The controller waits for two command subscribers (plant and recorder) and one for
-    // diagnostics: this process is both, and drains the second command port as the plant would.
-    let answers = Answers {
-        commands: command_topic.subscriber(64)?,
-        commands_as_plant: command_topic.subscriber(64)?,
-        diagnostics: diagnostics_topic.subscriber(64)?,
-    };
     let publisher = state_topic.publisher(stop.clone())?;
     let config = ConfigFile::write(&scenario, namespace)?;
     let child = Command::new(binary("rig-controller")?)
@@ -400,24 +393,35 @@ fn through_process(
         child,
         exited: None,
     };
-    let mut exited = None;
-    ports::wait_for_peers(
-        "rig replay",
-        "rig-controller",
-        namespace,
-        &stop,
-        Some(Duration::from_secs(30)),
-        || {
-            exited = process.poll().ok().flatten();
-            exited.is_some()
-                || (state_topic.subscribers() >= 1
-                    && command_topic.publishers() >= 1
-                    && diagnostics_topic.publishers() >= 1)
-        },
-    )?;
-    if let Some(status) = exited {
-        bail!("rig-controller exited ({status}) before it connected");
-    }
+    // Subscribe once the controller's publishers exist, as the recorder does: a subscriber made
+    // after its publisher is connected from the start.
+    let mut connected = |ready: &dyn Fn() -> bool| -> anyhow::Result<()> {
+        let mut exited = None;
+        ports::wait_for_peers(
+            "rig replay",
+            "rig-controller",
+            namespace,
+            &stop,
+            Some(Duration::from_secs(30)),
+            || {
+                exited = process.poll().ok().flatten();
+                exited.is_some() || ready()
+            },
+        )?;
+        match exited {
+            Some(status) => bail!("rig-controller exited ({status}) before it connected"),
+            None => Ok(()),
+        }
+    };
+    connected(&|| command_topic.publishers() >= 1 && diagnostics_topic.publishers() >= 1)?;
+    // The controller waits for two command subscribers (plant and recorder) and one for
+    // diagnostics: this process is both, and drains the second command port as the plant would.
+    let answers = Answers {
+        commands: command_topic.subscriber(64)?,
+        commands_as_plant: command_topic.subscriber(64)?,
+        diagnostics: diagnostics_topic.subscriber(64)?,
+    };
+    connected(&|| state_topic.subscribers() >= 1)?;
     let mut out = Vec::with_capacity(states.len());
     for state in states {
         ports::publish(&publisher, *state)
