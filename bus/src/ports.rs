@@ -12,6 +12,7 @@ use std::time::Duration;
 
 use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::{
@@ -218,12 +219,22 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> RigTopic<T> {
         })
     }
 
+    /// A subscriber, connected at once to the publishers that exist, so that it can receive
+    /// their first samples without waiting for its own first `receive`.
     pub fn subscriber(&self, buffer: usize) -> Result<RigSubscriber<T>, BusError> {
-        self.factory
+        let subscriber = self
+            .factory
             .subscriber_builder()
             .buffer_size(buffer.clamp(1, MAX_BUFFER))
             .create()
-            .map_err(|e| iceoryx(format!("cannot subscribe to `{}`", self.service), e))
+            .map_err(|e| iceoryx(format!("cannot subscribe to `{}`", self.service), e))?;
+        subscriber.update_connections().map_err(|e| {
+            iceoryx(
+                format!("cannot connect to the publishers of `{}`", self.service),
+                e,
+            )
+        })?;
+        Ok(subscriber)
     }
 }
 
@@ -241,6 +252,27 @@ pub fn publish<T: Debug + ZeroCopySend + Copy + 'static>(
         .map_err(|e| iceoryx("cannot deliver a sample (a peer stopped reading)", e))?;
     Ok(())
 }
+
+/// Connects a publisher to every subscriber that has appeared, before its first sample.
+///
+/// iceoryx2 0.10 connects lazily on `send`; a subscriber whose connection is still being set
+/// up while the first sample goes out can miss it (seen about once in 600 short lockstep runs).
+/// The plant calls this once its peers are there and lets the connections settle for
+/// [`SETTLE`] before tick 0; a sample lost anyway shows up as a `gap` in the recording.
+pub fn connect<T: Debug + ZeroCopySend + Copy + 'static>(
+    publisher: &RigPublisher<T>,
+) -> Result<(), BusError> {
+    publisher
+        .update_connections()
+        .map_err(|e| iceoryx("cannot connect to the subscribers", e))?;
+    std::thread::sleep(SETTLE);
+    publisher
+        .update_connections()
+        .map_err(|e| iceoryx("cannot connect to the subscribers", e))
+}
+
+/// How long the plant lets new connections settle before tick 0.
+pub const SETTLE: Duration = Duration::from_millis(20);
 
 /// Takes the next sample, if any, by value.
 pub fn take<T: Debug + ZeroCopySend + Copy + 'static>(

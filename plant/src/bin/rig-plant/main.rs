@@ -52,6 +52,7 @@ fn run() -> anyhow::Result<()> {
     })? {
         return Ok(());
     }
+    ports::connect(&ports.publisher)?;
     p.use_realtime_scheduling();
     let last = run_loop(&p.scenario, &ports, &p.stop)?;
     if last.status & status::FAULT != 0 {
