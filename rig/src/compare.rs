@@ -1,7 +1,6 @@
 //! `rig compare`: two recordings, message by message, with the comparison `rig replay` uses
 //! ([`recorder::compare`]). `/rig/timing` (the wall clock) is left out unless asked for.
 
-use std::io::Write as _;
 use std::process::ExitCode;
 
 use recorder::compare::{self, Tolerance};
@@ -29,7 +28,7 @@ pub fn exit(result: anyhow::Result<bool>) -> ExitCode {
 /// Prints a result line. A closed pipe (`rig compare a b | head -1`) is not an error: the
 /// exit code still tells the result.
 pub fn say(line: &str) {
-    let _ = writeln!(std::io::stdout().lock(), "{line}");
+    say!("{line}");
 }
 
 /// `--tolerance`: absent means bit-identical.

@@ -2,6 +2,15 @@
 //!
 //! Thin: parses the command line and hands each subcommand to its module.
 
+/// Like `println!`, but a closed stdout (`rig run | head -1`) ends the output instead of
+/// panicking; the exit code still tells the result.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout().lock(), $($arg)*);
+    }};
+}
+
 mod cli;
 mod compare;
 mod paper;

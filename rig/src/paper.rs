@@ -19,7 +19,7 @@ pub fn run(args: PaperArgs) -> anyhow::Result<ExitCode> {
     let scenarios = load_all(&args.configs)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    println!(
+    say!(
         "paper: {} scenarios from {} -> {}",
         scenarios.len(),
         args.configs.display(),
@@ -52,7 +52,7 @@ pub fn run(args: PaperArgs) -> anyhow::Result<ExitCode> {
                 run.t.len()
             );
         }
-        println!(
+        say!(
             "paper: [{}/{}] {stem}: {} ticks in {:.2} s wall -> {}",
             n + 1,
             total,
@@ -63,11 +63,11 @@ pub fn run(args: PaperArgs) -> anyhow::Result<ExitCode> {
         runs.push(run);
     }
     let metrics: Vec<Metrics> = runs.iter().map(Metrics::of).collect();
-    println!();
+    say!();
     print!("{}", report::table(&metrics));
-    println!();
+    say!();
     let written = report::write(&runs, &metrics, &args.out)?;
-    println!(
+    say!(
         "paper: wrote {} and {} figures in {}; {:.1} s in all",
         written.report.display(),
         written.figures.len(),

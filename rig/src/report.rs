@@ -33,7 +33,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<ExitCode> {
     print!("{}", table(&metrics));
     if let Some(out) = &args.out {
         let written = write(&runs, &metrics, out)?;
-        println!(
+        say!(
             "rig: wrote {} and {} figures",
             written.report.display(),
             written.figures.len()

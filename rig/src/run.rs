@@ -45,7 +45,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         quiet: args.quiet,
     };
     if !options.quiet {
-        println!(
+        say!(
             "rig: {} ({}, {}, {} s, {} law) on namespace `{}` -> {}",
             display_name(&scenario),
             source,
@@ -142,10 +142,10 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
             .arg("--namespace")
             .arg(options.namespace.as_str())
             .stdin(Stdio::null());
+        // A peer that never appears must not hang the run.
+        cmd.arg("--peer-timeout").arg("30");
         if name == "rig-recorder" {
             cmd.arg("--output").arg(&options.output);
-        } else {
-            cmd.arg("--peer-timeout").arg("30");
         }
         if options.quiet {
             cmd.stderr(Stdio::null());
@@ -305,7 +305,7 @@ impl Summary {
     }
 
     fn print(&self, output: &Path, wall: Duration) {
-        println!(
+        say!(
             "rig: {}: {} states, {} commands, {} diagnostics over {:.3} s logical in {:.2} s wall",
             self.stop,
             self.ticks,
@@ -314,14 +314,14 @@ impl Summary {
             self.logical_duration,
             wall.as_secs_f64()
         );
-        println!(
+        say!(
             "rig: RMS tracking error: q1 {:.3e} rad, q2 {:.3e} m",
             self.rms_error[0], self.rms_error[1]
         );
-        println!(
+        say!(
             "rig: deadline misses {}, late commands {}, recording gaps {}",
             self.missed, self.late, self.gaps
         );
-        println!("rig: recording: {}", output.display());
+        say!("rig: recording: {}", output.display());
     }
 }

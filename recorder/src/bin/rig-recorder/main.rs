@@ -286,7 +286,7 @@ fn run() -> anyhow::Result<()> {
                 break NO_PEERS;
             }
             if seen_any && states.publishers() == 0 && commands.publishers() == 0 {
-                break "peers went away before the final tick";
+                break PEERS_GONE;
             }
         }
         backoff.snooze();
@@ -316,6 +316,9 @@ fn run() -> anyhow::Result<()> {
     if reason == NO_PEERS {
         anyhow::bail!("{reason} on namespace `{namespace}`");
     }
+    if reason == PEERS_GONE {
+        anyhow::bail!("the recording is incomplete: it ends at tick {last_tick}, {reason}");
+    }
     Ok(())
 }
 
@@ -344,6 +347,7 @@ impl Progress {
     }
 }
 
+const PEERS_GONE: &str = "the plant and controller went away before the final tick";
 const NO_PEERS: &str = "no state arrived from rig-plant within the peer timeout";
 
 /// Answers whose state never arrives (lost in realtime) are written after a short wait.
