@@ -86,14 +86,10 @@ pub struct Recording {
 const MAX_CHUNK_BYTES: u64 = 256 * 1024 * 1024;
 
 fn expected_schema(channel: &str) -> Option<&'static str> {
-    Some(match channel {
-        channels::STATE => "hilrig.PlantState",
-        channels::COMMAND => "hilrig.Command",
-        channels::DIAGNOSTICS => "hilrig.Diagnostics",
-        channels::TIMING => "hilrig.Timing",
-        channels::EVENTS => "hilrig.Event",
-        _ => return None,
-    })
+    crate::schema::SCHEMA_NAMES
+        .iter()
+        .find(|(c, _)| *c == channel)
+        .map(|(_, name)| *name)
 }
 
 impl Recording {

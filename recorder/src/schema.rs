@@ -271,6 +271,29 @@ pub struct EventRecord {
     pub detail: String,
 }
 
+/// Channel and schema name of every channel, in [`crate::channels::ALL`] order.
+pub const SCHEMA_NAMES: [(&str, &str); 5] = [
+    (crate::channels::STATE, "hilrig.PlantState"),
+    (crate::channels::COMMAND, "hilrig.Command"),
+    (crate::channels::DIAGNOSTICS, "hilrig.Diagnostics"),
+    (crate::channels::TIMING, "hilrig.Timing"),
+    (crate::channels::EVENTS, "hilrig.Event"),
+];
+
+/// Channel, schema name and JSON schema of every channel, in [`crate::channels::ALL`] order.
+pub fn channel_schemas() -> [(&'static str, &'static str, Vec<u8>); 5] {
+    let data = [
+        json_schema::<StateRecord>(),
+        json_schema::<CommandRecord>(),
+        json_schema::<DiagnosticsRecord>(),
+        json_schema::<TimingRecord>(),
+        json_schema::<EventRecord>(),
+    ];
+    let mut data = data.into_iter();
+    SCHEMA_NAMES
+        .map(|(channel, name)| (channel, name, data.next().expect("one schema per channel")))
+}
+
 /// The JSON schema of a record type, as written into the recording.
 pub fn json_schema<T: JsonSchema>() -> Vec<u8> {
     serde_json::to_vec_pretty(&schemars::schema_for!(T)).expect("schemas serialise")

@@ -13,7 +13,7 @@ use serde::Serialize;
 use crate::schema::{
     self, CommandRecord, DiagnosticsRecord, EventRecord, NonFinite, StateRecord, TimingRecord,
 };
-use crate::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME, channels};
+use crate::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME};
 
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
@@ -89,33 +89,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .library(format!("hilrig {}", bus::RIG_VERSION))
             .profile("");
         let mut writer = mcap::Writer::with_options(out, options).map_err(err)?;
-        let schemas: [(&str, &str, Vec<u8>); 5] = [
-            (
-                channels::STATE,
-                "hilrig.PlantState",
-                schema::json_schema::<StateRecord>(),
-            ),
-            (
-                channels::COMMAND,
-                "hilrig.Command",
-                schema::json_schema::<CommandRecord>(),
-            ),
-            (
-                channels::DIAGNOSTICS,
-                "hilrig.Diagnostics",
-                schema::json_schema::<DiagnosticsRecord>(),
-            ),
-            (
-                channels::TIMING,
-                "hilrig.Timing",
-                schema::json_schema::<TimingRecord>(),
-            ),
-            (
-                channels::EVENTS,
-                "hilrig.Event",
-                schema::json_schema::<EventRecord>(),
-            ),
-        ];
+        let schemas = schema::channel_schemas();
         let mut channel_ids = [0u16; 5];
         for (i, (topic, name, data)) in schemas.iter().enumerate() {
             let schema_id = writer.add_schema(name, "jsonschema", data).map_err(err)?;

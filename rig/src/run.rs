@@ -316,11 +316,14 @@ impl Summary {
         );
         say!(
             "rig: RMS tracking error: q1 {:.3e} rad, q2 {:.3e} m",
-            self.rms_error[0], self.rms_error[1]
+            self.rms_error[0],
+            self.rms_error[1]
         );
         say!(
             "rig: deadline misses {}, late commands {}, recording gaps {}",
-            self.missed, self.late, self.gaps
+            self.missed,
+            self.late,
+            self.gaps
         );
         say!("rig: recording: {}", output.display());
     }

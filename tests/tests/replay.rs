@@ -11,9 +11,7 @@ use std::process::Output;
 
 use bus::Scenario;
 use bus::wire::{CommandV1, DiagnosticsV1, PlantStateV1, status};
-use recorder::schema::{
-    self, CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, TimingRecord,
-};
+use recorder::schema;
 use recorder::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME, Recording, RecordingWriter, channels};
 use rig_tests::{namespace, rig, rig_ok, workspace};
 
@@ -544,33 +542,7 @@ fn a_truncated_recording_is_refused() {
 fn rewrite(from: &Path, to: &Path, attach_config: bool, format: &str) {
     let rec = Recording::open(from).unwrap();
     let mut w = mcap::Writer::new(BufWriter::new(File::create(to).unwrap())).unwrap();
-    let schemas: [(&str, &str, Vec<u8>); 5] = [
-        (
-            channels::STATE,
-            "hilrig.PlantState",
-            schema::json_schema::<StateRecord>(),
-        ),
-        (
-            channels::COMMAND,
-            "hilrig.Command",
-            schema::json_schema::<CommandRecord>(),
-        ),
-        (
-            channels::DIAGNOSTICS,
-            "hilrig.Diagnostics",
-            schema::json_schema::<DiagnosticsRecord>(),
-        ),
-        (
-            channels::TIMING,
-            "hilrig.Timing",
-            schema::json_schema::<TimingRecord>(),
-        ),
-        (
-            channels::EVENTS,
-            "hilrig.Event",
-            schema::json_schema::<EventRecord>(),
-        ),
-    ];
+    let schemas = schema::channel_schemas();
     for (channel, name, data) in schemas {
         let schema = w.add_schema(name, "jsonschema", &data).unwrap();
         let id = w
