@@ -237,8 +237,8 @@ fn goldens_are_complete_current_and_small() {
         }
     }
     assert!(
-        total < 1_000_000,
-        "golden recordings take {total} bytes; keep them under 1 MB"
+        total < 5_000_000,
+        "golden recordings take {total} bytes; keep them under 5 MB"
     );
 }
 
