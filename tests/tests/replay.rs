@@ -13,7 +13,7 @@ use bus::Scenario;
 use bus::wire::{CommandV1, DiagnosticsV1, PlantStateV1, status};
 use recorder::schema;
 use recorder::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME, Recording, RecordingWriter, channels};
-use rig_tests::{namespace, rig, rig_ok, workspace};
+use rig_tests::{namespace, rig, rig_ok, run_lockstep, workspace};
 
 fn golden_dir() -> PathBuf {
     workspace().join("tests/golden")
@@ -379,16 +379,8 @@ fn a_changed_law_parameter_is_reported_at_its_first_tick() {
     let config = dir.path().join("lambda.toml");
     std::fs::write(&config, set_key(&base, "lambda", "25.0")).unwrap();
     let changed = dir.path().join("lambda.mcap");
-    let ns = namespace("lambda");
-    rig_ok(&[
-        "run",
-        config.to_str().unwrap(),
-        "--namespace",
-        &ns,
-        "--quiet",
-        "--output",
-        changed.to_str().unwrap(),
-    ]);
+    // The goldens' own duration, so only the edited key differs.
+    run_lockstep(Some(&config), 1.0, &changed);
     let out = rig(&[
         "compare",
         golden("rfpt-disturbed").to_str().unwrap(),
@@ -450,16 +442,8 @@ fn plant_replay_saturates_the_recorded_commands_again() {
     let config = dir.path().join("limited.toml");
     std::fs::write(&config, scenario).unwrap();
     let out = dir.path().join("limited.mcap");
-    let ns = namespace("limited");
-    rig_ok(&[
-        "run",
-        config.to_str().unwrap(),
-        "--namespace",
-        &ns,
-        "--quiet",
-        "--output",
-        out.to_str().unwrap(),
-    ]);
+    // The goldens' own duration, so only the edited key differs.
+    run_lockstep(Some(&config), 1.0, &out);
     let rec = Recording::open(&out).unwrap();
     let states = rec.states().unwrap();
     let saturated = states
