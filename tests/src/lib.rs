@@ -63,27 +63,28 @@ pub fn rig_ok(args: &[&str]) -> Output {
     out
 }
 
-/// `rig run` of `config` (or the default) in lockstep into `output` on a fresh namespace.
-pub fn run_lockstep(config: Option<&Path>, duration: f64, output: &Path) -> Output {
+/// `rig run` of `config` (or the default) in lockstep into `output` on a fresh namespace;
+/// `duration` overrides the scenario's.
+pub fn run_lockstep(config: Option<&Path>, duration: Option<f64>, output: &Path) -> Output {
     let ns = namespace("run");
-    let duration = duration.to_string();
-    let mut args = vec![
-        "run",
-        "--mode",
-        "lockstep",
-        "--duration",
-        &duration,
-        "--namespace",
-        &ns,
-        "--quiet",
-        "--output",
-    ];
-    let out = output.to_str().expect("utf-8 path");
-    args.push(out);
-    let cfg;
+    let mut args: Vec<String> = vec!["run".into()];
     if let Some(c) = config {
-        cfg = c.to_str().expect("utf-8 path").to_string();
-        args.insert(1, &cfg);
+        args.push(c.to_str().expect("utf-8 path").into());
     }
-    rig_ok(&args)
+    args.extend(
+        [
+            "--mode",
+            "lockstep",
+            "--namespace",
+            &ns,
+            "--quiet",
+            "--output",
+        ]
+        .map(String::from),
+    );
+    args.push(output.to_str().expect("utf-8 path").into());
+    if let Some(d) = duration {
+        args.extend(["--duration".to_string(), d.to_string()]);
+    }
+    rig_ok(&args.iter().map(String::as_str).collect::<Vec<_>>())
 }

@@ -7,7 +7,7 @@ use rig_tests::{namespace, rig, run_lockstep, workspace};
 fn lockstep_run_records_every_tick_on_every_channel() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("a.mcap");
-    run_lockstep(None, 2.0, &out);
+    run_lockstep(None, Some(2.0), &out);
     let rec = Recording::open(&out).unwrap();
     let states = rec.states().unwrap();
     let commands = rec.commands().unwrap();
@@ -49,8 +49,8 @@ fn two_lockstep_runs_are_identical_but_for_timing() {
     let dir = tempfile::tempdir().unwrap();
     let (a, b) = (dir.path().join("a.mcap"), dir.path().join("b.mcap"));
     let cfg = workspace().join("configs/paper/rfpt-disturbed.toml");
-    run_lockstep(Some(&cfg), 1.0, &a);
-    run_lockstep(Some(&cfg), 1.0, &b);
+    run_lockstep(Some(&cfg), Some(1.0), &a);
+    run_lockstep(Some(&cfg), Some(1.0), &b);
     let (ra, rb) = (Recording::open(&a).unwrap(), Recording::open(&b).unwrap());
     for ch in channels::ALL {
         if channels::WALL_CLOCK.contains(&ch) {

@@ -275,7 +275,7 @@ fn paper_orders_the_laws_as_the_paper_and_its_report_matches_the_recordings() {
 fn report_on_a_file_that_is_not_a_recording_is_one_error_line() {
     let dir = tempfile::tempdir().unwrap();
     let good = dir.path().join("good.mcap");
-    run_lockstep(None, 0.2, &good);
+    run_lockstep(None, Some(0.2), &good);
     let bytes = std::fs::read(&good).unwrap();
     let cases = [
         ("notes.mcap", b"these are not the droids\n".to_vec()),

@@ -99,18 +99,7 @@ fn check_rerun(name: &str) {
     let dir = tempfile::tempdir().unwrap();
     let fresh = dir.path().join(format!("{name}.mcap"));
     let scenario = golden_dir().join(format!("{name}.toml"));
-    let ns = namespace("rerun");
-    rig_ok(&[
-        "run",
-        scenario.to_str().unwrap(),
-        "--mode",
-        "lockstep",
-        "--namespace",
-        &ns,
-        "--quiet",
-        "--output",
-        fresh.to_str().unwrap(),
-    ]);
+    run_lockstep(Some(&scenario), None, &fresh);
     let out = rig(&[
         "compare",
         golden(name).to_str().unwrap(),
@@ -274,18 +263,7 @@ fn realtime_run_is_lockstep_when_no_deadline_is_missed_and_always_replays() {
     std::fs::write(&config, scenario).unwrap();
     let config = config.to_str().unwrap();
     let lockstep = dir.path().join("lockstep.mcap");
-    let ns = namespace("lockstep");
-    rig_ok(&[
-        "run",
-        config,
-        "--mode",
-        "lockstep",
-        "--namespace",
-        &ns,
-        "--quiet",
-        "--output",
-        lockstep.to_str().unwrap(),
-    ]);
+    run_lockstep(Some(Path::new(config)), None, &lockstep);
     let deterministic = [channels::STATE, channels::COMMAND, channels::DIAGNOSTICS];
     let mut compared_with_lockstep = false;
     for attempt in 0..4 {
@@ -379,8 +357,7 @@ fn a_changed_law_parameter_is_reported_at_its_first_tick() {
     let config = dir.path().join("lambda.toml");
     std::fs::write(&config, set_key(&base, "lambda", "25.0")).unwrap();
     let changed = dir.path().join("lambda.mcap");
-    // The goldens' own duration, so only the edited key differs.
-    run_lockstep(Some(&config), 1.0, &changed);
+    run_lockstep(Some(&config), None, &changed);
     let out = rig(&[
         "compare",
         golden("rfpt-disturbed").to_str().unwrap(),
@@ -442,8 +419,7 @@ fn plant_replay_saturates_the_recorded_commands_again() {
     let config = dir.path().join("limited.toml");
     std::fs::write(&config, scenario).unwrap();
     let out = dir.path().join("limited.mcap");
-    // The goldens' own duration, so only the edited key differs.
-    run_lockstep(Some(&config), 1.0, &out);
+    run_lockstep(Some(&config), None, &out);
     let rec = Recording::open(&out).unwrap();
     let states = rec.states().unwrap();
     let saturated = states
