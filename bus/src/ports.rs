@@ -1,9 +1,9 @@
-//! Opening the rig's topics with the quality of service each mode needs.
+//! Opening the rig's topics with the quality of service each kind of run needs.
 //!
-//! Lockstep must lose nothing: no safe overflow, and publishers retry until every subscriber
-//! has room (backpressure), giving up only when asked to stop or when a peer stalls for
-//! [`STALL_LIMIT`]. Realtime must never block the plant: safe overflow on, and subscribers
-//! detect lost samples from the tick counter.
+//! [`Qos::Lockstep`] must lose nothing: no safe overflow, and publishers retry until every
+//! subscriber has room (backpressure), giving up only when asked to stop or when a peer stalls
+//! for [`STALL_LIMIT`]. [`Qos::Realtime`] must never block the plant: safe overflow on, and
+//! subscribers detect lost samples from the tick counter.
 
 use core::fmt::Debug;
 use std::sync::Arc;
@@ -20,7 +20,6 @@ use iceoryx2::service::builder::publish_subscribe::{
 };
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
-use crate::scenario::Mode;
 use crate::topics::{Namespace, Topic};
 
 pub type Ipc = ipc::Service;
@@ -52,14 +51,6 @@ pub enum BusError {
     IncompatibleMode { service: String },
     #[error("{what}: {detail}")]
     Iceoryx { what: String, detail: String },
-    #[error("interrupted while waiting for {waiting_for}")]
-    Interrupted { waiting_for: String },
-    #[error("{waiting_for} did not appear on namespace `{namespace}` within {seconds} s")]
-    PeersMissing {
-        waiting_for: String,
-        namespace: String,
-        seconds: f64,
-    },
 }
 
 fn iceoryx(what: impl Into<String>, e: impl Debug) -> BusError {
@@ -69,18 +60,27 @@ fn iceoryx(what: impl Into<String>, e: impl Debug) -> BusError {
     }
 }
 
+/// The quality of service of a run's topics; every process of one rig uses the same.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Qos {
+    /// Nothing is lost: a full subscriber holds its publisher back.
+    Lockstep,
+    /// Nothing waits: a full subscriber loses its oldest samples.
+    Realtime,
+}
+
 /// One process's connection to the rig's bus.
 #[derive(Debug)]
 pub struct RigNode {
     node: Node<Ipc>,
     namespace: Namespace,
     role: String,
-    mode: Mode,
+    qos: Qos,
 }
 
 impl RigNode {
     /// Creates the process's node; stale resources of dead peers are cleaned up here.
-    pub fn new(namespace: &Namespace, role: &str, mode: Mode) -> Result<Self, BusError> {
+    pub fn new(namespace: &Namespace, role: &str, qos: Qos) -> Result<Self, BusError> {
         set_log_level_from_env_or(LogLevel::Error);
         let name = NodeName::new(role).map_err(|e| iceoryx(format!("node name `{role}`"), e))?;
         let node = NodeBuilder::new()
@@ -92,7 +92,7 @@ impl RigNode {
             node,
             namespace: namespace.clone(),
             role: role.to_string(),
-            mode,
+            qos,
         })
     }
 
@@ -100,8 +100,8 @@ impl RigNode {
         &self.namespace
     }
 
-    pub fn mode(&self) -> Mode {
-        self.mode
+    pub fn qos(&self) -> Qos {
+        self.qos
     }
 
     /// Whether any service of this namespace exists already (another rig is using it).
@@ -133,7 +133,7 @@ impl RigNode {
             .node
             .service_builder(&name)
             .publish_subscribe::<T>()
-            .enable_safe_overflow(self.mode == Mode::Realtime)
+            .enable_safe_overflow(self.qos == Qos::Realtime)
             .subscriber_max_buffer_size(MAX_BUFFER)
             .history_size(0)
             .max_publishers(1)
@@ -162,7 +162,7 @@ impl RigNode {
             service,
             namespace: self.namespace.to_string(),
             role: self.role.clone(),
-            mode: self.mode,
+            qos: self.qos,
         })
     }
 }
@@ -174,7 +174,7 @@ pub struct RigTopic<T: Debug + ZeroCopySend + 'static> {
     service: String,
     namespace: String,
     role: String,
-    mode: Mode,
+    qos: Qos,
 }
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> RigTopic<T> {
@@ -194,9 +194,9 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> RigTopic<T> {
     /// until `stop` is raised or a subscriber stalls past [`STALL_LIMIT`].
     pub fn publisher(&self, stop: Arc<AtomicBool>) -> Result<RigPublisher<T>, BusError> {
         let builder = self.factory.publisher_builder().max_loaned_samples(2);
-        let builder = match self.mode {
-            Mode::Realtime => builder.backpressure_strategy(BackpressureStrategy::DiscardData),
-            Mode::Lockstep => builder
+        let builder = match self.qos {
+            Qos::Realtime => builder.backpressure_strategy(BackpressureStrategy::DiscardData),
+            Qos::Lockstep => builder
                 .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
                 .set_backpressure_handler(move |info: &BackpressureInfo| {
                     if stop.load(Ordering::Relaxed) || info.elapsed_time > STALL_LIMIT {
@@ -253,26 +253,15 @@ pub fn publish<T: Debug + ZeroCopySend + Copy + 'static>(
     Ok(())
 }
 
-/// Connects a publisher to every subscriber that has appeared, before its first sample.
-///
-/// iceoryx2 0.10 connects lazily on `send`; a subscriber whose connection is still being set
-/// up while the first sample goes out can miss it (seen about once in 600 short lockstep runs).
-/// The plant calls this once its peers are there and lets the connections settle for
-/// [`SETTLE`] before tick 0; a sample lost anyway shows up as a `gap` in the recording.
+/// Connects a publisher to every subscriber that has appeared so far (iceoryx2 0.10 connects
+/// lazily on `send` otherwise).
 pub fn connect<T: Debug + ZeroCopySend + Copy + 'static>(
     publisher: &RigPublisher<T>,
 ) -> Result<(), BusError> {
     publisher
         .update_connections()
-        .map_err(|e| iceoryx("cannot connect to the subscribers", e))?;
-    std::thread::sleep(SETTLE);
-    publisher
-        .update_connections()
         .map_err(|e| iceoryx("cannot connect to the subscribers", e))
 }
-
-/// How long the plant lets new connections settle before tick 0.
-pub const SETTLE: Duration = Duration::from_millis(20);
 
 /// Takes the next sample, if any, by value.
 pub fn take<T: Debug + ZeroCopySend + Copy + 'static>(
@@ -285,66 +274,14 @@ pub fn take<T: Debug + ZeroCopySend + Copy + 'static>(
     }
 }
 
-/// The process's stop flag, raised by Ctrl-C (SIGINT) or SIGTERM. One flag per process: every
-/// call returns the same one, so a tool that runs several rigs in turn sees every signal.
-pub fn stop_flag_on_signals() -> Arc<AtomicBool> {
-    static STOP: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
-    STOP.get_or_init(|| {
-        let stop = Arc::new(AtomicBool::new(false));
-        let s = stop.clone();
-        // If another library owns the signal already, the flag only loses the hook.
-        let _ = ctrlc::set_handler(move || s.store(true, Ordering::SeqCst));
-        stop
-    })
-    .clone()
-}
-
-/// Waits until `ready()` holds: the process's peers have connected. Tells the user what it is
-/// waiting for after a second, and again every ten seconds; gives up on `stop` or `timeout`.
-pub fn wait_for_peers(
-    me: &str,
-    waiting_for: &str,
-    namespace: &Namespace,
-    stop: &AtomicBool,
-    timeout: Option<Duration>,
-    mut ready: impl FnMut() -> bool,
-) -> Result<(), BusError> {
-    let start = std::time::Instant::now();
-    let mut next_notice = Duration::from_secs(1);
-    let mut backoff = crate::clock::Backoff::with_max_sleep(Duration::from_millis(2));
-    while !ready() {
-        if stop.load(Ordering::Relaxed) {
-            return Err(BusError::Interrupted {
-                waiting_for: waiting_for.to_string(),
-            });
-        }
-        let waited = start.elapsed();
-        if let Some(limit) = timeout
-            && waited > limit
-        {
-            return Err(BusError::PeersMissing {
-                waiting_for: waiting_for.to_string(),
-                namespace: namespace.to_string(),
-                seconds: limit.as_secs_f64(),
-            });
-        }
-        if waited > next_notice {
-            eprintln!("{me}: waiting for {waiting_for} on namespace `{namespace}` ...");
-            next_notice += Duration::from_secs(10);
-        }
-        backoff.snooze();
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::wire::{CommandV1, PlantStateV1};
+    use crate::wire::{CommandV2, PlantStateV1};
 
     fn node(tag: &str) -> RigNode {
         let ns = Namespace::new(&format!("t-ports-{tag}-{}", std::process::id())).unwrap();
-        RigNode::new(&ns, "test", Mode::Lockstep).unwrap()
+        RigNode::new(&ns, "test", Qos::Lockstep).unwrap()
     }
 
     /// A peer built with another wire layout (here: another type on the same topic) is refused
@@ -353,11 +290,11 @@ mod tests {
     fn a_different_wire_type_is_refused_by_name() {
         let n = node("types");
         let _state = n.topic::<PlantStateV1>(Topic::PlantState).unwrap();
-        let e = n.topic::<CommandV1>(Topic::PlantState).unwrap_err();
+        let e = n.topic::<CommandV2>(Topic::PlantState).unwrap_err();
         let msg = e.to_string();
         assert!(matches!(e, BusError::IncompatibleTypes { .. }), "{msg}");
         assert!(
-            msg.contains("plant/state") && msg.contains("CommandV1"),
+            msg.contains("plant/state") && msg.contains("CommandV2"),
             "{msg}"
         );
     }

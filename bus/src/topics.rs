@@ -65,30 +65,21 @@ impl fmt::Display for Namespace {
 pub enum Topic {
     /// [`crate::PlantStateV1`], plant → controller, recorder.
     PlantState,
-    /// [`crate::CommandV1`], controller → plant, recorder.
+    /// [`crate::CommandV2`], controller → plant, recorder.
     Command,
-    /// [`crate::DiagnosticsV1`], controller → recorder.
+    /// [`crate::DiagnosticsV2`], controller → recorder.
     Diagnostics,
 }
 
 impl Topic {
     pub const ALL: [Topic; 3] = [Topic::PlantState, Topic::Command, Topic::Diagnostics];
 
-    /// The part after `rig/<namespace>/`; also the MCAP channel name with a leading `/`.
+    /// The part after `rig/<namespace>/`.
     pub fn suffix(self) -> &'static str {
         match self {
             Topic::PlantState => "plant/state",
             Topic::Command => "controller/command",
             Topic::Diagnostics => "controller/diagnostics",
-        }
-    }
-
-    /// The recording channel of this topic.
-    pub fn channel(self) -> &'static str {
-        match self {
-            Topic::PlantState => "/plant/state",
-            Topic::Command => "/controller/command",
-            Topic::Diagnostics => "/controller/diagnostics",
         }
     }
 }

@@ -5,11 +5,20 @@
 //! the version, and a peer of the old build gets `IncompatibleTypes` naming the type.
 //! Fields are ordered so that no implicit padding exists; reserved fields leave room for the
 //! drive-bus words (CiA 402 controlword/statusword) and counters that come next.
+//!
+//! Every sample is complete on its own: a recorder turns each one into its records without
+//! waiting for another topic's sample of the same tick. Timestamps are `CLOCK_MONOTONIC` in ns,
+//! which all processes of one machine share.
 
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Marks "no command" where a command tick is expected (e.g. before the first command).
 pub const NO_COMMAND: u64 = u64::MAX;
+
+/// A wire type and the tick it belongs to.
+pub trait Sample: core::fmt::Debug + Copy + ZeroCopySend + 'static {
+    fn tick(&self) -> u64;
+}
 
 /// Bits of [`PlantStateV1::status`].
 pub mod status {
@@ -23,24 +32,6 @@ pub mod status {
     pub const FAULT: u32 = 1 << 3;
     /// The applied force was limited by the configured force limit on at least one axis.
     pub const SATURATED: u32 = 1 << 4;
-
-    /// Names of the bits, in bit order, for recordings and reports.
-    pub const NAMES: [(u32, &str); 5] = [
-        (FINAL, "final"),
-        (STOPPED, "stopped"),
-        (HELD, "held"),
-        (FAULT, "fault"),
-        (SATURATED, "saturated"),
-    ];
-}
-
-/// Bits of [`DiagnosticsV1::flags`].
-pub mod diagnostics_flags {
-    /// RFPT: the deformed acceleration is nearer the false fixed point `-K` than the desired
-    /// acceleration, i.e. the iteration has left its basin of attraction.
-    pub const BASIN_LEFT: u32 = 1 << 0;
-    /// RFPT: still in the start-up cycles where `r = a_des`.
-    pub const STARTUP: u32 = 1 << 1;
 }
 
 /// The plant's state at tick `k`, published at `t_k = k * period`.
@@ -68,10 +59,10 @@ pub struct PlantStateV1 {
     pub missed_commands: u64,
     /// Commands that arrived after their deadline so far (discarded).
     pub late_commands: u64,
-    /// Wall clock at publication [ns since the Unix epoch]; never part of deterministic channels.
+    /// When this state was published [ns, monotonic clock]; never part of deterministic channels.
     pub published_ns: u64,
-    /// Wall clock deadline this state was scheduled for [ns since the Unix epoch] (realtime),
-    /// equal to `published_ns` in lockstep.
+    /// When this state was scheduled for [ns, monotonic clock] (realtime); equal to
+    /// `published_ns` in lockstep.
     pub scheduled_ns: u64,
     /// [`status`] bits.
     pub status: u32,
@@ -80,51 +71,54 @@ pub struct PlantStateV1 {
     pub reserved: u16,
 }
 
-/// The controller's command for tick `k`: the force to apply over `[t_k, t_(k+1))`.
+/// The controller's command for tick `k`: the force to apply over `[t_k, t_(k+1))`, with the
+/// timing of the exchange that produced it.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("hilrig::CommandV1")]
-pub struct CommandV1 {
+#[type_name("hilrig::CommandV2")]
+pub struct CommandV2 {
     pub tick: u64,
     /// Generalised force [N m, N].
     pub force: [f64; 2],
-    /// Wall clock when the controller received state `k` [ns since the Unix epoch].
+    /// State `k`'s `published_ns`, copied [ns, monotonic clock].
+    pub state_published_ns: u64,
+    /// State `k`'s `scheduled_ns`, copied [ns, monotonic clock].
+    pub state_scheduled_ns: u64,
+    /// When the controller received state `k` [ns, monotonic clock].
     pub state_received_ns: u64,
-    /// Wall clock at publication [ns since the Unix epoch].
+    /// When this command was published [ns, monotonic clock].
     pub published_ns: u64,
     /// Reserved for a CiA 402 controlword.
     pub controlword: u16,
     pub reserved: [u16; 3],
 }
 
+/// Slots for a law's own diagnostic values in [`DiagnosticsV2::law_values`].
+pub const LAW_VALUES: usize = 16;
+
 /// What the controller computed at tick `k`, for recording and inspection.
 ///
-/// Fields a law does not use stay zero; [`DiagnosticsV1::law`] tells which law wrote them.
+/// The common part is the same for every law. `law_values` holds the law's own values in the
+/// order its declaration lists them, and `flags` its flag bits; [`DiagnosticsV2::law`] says
+/// which law wrote them.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("hilrig::DiagnosticsV1")]
-pub struct DiagnosticsV1 {
+#[type_name("hilrig::DiagnosticsV2")]
+pub struct DiagnosticsV2 {
     pub tick: u64,
+    /// Nominal trajectory at `t_k` [rad, m].
     pub q_nominal: [f64; 2],
     pub qd_nominal: [f64; 2],
     pub qdd_nominal: [f64; 2],
-    /// The PD-type kinematic prescription `a_des`.
+    /// The PD-type kinematic prescription `a_des` [rad/s², m/s²].
     pub qdd_desired: [f64; 2],
-    /// Sliding surface `S = e' + Λ e` (VS/SM, Slotine-Li).
-    pub sliding_surface: [f64; 2],
-    /// RFPT deformed desired acceleration `r`.
-    pub qdd_deformed: [f64; 2],
-    /// RFPT observed response `f_prev` the iteration used.
-    pub response: [f64; 2],
-    /// RFPT estimate of the map's derivative `G'` per axis (contracts while |G'| < 1).
-    pub contraction: [f64; 2],
-    /// Slotine-Li parameter estimate `p^ = [Θ, m, m g, k, k r0]`.
-    pub parameter_estimate: [f64; 5],
-    /// Slotine-Li Lyapunov function `V`.
-    pub lyapunov: f64,
-    /// Which law wrote this ([`crate::scenario::LawName`] as `u32`).
+    /// Tracking error `e = q - q_nominal` of the state answered [rad, m].
+    pub error: [f64; 2],
+    /// The law's own values, as its declaration lists them; unused slots are zero.
+    pub law_values: [f64; LAW_VALUES],
+    /// Which law wrote this (its registry id).
     pub law: u32,
-    /// [`diagnostics_flags`] bits.
+    /// The law's flag bits, as its declaration lists them.
     pub flags: u32,
 }
 
@@ -152,34 +146,69 @@ impl PlantStateV1 {
     }
 }
 
-impl DiagnosticsV1 {
+impl CommandV2 {
+    /// The command for tick `tick` with every other field zero.
+    pub const fn at(tick: u64, force: [f64; 2]) -> Self {
+        Self {
+            tick,
+            force,
+            state_published_ns: 0,
+            state_scheduled_ns: 0,
+            state_received_ns: 0,
+            published_ns: 0,
+            controlword: 0,
+            reserved: [0; 3],
+        }
+    }
+}
+
+impl DiagnosticsV2 {
     pub const ZERO: Self = Self {
         tick: 0,
         q_nominal: [0.0; 2],
         qd_nominal: [0.0; 2],
         qdd_nominal: [0.0; 2],
         qdd_desired: [0.0; 2],
-        sliding_surface: [0.0; 2],
-        qdd_deformed: [0.0; 2],
-        response: [0.0; 2],
-        contraction: [0.0; 2],
-        parameter_estimate: [0.0; 5],
-        lyapunov: 0.0,
+        error: [0.0; 2],
+        law_values: [0.0; LAW_VALUES],
         law: 0,
         flags: 0,
     };
 }
 
+impl Sample for PlantStateV1 {
+    fn tick(&self) -> u64 {
+        self.tick
+    }
+}
+
+impl Sample for CommandV2 {
+    fn tick(&self) -> u64 {
+        self.tick
+    }
+}
+
+impl Sample for DiagnosticsV2 {
+    fn tick(&self) -> u64 {
+        self.tick
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use core::mem::size_of;
+    use core::mem::{align_of, size_of};
 
     // The layout is the contract: a change here must come with a new version in the type name.
+    // The sizes are the sums of the fields' sizes, so no padding hides between them.
     #[test]
     fn layouts_have_no_implicit_padding() {
         assert_eq!(size_of::<PlantStateV1>(), 8 + 10 * 8 + 5 * 8 + 4 + 2 + 2);
-        assert_eq!(size_of::<CommandV1>(), 8 + 2 * 8 + 2 * 8 + 2 + 6);
-        assert_eq!(size_of::<DiagnosticsV1>(), 8 + 16 * 8 + 5 * 8 + 8 + 4 + 4);
+        assert_eq!(size_of::<CommandV2>(), 8 + 2 * 8 + 4 * 8 + 2 + 6);
+        assert_eq!(
+            size_of::<DiagnosticsV2>(),
+            8 + 10 * 8 + LAW_VALUES * 8 + 4 + 4
+        );
+        assert_eq!(align_of::<DiagnosticsV2>(), 8);
     }
 }

@@ -1,18 +1,20 @@
-//! The controller: nominal trajectory, the rough inverse model, and the paper's four control
-//! laws behind one trait.
+//! The controller: nominal trajectory, the rough inverse model, the paper's four control laws
+//! behind one trait with their registry ([`laws::LAWS`]), and the loop that answers the plant
+//! ([`process`]).
 //!
-//! Pure: no I/O, no wall clock, no allocation per tick. Time enters only as the tick number of
-//! the state being answered. The `rig-controller` process owns the bus; tests and replay call
-//! [`Controller::step`] directly.
+//! The laws and [`Controller::step`] are pure: no I/O, no clock, no allocation per tick; time
+//! enters only as the tick number of the state being answered. Tests and replay call them
+//! directly. The loop in [`process`] gets its clock and its transports from its caller.
+//! This crate never links the plant emulator: both take the model equations from `model`.
 
 pub mod laws;
+pub mod process;
 
-use bus::scenario::{LawName, Scenario, Trajectory};
-use bus::wire::{CommandV1, DiagnosticsV1, PlantStateV1};
+use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1};
 use nalgebra::Vector2;
-use plant::WheelModel;
+use scenario::{LawName, Scenario, Trajectory};
 
-pub use laws::{ControlLaw, LawInput};
+pub use laws::{ControlLaw, LawInput, LawOutput, LawSpec};
 
 /// The PD-type kinematic prescription (paper section 4):
 /// `a_des = q_nom'' - 2Λ (q' - q_nom') - Λ² (q - q_nom)`.
@@ -25,47 +27,39 @@ pub fn desired_acceleration(
     qdd_nominal - 2.0 * lambda * error_rate - lambda * lambda * error
 }
 
-/// One controller: trajectory, rough model, law, and the law's state across ticks.
+/// One controller: trajectory, law, and the law's state across ticks.
 #[derive(Debug)]
 pub struct Controller {
     trajectory: Trajectory,
     lambda: f64,
     period: f64,
+    spec: &'static LawSpec,
     law: Box<dyn ControlLaw>,
 }
 
 impl Controller {
     /// Builds the law the scenario names; the scenario has been validated.
     pub fn new(scenario: &Scenario) -> Self {
-        let c = &scenario.controller;
-        let rough = WheelModel::new(c.model);
-        let exact = WheelModel::new(scenario.plant.parameters);
-        let law: Box<dyn ControlLaw> = match c.law {
-            LawName::Pd => Box::new(laws::Pd::new(rough)),
-            LawName::SlidingMode => Box::new(laws::SlidingMode::new(rough, c.sliding_mode)),
-            LawName::SlotineLi => Box::new(laws::SlotineLi::new(
-                &c.model,
-                exact,
-                c.slotine_li,
-                scenario.period,
-            )),
-            LawName::Rfpt => Box::new(laws::Rfpt::new(rough, c.rfpt)),
-            LawName::RfptNorm => Box::new(laws::RfptNorm::new(rough, c.rfpt)),
-        };
+        let spec = laws::spec(scenario.controller.law);
         Self {
             trajectory: scenario.trajectory.clone(),
-            lambda: c.lambda,
+            lambda: scenario.controller.lambda,
             period: scenario.period,
-            law,
+            spec,
+            law: (spec.build)(scenario),
         }
     }
 
     pub fn law(&self) -> LawName {
-        self.law.name()
+        self.spec.name
+    }
+
+    pub fn spec(&self) -> &'static LawSpec {
+        self.spec
     }
 
     /// Answers state k with command k and the diagnostics of the computation.
-    pub fn step(&mut self, state: &PlantStateV1) -> (CommandV1, DiagnosticsV1) {
+    pub fn step(&mut self, state: &PlantStateV1) -> (CommandV2, DiagnosticsV2) {
         let t = state.tick as f64 * self.period;
         let nominal = self.trajectory.at(t);
         let q = Vector2::from(state.q);
@@ -88,24 +82,19 @@ impl Controller {
             lambda: self.lambda,
             qdd_desired: desired_acceleration(self.lambda, &error, &error_rate, &qdd_nominal),
         };
-        let mut diagnostics = DiagnosticsV1 {
+        let mut diagnostics = DiagnosticsV2 {
             tick: state.tick,
             q_nominal: nominal.value,
             qd_nominal: nominal.rate,
             qdd_nominal: nominal.acceleration,
             qdd_desired: input.qdd_desired.into(),
-            law: self.law.name() as u32,
-            ..DiagnosticsV1::ZERO
+            error: error.into(),
+            law: self.spec.name as u32,
+            ..DiagnosticsV2::ZERO
         };
-        let force = self.law.control(&input, &mut diagnostics);
-        let command = CommandV1 {
-            tick: state.tick,
-            force: force.into(),
-            state_received_ns: 0,
-            published_ns: 0,
-            controlword: 0,
-            reserved: [0; 3],
-        };
-        (command, diagnostics)
+        let force = self
+            .law
+            .control(&input, &mut LawOutput::new(&mut diagnostics));
+        (CommandV2::at(state.tick, force.into()), diagnostics)
     }
 }

@@ -1,14 +1,16 @@
-//! The emulated mechanics: a wheel with a mass on a spoke held by a spring, in a vertical
-//! plane (control.md, paper eqs. 15-16 with the sign of the centrifugal terms corrected).
+//! The plant emulator: a wheel with a mass on a spoke held by a spring, in a vertical plane,
+//! integrated from the model equations of `model` with the exact parameters, and the tick loop
+//! that makes it the rig's clock ([`emulator`]).
 //!
-//! Pure: no I/O, no clock, no allocation per tick. The `rig-plant` process owns the bus and the
-//! timing and calls [`Plant::step`] once per tick; tests and replay call it directly.
+//! [`Plant`] is pure: no I/O, no clock, no allocation per tick; tests and replay call
+//! [`Plant::step`] directly. The loop in [`emulator`] gets its clock and its transports from
+//! its caller. This crate never links the controller.
 
-pub mod model;
+pub mod emulator;
 
-use bus::scenario::{Disturbance, Integrator, Scenario};
 use bus::wire::{PlantStateV1, status};
 use nalgebra::Vector2;
+use scenario::{Disturbance, Integrator, Scenario};
 
 pub use model::WheelModel;
 
@@ -175,7 +177,7 @@ impl Plant {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use bus::scenario::InitialState;
+    use scenario::InitialState;
 
     fn scenario(integrator: Integrator) -> Scenario {
         let mut s = Scenario::default();

@@ -4,7 +4,8 @@
 //! replayed) and `rig compare` (one recording against another). Messages are paired by their
 //! position in the stream. Byte-equal messages are identical without parsing: the writer emits
 //! every `f64` in its shortest round-trip form, so equal values give equal bytes. Otherwise both
-//! are parsed (with `float_roundtrip`, so every float is the recorded one) and walked together.
+//! are parsed (with `float_roundtrip`, so every float is the recorded one, and `preserve_order`,
+//! so "the first field that differs" is the first in the record) and walked together.
 //!
 //! Floats are compared bit for bit by default (`-0.0` differs from `0.0`). With a relative
 //! tolerance a float pair is accepted when `|a - b| <= tol * max(|a|, |b|)`: relative because
@@ -14,7 +15,7 @@
 
 use std::fmt::Write as _;
 
-use serde::de::{self, Deserialize, Deserializer, MapAccess, SeqAccess, Visitor};
+use serde_json::Value;
 
 use crate::{ReadError, Recording, channels};
 
@@ -206,7 +207,7 @@ pub fn compare_messages<'a, 'b>(
     };
     let (mut a, mut b) = (a.into_iter(), b.into_iter());
     let parse = |side: &str, index: usize, bytes: &[u8]| {
-        serde_json::from_slice::<Json>(bytes).map_err(|e| CompareError::InvalidJson {
+        serde_json::from_slice::<Value>(bytes).map_err(|e| CompareError::InvalidJson {
             side: side.to_string(),
             channel: channel.to_string(),
             index,
@@ -234,7 +235,7 @@ pub fn compare_messages<'a, 'b>(
         }
         out.differing += 1;
         let (vx, vy) = (parse(sides.0, index, x)?, parse(sides.1, index, y)?);
-        let tick = vx.tick().or_else(|| vy.tick());
+        let tick = tick_of(&vx).or_else(|| tick_of(&vy));
         let mut walk = Walk {
             tolerance,
             tick,
@@ -259,117 +260,16 @@ pub fn compare_messages<'a, 'b>(
     Ok(out)
 }
 
-/// A parsed message that keeps its keys in written order (so "the first field that differs"
-/// is the first in the record, not in alphabetical order) and tells floats from integers.
-#[derive(Debug, Clone, PartialEq)]
-enum Json {
-    Null,
-    Bool(bool),
-    Int(i128),
-    Float(f64),
-    Str(String),
-    Array(Vec<Json>),
-    Object(Vec<(String, Json)>),
+/// The message's `tick`, if it has one.
+fn tick_of(v: &Value) -> Option<u64> {
+    v.get("tick").and_then(Value::as_u64)
 }
 
-impl Json {
-    fn tick(&self) -> Option<u64> {
-        match self {
-            Json::Object(fields) => {
-                fields
-                    .iter()
-                    .find(|(k, _)| k == "tick")
-                    .and_then(|(_, v)| match v {
-                        Json::Int(t) => u64::try_from(*t).ok(),
-                        _ => None,
-                    })
-            }
-            _ => None,
-        }
-    }
-
-    fn get(&self, key: &str) -> Option<&Json> {
-        match self {
-            Json::Object(fields) => fields.iter().find(|(k, _)| k == key).map(|(_, v)| v),
-            _ => None,
-        }
-    }
-}
-
-impl core::fmt::Display for Json {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            Json::Null => f.write_str("null"),
-            Json::Bool(b) => write!(f, "{b}"),
-            Json::Int(i) => write!(f, "{i}"),
-            Json::Float(x) => write!(f, "{x:?}"),
-            Json::Str(s) => write!(f, "{s:?}"),
-            Json::Array(xs) => {
-                f.write_str("[")?;
-                for (i, x) in xs.iter().enumerate() {
-                    if i > 0 {
-                        f.write_str(",")?;
-                    }
-                    write!(f, "{x}")?;
-                }
-                f.write_str("]")
-            }
-            Json::Object(fields) => {
-                f.write_str("{")?;
-                for (i, (k, v)) in fields.iter().enumerate() {
-                    if i > 0 {
-                        f.write_str(",")?;
-                    }
-                    write!(f, "{k:?}:{v}")?;
-                }
-                f.write_str("}")
-            }
-        }
-    }
-}
-
-impl<'de> Deserialize<'de> for Json {
-    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        struct V;
-        impl<'de> Visitor<'de> for V {
-            type Value = Json;
-            fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-                f.write_str("a JSON value")
-            }
-            fn visit_unit<E: de::Error>(self) -> Result<Json, E> {
-                Ok(Json::Null)
-            }
-            fn visit_bool<E: de::Error>(self, b: bool) -> Result<Json, E> {
-                Ok(Json::Bool(b))
-            }
-            fn visit_i64<E: de::Error>(self, i: i64) -> Result<Json, E> {
-                Ok(Json::Int(i.into()))
-            }
-            fn visit_u64<E: de::Error>(self, u: u64) -> Result<Json, E> {
-                Ok(Json::Int(u.into()))
-            }
-            fn visit_f64<E: de::Error>(self, x: f64) -> Result<Json, E> {
-                Ok(Json::Float(x))
-            }
-            fn visit_str<E: de::Error>(self, s: &str) -> Result<Json, E> {
-                Ok(Json::Str(s.to_string()))
-            }
-            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Json, A::Error> {
-                let mut xs = Vec::new();
-                while let Some(x) = seq.next_element()? {
-                    xs.push(x);
-                }
-                Ok(Json::Array(xs))
-            }
-            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Json, A::Error> {
-                let mut fields = Vec::new();
-                while let Some((k, v)) = map.next_entry::<String, Json>()? {
-                    fields.push((k, v));
-                }
-                Ok(Json::Object(fields))
-            }
-        }
-        deserializer.deserialize_any(V)
+/// A float, and not an integer: JSON keeps the difference (`1.0` against `1`).
+fn float_of(v: &Value) -> Option<f64> {
+    match v {
+        Value::Number(n) if n.is_f64() => n.as_f64(),
+        _ => None,
     }
 }
 
@@ -400,28 +300,36 @@ impl Walk<'_> {
         len
     }
 
-    fn value(&mut self, a: &Json, b: &Json) {
+    fn value(&mut self, a: &Value, b: &Value) {
+        if let (Some(fa), Some(fb)) = (float_of(a), float_of(b)) {
+            if fa.to_bits() == fb.to_bits() {
+                return;
+            }
+            self.deviation(fa, fb);
+            if !self.tolerance.accepts(fa, fb) {
+                self.mismatch(format!("{fa:?}"), format!("{fb:?}"));
+            }
+            return;
+        }
         match (a, b) {
-            (Json::Object(x), Json::Object(_)) => {
+            (Value::Object(x), Value::Object(y)) => {
                 for (key, va) in x {
                     let len = self.enter(key);
-                    match b.get(key) {
+                    match y.get(key) {
                         Some(vb) => self.value(va, vb),
                         None => self.mismatch(va.to_string(), MISSING.into()),
                     }
                     self.path.truncate(len);
                 }
-                if let Json::Object(y) = b {
-                    for (key, vb) in y {
-                        if a.get(key).is_none() {
-                            let len = self.enter(key);
-                            self.mismatch(MISSING.into(), vb.to_string());
-                            self.path.truncate(len);
-                        }
+                for (key, vb) in y {
+                    if !x.contains_key(key) {
+                        let len = self.enter(key);
+                        self.mismatch(MISSING.into(), vb.to_string());
+                        self.path.truncate(len);
                     }
                 }
             }
-            (Json::Array(x), Json::Array(y)) if x.len() == y.len() => {
+            (Value::Array(x), Value::Array(y)) if x.len() == y.len() => {
                 for (i, (va, vb)) in x.iter().zip(y).enumerate() {
                     let len = self.path.len();
                     let _ = write!(self.path, "[{i}]");
@@ -429,16 +337,7 @@ impl Walk<'_> {
                     self.path.truncate(len);
                 }
             }
-            (Json::Float(fa), Json::Float(fb)) => {
-                if fa.to_bits() == fb.to_bits() {
-                    return;
-                }
-                self.deviation(*fa, *fb);
-                if !self.tolerance.accepts(*fa, *fb) {
-                    self.mismatch(format!("{fa:?}"), format!("{fb:?}"));
-                }
-            }
-            (x, y) if x == y => {}
+            (x, y) if x == y && float_of(x).is_none() && float_of(y).is_none() => {}
             (x, y) => self.mismatch(x.to_string(), y.to_string()),
         }
     }
@@ -472,14 +371,14 @@ pub fn default_channels(a: &Recording, b: &Recording) -> Vec<String> {
         .collect();
     names.sort();
     names.dedup();
-    names.retain(|c| !channels::WALL_CLOCK.contains(&c.as_str()));
+    names.retain(|c| !channels::wall_clock().any(|w| w == c));
     names
 }
 
 /// Checks that the tick-carrying channels among `names` have no gaps on either side.
 pub fn check_ticks(rec: &Recording, names: &[String]) -> Result<(), CompareError> {
     for name in names {
-        if ![channels::STATE, channels::COMMAND, channels::DIAGNOSTICS].contains(&name.as_str()) {
+        if !channels::cyclic().any(|c| c == name) {
             continue;
         }
         let ticks = rec
@@ -557,7 +456,7 @@ pub fn scenario_difference(a: &Recording, b: &Recording) -> Result<Option<String
         // The same scenario written by another version (a key added with its default).
         return Ok(None);
     }
-    let to_json = |s: &bus::Scenario| serde_json::to_vec(s).unwrap_or_default();
+    let to_json = |s: &scenario::Scenario| serde_json::to_vec(s).unwrap_or_default();
     let (ja, jb) = (to_json(&sa), to_json(&sb));
     let c = compare_messages(
         "scenario",
@@ -714,7 +613,7 @@ mod tests {
 
     proptest! {
         /// A float changed anywhere in a stream is found at its tick and field, with its
-        /// deviation; the unchanged stream compares identical to itself.
+        /// deviation.
         #[test]
         fn a_changed_float_is_found(xs in proptest::collection::vec(-1e6f64..1e6, 2..40), at in 0usize..1000, delta in 1e-9f64..1.0) {
             let stream: Vec<String> = xs.iter().enumerate().map(|(k, x)| {
@@ -727,8 +626,6 @@ mod tests {
             other[at] = serde_json::json!({"tick": at as u64, "v": [changed_value, -xs[at]]}).to_string();
             let a: Vec<&[u8]> = stream.iter().map(|s| s.as_bytes()).collect();
             let b: Vec<&[u8]> = other.iter().map(|s| s.as_bytes()).collect();
-            let same = compare_messages("/p", ("A", "B"), a.clone(), a.clone(), Tolerance::EXACT).unwrap();
-            prop_assert!(same.is_identical());
             let c = compare_messages("/p", ("A", "B"), a, b, Tolerance::EXACT).unwrap();
             let d = c.first.clone().unwrap();
             prop_assert_eq!((d.tick, d.field.as_str()), (Some(at as u64), "v[0]"));

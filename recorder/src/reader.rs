@@ -6,10 +6,10 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use bus::Scenario;
+use scenario::Scenario;
 use serde::de::DeserializeOwned;
 
-use crate::schema::{CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, TimingRecord};
+use crate::records::{CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, TimingRecord};
 use crate::{CONFIG_ATTACHMENT, METADATA_NAME, READABLE_FORMATS, channels};
 
 #[derive(Debug, thiserror::Error)]
@@ -86,10 +86,7 @@ pub struct Recording {
 const MAX_CHUNK_BYTES: u64 = 256 * 1024 * 1024;
 
 fn expected_schema(channel: &str) -> Option<&'static str> {
-    crate::schema::SCHEMA_NAMES
-        .iter()
-        .find(|(c, _)| *c == channel)
-        .map(|(_, name)| *name)
+    channels::channel(channel).map(|c| c.schema_name)
 }
 
 impl Recording {
@@ -300,7 +297,8 @@ impl Recording {
 mod tests {
     use super::*;
     use crate::RecordingWriter;
-    use bus::wire::{CommandV1, DiagnosticsV1, PlantStateV1};
+    use crate::channels::Sample;
+    use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1};
     use proptest::prelude::*;
     use std::io::Cursor;
 
@@ -319,24 +317,14 @@ mod tests {
                 q: [tick as f64 * 0.1, 1.0 / 3.0],
                 ..PlantStateV1::ZERO
             };
-            w.write_state(&s).unwrap();
-            let c = CommandV1 {
+            w.write_sample(&Sample::State(s)).unwrap();
+            w.write_sample(&Sample::Command(CommandV2::at(tick, [1.0, -2.5e-7])))
+                .unwrap();
+            w.write_sample(&Sample::Diagnostics(DiagnosticsV2 {
                 tick,
-                force: [1.0, -2.5e-7],
-                state_received_ns: 0,
-                published_ns: 0,
-                controlword: 0,
-                reserved: [0; 3],
-            };
-            w.write_command(&c).unwrap();
-            w.write_diagnostics(
-                &DiagnosticsV1 {
-                    tick,
-                    law: 4,
-                    ..DiagnosticsV1::ZERO
-                },
-                Some(s.q),
-            )
+                law: 4,
+                ..DiagnosticsV2::ZERO
+            }))
             .unwrap();
         }
         w.write_event(49, "stop", "completed").unwrap();

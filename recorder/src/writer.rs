@@ -1,18 +1,15 @@
-//! Writing a recording. Used by the `rig-recorder` process; usable in-process by tools.
+//! Writing a recording: one JSON channel per row of [`CHANNELS`], the scenario attached.
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 
-use bus::Scenario;
-use bus::wire::{CommandV1, DiagnosticsV1, PlantStateV1};
 use mcap::records::{MessageHeader, Metadata};
-use serde::Serialize;
+use scenario::Scenario;
 
-use crate::schema::{
-    self, CommandRecord, DiagnosticsRecord, EventRecord, NonFinite, StateRecord, TimingRecord,
-};
+use crate::channels::{CHANNELS, Context, Sample, Source};
+use crate::records::{EventRecord, NonFinite};
 use crate::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME};
 
 #[derive(Debug, thiserror::Error)]
@@ -31,19 +28,14 @@ pub enum WriteError {
     NonFinite(#[from] NonFinite),
 }
 
-const STATE: usize = 0;
-const COMMAND: usize = 1;
-const DIAGNOSTICS: usize = 2;
-const TIMING: usize = 3;
-const EVENTS: usize = 4;
-
-/// An MCAP file being written: one JSON channel per record type, the scenario attached.
+/// An MCAP file being written.
 pub struct RecordingWriter<W: Write + Seek> {
     writer: mcap::Writer<W>,
     path: PathBuf,
-    channel_ids: [u16; 5],
-    sequences: [u32; 5],
-    period: f64,
+    /// Per row of [`CHANNELS`]: its MCAP channel id and the next sequence number.
+    channel_ids: Vec<u16>,
+    sequences: Vec<u32>,
+    context: Context,
     buffer: Vec<u8>,
 }
 
@@ -56,22 +48,25 @@ impl<W: Write + Seek> core::fmt::Debug for RecordingWriter<W> {
 }
 
 impl RecordingWriter<BufWriter<File>> {
-    /// Creates `path` (replacing it) and writes the header, schemas, config and metadata.
+    /// Creates `path` (replacing it) and writes the header, config, metadata and channels.
     pub fn create(
         path: &Path,
         scenario: &Scenario,
-        mode_note: &BTreeMap<String, String>,
+        extra: &BTreeMap<String, String>,
     ) -> Result<Self, WriteError> {
         let file = File::create(path).map_err(|cause| WriteError::Create {
             path: path.to_path_buf(),
             cause,
         })?;
-        Self::new(BufWriter::new(file), path, scenario, mode_note)
+        Self::new(BufWriter::new(file), path, scenario, extra)
     }
 }
 
 impl<W: Write + Seek> RecordingWriter<W> {
     /// Starts a recording on `out`; `extra` goes into the `rig` metadata record.
+    ///
+    /// The attachment and the metadata come first: written after the channels, they would
+    /// close a chunk that holds no message, which older viewers refuse.
     pub fn new(
         out: W,
         path: &Path,
@@ -89,14 +84,6 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .library(format!("hilrig {}", bus::RIG_VERSION))
             .profile("");
         let mut writer = mcap::Writer::with_options(out, options).map_err(err)?;
-        let schemas = schema::channel_schemas();
-        let mut channel_ids = [0u16; 5];
-        for (i, (topic, name, data)) in schemas.iter().enumerate() {
-            let schema_id = writer.add_schema(name, "jsonschema", data).map_err(err)?;
-            channel_ids[i] = writer
-                .add_channel(schema_id, topic, "json", &BTreeMap::new())
-                .map_err(err)?;
-        }
         writer
             .attach(&mcap::Attachment {
                 log_time: 0,
@@ -124,25 +111,31 @@ impl<W: Write + Seek> RecordingWriter<W> {
                 metadata,
             })
             .map_err(err)?;
+        let mut channel_ids = Vec::with_capacity(CHANNELS.len());
+        for c in &CHANNELS {
+            let schema_id = writer
+                .add_schema(c.schema_name, "jsonschema", &(c.schema)(scenario))
+                .map_err(err)?;
+            channel_ids.push(
+                writer
+                    .add_channel(schema_id, c.name, "json", &BTreeMap::new())
+                    .map_err(err)?,
+            );
+        }
         Ok(Self {
             writer,
             path,
+            sequences: vec![0; channel_ids.len()],
             channel_ids,
-            sequences: [0; 5],
-            period: scenario.period,
+            context: Context {
+                period: scenario.period,
+            },
             buffer: Vec::with_capacity(1024),
         })
     }
 
-    fn write<T: Serialize>(
-        &mut self,
-        channel: usize,
-        tick: u64,
-        record: &T,
-    ) -> Result<(), WriteError> {
-        self.buffer.clear();
-        serde_json::to_writer(&mut self.buffer, record).expect("records serialise");
-        let log_time = (tick as f64 * self.period * 1e9).round() as u64;
+    fn write(&mut self, channel: usize, tick: u64) -> Result<(), WriteError> {
+        let log_time = (tick as f64 * self.context.period * 1e9).round() as u64;
         let header = MessageHeader {
             channel_id: self.channel_ids[channel],
             sequence: self.sequences[channel],
@@ -158,28 +151,22 @@ impl<W: Write + Seek> RecordingWriter<W> {
             })
     }
 
-    pub fn write_state(&mut self, s: &PlantStateV1) -> Result<(), WriteError> {
-        let r = StateRecord::from_wire(s, self.period)?;
-        self.write(STATE, s.tick, &r)
-    }
-
-    pub fn write_command(&mut self, c: &CommandV1) -> Result<(), WriteError> {
-        let r = CommandRecord::from_wire(c, self.period)?;
-        self.write(COMMAND, c.tick, &r)
-    }
-
-    /// `q` is the state the diagnostics answered (for the recorded tracking error).
-    pub fn write_diagnostics(
-        &mut self,
-        d: &DiagnosticsV1,
-        q: Option<[f64; 2]>,
-    ) -> Result<(), WriteError> {
-        let r = DiagnosticsRecord::from_wire(d, q, self.period)?;
-        self.write(DIAGNOSTICS, d.tick, &r)
-    }
-
-    pub fn write_timing(&mut self, r: &TimingRecord) -> Result<(), WriteError> {
-        self.write(TIMING, r.tick, r)
+    /// Writes the message of every channel `sample` feeds. A value JSON cannot hold leaves
+    /// that channel's message out; the others are written, and the first such value is the
+    /// error.
+    pub fn write_sample(&mut self, sample: &Sample) -> Result<(), WriteError> {
+        let mut refused = None;
+        for (i, c) in CHANNELS.iter().enumerate() {
+            if c.source != Source::Topic(sample.topic()) {
+                continue;
+            }
+            match (c.encode)(sample, &self.context, &mut self.buffer) {
+                Ok(true) => self.write(i, sample.tick())?,
+                Ok(false) => {}
+                Err(e) => refused = refused.or(Some(e)),
+            }
+        }
+        refused.map_or(Ok(()), |e| Err(e.into()))
     }
 
     pub fn write_event(
@@ -190,16 +177,19 @@ impl<W: Write + Seek> RecordingWriter<W> {
     ) -> Result<(), WriteError> {
         let r = EventRecord {
             tick,
-            t: tick as f64 * self.period,
+            t: tick as f64 * self.context.period,
             kind: kind.to_string(),
             detail: detail.into(),
         };
-        self.write(EVENTS, tick, &r)
+        self.buffer.clear();
+        serde_json::to_writer(&mut self.buffer, &r).unwrap_or_default();
+        let channel = crate::channels::index(EventRecord::CHANNEL).unwrap_or_default();
+        self.write(channel, tick)
     }
 
-    /// Messages written per channel, in [`channels::ALL`] order.
-    pub fn counts(&self) -> [u32; 5] {
-        self.sequences
+    /// Messages written to the channel called `name` so far.
+    pub fn count(&self, name: &str) -> u32 {
+        crate::channels::index(name).map_or(0, |i| self.sequences[i])
     }
 
     /// Writes the summary and footer. Must be called: dropping the writer loses its error.

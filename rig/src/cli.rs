@@ -2,8 +2,8 @@
 
 use std::path::PathBuf;
 
-use bus::scenario::Mode;
 use clap::{Args, Parser, Subcommand};
+use scenario::Mode;
 
 #[derive(Debug, Parser)]
 #[command(

@@ -28,7 +28,7 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             eprintln!("rig: {e:#}");
-            bus::exit_code(&e)
+            runtime::exit_code(&e)
         }
     }
 }

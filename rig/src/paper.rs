@@ -7,8 +7,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use bus::scenario::{LawName, Mode};
-use bus::{Namespace, Scenario};
+use bus::Namespace;
+use scenario::{LawName, Mode, Scenario};
 
 use crate::cli::PaperArgs;
 use crate::report::{self, Metrics, Run};

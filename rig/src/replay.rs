@@ -16,24 +16,23 @@
 
 use std::collections::HashMap;
 use std::path::Path;
-use std::process::{Child, Command, ExitCode, ExitStatus, Stdio};
+use std::process::{Command, ExitCode, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use bus::clock::{Backoff, wall_ns};
-use bus::ports::{self, RigNode, RigSubscriber, STALL_LIMIT};
-use bus::scenario::Mode;
-use bus::topics::Topic;
-use bus::wire::{CommandV1, DiagnosticsV1, NO_COMMAND, PlantStateV1, status};
-use bus::{Namespace, Scenario};
+use bus::ports::{self, RigSubscriber, STALL_LIMIT};
+use bus::wire::{CommandV2, DiagnosticsV2, NO_COMMAND, PlantStateV1, status};
+use bus::{Namespace, Qos, RigNode, Topic};
 use controller::Controller;
-use nix::sys::signal::{Signal, kill};
-use nix::unistd::Pid;
 use plant::Plant;
 use recorder::compare::{self, ChannelComparison, Tolerance};
-use recorder::schema::NonFinite;
-use recorder::{CommandRecord, DiagnosticsRecord, Recording, StateRecord, channels};
+use recorder::records::{DiagnosticsJson, NonFinite};
+use recorder::{CommandRecord, Recording, StateRecord, channels};
+use runtime::clock::monotonic_ns;
+use runtime::supervise::Children;
+use runtime::{Backoff, MonotonicClock};
+use scenario::{Mode, Scenario};
 
 use crate::cli::ReplayArgs;
 use crate::compare::say;
@@ -113,7 +112,7 @@ fn replay(args: &ReplayArgs) -> anyhow::Result<bool> {
             None => Namespace::new(&format!(
                 "replay-{}-{}",
                 std::process::id(),
-                wall_ns() % 1_000_000
+                monotonic_ns() % 1_000_000
             ))?,
         };
         let started = Instant::now();
@@ -125,12 +124,12 @@ fn replay(args: &ReplayArgs) -> anyhow::Result<bool> {
     let mut commands = Vec::with_capacity(answers.len());
     let mut diagnostics = Vec::with_capacity(answers.len());
     let mut refused: Vec<NonFinite> = Vec::new();
-    for (state, (command, diag)) in wire.iter().zip(&answers) {
+    for (command, diag) in &answers {
         match CommandRecord::from_wire(command, period) {
             Ok(r) => commands.push(serde_json::to_vec(&r)?),
             Err(e) => refused.push(e),
         }
-        match DiagnosticsRecord::from_wire(diag, Some(state.q), period) {
+        match DiagnosticsJson::new(diag, period) {
             Ok(r) => diagnostics.push(serde_json::to_vec(&r)?),
             Err(e) => refused.push(e),
         }
@@ -306,105 +305,54 @@ impl Speed {
     }
 }
 
-/// The spawned controller: killed and reaped on every way out.
-struct ControllerProcess {
-    child: Child,
-    exited: Option<ExitStatus>,
-}
-
-impl ControllerProcess {
-    fn poll(&mut self) -> anyhow::Result<Option<ExitStatus>> {
-        if self.exited.is_none() {
-            self.exited = self
-                .child
-                .try_wait()
-                .context("waiting for rig-controller")?;
-        }
-        Ok(self.exited)
-    }
-
-    /// Waits for the controller to end by itself (it does after a final state), asks it to
-    /// stop (SIGINT) after `signal_after`, and kills it if it still runs 3 s later.
-    fn finish(&mut self, signal_after: Duration) -> anyhow::Result<ExitStatus> {
-        const KILL_AFTER_SIGNAL: Duration = Duration::from_secs(3);
-        let started = Instant::now();
-        let mut signalled = false;
-        loop {
-            if let Some(status) = self.poll()? {
-                return Ok(status);
-            }
-            let waited = started.elapsed();
-            if waited >= signal_after && !signalled {
-                let _ = kill(Pid::from_raw(self.child.id() as i32), Signal::SIGINT);
-                signalled = true;
-            }
-            if waited > signal_after + KILL_AFTER_SIGNAL {
-                let _ = self.child.kill();
-                let status = self.child.wait().context("reaping rig-controller")?;
-                self.exited = Some(status);
-                return Ok(status);
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-}
-
-impl Drop for ControllerProcess {
-    fn drop(&mut self) {
-        if self.exited.is_none() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
-    }
-}
-
 /// Stands in for the plant and the recorder: publishes each recorded state, and publishes the
 /// next only after command and diagnostics for this one came back.
 fn through_process(
     scenario: &Scenario,
     namespace: &Namespace,
     states: &[PlantStateV1],
-) -> anyhow::Result<Vec<(CommandV1, DiagnosticsV1)>> {
+) -> anyhow::Result<Vec<(CommandV2, DiagnosticsV2)>> {
     let mut scenario = scenario.clone();
     scenario.mode = Mode::Lockstep;
-    let stop = ports::stop_flag_on_signals();
-    let node = RigNode::new(namespace, "rig-replay", Mode::Lockstep)?;
+    let stop = runtime::signals::stop_flag();
+    let node = RigNode::new(namespace, "rig-replay", Qos::Lockstep)?;
     if node.namespace_in_use()? {
         bail!(
             "namespace `{namespace}` is already in use by another rig; stop it or pick another --namespace"
         );
     }
     let state_topic = node.topic::<PlantStateV1>(Topic::PlantState)?;
-    let command_topic = node.topic::<CommandV1>(Topic::Command)?;
-    let diagnostics_topic = node.topic::<DiagnosticsV1>(Topic::Diagnostics)?;
+    let command_topic = node.topic::<CommandV2>(Topic::Command)?;
+    let diagnostics_topic = node.topic::<DiagnosticsV2>(Topic::Diagnostics)?;
     let publisher = state_topic.publisher(stop.clone())?;
     let config = ConfigFile::write(&scenario, namespace)?;
-    let child = Command::new(binary("rig-controller")?)
-        .arg("--config")
-        .arg(&config.path)
-        .arg("--namespace")
-        .arg(namespace.as_str())
-        .arg("--peer-timeout")
-        .arg("30")
-        .stdin(Stdio::null())
-        .spawn()
+    let mut process = Children::new();
+    process
+        .spawn(
+            CONTROLLER,
+            Command::new(binary(CONTROLLER)?)
+                .arg("--config")
+                .arg(&config.path)
+                .arg("--namespace")
+                .arg(namespace.as_str())
+                .arg("--peer-timeout")
+                .arg("30")
+                .stdin(Stdio::null()),
+        )
         .context("starting rig-controller")?;
-    let mut process = ControllerProcess {
-        child,
-        exited: None,
-    };
     // Subscribe once the controller's publishers exist, as the recorder does: a subscriber made
     // after its publisher is connected from the start.
     let mut connected = |ready: &dyn Fn() -> bool| -> anyhow::Result<()> {
         let mut exited = None;
-        ports::wait_for_peers(
+        runtime::process::wait_for_peers(
             "rig replay",
-            "rig-controller",
+            CONTROLLER,
             namespace,
             &stop,
             Some(Duration::from_secs(30)),
             || {
-                exited = process.poll().ok().flatten();
+                let _ = process.poll();
+                exited = process.status(CONTROLLER);
                 exited.is_some() || ready()
             },
         )?;
@@ -430,31 +378,36 @@ fn through_process(
     }
     // A recording of an interrupted run has no final state: the controller would wait for more.
     let ended = states.last().is_some_and(PlantStateV1::is_final);
-    let status = process.finish(if ended {
+    process.finish(if ended {
         Duration::from_secs(3)
     } else {
         Duration::ZERO
     })?;
-    if !status.success() {
-        bail!("rig-controller failed ({status}) after answering every state");
+    match process.status(CONTROLLER) {
+        Some(status) if !status.success() => {
+            bail!("rig-controller failed ({status}) after answering every state")
+        }
+        _ => Ok(out),
     }
-    Ok(out)
 }
 
+const CONTROLLER: &str = "rig-controller";
+
 struct Answers {
-    commands: RigSubscriber<CommandV1>,
-    commands_as_plant: RigSubscriber<CommandV1>,
-    diagnostics: RigSubscriber<DiagnosticsV1>,
+    commands: RigSubscriber<CommandV2>,
+    commands_as_plant: RigSubscriber<CommandV2>,
+    diagnostics: RigSubscriber<DiagnosticsV2>,
 }
 
 impl Answers {
     fn wait_for(
         &self,
         k: u64,
-        process: &mut ControllerProcess,
+        process: &mut Children,
         stop: &AtomicBool,
-    ) -> anyhow::Result<(CommandV1, DiagnosticsV1)> {
+    ) -> anyhow::Result<(CommandV2, DiagnosticsV2)> {
         let mut backoff = Backoff::lockstep();
+        let mut clock = MonotonicClock;
         let started = Instant::now();
         let (mut command, mut diagnostics) = (None, None);
         let mut polls = 0u64;
@@ -484,7 +437,8 @@ impl Answers {
             }
             polls += 1;
             if polls.is_multiple_of(256) {
-                if let Some(status) = process.poll()? {
+                process.poll()?;
+                if let Some(status) = process.status(CONTROLLER) {
                     bail!("rig-controller exited ({status}) before answering state {k}");
                 }
                 if stop.load(Ordering::Relaxed) {
@@ -497,7 +451,7 @@ impl Answers {
                     );
                 }
             }
-            backoff.snooze();
+            backoff.snooze(&mut clock);
         }
     }
 }

@@ -13,9 +13,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, bail};
-use bus::Scenario;
-use bus::scenario::LawName;
+use controller::laws::{self, Field};
 use recorder::Recording;
+use scenario::{LawName, Scenario};
 
 use crate::cli::ReportArgs;
 
@@ -78,6 +78,13 @@ fn free_path(dir: &Path, stem: &str, ext: &str, taken: &[PathBuf]) -> PathBuf {
         .expect("some name is free")
 }
 
+/// One diagnostic the law declares, per paired tick.
+#[derive(Debug, Clone)]
+pub struct LawSeries {
+    pub field: &'static Field,
+    pub values: Vec<Vec<f64>>,
+}
+
 /// One recording, as aligned per-tick series: state k paired with diagnostics k.
 #[derive(Debug, Clone)]
 pub struct Run {
@@ -92,12 +99,8 @@ pub struct Run {
     pub qd: Vec<[f64; 2]>,
     pub q_nominal: Vec<[f64; 2]>,
     pub qd_nominal: Vec<[f64; 2]>,
-    /// Sliding surface `S` per paired tick; empty unless the law computes it [rad/s, m/s].
-    pub sliding_surface: Vec<[f64; 2]>,
-    /// Slotine-Li `p^ = [Θ, m, m g, k, k r0]` per paired tick; empty for other laws.
-    pub parameter_estimate: Vec<[f64; 5]>,
-    /// Slotine-Li Lyapunov function per paired tick; empty for other laws.
-    pub lyapunov: Vec<f64>,
+    /// The law's declared diagnostics that the report draws, per paired tick.
+    pub law_series: Vec<LawSeries>,
     /// Start of the interval each applied force acted over [s] (states 1.. of `/plant/state`).
     pub force_t: Vec<f64>,
     /// Applied force after saturation [N m, N].
@@ -132,14 +135,24 @@ impl Run {
             qd: Vec::with_capacity(states.len()),
             q_nominal: Vec::with_capacity(states.len()),
             qd_nominal: Vec::with_capacity(states.len()),
-            sliding_surface: Vec::new(),
-            parameter_estimate: Vec::new(),
-            lyapunov: Vec::new(),
+            law_series: Vec::new(),
             force_t: Vec::with_capacity(states.len()),
             force: Vec::with_capacity(states.len()),
             disturbance: Vec::with_capacity(states.len()),
             scenario,
         };
+        run.law_series = laws::spec(run.scenario.controller.law)
+            .diagnostics
+            .iter()
+            .filter(|f| {
+                let p = f.plot;
+                !f.kind.is_empty() && (p.series || p.axes_phase || p.relaxation.is_some())
+            })
+            .map(|field| LawSeries {
+                field,
+                values: Vec::with_capacity(states.len()),
+            })
+            .collect();
         for s in states.iter().filter(|s| s.tick > 0) {
             run.force_t.push(run.scenario.time_of(s.tick - 1));
             run.force.push(s.force);
@@ -158,14 +171,17 @@ impl Run {
             run.qd.push(s.qd);
             run.q_nominal.push(diag.q_nominal);
             run.qd_nominal.push(diag.qd_nominal);
-            if let Some(x) = diag.sliding_surface {
-                run.sliding_surface.push(x);
-            }
-            if let Some(x) = diag.parameter_estimate {
-                run.parameter_estimate.push(x);
-            }
-            if let Some(x) = diag.lyapunov {
-                run.lyapunov.push(x);
+            for series in &mut run.law_series {
+                let Some(values) = diag.values(series.field.name) else {
+                    bail!(
+                        "{}: diagnostics of tick {} lack `{}`, which the {} law declares",
+                        path.display(),
+                        diag.tick,
+                        series.field.name,
+                        run.scenario.controller.law.as_str()
+                    );
+                };
+                series.values.push(values);
             }
         }
         if run.t.is_empty() {
@@ -173,19 +189,6 @@ impl Run {
                 "{}: no plant state has controller diagnostics of the same tick",
                 path.display()
             );
-        }
-        let n = run.t.len();
-        for (len, what) in [
-            (run.sliding_surface.len(), "sliding_surface"),
-            (run.parameter_estimate.len(), "parameter_estimate"),
-            (run.lyapunov.len(), "lyapunov"),
-        ] {
-            if len != 0 && len != n {
-                bail!(
-                    "{}: `{what}` is in {len} of {n} diagnostics records",
-                    path.display()
-                );
-            }
         }
         Ok(run)
     }
@@ -229,7 +232,8 @@ pub struct ErrorStats {
 }
 
 impl ErrorStats {
-    fn of(errors: impl Iterator<Item = [f64; 2]>) -> Option<Self> {
+    /// RMS and largest magnitude per axis of a series of errors; `None` for none.
+    pub fn of(errors: impl Iterator<Item = [f64; 2]>) -> Option<Self> {
         let (mut sum, mut max, mut n) = ([0.0; 2], [0.0f64; 2], 0usize);
         for e in errors {
             for i in 0..2 {

@@ -2,18 +2,19 @@
 //! them, forwards Ctrl-C so the recording is finished cleanly, and summarises the recording.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitCode, Stdio};
+use std::process::{Command, ExitCode, Stdio};
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use bus::ports::{self, RigNode};
-use bus::{Namespace, Scenario};
-use nix::sys::signal::{Signal, kill};
-use nix::unistd::Pid;
+use bus::{Namespace, RigNode};
+use nix::sys::signal::Signal;
 use recorder::Recording;
+use runtime::supervise::{Children, sibling_binary};
+use scenario::Scenario;
 
 use crate::cli::RunArgs;
+use crate::report::ErrorStats;
 
 /// The scenario `rig run` uses without a config file.
 pub const DEFAULT_SCENARIO: &str = include_str!("../../configs/paper/rfpt-disturbed.toml");
@@ -102,29 +103,23 @@ fn free_name(s: &Scenario) -> PathBuf {
         .expect("some name is free")
 }
 
-/// The three processes, in the order they are started and stopped.
+/// The three processes, in the order they are started.
 const PROCESSES: [&str; 3] = ["rig-recorder", "rig-controller", "rig-plant"];
 
-/// Where the process binaries are: next to this executable (cargo puts all of a workspace's
-/// binaries in one folder).
+/// Where a process binary is, with an error that says how to build it.
 pub fn binary(name: &str) -> anyhow::Result<PathBuf> {
-    let exe = std::env::current_exe().context("locating the rig executable")?;
-    let path = exe.with_file_name(name);
-    if !path.exists() {
-        bail!(
-            "{} not found next to {}: build the whole workspace (`cargo build --release`)",
-            name,
-            exe.display()
-        );
-    }
-    Ok(path)
+    Ok(sibling_binary(name)?)
 }
 
 /// Runs one scenario through the three real processes and waits until all have ended.
 pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result<Outcome> {
-    let stop = ports::stop_flag_on_signals();
+    let stop = runtime::signals::stop_flag();
     // Creating a node cleans up after dead rigs; a service that still exists then is live.
-    let node = RigNode::new(&options.namespace, "rig", scenario.mode)?;
+    let node = RigNode::new(
+        &options.namespace,
+        "rig",
+        runtime::process::qos(scenario.mode),
+    )?;
     if node.namespace_in_use()? {
         bail!(
             "namespace `{}` is already in use by another rig; stop it or pick another --namespace",
@@ -134,7 +129,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
     drop(node);
     let config = ConfigFile::write(scenario, &options.namespace)?;
     let started = Instant::now();
-    let mut children: Vec<(&str, Child)> = Vec::new();
+    let mut children = Children::new();
     for name in PROCESSES {
         let mut cmd = Command::new(binary(name)?);
         cmd.arg("--config")
@@ -150,40 +145,27 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
         if options.quiet {
             cmd.stderr(Stdio::null());
         }
-        match cmd.spawn() {
-            Ok(child) => children.push((name, child)),
-            Err(e) => {
-                stop_all(&mut children);
-                return Err(e).with_context(|| format!("starting {name}"));
-            }
-        }
+        children
+            .spawn(name, &mut cmd)
+            .with_context(|| format!("starting {name}"))?;
     }
     let mut failed: Option<String> = None;
     let mut interrupted = false;
-    let mut forwarded = false;
-    let mut done = [false; 3];
-    while done.iter().any(|d| !d) {
-        if stop.load(Ordering::Relaxed) && !forwarded {
+    while !children.all_ended() {
+        if stop.load(Ordering::Relaxed) && !interrupted {
             // The terminal sent SIGINT to the whole group already; forwarding covers `kill`.
             interrupted = true;
-            forwarded = true;
-            signal_all(&children, Signal::SIGINT, &done);
+            children.signal(Signal::SIGINT);
         }
-        for (i, (name, child)) in children.iter_mut().enumerate() {
-            if done[i] {
-                continue;
-            }
-            if let Some(status) = child.try_wait()? {
-                done[i] = true;
-                if !status.success() && failed.is_none() {
-                    failed = Some(format!("{name} failed ({status})"));
-                }
+        for (name, status) in children.poll()? {
+            if !status.success() && failed.is_none() {
+                failed = Some(format!("{name} failed ({status})"));
             }
         }
         if failed.is_some() {
             // Stop the plant first so the recorder still gets a final state if it can.
-            signal_all(&children, Signal::SIGINT, &done);
-            reap_or_kill(&mut children, &mut done, Duration::from_secs(3));
+            children.signal(Signal::SIGINT);
+            children.reap_or_kill(Duration::from_secs(3));
             break;
         }
         std::thread::sleep(Duration::from_millis(5));
@@ -196,42 +178,6 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
         );
     }
     Ok(Outcome { wall, interrupted })
-}
-
-fn signal_all(children: &[(&str, Child)], signal: Signal, done: &[bool; 3]) {
-    for (i, (_, child)) in children.iter().enumerate().rev() {
-        if !done[i] {
-            let _ = kill(Pid::from_raw(child.id() as i32), signal);
-        }
-    }
-}
-
-/// Waits up to `grace` for the remaining children, then kills them; always reaps.
-fn reap_or_kill(children: &mut [(&str, Child)], done: &mut [bool; 3], grace: Duration) {
-    let until = Instant::now() + grace;
-    while Instant::now() < until && done.iter().any(|d| !d) {
-        for (i, (_, child)) in children.iter_mut().enumerate() {
-            if !done[i] && matches!(child.try_wait(), Ok(Some(_))) {
-                done[i] = true;
-            }
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    for (i, (_, child)) in children.iter_mut().enumerate() {
-        if !done[i] {
-            let _ = child.kill();
-            let _ = child.wait();
-            done[i] = true;
-        }
-    }
-}
-
-fn stop_all(children: &mut Vec<(&str, Child)>) {
-    for (_, child) in children.iter_mut() {
-        let _ = child.kill();
-        let _ = child.wait();
-    }
-    children.clear();
 }
 
 /// The resolved scenario, written for the child processes and removed afterwards.
@@ -274,25 +220,14 @@ impl Summary {
         let states = rec.states()?;
         let diags = rec.diagnostics()?;
         let events = rec.events()?;
-        let mut sum = [0.0; 2];
-        let mut n = 0usize;
-        for (s, d) in states.iter().zip(&diags) {
-            if s.tick != d.tick {
-                continue;
-            }
-            for i in 0..2 {
-                let e = s.q[i] - d.q_nominal[i];
-                sum[i] += e * e;
-            }
-            n += 1;
-        }
+        let rms = ErrorStats::of(diags.iter().map(|d| d.error)).map_or([0.0; 2], |s| s.rms);
         let last = states.last();
         Ok(Self {
             ticks: states.len(),
             commands: rec.commands()?.len(),
             diagnostics: diags.len(),
             logical_duration: last.map_or(0.0, |s| s.t),
-            rms_error: sum.map(|x| (x / n.max(1) as f64).sqrt()),
+            rms_error: rms,
             missed: last.map_or(0, |s| s.missed_commands),
             late: last.map_or(0, |s| s.late_commands),
             gaps: events.iter().filter(|e| e.kind == "gap").count(),

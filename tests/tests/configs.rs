@@ -3,9 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
-use bus::Scenario;
-use bus::scenario::{Disturbance, Integrator, LawName, Mode};
 use rig_tests::workspace;
+use scenario::{Disturbance, Integrator, LawName, Mode, Scenario};
 
 fn scenario_files(dir: &Path, out: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).unwrap() {

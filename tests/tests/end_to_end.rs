@@ -52,8 +52,8 @@ fn two_lockstep_runs_are_identical_but_for_timing() {
     run_lockstep(Some(&cfg), Some(1.0), &a);
     run_lockstep(Some(&cfg), Some(1.0), &b);
     let (ra, rb) = (Recording::open(&a).unwrap(), Recording::open(&b).unwrap());
-    for ch in channels::ALL {
-        if channels::WALL_CLOCK.contains(&ch) {
+    for ch in recorder::channels::CHANNELS.iter().map(|c| c.name) {
+        if channels::wall_clock().any(|w| w == ch) {
             assert_eq!(ra.messages(ch).len(), rb.messages(ch).len());
             continue;
         }

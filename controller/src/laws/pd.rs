@@ -1,9 +1,13 @@
-use bus::scenario::LawName;
-use bus::wire::DiagnosticsV1;
+use model::WheelModel;
 use nalgebra::Vector2;
-use plant::WheelModel;
 
-use super::{ControlLaw, LawInput};
+use super::{ControlLaw, LawInput, LawOutput, LawSpec};
+
+pub const SPEC: LawSpec = LawSpec {
+    name: scenario::LawName::Pd,
+    build: |s| Box::new(Pd::new(WheelModel::new(s.controller.model))),
+    diagnostics: &[],
+};
 
 /// PD-type controller: the kinematic prescription realised through the rough model,
 /// `Q = H^ a_des + C^ q' + g^`. Non-adaptive and non-robust: the baseline (paper Fig. 2).
@@ -19,11 +23,7 @@ impl Pd {
 }
 
 impl ControlLaw for Pd {
-    fn name(&self) -> LawName {
-        LawName::Pd
-    }
-
-    fn control(&mut self, input: &LawInput, _: &mut DiagnosticsV1) -> Vector2<f64> {
+    fn control(&mut self, input: &LawInput, _: &mut LawOutput) -> Vector2<f64> {
         self.model
             .inverse_dynamics(&input.q, &input.qd, &input.qdd_desired)
     }

@@ -1,9 +1,74 @@
-use bus::scenario::{LawName, RfptParameters};
-use bus::wire::{DiagnosticsV1, diagnostics_flags};
+use model::WheelModel;
 use nalgebra::Vector2;
-use plant::WheelModel;
+use scenario::{LawName, RfptParameters};
 
-use super::{ControlLaw, LawInput};
+use super::{ControlLaw, Field, FieldKind, LawInput, LawOutput, LawSpec, Plot};
+
+/// RFPT: the iteration is nearer the false fixed point `-K` than `a_des`: it left its basin.
+pub const BASIN_LEFT: u32 = 1 << 0;
+/// RFPT: still in the start-up cycles where `r = a_des`.
+pub const STARTUP: u32 = 1 << 1;
+
+/// What both variants report.
+const DIAGNOSTICS: &[Field] = &[
+    Field {
+        name: "qdd_deformed",
+        kind: FieldKind::PerAxis,
+        description: "Deformed desired acceleration r fed to the rough model [rad/s², m/s²].",
+        components: &[],
+        plot: Plot::CLIPPED_SERIES,
+    },
+    Field {
+        name: "response",
+        kind: FieldKind::PerAxis,
+        description: "Observed response f_prev the iteration used [rad/s², m/s²].",
+        components: &[],
+        plot: Plot::CLIPPED_SERIES,
+    },
+    Field {
+        name: "contraction",
+        kind: FieldKind::PerAxis,
+        description: "Estimate of the map's derivative G' per axis; contracts while |G'| < 1 [1].",
+        components: &[],
+        plot: Plot::CLIPPED_SERIES,
+    },
+    Field {
+        name: "basin_left",
+        kind: FieldKind::Flag(BASIN_LEFT),
+        description: "The iteration is nearer the false fixed point -K than a_des.",
+        components: &[],
+        plot: Plot::NONE,
+    },
+    Field {
+        name: "startup",
+        kind: FieldKind::Flag(STARTUP),
+        description: "A start-up cycle with r = a_des.",
+        components: &[],
+        plot: Plot::NONE,
+    },
+];
+
+pub const SPEC: LawSpec = LawSpec {
+    name: LawName::Rfpt,
+    build: |s| {
+        Box::new(Rfpt::new(
+            WheelModel::new(s.controller.model),
+            s.controller.rfpt,
+        ))
+    },
+    diagnostics: DIAGNOSTICS,
+};
+
+pub const NORM_SPEC: LawSpec = LawSpec {
+    name: LawName::RfptNorm,
+    build: |s| {
+        Box::new(RfptNorm::new(
+            WheelModel::new(s.controller.model),
+            s.controller.rfpt,
+        ))
+    },
+    diagnostics: DIAGNOSTICS,
+};
 
 /// The RFPT map for one coordinate (paper eq. 14):
 /// `G(r) = (r + K) (1 + B tanh(A (f - a_des))) - K`.
@@ -56,7 +121,7 @@ impl Iteration {
         input: &LawInput,
         p: &RfptParameters,
         startup: bool,
-        diagnostics: &mut DiagnosticsV1,
+        out: &mut LawOutput,
     ) {
         let response = input.qdd_realised;
         for i in 0..2 {
@@ -66,7 +131,7 @@ impl Iteration {
             }
         }
         let mut contraction = [0.0; 2];
-        let mut flags = 0;
+        let mut basin_left = false;
         for i in 0..2 {
             contraction[i] = contraction_factor(
                 self.r_prev[i],
@@ -76,17 +141,13 @@ impl Iteration {
                 p,
             );
             // Drifting towards the false fixed point -K means the basin was left.
-            if (r[i] + p.k).abs() < (r[i] - input.qdd_desired[i]).abs() {
-                flags |= diagnostics_flags::BASIN_LEFT;
-            }
+            basin_left |= (r[i] + p.k).abs() < (r[i] - input.qdd_desired[i]).abs();
         }
-        if startup {
-            flags |= diagnostics_flags::STARTUP;
-        }
-        diagnostics.qdd_deformed = r.into();
-        diagnostics.response = response.into();
-        diagnostics.contraction = contraction;
-        diagnostics.flags = flags;
+        out.push(r.as_slice());
+        out.push(response.as_slice());
+        out.push(&contraction);
+        out.flag(BASIN_LEFT, basin_left);
+        out.flag(STARTUP, startup);
         self.before = self.r_prev;
         self.response_prev = response;
         self.r_prev = r;
@@ -120,11 +181,7 @@ impl Rfpt {
 }
 
 impl ControlLaw for Rfpt {
-    fn name(&self) -> LawName {
-        LawName::Rfpt
-    }
-
-    fn control(&mut self, input: &LawInput, diagnostics: &mut DiagnosticsV1) -> Vector2<f64> {
+    fn control(&mut self, input: &LawInput, out: &mut LawOutput) -> Vector2<f64> {
         let p = self.parameters;
         let startup = self.iteration.cycles < u64::from(p.startup_cycles);
         let r = if startup {
@@ -139,7 +196,7 @@ impl ControlLaw for Rfpt {
                 )
             })
         };
-        self.iteration.finish(r, input, &p, startup, diagnostics);
+        self.iteration.finish(r, input, &p, startup, out);
         self.model.inverse_dynamics(&input.q, &input.qd, &r)
     }
 }
@@ -164,11 +221,7 @@ impl RfptNorm {
 }
 
 impl ControlLaw for RfptNorm {
-    fn name(&self) -> LawName {
-        LawName::RfptNorm
-    }
-
-    fn control(&mut self, input: &LawInput, diagnostics: &mut DiagnosticsV1) -> Vector2<f64> {
+    fn control(&mut self, input: &LawInput, out: &mut LawOutput) -> Vector2<f64> {
         let p = self.parameters;
         let startup = self.iteration.cycles < u64::from(p.startup_cycles);
         let r_prev = self.iteration.r_prev;
@@ -182,7 +235,7 @@ impl ControlLaw for RfptNorm {
         } else {
             r_prev
         };
-        self.iteration.finish(r, input, &p, startup, diagnostics);
+        self.iteration.finish(r, input, &p, startup, out);
         self.model.inverse_dynamics(&input.q, &input.qd, &r)
     }
 }
@@ -190,6 +243,7 @@ impl ControlLaw for RfptNorm {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use bus::wire::DiagnosticsV2;
 
     fn paper() -> RfptParameters {
         RfptParameters {
@@ -237,11 +291,15 @@ mod tests {
             (g_prime - 0.84).abs() < 0.01,
             "G'(r*) = {g_prime}, control.md gives 0.84"
         );
-        // Numerically too: the map shrinks a small deviation from r*.
-        let dr = 1.0;
+        // Numerically too: the map shrinks a small deviation from r* by that factor.
+        let dr = 1e-3;
         let r = r_star + dr;
         let g = deformed_acceleration(r, response(r, slope, offset), desired, &p);
-        assert!(((g - r_star) / dr).abs() < 1.0);
+        let ratio = (g - r_star) / dr;
+        assert!(
+            (ratio - g_prime).abs() < 1e-6,
+            "{ratio} vs G'(r*) = {g_prime}"
+        );
         // Iterating converges to r*.
         let mut r = 0.0;
         for _ in 0..200 {
@@ -275,29 +333,35 @@ mod tests {
         }
     }
 
+    /// One cycle of `law`; returns `r` (the first declared values) and the flags.
+    fn cycle(law: &mut dyn ControlLaw, input: &LawInput) -> ([f64; 2], u32) {
+        let mut d = DiagnosticsV2::ZERO;
+        law.control(input, &mut LawOutput::new(&mut d));
+        ([d.law_values[0], d.law_values[1]], d.flags)
+    }
+
     #[test]
     fn startup_cycles_use_the_desired_acceleration() {
-        let model = WheelModel::new(bus::scenario::ModelParameters::ROUGH);
+        let model = WheelModel::new(model::ModelParameters::ROUGH);
         for mut law in [
             Box::new(Rfpt::new(model, paper())) as Box<dyn ControlLaw>,
             Box::new(RfptNorm::new(model, paper())),
         ] {
-            let mut d = DiagnosticsV1::ZERO;
             for k in 0..10 {
                 let desired = [k as f64, -2.0 * k as f64];
-                law.control(&input(k, desired, [50.0, 50.0]), &mut d);
-                assert_eq!(d.qdd_deformed, desired, "cycle {k}");
-                assert_ne!(d.flags & diagnostics_flags::STARTUP, 0);
+                let (r, flags) = cycle(law.as_mut(), &input(k, desired, [50.0, 50.0]));
+                assert_eq!(r, desired, "cycle {k}");
+                assert_ne!(flags & STARTUP, 0);
             }
-            law.control(&input(10, [1.0, 1.0], [50.0, 50.0]), &mut d);
-            assert_ne!(d.qdd_deformed, [1.0, 1.0], "cycle 10 iterates");
-            assert_eq!(d.flags & diagnostics_flags::STARTUP, 0);
+            let (r, flags) = cycle(law.as_mut(), &input(10, [1.0, 1.0], [50.0, 50.0]));
+            assert_ne!(r, [1.0, 1.0], "cycle 10 iterates");
+            assert_eq!(flags & STARTUP, 0);
         }
     }
 
     #[test]
     fn leaving_the_basin_is_flagged() {
-        let model = WheelModel::new(bus::scenario::ModelParameters::ROUGH);
+        let model = WheelModel::new(model::ModelParameters::ROUGH);
         let mut law = Rfpt::new(
             model,
             RfptParameters {
@@ -305,16 +369,17 @@ mod tests {
                 ..paper()
             },
         );
-        let mut d = DiagnosticsV1::ZERO;
+        let mut control = law.clone();
         // A response stuck far below the desired one makes -K = 2000 attractive: r drifts to it.
+        let mut last = ([0.0; 2], 0);
         for k in 0..400 {
-            law.control(&input(k, [0.0, 0.0], [-5000.0, 0.0]), &mut d);
+            last = cycle(&mut law, &input(k, [0.0, 0.0], [-5000.0, 0.0]));
         }
-        assert_ne!(
-            d.flags & diagnostics_flags::BASIN_LEFT,
-            0,
-            "r = {:?}",
-            d.qdd_deformed
-        );
+        assert_ne!(last.1 & BASIN_LEFT, 0, "r = {:?}", last.0);
+        // The control: a response that meets the desired one keeps r at it, never flagged.
+        for k in 0..400 {
+            let (r, flags) = cycle(&mut control, &input(k, [3.0, -1.0], [3.0, -1.0]));
+            assert_eq!(flags & BASIN_LEFT, 0, "tick {k}: r = {r:?}");
+        }
     }
 }

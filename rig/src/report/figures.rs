@@ -10,12 +10,11 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 use anyhow::{Context, bail};
-use bus::scenario::LawName;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
-use super::Run;
+use super::{LawSeries, Run};
 
 const WIDTH: u32 = 1400;
 const ROW_HEIGHT: u32 = 420;
@@ -248,130 +247,134 @@ fn panels(run: &Run) -> Vec<Vec<Panel>> {
         vec![phase_panel(0, "rad"), phase_panel(1, "m")],
         vec![settled_error, forces],
     ];
-    match run.law() {
-        LawName::SlidingMode => {
-            rows.push(vec![sliding_surface(run), surface_phase(run)]);
-            rows.push(vec![
-                surface_rate_phase(run, 0, "rad"),
-                surface_rate_phase(run, 1, "m"),
-            ]);
-        }
-        LawName::SlotineLi => rows.push(vec![lyapunov(run), parameter_estimates(run)]),
-        LawName::Pd | LawName::Rfpt | LawName::RfptNorm => {}
+    // The law's own diagnostics, as its declaration asks, two panels a row.
+    let mut law_panels: Vec<Panel> = Vec::new();
+    for series in &run.law_series {
+        law_panels.extend(law_field_panels(run, series));
+    }
+    while !law_panels.is_empty() {
+        let rest = law_panels.split_off(law_panels.len().min(2));
+        rows.push(std::mem::replace(&mut law_panels, rest));
     }
     rows
 }
 
-fn sliding_surface(run: &Run) -> Panel {
-    let s = |i: usize| -> Vec<(f64, f64)> {
+/// A declared field's description without its unit, and the unit: `"S = ... [rad/s, m/s]."`
+/// gives `("S = ...", "rad/s, m/s")`.
+fn title_and_unit(field: &controller::laws::Field) -> (String, String) {
+    let d = field.description.trim_end_matches('.');
+    match d.rsplit_once(" [") {
+        Some((title, unit)) => (title.to_string(), unit.trim_end_matches(']').to_string()),
+        None => (d.to_string(), String::new()),
+    }
+}
+
+/// Names of a field's components for the legend.
+fn component_names(field: &controller::laws::Field, n: usize) -> Vec<String> {
+    if !field.components.is_empty() {
+        return field.components.iter().map(|c| c.to_string()).collect();
+    }
+    match n {
+        1 => vec![field.name.to_string()],
+        2 => vec!["axis 1".into(), "axis 2".into()],
+        _ => (0..n).map(|i| format!("{}[{i}]", field.name)).collect(),
+    }
+}
+
+/// The panels of one declared field: over time (with its reference dashed), the two axes
+/// against each other, and each axis's phase space against its prescribed relaxation.
+fn law_field_panels(run: &Run, series: &LawSeries) -> Vec<Panel> {
+    let field = series.field;
+    let plot = field.plot;
+    let values = &series.values;
+    let n = values.first().map_or(0, Vec::len);
+    let (title, unit) = title_and_unit(field);
+    let names = component_names(field, n);
+    let component = |j: usize| -> Vec<(f64, f64)> {
         run.t
             .iter()
-            .zip(&run.sliding_surface)
-            .map(|(t, s)| (*t, s[i]))
+            .zip(values)
+            .filter_map(|(t, v)| v.get(j).map(|x| (*t, *x)))
             .collect()
     };
-    Panel::new(
-        "Sliding surface S = e' + Λ e",
-        "t [s]",
-        "S1 [rad/s], S2 [m/s]",
-        vec![
-            Series::solid("S1 [rad/s]", COLORS[0], s(0)),
-            Series::solid("S2 [m/s]", COLORS[1], s(1)),
-        ],
-    )
-    .clipping_peaks()
+    let mut panels = Vec::new();
+    let mut over_time = Vec::new();
+    let reference = plot.reference.map(|r| r(&run.scenario));
+    let (t0, t1) = bounds(run.t.iter().copied());
+    for j in 0..n {
+        let color = COLORS[j % COLORS.len()];
+        let label = names.get(j).cloned().unwrap_or_default();
+        over_time.push(Series::solid(label, color, component(j)));
+        if let Some(exact) = reference.as_ref().and_then(|r| r.get(j)) {
+            over_time.push(Series::dashed("", color, vec![(t0, *exact), (t1, *exact)]));
+        }
+    }
+    let heading = if reference.is_some() {
+        format!("{title} (dashed: exact values)")
+    } else {
+        title.clone()
+    };
+    let over_time = Panel::new(&heading, "t [s]", &unit, over_time);
+    if plot.series {
+        panels.push(if plot.clip_peaks {
+            over_time.clipping_peaks()
+        } else {
+            over_time
+        });
+    }
+    if plot.axes_phase && n == 2 {
+        let points = values.iter().map(|v| (v[0], v[1])).collect();
+        panels.push(
+            Panel::new(
+                &format!("{title}: axis 1 against axis 2"),
+                &names[0],
+                &names[1],
+                vec![Series::solid("", COLORS[2], points)],
+            )
+            .clipping_peaks(),
+        );
+    }
+    if let Some(relaxation) = plot.relaxation {
+        for j in 0..n {
+            panels.push(rate_phase(run, values, j, &names[j], relaxation));
+        }
+    }
+    panels
 }
 
-/// The sliding surface's components against each other.
-fn surface_phase(run: &Run) -> Panel {
-    let points = run.sliding_surface.iter().map(|s| (s[0], s[1])).collect();
-    Panel::new(
-        "Sliding surface (S1, S2)",
-        "S1 [rad/s]",
-        "S2 [m/s]",
-        vec![Series::solid("(S1, S2)", COLORS[2], points)],
-    )
-    .clipping_peaks()
-}
-
-/// The phase space of one component of the sliding surface, `(S_i, S_i')`, against the
-/// prescribed relaxation `S' = -K tanh(S / w)` (paper eq. 2, Figs. 3-4).
-fn surface_rate_phase(run: &Run, i: usize, unit: &str) -> Panel {
+/// The phase space `(x, x')` of one component against the prescribed relaxation
+/// `x' = f(x)` (for the sliding surface, paper eq. 2 and Figs. 3-4).
+fn rate_phase(
+    run: &Run,
+    values: &[Vec<f64>],
+    j: usize,
+    name: &str,
+    relaxation: fn(&scenario::Scenario, f64) -> f64,
+) -> Panel {
     let period = run.scenario.period;
-    let s = &run.sliding_surface;
-    let points: Vec<(f64, f64)> = (1..s.len())
+    let points: Vec<(f64, f64)> = (1..values.len())
         .map(|k| {
             let dt = (run.tick[k] - run.tick[k - 1]) as f64 * period;
-            (s[k][i], (s[k][i] - s[k - 1][i]) / dt)
+            (values[k][j], (values[k][j] - values[k - 1][j]) / dt)
         })
         .collect();
-    let sm = run.scenario.controller.sliding_mode;
     let (lo, hi) = bounds(points.iter().map(|p| p.0));
     let prescribed = (0..=200)
-        .map(|j| {
-            let x = lo + (hi - lo) * j as f64 / 200.0;
-            (x, -sm.gain * (x / sm.width).tanh())
+        .map(|i| {
+            let x = lo + (hi - lo) * i as f64 / 200.0;
+            (x, relaxation(&run.scenario, x))
         })
         .collect();
     Panel::new(
-        &format!("Phase space of S{}", i + 1),
-        &format!("S{} [{unit}/s]", i + 1),
-        &format!("S{}' [{unit}/s²]", i + 1),
+        &format!("Phase space of {name}"),
+        name,
+        &format!("rate of {name} [1/s]"),
         vec![
-            Series::solid(format!("(S{0}, S{0}')", i + 1), COLORS[i], points),
-            Series::guide("prescribed: S' = -K tanh(S/w)", NOMINAL, prescribed),
+            Series::solid("(x, x')", COLORS[j % COLORS.len()], points),
+            Series::guide("prescribed relaxation", NOMINAL, prescribed),
         ],
     )
     .clipping_peaks()
-}
-
-fn lyapunov(run: &Run) -> Panel {
-    let v = run
-        .t
-        .iter()
-        .zip(&run.lyapunov)
-        .map(|(t, v)| (*t, *v))
-        .collect();
-    Panel::new(
-        "Lyapunov function V = ½ Sᵀ H S + ½ Γ |p^ - p|²",
-        "t [s]",
-        "V [J]",
-        vec![Series::solid("V", COLORS[0], v)],
-    )
-}
-
-fn parameter_estimates(run: &Run) -> Panel {
-    let p = &run.scenario.plant.parameters;
-    let exact = [
-        p.inertia,
-        p.mass,
-        p.mass * p.gravity,
-        p.spring_stiffness,
-        p.spring_stiffness * p.spring_rest_length,
-    ];
-    let names = ["Θ [kg m²]", "m [kg]", "m g [N]", "k [N/m]", "k r0 [N]"];
-    let (t0, t1) = bounds(run.t.iter().copied());
-    let mut series = Vec::new();
-    for j in 0..5 {
-        let estimate = run
-            .t
-            .iter()
-            .zip(&run.parameter_estimate)
-            .map(|(t, p)| (*t, p[j]))
-            .collect();
-        series.push(Series::solid(names[j], COLORS[j], estimate));
-        series.push(Series::dashed(
-            "",
-            COLORS[j],
-            vec![(t0, exact[j]), (t1, exact[j])],
-        ));
-    }
-    Panel::new(
-        "Parameter estimates p^ (dashed: exact values)",
-        "t [s]",
-        "estimate [kg m², kg, N, N/m, N]",
-        series,
-    )
 }
 
 /// Smallest and largest finite value; `(0, 1)` for none.

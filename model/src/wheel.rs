@@ -11,8 +11,80 @@
 //! (the centrifugal force pushes the mass outwards) and the one that makes `H' - 2C`
 //! skew-symmetric. The same equations with the rough parameters are the controllers' model.
 
-use bus::scenario::ModelParameters;
-use nalgebra::{Matrix2, Vector2};
+use nalgebra::{Matrix2, Matrix2x5, SVector, Vector2};
+use serde::{Deserialize, Serialize};
+
+/// Mechanical parameters of the wheel + spring-mass system.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct ModelParameters {
+    /// Moment of inertia of the wheel Θ [kg m²].
+    pub inertia: f64,
+    /// Mass on the spoke m [kg].
+    pub mass: f64,
+    /// Spring stiffness k [N/m].
+    pub spring_stiffness: f64,
+    /// Spring rest length r0 [m].
+    pub spring_rest_length: f64,
+    /// Gravitational acceleration g [m/s²].
+    pub gravity: f64,
+}
+
+impl ModelParameters {
+    /// The exact plant of the paper.
+    pub const EXACT: Self = Self {
+        inertia: 50.0,
+        mass: 5.0,
+        spring_stiffness: 50.0,
+        spring_rest_length: 1.0,
+        gravity: 9.81,
+    };
+    /// The controllers' rough model of the paper.
+    pub const ROUGH: Self = Self {
+        inertia: 5.0,
+        mass: 0.5,
+        spring_stiffness: 5.0,
+        spring_rest_length: 0.8,
+        gravity: 1.0,
+    };
+}
+
+/// The model's parameters in linear form, `p = [Θ, m, m g, k, k r0]` (the order of [`regressor`]).
+pub type Parameters = SVector<f64, 5>;
+
+/// The parameter vector of a model, in the order of the regressor.
+pub fn parameter_vector(p: &ModelParameters) -> Parameters {
+    Parameters::from([
+        p.inertia,
+        p.mass,
+        p.mass * p.gravity,
+        p.spring_stiffness,
+        p.spring_stiffness * p.spring_rest_length,
+    ])
+}
+
+/// The regressor `Y(q, q', v, v')` with `Y p = H v' + C v + g` (eq. 16, with the sign of
+/// `q2 q1' v1` in `Y[2,2]` corrected as in control.md).
+pub fn regressor(
+    q: &Vector2<f64>,
+    qd: &Vector2<f64>,
+    v: &Vector2<f64>,
+    vd: &Vector2<f64>,
+) -> Matrix2x5<f64> {
+    let (q1, q2) = (q[0], q[1]);
+    Matrix2x5::new(
+        vd[0],
+        q2 * q2 * vd[0] + q2 * qd[1] * v[0] + q2 * qd[0] * v[1],
+        q2 * libm::cos(q1),
+        0.0,
+        0.0,
+        0.0,
+        vd[1] - q2 * qd[0] * v[0],
+        libm::sin(q1),
+        q2,
+        -1.0,
+    )
+}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WheelModel {
@@ -118,12 +190,34 @@ mod tests {
         }
     }
 
-    /// `H' = C + Cᵀ` numerically: the Coriolis matrix is consistent with the inertia's change.
+    /// `H'` is the time derivative of `H` along the motion (checked against a central
+    /// difference), and `H' = C + Cᵀ`: the Coriolis matrix is consistent with the inertia's change.
     #[test]
-    fn inertia_rate_matches_finite_difference() {
+    fn inertia_rate_matches_finite_difference_and_coriolis() {
         let m = WheelModel::new(ModelParameters::EXACT);
         let (q, qd, h) = (Vector2::new(0.4, 1.3), Vector2::new(0.7, -0.2), 1e-6);
         let fd = (m.inertia_matrix(&(q + h * qd)) - m.inertia_matrix(&(q - h * qd))) / (2.0 * h);
-        assert!((fd - m.inertia_rate(&q, &qd)).abs().max() < 1e-6);
+        let rate = m.inertia_rate(&q, &qd);
+        assert!((fd - rate).abs().max() < 1e-6, "{fd} vs {rate}");
+        let c = m.coriolis_matrix(&q, &qd);
+        assert!(
+            (rate - (c + c.transpose())).abs().max() < 1e-12,
+            "{rate} vs C + Cᵀ"
+        );
+    }
+
+    proptest! {
+        /// The regressor reproduces the model: `Y(q,q',v,v') p = H v' + C v + g`.
+        #[test]
+        fn regressor_reproduces_the_model(
+            q1 in -6.0..6.0f64, q2 in -3.0..3.0f64, w1 in -20.0..20.0f64, w2 in -20.0..20.0f64,
+            v1 in -20.0..20.0f64, v2 in -20.0..20.0f64, a1 in -200.0..200.0f64, a2 in -200.0..200.0f64,
+        ) {
+            let m = WheelModel::new(ModelParameters::EXACT);
+            let (q, qd, v, vd) = (Vector2::new(q1, q2), Vector2::new(w1, w2), Vector2::new(v1, v2), Vector2::new(a1, a2));
+            let lhs = regressor(&q, &qd, &v, &vd) * parameter_vector(&ModelParameters::EXACT);
+            let rhs = m.inertia_matrix(&q) * vd + m.coriolis_matrix(&q, &qd) * v + m.gravity_vector(&q);
+            prop_assert!((lhs - rhs).abs().max() <= 1e-9 * (1.0 + rhs.abs().max()), "{lhs} vs {rhs}");
+        }
     }
 }

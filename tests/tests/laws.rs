@@ -2,9 +2,9 @@
 //! controller, no bus): without disturbance it must not increase (paper Fig. 6, left); with
 //! the default disturbance it fluctuates (Fig. 6, right).
 
-use bus::scenario::{Disturbance, LawName, Scenario};
 use controller::Controller;
 use plant::Plant;
+use scenario::{Disturbance, LawName, Scenario};
 
 /// `V` of every tick of a 10 s run of the default scenario under Slotine-Li.
 fn lyapunov_series(disturbed: bool) -> Vec<f64> {
@@ -15,11 +15,16 @@ fn lyapunov_series(disturbed: bool) -> Vec<f64> {
     }
     let mut plant = Plant::new(&s);
     let mut controller = Controller::new(&s);
+    let (_, slot) = controller
+        .spec()
+        .slots()
+        .find(|(f, _)| f.name == "lyapunov")
+        .expect("Slotine-Li declares its Lyapunov function");
     let mut state = plant.initial_state();
     let mut v = Vec::with_capacity(s.ticks() as usize + 1);
     for k in 0..=s.ticks() {
         let (command, diagnostics) = controller.step(&state);
-        v.push(diagnostics.lyapunov);
+        v.push(diagnostics.law_values[slot]);
         if k == s.ticks() {
             break;
         }

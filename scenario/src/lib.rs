@@ -3,9 +3,20 @@
 //! Every key has a default (the paper's setting), so a scenario only states what it changes.
 //! Unknown keys are errors, and every number is checked (finite, in range) before any process
 //! touches shared memory. Errors are one line naming the file, the key and what is allowed.
+//!
+//! Each key is documented once, by the doc comment of its field here; `configs/README.md` is
+//! generated from these comments ([`docs::markdown`]) and a test fails when the two drift.
+//!
+//! This crate only describes runs: it never touches the bus, a file other than the one it is
+//! asked to read, or a clock.
+
+pub mod docs;
 
 use std::path::Path;
 
+use model::{Derivatives, sum_of_sines};
+pub use model::{ModelParameters, Sine};
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// A scenario could not be used. `Display` is the one line a user sees.
@@ -29,7 +40,7 @@ pub enum ConfigError {
 }
 
 /// How the plant paces the run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum Mode {
     /// The plant waits for command k before integrating: a run is a pure function of the config.
@@ -49,7 +60,7 @@ impl Mode {
 }
 
 /// Numerical integrator of the plant.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum Integrator {
     /// Explicit Euler from the state at the start of the tick, as in the paper.
@@ -60,7 +71,7 @@ pub enum Integrator {
 }
 
 /// The control laws the controller can run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 #[repr(u32)]
 pub enum LawName {
@@ -105,83 +116,8 @@ impl LawName {
     }
 }
 
-/// Mechanical parameters of the wheel + spring-mass system.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "kebab-case")]
-pub struct ModelParameters {
-    /// Moment of inertia of the wheel Θ [kg m²].
-    pub inertia: f64,
-    /// Mass on the spoke m [kg].
-    pub mass: f64,
-    /// Spring stiffness k [N/m].
-    pub spring_stiffness: f64,
-    /// Spring rest length r0 [m].
-    pub spring_rest_length: f64,
-    /// Gravitational acceleration g [m/s²].
-    pub gravity: f64,
-}
-
-impl ModelParameters {
-    /// The exact plant of the paper.
-    pub const EXACT: Self = Self {
-        inertia: 50.0,
-        mass: 5.0,
-        spring_stiffness: 50.0,
-        spring_rest_length: 1.0,
-        gravity: 9.81,
-    };
-    /// The controllers' rough model of the paper.
-    pub const ROUGH: Self = Self {
-        inertia: 5.0,
-        mass: 0.5,
-        spring_stiffness: 5.0,
-        spring_rest_length: 0.8,
-        gravity: 1.0,
-    };
-}
-
-/// One term `amplitude * sin(omega t + phase)` per axis.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "kebab-case")]
-pub struct Sine {
-    /// Amplitude per axis [rad, m] for trajectories, [N m, N] for disturbances.
-    pub amplitude: [f64; 2],
-    /// Angular frequency per axis [rad/s].
-    pub omega: [f64; 2],
-    /// Phase per axis [rad].
-    #[serde(default)]
-    pub phase: [f64; 2],
-}
-
-/// Value and first two time derivatives of a sum of sines at one instant.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Derivatives {
-    pub value: [f64; 2],
-    pub rate: [f64; 2],
-    pub acceleration: [f64; 2],
-}
-
-/// `offset + Σ amplitude sin(omega t + phase)` and its first two derivatives at `t` [s].
-/// Uses the pure-Rust `libm` so results are the same on every machine.
-pub fn sum_of_sines(offset: [f64; 2], sines: &[Sine], t: f64) -> Derivatives {
-    let mut d = Derivatives {
-        value: offset,
-        ..Derivatives::default()
-    };
-    for s in sines {
-        for i in 0..2 {
-            let x = s.omega[i] * t + s.phase[i];
-            let (sin, cos) = (libm::sin(x), libm::cos(x));
-            d.value[i] += s.amplitude[i] * sin;
-            d.rate[i] += s.amplitude[i] * s.omega[i] * cos;
-            d.acceleration[i] -= s.amplitude[i] * s.omega[i] * s.omega[i] * sin;
-        }
-    }
-    d
-}
-
 /// The nominal trajectory the controller tracks (default: the rig's reference motion).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct Trajectory {
     /// Constant part per axis [rad, m].
@@ -213,7 +149,7 @@ impl Trajectory {
 }
 
 /// Kind of external disturbance.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum DisturbanceKind {
     /// No disturbance at all.
@@ -224,7 +160,7 @@ pub enum DisturbanceKind {
 }
 
 /// External disturbance force, unknown to the controllers, held constant over each tick.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct Disturbance {
     /// `none` or `sines`.
@@ -274,7 +210,7 @@ impl Disturbance {
 }
 
 /// The emulated plant.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct PlantConfig {
     /// `euler` (as in the paper) or `rk4`.
@@ -310,7 +246,7 @@ impl Default for PlantConfig {
 }
 
 /// Initial state of the plant.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct InitialState {
     /// [rad, m]
@@ -330,7 +266,7 @@ impl Default for InitialState {
 }
 
 /// VS/SM parameters.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct SlidingModeParameters {
     /// Width w of the smoothed sign `tanh(S/w)` [rad/s, m/s].
@@ -340,7 +276,7 @@ pub struct SlidingModeParameters {
 }
 
 /// Slotine-Li parameters.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct SlotineLiParameters {
     /// Damping gain K_D on the sliding surface [N m s, N s/m].
@@ -350,7 +286,7 @@ pub struct SlotineLiParameters {
 }
 
 /// RFPT parameters (both variants).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct RfptParameters {
     /// A [s²/rad, s²/m]: scales the response error inside tanh.
@@ -375,7 +311,7 @@ fn default_epsilon() -> f64 {
 }
 
 /// The controller and its law.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct ControllerConfig {
     /// `pd`, `sliding-mode`, `slotine-li`, `rfpt` or `rfpt-norm`.
@@ -434,11 +370,11 @@ impl Default for ControllerConfig {
 }
 
 /// Realtime pacing.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct RealtimeConfig {
     /// How long after publishing state k the plant waits for command k, as a fraction of the
-    /// period (0 < x < 1). Later commands are discarded and the last one is held.
+    /// period. Later commands are discarded and the last one is held.
     #[serde(default = "default_deadline")]
     pub command_deadline: f64,
     /// How long before each deadline the loops stop sleeping and spin [s].
@@ -472,7 +408,7 @@ impl Default for RealtimeConfig {
 }
 
 /// A whole run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct Scenario {
     /// Short name, shown in reports.
@@ -588,31 +524,36 @@ impl Scenario {
         tick as f64 * self.period
     }
 
-    /// Logical time of tick `k` [ns], the MCAP log time.
-    pub fn time_ns_of(&self, tick: u64) -> u64 {
-        (tick as f64 * self.period * 1e9).round() as u64
-    }
-
     /// Checks every number; the first problem found is returned.
     pub fn validate(&self, file: &str) -> Result<(), ConfigError> {
-        let mut v = Validator { file, first: None };
-        v.range(
-            "period",
-            self.period,
-            1e-6,
-            1.0,
-            "a period in seconds from 1e-6 to 1",
-        );
-        v.range(
-            "duration",
-            self.duration,
-            0.0,
-            f64::MAX,
-            "a positive duration in seconds",
-        );
-        if self.duration <= 0.0 {
-            v.fail("duration", "must be a positive duration in seconds".into());
+        let mut v = Validator::new(file);
+        self.check(&mut v);
+        v.first.map_or(Ok(()), Err)
+    }
+
+    /// What each key allows, as the validator checks it: `(key, rule)` in check order, with
+    /// array indices written `[n]`. The documentation shows these, so it cannot disagree with
+    /// the checks.
+    pub fn rules() -> Vec<(String, String)> {
+        let mut s = Scenario::default();
+        // Optional parts are checked only when present: make them present.
+        s.plant.force_limit = Some([1.0, 1.0]);
+        s.trajectory.sines = Trajectory::default().sines;
+        let mut v = Validator::new("");
+        s.check(&mut v);
+        let mut rules: Vec<(String, String)> = Vec::new();
+        for (key, rule) in v.rules {
+            if !rules.iter().any(|(k, r)| *k == key && *r == rule) {
+                rules.push((key, rule));
+            }
         }
+        rules
+    }
+
+    fn check(&self, v: &mut Validator) {
+        v.range("period", self.period, 1e-6, 1.0, "1e-6 to 1");
+        v.positive("duration", self.duration);
+        v.rule("duration", &format!("at most {MAX_TICKS} ticks"));
         if self.period > 0.0 && (self.duration / self.period).round() > MAX_TICKS as f64 {
             v.fail("duration", format!("asks for more than {MAX_TICKS} ticks"));
         }
@@ -656,6 +597,7 @@ impl Scenario {
             self.period,
             "seconds from 0 to one period",
         );
+        v.rule("realtime.priority", "0 (normal scheduling) to 99");
         if self.realtime.priority > 99 {
             v.fail(
                 "realtime.priority",
@@ -665,16 +607,47 @@ impl Scenario {
                 ),
             );
         }
-        v.first.map_or(Ok(()), Err)
     }
 }
 
 struct Validator<'a> {
     file: &'a str,
     first: Option<ConfigError>,
+    /// Every rule checked, `(key, rule)`, for the documentation.
+    rules: Vec<(String, String)>,
 }
 
-impl Validator<'_> {
+impl<'a> Validator<'a> {
+    fn new(file: &'a str) -> Self {
+        Self {
+            file,
+            first: None,
+            rules: Vec::new(),
+        }
+    }
+
+    /// Notes what `key` allows; indices become `[n]` so one rule covers an array.
+    fn rule(&mut self, key: &str, rule: &str) {
+        let mut general = String::with_capacity(key.len());
+        let mut in_index = false;
+        for c in key.chars() {
+            match c {
+                '[' => {
+                    in_index = true;
+                    general.push_str("[n]");
+                }
+                ']' => in_index = false,
+                _ if !in_index => general.push(c),
+                _ => {}
+            }
+        }
+        // A per-axis array's own key has no `[n]` suffix in the documentation.
+        let general = general
+            .strip_suffix("[n]")
+            .map_or(general.clone(), str::to_string);
+        self.rules.push((general, rule.to_string()));
+    }
+
     fn fail(&mut self, key: &str, message: String) {
         if self.first.is_none() {
             self.first = Some(ConfigError::Invalid {
@@ -686,6 +659,11 @@ impl Validator<'_> {
     }
 
     fn finite(&mut self, key: &str, x: f64) -> bool {
+        self.rule(key, "finite");
+        self.is_finite(key, x)
+    }
+
+    fn is_finite(&mut self, key: &str, x: f64) -> bool {
         if !x.is_finite() {
             self.fail(key, format!("is {x}; must be a finite number"));
             return false;
@@ -694,13 +672,15 @@ impl Validator<'_> {
     }
 
     fn positive(&mut self, key: &str, x: f64) {
-        if self.finite(key, x) && x <= 0.0 {
+        self.rule(key, "> 0");
+        if self.is_finite(key, x) && x <= 0.0 {
             self.fail(key, format!("is {x}; must be greater than 0"));
         }
     }
 
     fn range(&mut self, key: &str, x: f64, lo: f64, hi: f64, allowed: &str) {
-        if self.finite(key, x) && !(lo..=hi).contains(&x) {
+        self.rule(key, allowed);
+        if self.is_finite(key, x) && !(lo..=hi).contains(&x) {
             self.fail(key, format!("is {x}; allowed: {allowed}"));
         }
     }
@@ -733,6 +713,12 @@ impl Validator<'_> {
         self.finite("controller.rfpt.a", p.a);
         self.finite("controller.rfpt.k", p.k);
         self.positive("controller.rfpt.epsilon", p.epsilon);
+        self.rule("controller.rfpt.a", "not 0");
+        self.rule("controller.rfpt.b", "0 < |B| <= 1");
+        self.rule(
+            "controller.rfpt.k",
+            "not 0; for rfpt and rfpt-norm, -2 < K A B f' < 0 on both axes, with f' = H⁻¹ H^ of the exact and rough models at the initial q2",
+        );
         if self.finite("controller.rfpt.b", p.b) && (p.b == 0.0 || p.b.abs() > 1.0) {
             self.fail(
                 "controller.rfpt.b",

@@ -3,12 +3,13 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use crate::ports::{self, BusError, RigNode};
-use crate::scenario::{ConfigError, Mode, Scenario};
-use crate::topics::{Namespace, NamespaceError};
+use bus::{BusError, Namespace, NamespaceError, Qos, RigNode};
+use scenario::{ConfigError, Mode, Scenario};
+
+use crate::clock::{Backoff, Clock, MonotonicClock};
 
 /// The arguments every process takes.
 #[derive(Debug, Clone, clap::Args)]
@@ -25,6 +26,7 @@ pub struct ProcessArgs {
     pub peer_timeout: Option<f64>,
 }
 
+/// Why a process could not start or find its peers.
 #[derive(Debug, thiserror::Error)]
 pub enum StartError {
     #[error(transparent)]
@@ -33,6 +35,22 @@ pub enum StartError {
     Namespace(#[from] NamespaceError),
     #[error(transparent)]
     Bus(#[from] BusError),
+    #[error("interrupted while waiting for {waiting_for}")]
+    Interrupted { waiting_for: String },
+    #[error("{waiting_for} did not appear on namespace `{namespace}` within {seconds} s")]
+    PeersMissing {
+        waiting_for: String,
+        namespace: String,
+        seconds: f64,
+    },
+}
+
+/// The bus's quality of service for a run in `mode`.
+pub fn qos(mode: Mode) -> Qos {
+    match mode {
+        Mode::Lockstep => Qos::Lockstep,
+        Mode::Realtime => Qos::Realtime,
+    }
 }
 
 /// A started process: its scenario, its node on the bus and its stop flag.
@@ -52,8 +70,8 @@ impl ProcessArgs {
     pub fn start(&self, name: &'static str) -> Result<Process, StartError> {
         let scenario = Scenario::load(&self.config)?;
         let namespace = Namespace::new(&self.namespace)?;
-        let stop = ports::stop_flag_on_signals();
-        let node = RigNode::new(&namespace, name, scenario.mode)?;
+        let stop = crate::signals::stop_flag();
+        let node = RigNode::new(&namespace, name, qos(scenario.mode))?;
         Ok(Process {
             name,
             scenario,
@@ -71,8 +89,8 @@ impl Process {
         &self,
         waiting_for: &str,
         ready: impl FnMut() -> bool,
-    ) -> Result<bool, BusError> {
-        match ports::wait_for_peers(
+    ) -> Result<bool, StartError> {
+        match wait_for_peers(
             self.name,
             waiting_for,
             &self.namespace,
@@ -81,7 +99,7 @@ impl Process {
             ready,
         ) {
             Ok(()) => Ok(true),
-            Err(BusError::Interrupted { .. }) => {
+            Err(StartError::Interrupted { .. }) => {
                 eprintln!("{}: interrupted before the run started", self.name);
                 Ok(false)
             }
@@ -95,12 +113,72 @@ impl Process {
         if self.scenario.mode != Mode::Realtime || priority == 0 {
             return;
         }
-        if let Err(e) = crate::clock::use_realtime_scheduling(priority) {
+        if let Err(e) = crate::sched::use_realtime_scheduling(priority) {
             eprintln!(
                 "{}: cannot use SCHED_FIFO priority {priority} ({e}); normal scheduling, expect more deadline misses",
                 self.name
             );
         }
+    }
+
+    pub fn stopping(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+}
+
+/// Waits until `ready()` holds: the process's peers have connected. Tells the user what it is
+/// waiting for after a second, and again every ten seconds; gives up on `stop` or `timeout`.
+pub fn wait_for_peers(
+    me: &str,
+    waiting_for: &str,
+    namespace: &Namespace,
+    stop: &AtomicBool,
+    timeout: Option<Duration>,
+    mut ready: impl FnMut() -> bool,
+) -> Result<(), StartError> {
+    let mut clock = MonotonicClock;
+    let start = clock.now_ns();
+    let mut next_notice = Duration::from_secs(1);
+    let mut backoff = Backoff::with_max_sleep(Duration::from_millis(2));
+    while !ready() {
+        if stop.load(Ordering::Relaxed) {
+            return Err(StartError::Interrupted {
+                waiting_for: waiting_for.to_string(),
+            });
+        }
+        let waited = Duration::from_nanos(clock.now_ns() - start);
+        if let Some(limit) = timeout
+            && waited > limit
+        {
+            return Err(StartError::PeersMissing {
+                waiting_for: waiting_for.to_string(),
+                namespace: namespace.to_string(),
+                seconds: limit.as_secs_f64(),
+            });
+        }
+        if waited > next_notice {
+            eprintln!("{me}: waiting for {waiting_for} on namespace `{namespace}` ...");
+            next_notice += Duration::from_secs(10);
+        }
+        backoff.snooze(&mut clock);
+    }
+    Ok(())
+}
+
+/// Exit code for an error that ends a binary: 2 for bad input (a scenario or argument that
+/// does not validate), 1 for everything else.
+pub fn exit_code(e: &anyhow::Error) -> ExitCode {
+    let bad_input = e.chain().any(|err| {
+        matches!(
+            err.downcast_ref::<StartError>(),
+            Some(StartError::Config(_) | StartError::Namespace(_))
+        ) || err.is::<ConfigError>()
+            || err.is::<NamespaceError>()
+    });
+    if bad_input {
+        ExitCode::from(2)
+    } else {
+        ExitCode::FAILURE
     }
 }
 
@@ -111,7 +189,7 @@ pub fn exit(name: &str, result: anyhow::Result<()>) -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{name}: {e:#}");
-            crate::exit_code(&e)
+            exit_code(&e)
         }
     }
 }

@@ -1,0 +1,304 @@
+//! What the recorder makes of the samples it receives, in whatever order they come: every
+//! sample's records, the events the states imply (start, deadline misses, late commands,
+//! faults), a `gap` for each run of ticks a topic lost, and when the run is complete.
+//!
+//! Sans-IO: [`Assembler::sample`] writes into a [`Sink`]; the recorder's loop feeds it from
+//! the bus, tests from a list.
+
+use bus::Topic;
+use bus::wire::{NO_COMMAND, PlantStateV1, status};
+
+use crate::channels::Sample;
+use crate::records::NonFinite;
+use crate::writer::{RecordingWriter, WriteError};
+
+/// Where the assembled records go.
+pub trait Sink {
+    /// The records of one sample; a value that cannot be recorded is a [`WriteError::NonFinite`].
+    fn sample(&mut self, sample: &Sample) -> Result<(), WriteError>;
+    fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), WriteError>;
+}
+
+impl<W: std::io::Write + std::io::Seek> Sink for RecordingWriter<W> {
+    fn sample(&mut self, sample: &Sample) -> Result<(), WriteError> {
+        self.write_sample(sample)
+    }
+
+    fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), WriteError> {
+        self.write_event(tick, kind, detail)
+    }
+}
+
+/// The recorder's bookkeeping across samples.
+#[derive(Debug, Default)]
+pub struct Assembler {
+    /// Next expected tick per topic, in [`Topic::ALL`] order.
+    expected: [u64; Topic::ALL.len()],
+    /// Newest tick answered per topic.
+    newest: [Option<u64>; Topic::ALL.len()],
+    gaps: u64,
+    faults: u64,
+    last_state: Option<PlantStateV1>,
+    final_tick: Option<u64>,
+}
+
+fn slot(topic: Topic) -> usize {
+    Topic::ALL
+        .iter()
+        .position(|t| *t == topic)
+        .unwrap_or_default()
+}
+
+impl Assembler {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Records one sample and what it implies.
+    pub fn sample(&mut self, sample: &Sample, out: &mut impl Sink) -> Result<(), WriteError> {
+        let (topic, tick) = (sample.topic(), sample.tick());
+        let i = slot(topic);
+        if tick > self.expected[i] {
+            self.gaps += 1;
+            let detail = format!(
+                "{}: ticks {}..{} were lost before recording",
+                topic.suffix(),
+                self.expected[i],
+                tick - 1
+            );
+            out.event(tick, "gap", detail)?;
+        }
+        self.expected[i] = self.expected[i].max(tick + 1);
+        self.newest[i] = self.newest[i].max(Some(tick));
+        if let Sample::State(s) = sample {
+            self.state_events(s, out)?;
+        }
+        match out.sample(sample) {
+            // Non-finite values are refused by the writer; they become a `fault` event.
+            Err(WriteError::NonFinite(e)) => self.fault(tick, &e, out)?,
+            other => other?,
+        }
+        if let Sample::State(s) = sample {
+            if s.is_final() {
+                self.final_tick = Some(s.tick);
+            }
+            self.last_state = Some(*s);
+        }
+        Ok(())
+    }
+
+    fn fault(&mut self, tick: u64, e: &NonFinite, out: &mut impl Sink) -> Result<(), WriteError> {
+        self.faults += 1;
+        out.event(tick, "fault", e.to_string())
+    }
+
+    fn state_events(&mut self, s: &PlantStateV1, out: &mut impl Sink) -> Result<(), WriteError> {
+        if s.tick == 0 {
+            out.event(0, "start", "first state received".into())?;
+        }
+        if let Some(prev) = self.last_state {
+            if s.missed_commands > prev.missed_commands {
+                let held = if s.applied_command == NO_COMMAND {
+                    "none".to_string()
+                } else {
+                    s.applied_command.to_string()
+                };
+                let detail = format!(
+                    "command {} missed its deadline; the plant held command {held}",
+                    s.tick - 1
+                );
+                out.event(s.tick, "deadline-miss", detail)?;
+            }
+            if s.late_commands > prev.late_commands {
+                let n = s.late_commands - prev.late_commands;
+                let detail =
+                    format!("{n} command(s) arrived after their deadline and were discarded");
+                out.event(s.tick, "late-command", detail)?;
+            }
+        }
+        if s.status & status::FAULT != 0 {
+            self.faults += 1;
+            out.event(
+                s.tick,
+                "fault",
+                "the plant's state became non-finite".into(),
+            )?;
+        }
+        Ok(())
+    }
+
+    /// The final state is recorded and every other topic has answered it.
+    pub fn complete(&self) -> bool {
+        let Some(last) = self.final_tick else {
+            return false;
+        };
+        Topic::ALL
+            .iter()
+            .filter(|t| **t != Topic::PlantState)
+            .all(|t| self.newest[slot(*t)].is_some_and(|n| n >= last))
+    }
+
+    /// Writes the `stop` event: why the recording ends.
+    pub fn finish(&self, reason: &str, out: &mut impl Sink) -> Result<(), WriteError> {
+        let last = self.last_state.map_or(0, |s| s.tick);
+        let detail = match self.last_state {
+            Some(s) if s.status & status::STOPPED != 0 => "stopped early by request".to_string(),
+            _ => reason.to_string(),
+        };
+        out.event(last, "stop", detail)
+    }
+
+    pub fn last_state(&self) -> Option<&PlantStateV1> {
+        self.last_state.as_ref()
+    }
+
+    pub fn gaps(&self) -> u64 {
+        self.gaps
+    }
+
+    pub fn faults(&self) -> u64 {
+        self.faults
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bus::wire::{CommandV2, DiagnosticsV2};
+
+    /// A sink that keeps what it is given, as lines, and refuses non-finite forces.
+    #[derive(Default)]
+    struct Lines(Vec<String>);
+
+    impl Sink for Lines {
+        fn sample(&mut self, s: &Sample) -> Result<(), WriteError> {
+            if let Sample::Command(c) = s
+                && !c.force[0].is_finite()
+            {
+                return Err(WriteError::NonFinite(NonFinite {
+                    channel: "/controller/command",
+                    tick: c.tick,
+                    field: "force",
+                    value: c.force[0],
+                }));
+            }
+            self.0.push(format!("{:?} {}", s.topic(), s.tick()));
+            Ok(())
+        }
+        fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), WriteError> {
+            self.0.push(format!("event {kind} {tick}: {detail}"));
+            Ok(())
+        }
+    }
+
+    fn state(tick: u64, missed: u64, late: u64, status: u32) -> Sample {
+        Sample::State(PlantStateV1 {
+            tick,
+            missed_commands: missed,
+            late_commands: late,
+            applied_command: tick.checked_sub(2).unwrap_or(NO_COMMAND),
+            status,
+            ..PlantStateV1::ZERO
+        })
+    }
+
+    fn answers(tick: u64) -> [Sample; 2] {
+        [
+            Sample::Command(CommandV2::at(tick, [1.0, 2.0])),
+            Sample::Diagnostics(DiagnosticsV2 {
+                tick,
+                ..DiagnosticsV2::ZERO
+            }),
+        ]
+    }
+
+    fn feed(samples: &[Sample]) -> (Assembler, Vec<String>) {
+        let mut a = Assembler::new();
+        let mut out = Lines::default();
+        for s in samples {
+            a.sample(s, &mut out).unwrap();
+        }
+        (a, out.0)
+    }
+
+    /// Answers that arrive before their state (the recorder polled the command topic first)
+    /// are recorded all the same, and the run completes once the final tick is answered.
+    #[test]
+    fn answers_before_their_state_are_recorded_and_complete_the_run() {
+        let [c0, d0] = answers(0);
+        let [c1, d1] = answers(1);
+        let (a, lines) = feed(&[c0, state(0, 0, 0, 0), d0, c1, d1]);
+        assert!(!a.complete(), "no final state yet");
+        assert_eq!(lines.iter().filter(|l| !l.starts_with("event")).count(), 5);
+        let (a, _) = feed(&[c0, state(0, 0, 0, 0), d0, state(1, 0, 0, status::FINAL), c1]);
+        assert!(!a.complete(), "the final diagnostics are missing");
+        let (a, lines) = feed(&[
+            c0,
+            state(0, 0, 0, 0),
+            d0,
+            state(1, 0, 0, status::FINAL),
+            c1,
+            d1,
+        ]);
+        assert!(a.complete());
+        assert_eq!(a.gaps(), 0);
+        assert_eq!(lines[1], "event start 0: first state received");
+    }
+
+    /// Lost samples: a `gap` event names the topic and the ticks, once per run of lost ticks.
+    #[test]
+    fn lost_samples_are_a_gap_per_topic() {
+        let [c0, _] = answers(0);
+        let [c3, _] = answers(3);
+        let (a, lines) = feed(&[
+            state(0, 0, 0, 0),
+            state(4, 0, 0, 0),
+            c0,
+            c3,
+            state(5, 0, 0, 0),
+        ]);
+        assert_eq!(a.gaps(), 2);
+        assert!(
+            lines.contains(
+                &"event gap 4: plant/state: ticks 1..3 were lost before recording".to_string()
+            ),
+            "{lines:?}"
+        );
+        assert!(
+            lines.contains(
+                &"event gap 3: controller/command: ticks 1..2 were lost before recording"
+                    .to_string()
+            ),
+            "{lines:?}"
+        );
+    }
+
+    #[test]
+    fn misses_late_commands_and_faults_become_events() {
+        let bad = Sample::Command(CommandV2::at(2, [f64::NAN, 0.0]));
+        let (a, lines) = feed(&[
+            state(0, 0, 0, 0),
+            state(1, 0, 0, 0),
+            state(2, 1, 0, status::HELD),
+            bad,
+            state(3, 1, 2, 0),
+            state(4, 1, 2, status::FAULT | status::FINAL),
+        ]);
+        let events: Vec<&String> = lines.iter().filter(|l| l.starts_with("event")).collect();
+        assert_eq!(
+            events,
+            [
+                "event start 0: first state received",
+                "event deadline-miss 2: command 1 missed its deadline; the plant held command 0",
+                "event gap 2: controller/command: ticks 0..1 were lost before recording",
+                "event fault 2: /controller/command tick 2: field `force` is NaN, which a recording cannot hold",
+                "event late-command 3: 2 command(s) arrived after their deadline and were discarded",
+                "event fault 4: the plant's state became non-finite",
+            ]
+        );
+        assert_eq!(a.faults(), 2);
+        let mut out = Lines::default();
+        a.finish("completed", &mut out).unwrap();
+        assert_eq!(out.0, ["event stop 4: completed"]);
+    }
+}

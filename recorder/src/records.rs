@@ -1,0 +1,471 @@
+//! The JSON records of each channel, made from one wire sample each. Field names are the
+//! recording's public contract: `tick`, `t` [s], and two-element arrays `[axis1, axis2]` for
+//! every per-axis quantity.
+
+use bus::wire::{CommandV2, DiagnosticsV2, NO_COMMAND, PlantStateV1};
+use controller::laws::{self, FieldKind, LawSpec};
+use schemars::JsonSchema;
+use serde::ser::{SerializeMap, Serializer};
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value, json};
+
+/// A value that JSON cannot carry exactly (NaN or infinity) was about to be recorded.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{channel} tick {tick}: field `{field}` is {value}, which a recording cannot hold")]
+pub struct NonFinite {
+    pub channel: &'static str,
+    pub tick: u64,
+    pub field: &'static str,
+    pub value: f64,
+}
+
+fn check(
+    channel: &'static str,
+    tick: u64,
+    fields: &[(&'static str, &[f64])],
+) -> Result<(), NonFinite> {
+    for (field, xs) in fields {
+        if let Some(&value) = xs.iter().find(|x| !x.is_finite()) {
+            return Err(NonFinite {
+                channel,
+                tick,
+                field,
+                value,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// `/plant/state`: the plant's state at tick k and what led to it over `[t_(k-1), t_k)`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+#[schemars(title = "hilrig.PlantState")]
+pub struct StateRecord {
+    pub tick: u64,
+    /// Logical time [s].
+    pub t: f64,
+    /// [wheel angle rad, radial position m]
+    pub q: [f64; 2],
+    /// [rad/s, m/s]
+    pub qd: [f64; 2],
+    /// Acceleration realised over the previous tick [rad/s², m/s²].
+    pub qdd: [f64; 2],
+    /// Generalised force applied over the previous tick, after saturation [N m, N].
+    pub force: [f64; 2],
+    /// Disturbance applied over the previous tick [N m, N].
+    pub disturbance: [f64; 2],
+    /// Tick of the command applied over the previous tick; null before the first.
+    pub applied_command: Option<u64>,
+    /// Commands that missed their deadline so far (the previous command was held).
+    pub missed_commands: u64,
+    /// Commands that arrived after their deadline so far (discarded).
+    pub late_commands: u64,
+    /// Status bits: 1 final, 2 stopped, 4 held, 8 fault, 16 saturated.
+    pub status: u32,
+}
+
+impl StateRecord {
+    pub const CHANNEL: &'static str = "/plant/state";
+
+    pub fn from_wire(s: &PlantStateV1, period: f64) -> Result<Self, NonFinite> {
+        check(
+            Self::CHANNEL,
+            s.tick,
+            &[
+                ("q", &s.q),
+                ("qd", &s.qd),
+                ("qdd", &s.qdd),
+                ("force", &s.force),
+                ("disturbance", &s.disturbance),
+            ],
+        )?;
+        Ok(Self {
+            tick: s.tick,
+            t: s.tick as f64 * period,
+            q: s.q,
+            qd: s.qd,
+            qdd: s.qdd,
+            force: s.force,
+            disturbance: s.disturbance,
+            applied_command: (s.applied_command != NO_COMMAND).then_some(s.applied_command),
+            missed_commands: s.missed_commands,
+            late_commands: s.late_commands,
+            status: s.status,
+        })
+    }
+
+    /// The wire sample this record was made from (timestamps zero).
+    pub fn to_wire(&self) -> PlantStateV1 {
+        PlantStateV1 {
+            tick: self.tick,
+            q: self.q,
+            qd: self.qd,
+            qdd: self.qdd,
+            force: self.force,
+            disturbance: self.disturbance,
+            applied_command: self.applied_command.unwrap_or(NO_COMMAND),
+            missed_commands: self.missed_commands,
+            late_commands: self.late_commands,
+            status: self.status,
+            ..PlantStateV1::ZERO
+        }
+    }
+}
+
+/// `/controller/command`: the force the controller asked for at tick k.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+#[schemars(title = "hilrig.Command")]
+pub struct CommandRecord {
+    pub tick: u64,
+    /// Logical time [s].
+    pub t: f64,
+    /// Generalised force to apply over `[t_k, t_(k+1))` [N m, N].
+    pub force: [f64; 2],
+}
+
+impl CommandRecord {
+    pub const CHANNEL: &'static str = "/controller/command";
+
+    pub fn from_wire(c: &CommandV2, period: f64) -> Result<Self, NonFinite> {
+        check(Self::CHANNEL, c.tick, &[("force", &c.force)])?;
+        Ok(Self {
+            tick: c.tick,
+            t: c.tick as f64 * period,
+            force: c.force,
+        })
+    }
+}
+
+/// `/rig/timing`: the clock's facts of the exchange of tick k, from its command. Differs
+/// between runs by nature.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+#[schemars(title = "hilrig.Timing")]
+pub struct TimingRecord {
+    pub tick: u64,
+    /// Logical time [s].
+    pub t: f64,
+    /// When the plant published state k [ns, monotonic clock].
+    pub state_published_ns: u64,
+    /// Publication minus its scheduled deadline [ns]; 0 in lockstep.
+    pub period_error_ns: i64,
+    /// When the controller published command k [ns, monotonic clock].
+    pub command_published_ns: u64,
+    /// Command publication minus state publication [ns].
+    pub state_to_command_ns: i64,
+    /// Time the controller spent between receiving state k and publishing command k [ns].
+    pub controller_ns: i64,
+}
+
+impl TimingRecord {
+    pub const CHANNEL: &'static str = "/rig/timing";
+
+    pub fn from_wire(c: &CommandV2, period: f64) -> Self {
+        let diff = |a: u64, b: u64| a as i64 - b as i64;
+        Self {
+            tick: c.tick,
+            t: c.tick as f64 * period,
+            state_published_ns: c.state_published_ns,
+            period_error_ns: diff(c.state_published_ns, c.state_scheduled_ns),
+            command_published_ns: c.published_ns,
+            state_to_command_ns: diff(c.published_ns, c.state_published_ns),
+            controller_ns: diff(c.published_ns, c.state_received_ns),
+        }
+    }
+}
+
+/// `/rig/events`: start, stop, deadline misses, gaps and faults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+#[schemars(title = "hilrig.Event")]
+pub struct EventRecord {
+    pub tick: u64,
+    /// Logical time [s].
+    pub t: f64,
+    /// `start`, `stop`, `deadline-miss`, `late-command`, `gap` or `fault`.
+    pub kind: String,
+    /// Human-readable detail.
+    pub detail: String,
+}
+
+impl EventRecord {
+    pub const CHANNEL: &'static str = "/rig/events";
+}
+
+/// `/controller/diagnostics` as written: the common part, then the fields the law declares
+/// ([`LawSpec::diagnostics`]), each from its slots of the wire sample.
+#[derive(Debug)]
+pub struct DiagnosticsJson<'a> {
+    pub diagnostics: &'a DiagnosticsV2,
+    pub spec: Option<&'static LawSpec>,
+    pub period: f64,
+}
+
+impl DiagnosticsJson<'_> {
+    pub const CHANNEL: &'static str = "/controller/diagnostics";
+
+    pub fn new(d: &DiagnosticsV2, period: f64) -> Result<DiagnosticsJson<'_>, NonFinite> {
+        let spec = laws::spec_by_id(d.law);
+        let used = spec.map_or(0, LawSpec::values);
+        check(
+            Self::CHANNEL,
+            d.tick,
+            &[
+                ("q_nominal", &d.q_nominal),
+                ("qd_nominal", &d.qd_nominal),
+                ("qdd_nominal", &d.qdd_nominal),
+                ("qdd_desired", &d.qdd_desired),
+                ("error", &d.error),
+            ],
+        )?;
+        if let Some(spec) = spec {
+            for (field, at) in spec.slots() {
+                let values = &d.law_values[at..at + field.kind.len()];
+                check(Self::CHANNEL, d.tick, &[(field.name, values)])?;
+            }
+        }
+        debug_assert!(used <= d.law_values.len());
+        Ok(DiagnosticsJson {
+            diagnostics: d,
+            spec,
+            period,
+        })
+    }
+}
+
+impl Serialize for DiagnosticsJson<'_> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let d = self.diagnostics;
+        let mut map = serializer.serialize_map(None)?;
+        map.serialize_entry("tick", &d.tick)?;
+        map.serialize_entry("t", &(d.tick as f64 * self.period))?;
+        map.serialize_entry("law", self.spec.map_or("unknown", |s| s.name.as_str()))?;
+        map.serialize_entry("q_nominal", &d.q_nominal)?;
+        map.serialize_entry("qd_nominal", &d.qd_nominal)?;
+        map.serialize_entry("qdd_nominal", &d.qdd_nominal)?;
+        map.serialize_entry("qdd_desired", &d.qdd_desired)?;
+        map.serialize_entry("error", &d.error)?;
+        if let Some(spec) = self.spec {
+            for (field, at) in spec.slots() {
+                let values = &d.law_values[at..at + field.kind.len()];
+                match field.kind {
+                    FieldKind::Scalar => map.serialize_entry(field.name, &values[0])?,
+                    FieldKind::PerAxis | FieldKind::Vector(_) => {
+                        map.serialize_entry(field.name, values)?
+                    }
+                    FieldKind::Flag(bit) => {
+                        map.serialize_entry(field.name, &(d.flags & bit != 0))?
+                    }
+                }
+            }
+        }
+        map.end()
+    }
+}
+
+/// `/controller/diagnostics` as read back: the common part and the law's fields by name.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct DiagnosticsRecord {
+    pub tick: u64,
+    /// Logical time [s].
+    pub t: f64,
+    pub law: String,
+    pub q_nominal: [f64; 2],
+    pub qd_nominal: [f64; 2],
+    pub qdd_nominal: [f64; 2],
+    pub qdd_desired: [f64; 2],
+    pub error: [f64; 2],
+    /// The law's own fields, as its declaration names them.
+    #[serde(flatten)]
+    pub law_fields: Map<String, Value>,
+}
+
+impl DiagnosticsRecord {
+    /// The numbers of a law field (one for a scalar), if the record has it.
+    pub fn values(&self, name: &str) -> Option<Vec<f64>> {
+        match self.law_fields.get(name)? {
+            Value::Number(n) => n.as_f64().map(|x| vec![x]),
+            Value::Array(xs) => xs.iter().map(Value::as_f64).collect(),
+            _ => None,
+        }
+    }
+
+    /// A law flag, if the record has it.
+    pub fn flag(&self, name: &str) -> Option<bool> {
+        self.law_fields.get(name)?.as_bool()
+    }
+}
+
+/// The JSON schema of a record type, as written into the recording.
+pub fn json_schema<T: JsonSchema>() -> Vec<u8> {
+    serde_json::to_vec_pretty(&schemars::schema_for!(T)).unwrap_or_default()
+}
+
+/// The JSON schema of the diagnostics of `spec`'s law (of every law's common part for `None`).
+pub fn diagnostics_schema(spec: Option<&LawSpec>) -> Vec<u8> {
+    let axes = |description: &str| {
+        json!({"description": description, "type": "array", "items": {"type": "number"},
+               "minItems": 2, "maxItems": 2})
+    };
+    let mut properties = Map::new();
+    properties.insert(
+        "tick".into(),
+        json!({"description": "Tick k.", "type": "integer", "minimum": 0}),
+    );
+    properties.insert(
+        "t".into(),
+        json!({"description": "Logical time [s].", "type": "number"}),
+    );
+    properties.insert(
+        "law".into(),
+        json!({"description": "The law that wrote this.", "type": "string"}),
+    );
+    for (name, description) in [
+        ("q_nominal", "Nominal trajectory [rad, m]."),
+        ("qd_nominal", "Nominal rate [rad/s, m/s]."),
+        ("qdd_nominal", "Nominal acceleration [rad/s², m/s²]."),
+        (
+            "qdd_desired",
+            "PD-type kinematic prescription a_des [rad/s², m/s²].",
+        ),
+        ("error", "Tracking error e = q - q_nominal [rad, m]."),
+    ] {
+        properties.insert(name.into(), axes(description));
+    }
+    if let Some(spec) = spec {
+        for f in spec.diagnostics {
+            let schema = match f.kind {
+                FieldKind::PerAxis => axes(f.description),
+                FieldKind::Vector(n) => json!({"description": f.description, "type": "array",
+                    "items": {"type": "number"}, "minItems": n, "maxItems": n}),
+                FieldKind::Scalar => json!({"description": f.description, "type": "number"}),
+                FieldKind::Flag(_) => json!({"description": f.description, "type": "boolean"}),
+            };
+            properties.insert(f.name.into(), schema);
+        }
+    }
+    let required: Vec<&String> = properties.keys().collect();
+    let schema = json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "hilrig.Diagnostics",
+        "description": "What the controller computed at tick k: the common part and the law's own fields.",
+        "type": "object",
+        "properties": properties,
+        "required": required,
+        "additionalProperties": false,
+    });
+    serde_json::to_vec_pretty(&schema).unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use scenario::LawName;
+
+    fn state(x: f64) -> PlantStateV1 {
+        PlantStateV1 {
+            tick: 7,
+            q: [x, -x],
+            qd: [x / 3.0, 1.0],
+            qdd: [x * 1e300, 0.0],
+            force: [x, x],
+            disturbance: [0.0, -0.0],
+            applied_command: 6,
+            ..PlantStateV1::ZERO
+        }
+    }
+
+    proptest! {
+        /// Every finite f64, subnormals and extremes included, survives JSON bit for bit.
+        #[test]
+        fn floats_round_trip_exactly(bits in any::<u64>()) {
+            let x = f64::from_bits(bits);
+            prop_assume!(x.is_finite());
+            let s = StateRecord::from_wire(&state(x), 1e-3);
+            prop_assume!(s.is_ok()); // x * 1e300 may overflow to infinity
+            let s = s.unwrap();
+            let back: StateRecord = serde_json::from_slice(&serde_json::to_vec(&s).unwrap()).unwrap();
+            for (a, b) in back.q.iter().chain(&back.qdd).zip(s.q.iter().chain(&s.qdd)) {
+                prop_assert_eq!(a.to_bits(), b.to_bits());
+            }
+            prop_assert_eq!(back.to_wire(), s.to_wire());
+        }
+    }
+
+    #[test]
+    fn extremes_round_trip() {
+        for x in [
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::MAX,
+            f64::MIN,
+            -0.0,
+            0.1 + 0.2,
+            1.0 / 3.0,
+        ] {
+            let c = CommandRecord {
+                tick: 1,
+                t: 0.001,
+                force: [x, -x],
+            };
+            let back: CommandRecord =
+                serde_json::from_slice(&serde_json::to_vec(&c).unwrap()).unwrap();
+            assert_eq!(back.force[0].to_bits(), x.to_bits());
+            assert_eq!(back.force[1].to_bits(), (-x).to_bits());
+        }
+    }
+
+    #[test]
+    fn non_finite_values_are_refused() {
+        let e = StateRecord::from_wire(&state(f64::NAN), 1e-3).unwrap_err();
+        assert_eq!((e.field, e.tick), ("q", 7));
+        let c = CommandV2::at(3, [1.0, f64::INFINITY]);
+        assert_eq!(
+            CommandRecord::from_wire(&c, 1e-3).unwrap_err().field,
+            "force"
+        );
+        let mut d = DiagnosticsV2 {
+            tick: 4,
+            law: LawName::SlotineLi as u32,
+            ..DiagnosticsV2::ZERO
+        };
+        d.law_values[7] = f64::NAN; // the Lyapunov function, after S (2) and p^ (5)
+        let e = DiagnosticsJson::new(&d, 1e-3).err().unwrap();
+        assert_eq!((e.field, e.tick), ("lyapunov", 4));
+    }
+
+    /// A law's declared fields come out under their names, in order, flags as booleans, and
+    /// the record reads back with them; the schema lists exactly those fields.
+    #[test]
+    fn diagnostics_carry_their_laws_declared_fields() {
+        let mut d = DiagnosticsV2 {
+            tick: 2,
+            law: LawName::Rfpt as u32,
+            error: [0.5, 1.0],
+            flags: controller::laws::rfpt_flags::STARTUP,
+            ..DiagnosticsV2::ZERO
+        };
+        d.law_values[..6].copy_from_slice(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        let json = serde_json::to_string(&DiagnosticsJson::new(&d, 1e-3).unwrap()).unwrap();
+        assert!(
+            json.ends_with(r#""error":[0.5,1.0],"qdd_deformed":[1.0,2.0],"response":[3.0,4.0],"contraction":[5.0,6.0],"basin_left":false,"startup":true}"#),
+            "{json}"
+        );
+        let r: DiagnosticsRecord = serde_json::from_str(&json).unwrap();
+        assert_eq!((r.law.as_str(), r.error), ("rfpt", [0.5, 1.0]));
+        assert_eq!(r.values("response"), Some(vec![3.0, 4.0]));
+        assert_eq!(r.flag("startup"), Some(true));
+        assert_eq!(r.values("sliding_surface"), None);
+        let schema: Value = serde_json::from_slice(&diagnostics_schema(Some(
+            controller::laws::spec(LawName::Rfpt),
+        )))
+        .unwrap();
+        let keys: Vec<&String> = schema["properties"].as_object().unwrap().keys().collect();
+        let record: Value = serde_json::from_str(&json).unwrap();
+        let written: Vec<&String> = record.as_object().unwrap().keys().collect();
+        assert_eq!(keys, written);
+    }
+}

@@ -1,0 +1,22 @@
+//! Process plumbing the rig's binaries share: the command line every process takes, start-up
+//! on the bus, signals, realtime scheduling, the clock and the one poll/backoff loop, the
+//! transports the process loops run over, child-process supervision and exit codes.
+//!
+//! The process loops themselves live with what they run (`plant::emulator`,
+//! `controller::process`, `recorder::process`); they take a [`Clock`] and transports
+//! ([`Publish`], [`Subscribe`]) from here, so tests drive them with a [`SimulatedClock`] and
+//! [`memory`] channels instead of iceoryx2 and the system clock.
+//!
+//! This crate never computes physics or control and never writes recordings.
+
+pub mod clock;
+pub mod memory;
+pub mod process;
+pub mod sched;
+pub mod signals;
+pub mod supervise;
+pub mod transport;
+
+pub use clock::{Backoff, Clock, MonotonicClock, Pause, SimulatedClock, TickSchedule};
+pub use process::{Process, ProcessArgs, StartError, exit, exit_code};
+pub use transport::{Inbox, Outbox, Publish, Subscribe};

@@ -1,0 +1,34 @@
+//! Finds the golden scenarios (`golden/*.toml`), so that a golden added to the folder gets its
+//! four regression tests without editing a list.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+fn main() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("golden");
+    println!("cargo:rerun-if-changed={}", dir.display());
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .map(|entries| {
+            entries
+                .filter_map(|e| {
+                    let p = e.ok()?.path();
+                    (p.extension()? == "toml")
+                        .then(|| p.file_stem()?.to_str().map(str::to_string))?
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    names.sort();
+    let mut out = String::from("goldens! {\n");
+    for name in &names {
+        let module: String = name
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+            .collect();
+        let _ = writeln!(out, "    {module} => {name:?},");
+    }
+    out += "}\n";
+    let target =
+        Path::new(&std::env::var("OUT_DIR").expect("cargo sets OUT_DIR")).join("goldens.rs");
+    std::fs::write(target, out).expect("OUT_DIR is writable");
+}
