@@ -46,6 +46,72 @@ pub enum RecorderError {
     Bus(#[from] BusError),
     #[error(transparent)]
     Write(#[from] WriteError),
+    #[error("{} on namespace `{namespace}`", Outcome::NoPeers.reason())]
+    NoPeers { namespace: String },
+    #[error("the recording is incomplete: it ends at tick {last_tick}, {}", Outcome::PeersGone.reason())]
+    PeersGone { last_tick: u64 },
+}
+
+/// What a finished recording holds.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Summary {
+    pub outcome: Outcome,
+    /// Messages per cyclic channel: states, commands, diagnostics.
+    pub states: u32,
+    pub commands: u32,
+    pub diagnostics: u32,
+    pub gaps: u64,
+    pub faults: u64,
+    pub last_tick: u64,
+}
+
+impl Summary {
+    /// The recorder's last line.
+    pub fn line(&self, output: &std::path::Path) -> String {
+        format!(
+            "{}: {} states, {} commands, {} diagnostics, {} gaps, {} faults -> {}",
+            self.outcome.reason(),
+            self.states,
+            self.commands,
+            self.diagnostics,
+            self.gaps,
+            self.faults,
+            output.display()
+        )
+    }
+
+    /// A recording that ended without its peers is an error.
+    pub fn result(&self, namespace: &str) -> Result<(), RecorderError> {
+        match self.outcome {
+            Outcome::NoPeers => Err(RecorderError::NoPeers {
+                namespace: namespace.to_string(),
+            }),
+            Outcome::PeersGone => Err(RecorderError::PeersGone {
+                last_tick: self.last_tick,
+            }),
+            Outcome::Completed | Outcome::Interrupted => Ok(()),
+        }
+    }
+}
+
+/// Ends a recording: the `stop` event saying why, then the summary and footer.
+pub fn finish<W: std::io::Write + std::io::Seek>(
+    outcome: Outcome,
+    assembler: &Assembler,
+    mut writer: crate::RecordingWriter<W>,
+) -> Result<Summary, RecorderError> {
+    assembler.finish(outcome.reason(), &mut writer)?;
+    let summary = Summary {
+        outcome,
+        states: writer.count(channels::STATE),
+        commands: writer.count(channels::COMMAND),
+        diagnostics: writer.count(channels::DIAGNOSTICS),
+        gaps: assembler.gaps(),
+        faults: assembler.faults(),
+        last_tick: assembler.last_state().map_or(0, |s| s.tick),
+    };
+    writer.finish()?;
+    Ok(summary)
 }
 
 /// Every topic the recorder reads, opened on the bus, in [`Topic::ALL`] order.

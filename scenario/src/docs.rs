@@ -67,11 +67,12 @@ pub fn markdown(listed: &[Listed]) -> String {
     }
     for (key, prop) in tables {
         let resolved = doc.resolve(prop);
-        let _ = writeln!(
-            out,
-            "\n### `[{key}]`: {}\n",
-            sentence(&description(prop, resolved))
-        );
+        let d = description(prop, resolved);
+        let mut heading = d.trim().trim_end_matches('.').to_string();
+        if let Some(first) = heading.get(..1) {
+            heading = first.to_lowercase() + &heading[1..];
+        }
+        let _ = writeln!(out, "\n### `[{key}]`: {heading}\n");
         out += HEADER;
         doc.table(key, resolved, defaults.get(key), &mut out);
     }

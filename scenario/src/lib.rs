@@ -46,7 +46,8 @@ pub enum Mode {
     /// The plant waits for command k before integrating: a run is a pure function of the config.
     #[default]
     Lockstep,
-    /// The plant ticks on absolute wall-clock deadlines and holds the last command on a miss.
+    /// The plant ticks on absolute deadlines of the monotonic clock and holds the last command
+    /// on a miss.
     Realtime,
 }
 
@@ -163,7 +164,7 @@ pub enum DisturbanceKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct Disturbance {
-    /// `none` or `sines`.
+    /// Kind of disturbance.
     #[serde(default)]
     pub kind: DisturbanceKind,
     /// Constant part per axis [N m, N].
@@ -213,7 +214,7 @@ impl Disturbance {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct PlantConfig {
-    /// `euler` (as in the paper) or `rk4`.
+    /// Numerical integrator of the plant.
     #[serde(default)]
     pub integrator: Integrator,
     /// Symmetric limit on the applied generalised force per axis [N m, N]; absent: none.
@@ -310,11 +311,12 @@ fn default_epsilon() -> f64 {
     1e-9
 }
 
-/// The controller and its law.
+/// The controller, its law and the model it believes in. Each law reads only its own table;
+/// the others may be left out.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct ControllerConfig {
-    /// `pd`, `sliding-mode`, `slotine-li`, `rfpt` or `rfpt-norm`.
+    /// The control law.
     #[serde(default)]
     pub law: LawName,
     /// Λ of the error relaxation [1/s].
@@ -369,7 +371,7 @@ impl Default for ControllerConfig {
     }
 }
 
-/// Realtime pacing.
+/// Pacing in `mode = "realtime"` (ignored in lockstep).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct RealtimeConfig {
@@ -423,7 +425,7 @@ pub struct Scenario {
     /// Run length [s]; the run has `duration / period` ticks after tick 0.
     #[serde(default = "default_duration")]
     pub duration: f64,
-    /// `lockstep` or `realtime`.
+    /// How the plant paces the run.
     #[serde(default)]
     pub mode: Mode,
     #[serde(default)]

@@ -135,6 +135,38 @@ fn keys(prefix: &str, table: &toml::Table, out: &mut Vec<String>) {
     }
 }
 
+/// `configs/README.md` is generated from the schema's doc comments and the validator's rules
+/// (`scenario::docs`); after a schema change, `HILRIG_BLESS=1` rewrites it.
+#[test]
+fn configs_readme_is_generated_from_the_schema() {
+    let configs = workspace().join("configs");
+    let mut files = Vec::new();
+    scenario_files(&configs, &mut files);
+    files.sort();
+    let listed: Vec<scenario::docs::Listed> = files
+        .iter()
+        .map(|path| scenario::docs::Listed {
+            path: path
+                .strip_prefix(&configs)
+                .unwrap()
+                .to_string_lossy()
+                .into_owned(),
+            description: Scenario::load(path).unwrap().description,
+        })
+        .collect();
+    let generated = scenario::docs::markdown(&listed);
+    let path = configs.join("README.md");
+    if std::env::var_os("HILRIG_BLESS").is_some() {
+        std::fs::write(&path, &generated).unwrap();
+    }
+    let on_disk = std::fs::read_to_string(&path).unwrap();
+    assert!(
+        on_disk == generated,
+        "configs/README.md is not what the schema's doc comments give: regenerate it with \
+         `HILRIG_BLESS=1 cargo test -p hilrig-tests --test configs`"
+    );
+}
+
 #[test]
 fn every_key_and_paper_scenario_is_documented() {
     let readme = std::fs::read_to_string(workspace().join("configs/README.md")).unwrap();
@@ -157,7 +189,7 @@ fn every_key_and_paper_scenario_is_documented() {
     for f in files {
         let name = f.file_name().unwrap().to_string_lossy().into_owned();
         assert!(
-            readme.contains(&format!("`{name}`")),
+            readme.contains(&format!("`paper/{name}`")),
             "configs/README.md does not list {name}"
         );
     }

@@ -380,15 +380,59 @@ fn a_changed_law_parameter_is_reported_at_its_first_tick() {
         "1e-3",
     ]);
     assert_eq!(out.status.code(), Some(1));
-    let g = golden("rfpt-disturbed");
-    let out = rig(&[
-        "compare",
-        g.to_str().unwrap(),
-        g.to_str().unwrap(),
-        "--tolerance",
-        "1e-9",
-    ]);
-    assert!(out.status.success());
+}
+
+/// A copy of a golden with every commanded force one ulp off: bit-exact comparison finds it,
+/// a relative tolerance of 1e-12 accepts it and says so, and nothing else changed.
+#[test]
+fn a_tolerance_accepts_rounding_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let nudged = dir.path().join("nudged.mcap");
+    rewrite_with(
+        &golden("rfpt-disturbed"),
+        &nudged,
+        true,
+        FORMAT,
+        |channel, data| {
+            if channel != channels::COMMAND {
+                return data.to_vec();
+            }
+            let mut v: serde_json::Value = serde_json::from_slice(data).unwrap();
+            for f in v["force"].as_array_mut().unwrap() {
+                let x = f.as_f64().unwrap();
+                *f = serde_json::json!(f64::from_bits(x.to_bits() + 1));
+            }
+            serde_json::to_vec(&v).unwrap()
+        },
+    );
+    let (g, n) = (
+        golden("rfpt-disturbed"),
+        nudged.to_str().unwrap().to_string(),
+    );
+    let exact = rig(&["compare", g.to_str().unwrap(), &n]);
+    let (stdout, _) = text(&exact);
+    assert_eq!(exact.status.code(), Some(1), "{stdout}");
+    assert!(
+        stdout.contains("/controller/command: DIFFERS from tick 0, `force[0]`"),
+        "{stdout}"
+    );
+    let tolerant = rig(&["compare", g.to_str().unwrap(), &n, "--tolerance", "1e-12"]);
+    let (stdout, _) = text(&tolerant);
+    assert!(tolerant.status.success(), "{stdout}");
+    let command = stdout
+        .lines()
+        .find(|l| l.starts_with(channels::COMMAND))
+        .unwrap();
+    assert!(
+        command.starts_with(
+            "/controller/command: within tolerance 1e-12 (1001 messages, 1001 not bit-identical)"
+        ),
+        "{command}"
+    );
+    assert!(
+        stdout.contains("/plant/state: identical (1001 messages)"),
+        "{stdout}"
+    );
 }
 
 /// With a force limit, the plant replay saturates the recorded command again: the applied force
@@ -486,6 +530,17 @@ fn a_truncated_recording_is_refused() {
 /// Copies a recording message for message with the mcap crate itself, optionally without the
 /// embedded scenario or with another format in the `rig` metadata: what another tool might write.
 fn rewrite(from: &Path, to: &Path, attach_config: bool, format: &str) {
+    rewrite_with(from, to, attach_config, format, |_, data| data.to_vec());
+}
+
+/// [`rewrite`], with each message's data passed through `edit(channel, data)`.
+fn rewrite_with(
+    from: &Path,
+    to: &Path,
+    attach_config: bool,
+    format: &str,
+    edit: impl Fn(&str, &[u8]) -> Vec<u8>,
+) {
     let rec = Recording::open(from).unwrap();
     let mut w = mcap::Writer::new(BufWriter::new(File::create(to).unwrap())).unwrap();
     let scenario = rec.scenario().unwrap();
@@ -503,7 +558,8 @@ fn rewrite(from: &Path, to: &Path, attach_config: bool, format: &str) {
                 log_time: m.log_time,
                 publish_time: m.log_time,
             };
-            w.write_to_known_channel(&header, &m.data).unwrap();
+            w.write_to_known_channel(&header, &edit(c.name, &m.data))
+                .unwrap();
         }
     }
     if attach_config {

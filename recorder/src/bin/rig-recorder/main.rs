@@ -5,12 +5,10 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, bail};
 use clap::Parser;
 use recorder::RecordingWriter;
 use recorder::assemble::Assembler;
-use recorder::channels::{COMMAND, DIAGNOSTICS, STATE};
-use recorder::process::{self, Options, Outcome};
+use recorder::process::{self, Options};
 use runtime::{MonotonicClock, ProcessArgs};
 
 /// The recorder of the rig: writes every state, command and diagnostics sample to MCAP,
@@ -56,37 +54,15 @@ fn run() -> anyhow::Result<()> {
         &|| p.stopping(),
         &mut |a| {
             if let Some(s) = a.last_state() {
+                let (misses, gaps) = (s.missed_commands, a.gaps());
                 eprintln!(
-                    "rig-recorder: tick {}/{ticks}, deadline misses {}, gaps {}",
-                    s.tick,
-                    s.missed_commands,
-                    a.gaps()
+                    "rig-recorder: tick {}/{ticks}, misses {misses}, gaps {gaps}",
+                    s.tick
                 );
             }
         },
     )?;
-    assembler.finish(outcome.reason(), &mut writer)?;
-    let counts = [STATE, COMMAND, DIAGNOSTICS].map(|c| writer.count(c));
-    writer
-        .finish()
-        .with_context(|| format!("finishing {}", args.output.display()))?;
-    eprintln!(
-        "rig-recorder: {}: {} states, {} commands, {} diagnostics, {} gaps, {} faults -> {}",
-        outcome.reason(),
-        counts[0],
-        counts[1],
-        counts[2],
-        assembler.gaps(),
-        assembler.faults(),
-        args.output.display()
-    );
-    let last_tick = assembler.last_state().map_or(0, |s| s.tick);
-    match outcome {
-        Outcome::NoPeers => bail!("{} on namespace `{}`", outcome.reason(), p.namespace),
-        Outcome::PeersGone => bail!(
-            "the recording is incomplete: it ends at tick {last_tick}, {}",
-            outcome.reason()
-        ),
-        Outcome::Completed | Outcome::Interrupted => Ok(()),
-    }
+    let summary = process::finish(outcome, &assembler, writer)?;
+    eprintln!("rig-recorder: {}", summary.line(&args.output));
+    Ok(summary.result(p.namespace.as_str())?)
 }
