@@ -94,7 +94,7 @@ pub const CHANNELS: [Channel; 5] = [
         schema_name: "hilrig.Diagnostics",
         source: Source::Topic(Topic::Diagnostics),
         time_base: TimeBase::Logical,
-        description: "nominal `q`, `qd`, `qdd`, the PD-type `qdd_desired`, `error`, and the fields the law declares (`sliding_surface`; RFPT `qdd_deformed`, `response`, `contraction`, `basin_left`, `startup`; Slotine-Li `parameter_estimate`, `lyapunov`)",
+        description: "nominal `q`, `qd`, `qdd`, the PD-type `qdd_desired`, `error`, and the fields the run's law declares (below)",
         schema: |s| records::diagnostics_schema(Some(controller::laws::spec(s.controller.law))),
         encode: |s, cx, out| match s {
             Sample::Diagnostics(d) => json(&DiagnosticsJson::new(d, cx.period)?, out),
@@ -155,6 +155,43 @@ pub fn cyclic() -> impl Iterator<Item = &'static str> {
         .iter()
         .filter(|c| matches!(c.source, Source::Topic(_)) && c.time_base == TimeBase::Logical)
         .map(|c| c.name)
+}
+
+/// The channels as a markdown table, for the README.
+pub fn markdown() -> String {
+    let mut out =
+        String::from("| channel | schema | from | time | what |\n|---|---|---|---|---|\n");
+    for c in &CHANNELS {
+        let source = match c.source {
+            Source::Topic(t) => format!("`rig/<namespace>/{}`", t.suffix()),
+            Source::Recorder => "the recorder".to_string(),
+        };
+        let time = match c.time_base {
+            TimeBase::Logical => "logical",
+            TimeBase::WallClock => "clock (not compared)",
+        };
+        out += &format!(
+            "| `{}` | `{}` | {source} | {time} | {} |\n",
+            c.name, c.schema_name, c.description
+        );
+    }
+    out +=
+        "\nThe fields each law adds to `/controller/diagnostics` (`controller::laws::LAWS`):\n\n";
+    out += "| law | field | what |\n|---|---|---|\n";
+    for spec in controller::laws::LAWS {
+        if spec.diagnostics.is_empty() {
+            out += &format!("| `{}` | | none |\n", spec.name.as_str());
+        }
+        for f in spec.diagnostics {
+            out += &format!(
+                "| `{}` | `{}` | {} |\n",
+                spec.name.as_str(),
+                f.name,
+                f.description.replace('|', "\\|")
+            );
+        }
+    }
+    out
 }
 
 /// One sample of any topic the recorder subscribes to.

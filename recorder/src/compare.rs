@@ -361,18 +361,33 @@ impl Walk<'_> {
     }
 }
 
-/// Channels compared by default: every channel either recording has, but the wall clock's.
+/// Channels compared by default: every channel both recordings declare, but the wall clock's.
+///
+/// A channel is declared (with its schema) when a recording starts, whether or not messages
+/// follow, so a channel one recording lacks entirely was added (or removed) between the two
+/// builds that made them: it cannot be compared and is listed by [`undeclared_channels`]
+/// instead. A declared channel with fewer messages is a difference.
 pub fn default_channels(a: &Recording, b: &Recording) -> Vec<String> {
-    let mut names: Vec<String> = a
-        .channels
+    a.channels
         .keys()
-        .chain(b.channels.keys())
+        .filter(|c| b.channels.contains_key(*c))
+        .filter(|c| !channels::wall_clock().any(|w| w == *c))
         .cloned()
-        .collect();
-    names.sort();
-    names.dedup();
-    names.retain(|c| !channels::wall_clock().any(|w| w == c));
-    names
+        .collect()
+}
+
+/// Channels only one recording declares, as `(channel, the side that has it, its messages)`.
+pub fn undeclared_channels<'r>(a: &'r Recording, b: &'r Recording) -> Vec<(&'r str, char, usize)> {
+    let only = |x: &'r Recording, y: &Recording, side: char| {
+        x.channels
+            .iter()
+            .filter(|(c, _)| !y.channels.contains_key(*c))
+            .map(move |(c, m)| (c.as_str(), side, m.len()))
+            .collect::<Vec<_>>()
+    };
+    let mut out = only(a, b, 'A');
+    out.extend(only(b, a, 'B'));
+    out
 }
 
 /// Checks that the tick-carrying channels among `names` have no gaps on either side.

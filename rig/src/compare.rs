@@ -53,6 +53,13 @@ fn compare(args: &CompareArgs) -> anyhow::Result<bool> {
             "note: the embedded scenarios differ, first at {d}"
         ));
     }
+    if args.channels.is_none() {
+        for (channel, side, n) in compare::undeclared_channels(&a, &b) {
+            say(&format!(
+                "note: {channel} is only in {side} ({n} messages; a channel of another build), not compared"
+            ));
+        }
+    }
     for r in &results {
         say(&r.summary("A", "B"));
     }

@@ -382,6 +382,53 @@ fn a_changed_law_parameter_is_reported_at_its_first_tick() {
     assert_eq!(out.status.code(), Some(1));
 }
 
+/// A channel only one recording declares (a build with another channel table made the other)
+/// is noted, not compared; a declared channel with fewer messages is a difference.
+#[test]
+fn a_channel_of_another_build_is_noted_and_a_short_channel_differs() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = golden("pd-disturbed");
+    let newer = dir.path().join("newer.mcap");
+    let extra: &[&str] = &[r#"{"tick":0}"#, r#"{"tick":1}"#];
+    rewrite_filtered(
+        &g,
+        &newer,
+        true,
+        FORMAT,
+        |_, d| Some(d.to_vec()),
+        &[("/future/channel", extra)],
+    );
+    let out = rig(&["compare", g.to_str().unwrap(), newer.to_str().unwrap()]);
+    let (stdout, _) = text(&out);
+    assert!(out.status.success(), "{stdout}");
+    assert!(
+        stdout.contains("note: /future/channel is only in B (2 messages; a channel of another build), not compared"),
+        "{stdout}"
+    );
+    assert!(
+        !channel_lines(&stdout)
+            .iter()
+            .any(|l| l.starts_with("/future")),
+        "{stdout}"
+    );
+    let shorter = dir.path().join("shorter.mcap");
+    rewrite_filtered(
+        &g,
+        &shorter,
+        true,
+        FORMAT,
+        |c, d| (c != channels::EVENTS).then(|| d.to_vec()),
+        &[],
+    );
+    let out = rig(&["compare", g.to_str().unwrap(), shorter.to_str().unwrap()]);
+    let (stdout, _) = text(&out);
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    assert!(
+        stdout.contains("/rig/events: DIFFERS A has 2 messages, B has 0"),
+        "{stdout}"
+    );
+}
+
 /// A copy of a golden with every commanded force one ulp off: bit-exact comparison finds it,
 /// a relative tolerance of 1e-12 accepts it and says so, and nothing else changed.
 #[test]
@@ -533,13 +580,34 @@ fn rewrite(from: &Path, to: &Path, attach_config: bool, format: &str) {
     rewrite_with(from, to, attach_config, format, |_, data| data.to_vec());
 }
 
-/// [`rewrite`], with each message's data passed through `edit(channel, data)`.
+/// [`rewrite`], with each message's data passed through `edit(channel, data)`, which may
+/// drop it (`None`).
 fn rewrite_with(
     from: &Path,
     to: &Path,
     attach_config: bool,
     format: &str,
     edit: impl Fn(&str, &[u8]) -> Vec<u8>,
+) {
+    rewrite_filtered(
+        from,
+        to,
+        attach_config,
+        format,
+        |c, d| Some(edit(c, d)),
+        &[],
+    );
+}
+
+/// The most general copy: `edit` may drop messages; `extra` channels are declared with their
+/// messages (one JSON message per entry).
+fn rewrite_filtered(
+    from: &Path,
+    to: &Path,
+    attach_config: bool,
+    format: &str,
+    edit: impl Fn(&str, &[u8]) -> Option<Vec<u8>>,
+    extra: &[(&str, &[&str])],
 ) {
     let rec = Recording::open(from).unwrap();
     let mut w = mcap::Writer::new(BufWriter::new(File::create(to).unwrap())).unwrap();
@@ -558,8 +626,26 @@ fn rewrite_with(
                 log_time: m.log_time,
                 publish_time: m.log_time,
             };
-            w.write_to_known_channel(&header, &edit(c.name, &m.data))
-                .unwrap();
+            if let Some(data) = edit(c.name, &m.data) {
+                w.write_to_known_channel(&header, &data).unwrap();
+            }
+        }
+    }
+    for (name, messages) in extra {
+        let schema = w
+            .add_schema("test.Extra", "jsonschema", br#"{"type":"object"}"#)
+            .unwrap();
+        let id = w
+            .add_channel(schema, name, "json", &BTreeMap::new())
+            .unwrap();
+        for (i, m) in messages.iter().enumerate() {
+            let header = mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: i as u32,
+                log_time: i as u64,
+                publish_time: i as u64,
+            };
+            w.write_to_known_channel(&header, m.as_bytes()).unwrap();
         }
     }
     if attach_config {

@@ -1,0 +1,30 @@
+//! Generated parts of the documentation match what they are generated from; `HILRIG_BLESS=1`
+//! rewrites them.
+
+use rig_tests::workspace;
+
+/// Replaces the text between `<!-- NAME:begin -->` and `<!-- NAME:end -->` in `text`.
+fn splice(text: &str, name: &str, body: &str) -> String {
+    let (begin, end) = (
+        format!("<!-- {name}:begin -->\n"),
+        format!("<!-- {name}:end -->"),
+    );
+    let start = text.find(&begin).expect("begin marker") + begin.len();
+    let stop = text[start..].find(&end).expect("end marker") + start;
+    format!("{}{body}{}", &text[..start], &text[stop..])
+}
+
+#[test]
+fn the_readme_lists_the_channel_table() {
+    let path = workspace().join("README.md");
+    let readme = std::fs::read_to_string(&path).unwrap();
+    let generated = splice(&readme, "channels", &recorder::channels::markdown());
+    if std::env::var_os("HILRIG_BLESS").is_some() {
+        std::fs::write(&path, &generated).unwrap();
+    }
+    assert!(
+        std::fs::read_to_string(&path).unwrap() == generated,
+        "README.md's channel table is not recorder::channels::CHANNELS: regenerate it with \
+         `HILRIG_BLESS=1 cargo test -p hilrig-tests --test docs`"
+    );
+}
