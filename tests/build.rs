@@ -5,8 +5,11 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 fn main() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("golden");
-    println!("cargo:rerun-if-changed={}", dir.display());
+    // Read when the script runs (not `env!`): a build script compiled in one checkout may run
+    // for another (a copied or shared target directory).
+    let root = std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR");
+    let dir = Path::new(&root).join("golden");
+    println!("cargo:rerun-if-changed=golden");
     let mut names: Vec<String> = std::fs::read_dir(&dir)
         .map(|entries| {
             entries
