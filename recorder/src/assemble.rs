@@ -164,7 +164,7 @@ impl Assembler {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use bus::wire::{CommandV2, DiagnosticsV2};
+    use bus::wire::CommandV2;
 
     /// A sink that keeps what it is given, as lines, and refuses non-finite forces.
     #[derive(Default)]
@@ -202,14 +202,13 @@ mod tests {
         })
     }
 
-    fn answers(tick: u64) -> [Sample; 2] {
-        [
-            Sample::Command(CommandV2::at(tick, [1.0, 2.0])),
-            Sample::Diagnostics(DiagnosticsV2 {
-                tick,
-                ..DiagnosticsV2::ZERO
-            }),
-        ]
+    /// What every topic but the plant's sends for `tick`.
+    fn answers(tick: u64) -> Vec<Sample> {
+        Topic::ALL
+            .iter()
+            .filter(|t| **t != Topic::PlantState)
+            .map(|t| Sample::zero(*t, tick))
+            .collect()
     }
 
     fn feed(samples: &[Sample]) -> (Assembler, Vec<String>) {
@@ -225,21 +224,30 @@ mod tests {
     /// are recorded all the same, and the run completes once the final tick is answered.
     #[test]
     fn answers_before_their_state_are_recorded_and_complete_the_run() {
-        let [c0, d0] = answers(0);
-        let [c1, d1] = answers(1);
-        let (a, lines) = feed(&[c0, state(0, 0, 0, 0), d0, c1, d1]);
+        let (a0, a1) = (answers(0), answers(1));
+        let with = |parts: &[&[Sample]]| parts.concat();
+        let (a, lines) = feed(&with(&[&a0[..1], &[state(0, 0, 0, 0)], &a0[1..], &a1]));
         assert!(!a.complete(), "no final state yet");
-        assert_eq!(lines.iter().filter(|l| !l.starts_with("event")).count(), 5);
-        let (a, _) = feed(&[c0, state(0, 0, 0, 0), d0, state(1, 0, 0, status::FINAL), c1]);
-        assert!(!a.complete(), "the final diagnostics are missing");
-        let (a, lines) = feed(&[
-            c0,
-            state(0, 0, 0, 0),
-            d0,
-            state(1, 0, 0, status::FINAL),
-            c1,
-            d1,
+        assert_eq!(
+            lines.iter().filter(|l| !l.starts_with("event")).count(),
+            1 + 2 * a0.len()
+        );
+        let last = a1.len() - 1;
+        let partial = with(&[
+            &a0,
+            &[state(0, 0, 0, 0), state(1, 0, 0, status::FINAL)],
+            &a1[..last],
         ]);
+        let (a, _) = feed(&partial);
+        assert!(!a.complete(), "an answer to the final state is missing");
+        let full = with(&[
+            &a0[..1],
+            &[state(0, 0, 0, 0)],
+            &a0[1..],
+            &[state(1, 0, 0, status::FINAL)],
+            &a1,
+        ]);
+        let (a, lines) = feed(&full);
         assert!(a.complete());
         assert_eq!(a.gaps(), 0);
         assert_eq!(lines[1], "event start 0: first state received");
@@ -248,8 +256,8 @@ mod tests {
     /// Lost samples: a `gap` event names the topic and the ticks, once per run of lost ticks.
     #[test]
     fn lost_samples_are_a_gap_per_topic() {
-        let [c0, _] = answers(0);
-        let [c3, _] = answers(3);
+        let c0 = Sample::zero(Topic::Command, 0);
+        let c3 = Sample::zero(Topic::Command, 3);
         let (a, lines) = feed(&[
             state(0, 0, 0, 0),
             state(4, 0, 0, 0),

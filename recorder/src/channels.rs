@@ -220,6 +220,24 @@ impl Sample {
     }
 }
 
+impl Sample {
+    /// A sample of `topic` for `tick` with every other field zero (the plant's with no
+    /// command applied yet): what tests feed the recorder, one per topic.
+    pub fn zero(topic: Topic, tick: u64) -> Sample {
+        match topic {
+            Topic::PlantState => Sample::State(PlantStateV1 {
+                tick,
+                ..PlantStateV1::ZERO
+            }),
+            Topic::Command => Sample::Command(CommandV2::at(tick, [0.0; 2])),
+            Topic::Diagnostics => Sample::Diagnostics(DiagnosticsV2 {
+                tick,
+                ..DiagnosticsV2::ZERO
+            }),
+        }
+    }
+}
+
 impl From<PlantStateV1> for Sample {
     fn from(s: PlantStateV1) -> Self {
         Sample::State(s)

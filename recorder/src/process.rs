@@ -211,7 +211,7 @@ pub fn run(
 mod tests {
     use super::*;
     use crate::channels::{Sample, Typed};
-    use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1, status};
+    use bus::wire::status;
     use runtime::memory::{Publisher, Topic as MemoryTopic};
     use runtime::{Publish, SimulatedClock};
 
@@ -232,46 +232,41 @@ mod tests {
         }
     }
 
+    /// In-memory topics, one per bus topic, with a recorder's sources on them.
     struct Rig {
-        states: Publisher<PlantStateV1>,
-        commands: Publisher<CommandV2>,
-        diagnostics: Publisher<DiagnosticsV2>,
+        publishers: Vec<(bus::Topic, Publisher<Sample>)>,
         sources: Vec<Box<dyn SampleSource>>,
     }
 
-    /// In-memory topics with a recorder's sources on them, each holding `capacity` samples.
+    /// Every source holds `capacity` samples.
     fn rig(capacity: usize) -> Rig {
-        let (s, c, d) = (MemoryTopic::new(), MemoryTopic::new(), MemoryTopic::new());
-        let sources: Vec<Box<dyn SampleSource>> = vec![
-            Box::new(Typed::new(s.subscriber(capacity))),
-            Box::new(Typed::new(c.subscriber(capacity))),
-            Box::new(Typed::new(d.subscriber(capacity))),
-        ];
-        Rig {
-            states: s.publisher(),
-            commands: c.publisher(),
-            diagnostics: d.publisher(),
-            sources,
+        let mut rig = Rig {
+            publishers: Vec::new(),
+            sources: Vec::new(),
+        };
+        for topic in bus::Topic::ALL {
+            let t = MemoryTopic::<Sample>::new();
+            rig.sources
+                .push(Box::new(Typed::new(t.subscriber(capacity))));
+            rig.publishers.push((topic, t.publisher()));
+        }
+        rig
+    }
+
+    /// Every topic's sample of tick `k`; the state is final at `last`.
+    fn tick(rig: &mut Rig, k: u64, last: u64) {
+        for (topic, publisher) in &mut rig.publishers {
+            let mut sample = Sample::zero(*topic, k);
+            if let Sample::State(s) = &mut sample
+                && k == last
+            {
+                s.status = status::FINAL;
+            }
+            publisher.publish(&sample).unwrap();
         }
     }
 
-    fn tick(rig: &mut Rig, k: u64, last: u64) {
-        let status = if k == last { status::FINAL } else { 0 };
-        rig.states
-            .publish(&PlantStateV1 {
-                tick: k,
-                status,
-                ..PlantStateV1::ZERO
-            })
-            .unwrap();
-        rig.commands.publish(&CommandV2::at(k, [0.0; 2])).unwrap();
-        rig.diagnostics
-            .publish(&DiagnosticsV2 {
-                tick: k,
-                ..DiagnosticsV2::ZERO
-            })
-            .unwrap();
-    }
+    const TOPICS: usize = bus::Topic::ALL.len();
 
     fn record(rig: &mut Rig, options: Options, stop: bool) -> (Outcome, Kept, SimulatedClock) {
         let mut kept = Kept::default();
@@ -299,7 +294,7 @@ mod tests {
         }
         let (outcome, kept, _) = record(&mut r, Options::default(), false);
         assert_eq!(outcome, Outcome::Completed);
-        assert_eq!(kept.samples.len(), 63);
+        assert_eq!(kept.samples.len(), 21 * TOPICS);
         assert_eq!(kept.events, [(0, "start".into()), (20, "stop".into())]);
     }
 
@@ -319,8 +314,8 @@ mod tests {
             .filter(|e| e.1 == "gap")
             .map(|e| e.0)
             .collect();
-        assert_eq!(gaps, [13, 13, 13], "each topic lost ticks 0..12");
-        assert_eq!(kept.samples.len(), 3 * 8);
+        assert_eq!(gaps, vec![13; TOPICS], "each topic lost ticks 0..12");
+        assert_eq!(kept.samples.len(), 8 * TOPICS);
     }
 
     /// Peers that stop before the final tick end the recording after the linger time; with
@@ -332,12 +327,10 @@ mod tests {
             tick(&mut r, k, 100);
         }
         let Rig {
-            states,
-            commands,
-            diagnostics,
+            publishers,
             mut sources,
         } = r;
-        drop((states, commands, diagnostics));
+        drop(publishers);
         let mut kept = Kept::default();
         let mut clock = SimulatedClock::default();
         let outcome = run(
@@ -351,7 +344,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(outcome, Outcome::PeersGone);
-        assert_eq!(kept.samples.len(), 15);
+        assert_eq!(kept.samples.len(), 5 * TOPICS);
         assert!(clock.now_ns() > LINGER_NS);
 
         let mut r = rig(64);
