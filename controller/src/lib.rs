@@ -5,7 +5,8 @@
 //! The laws and [`Controller::step`] are pure: no I/O, no clock, no allocation per tick; time
 //! enters only as the tick number of the state being answered. Tests and replay call them
 //! directly. The loop in [`process`] gets its clock and its transports from its caller.
-//! This crate never links the plant emulator: both take the model equations from `model`.
+//! This crate never links the plant emulator or the recorder: both sides take the model
+//! equations from `model`.
 
 pub mod laws;
 pub mod process;

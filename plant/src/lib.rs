@@ -4,7 +4,7 @@
 //!
 //! [`Plant`] is pure: no I/O, no clock, no allocation per tick; tests and replay call
 //! [`Plant::step`] directly. The loop in [`emulator`] gets its clock and its transports from
-//! its caller. This crate never links the controller.
+//! its caller. This crate never links the controller or the recorder.
 
 pub mod emulator;
 

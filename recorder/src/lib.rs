@@ -10,7 +10,8 @@
 //!
 //! [`compare`] decides whether two message streams are the same, for replay and for comparing
 //! recordings. The recorder's loop ([`process`]) gets its clock and its sources from its
-//! caller; this crate never publishes on the bus.
+//! caller; this crate never publishes on the bus and never links the plant. It links the
+//! controller only for the laws' declarations of their diagnostic fields.
 
 pub mod assemble;
 pub mod channels;

@@ -7,7 +7,8 @@
 //! ([`Publish`], [`Subscribe`]) from here, so tests drive them with a [`SimulatedClock`] and
 //! [`memory`] channels instead of iceoryx2 and the system clock.
 //!
-//! This crate never computes physics or control and never writes recordings.
+//! This crate never computes physics or control and never writes recordings; it depends on
+//! `bus` and `scenario` only, never on the plant, the controller or the recorder.
 
 pub mod clock;
 pub mod memory;

@@ -8,7 +8,8 @@
 //! generated from these comments ([`docs::markdown`]) and a test fails when the two drift.
 //!
 //! This crate only describes runs: it never touches the bus, a file other than the one it is
-//! asked to read, or a clock.
+//! asked to read, or a clock, and it depends on no rig crate but `model` (for the parameter
+//! and signal types).
 
 pub mod docs;
 
