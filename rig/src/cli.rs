@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
-use scenario::Mode;
+use scenario::{LawName, Mode};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -32,6 +32,8 @@ pub enum Command {
     Replay(ReplayArgs),
     /// Compare two recordings message by message.
     Compare(CompareArgs),
+    /// Map each law's basin of attraction over a grid of scenarios (configs/sweeps/README.md).
+    Sweep(SweepArgs),
 }
 
 #[derive(Debug, Args)]
@@ -123,4 +125,69 @@ pub struct CompareArgs {
     /// Channels to compare (default: all but the wall-clock channel `/rig/timing`).
     #[arg(long, num_args = 1.., value_delimiter = ',')]
     pub channels: Option<Vec<String>>,
+}
+
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct SweepArgs {
+    #[command(subcommand)]
+    pub command: Option<SweepCommand>,
+    /// Sweep file (TOML); its keys are documented in `configs/sweeps/README.md`.
+    #[arg(required = true)]
+    pub sweep: Option<PathBuf>,
+    /// Output folder. Default: `sweep-out/<sweep name>`, for a shard
+    /// `sweep-out/<sweep name>/shard-I-of-N`.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Threads to run the cells on (default: every core). The results do not depend on it.
+    #[arg(long, value_parser = positive)]
+    pub jobs: Option<usize>,
+    /// Run only the cells `c` with `c mod N = I` (0-based `I/N`, as Kubernetes'
+    /// JOB_COMPLETION_INDEX); combine the folders with `rig sweep merge`.
+    #[arg(long, conflicts_with = "cell")]
+    pub shard: Option<sweep::Shard>,
+    /// Print the rows of cell K (the `cell` column of results.csv) instead of sweeping.
+    #[arg(long, value_name = "K")]
+    pub cell: Option<usize>,
+    /// With `--cell`: only this law (default: every law of the sweep).
+    #[arg(long, requires = "cell", value_parser = law)]
+    pub law: Option<LawName>,
+    /// With `--cell`: rerun the cell through the real three-process rig in lockstep and record
+    /// it to this MCAP file (`FILE-<law>.mcap` for each law when there are several), then check
+    /// that the recording is the cell bit for bit.
+    #[arg(long, requires = "cell", value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// With `--record`: namespace of the rig's topics (default: one of its own).
+    #[arg(long, requires = "record")]
+    pub namespace: Option<String>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum SweepCommand {
+    /// Combine the folders of `rig sweep --shard I/N` runs into the whole sweep's results.
+    Merge(MergeArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The shard folders, every shard of one sweep exactly once.
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// Output folder (default: `sweep-out/<sweep name>`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+fn positive(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if n > 0 => Ok(n),
+        _ => Err(format!("`{s}` is not a positive whole number")),
+    }
+}
+
+fn law(s: &str) -> Result<LawName, String> {
+    LawName::from_name(s).ok_or_else(|| {
+        let known: Vec<&str> = LawName::ALL.iter().map(|l| l.as_str()).collect();
+        format!("`{s}` is not a law; the laws are: {}", known.join(", "))
+    })
 }

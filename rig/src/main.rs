@@ -17,6 +17,7 @@ mod paper;
 mod replay;
 mod report;
 mod run;
+mod sweep;
 
 use std::process::ExitCode;
 
@@ -40,5 +41,6 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Paper(args) => paper::run(args),
         cli::Command::Replay(args) => replay::run(args),
         cli::Command::Compare(args) => compare::run(args),
+        cli::Command::Sweep(args) => sweep::run(args),
     }
 }

@@ -6,7 +6,7 @@
 //! diagnostics (paired with the states by tick) and the embedded scenario. A file that is not a
 //! readable recording is one error line naming the file, never a panic.
 
-mod figures;
+pub(crate) mod figures;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

@@ -43,16 +43,28 @@ disturbance, the controller and how the run is paced. `rig run FILE.toml` runs o
 pub fn markdown(listed: &[Listed]) -> String {
     let schema = serde_json::to_value(schemars::schema_for!(Scenario)).unwrap_or_default();
     let defaults = serde_json::to_value(Scenario::default()).unwrap_or_default();
-    let rules = Scenario::rules();
-    let doc = Doc {
-        defs: schema.get("$defs").and_then(Value::as_object),
-        rules: &rules,
-    };
     let mut out = String::from(INTRO);
     out += "\n## Keys\n";
+    out += &keys(&schema, &defaults, &Scenario::rules());
+    out += "\n## Scenarios in this folder\n\n| file | what it is for |\n|---|---|\n";
+    for l in listed {
+        let _ = writeln!(out, "| `{}` | {} |", l.path, cell(&l.description));
+    }
+    out
+}
+
+/// The key tables of a TOML schema, from its JSON schema (doc comments as descriptions), its
+/// defaults (absent keys: none) and the rules its validator checks: the top-level keys, then
+/// one table per table. Other file kinds (sweeps) document their keys with this too.
+pub fn keys(schema: &Value, defaults: &Value, rules: &[(String, String)]) -> String {
+    let doc = Doc {
+        defs: schema.get("$defs").and_then(Value::as_object),
+        rules,
+    };
+    let mut out = String::new();
     let mut top = Vec::new();
     let mut tables = Vec::new();
-    for (key, prop) in properties(&schema) {
+    for (key, prop) in properties(schema) {
         let resolved = doc.resolve(prop);
         if is_object(resolved) {
             tables.push((key, prop));
@@ -63,7 +75,7 @@ pub fn markdown(listed: &[Listed]) -> String {
     out += "\n### Top level\n\n";
     out += HEADER;
     for (key, prop) in top {
-        doc.rows(key, prop, &schema, defaults.get(key), &mut out);
+        doc.rows(key, prop, schema, defaults.get(key), &mut out);
     }
     for (key, prop) in tables {
         let resolved = doc.resolve(prop);
@@ -74,10 +86,6 @@ pub fn markdown(listed: &[Listed]) -> String {
         );
         out += HEADER;
         doc.table(key, resolved, defaults.get(key), &mut out);
-    }
-    out += "\n## Scenarios in this folder\n\n| file | what it is for |\n|---|---|\n";
-    for l in listed {
-        let _ = writeln!(out, "| `{}` | {} |", l.path, cell(&l.description));
     }
     out
 }
@@ -97,6 +105,15 @@ impl<'a> Doc<'a> {
         };
         let name = r.rsplit('/').next().unwrap_or_default();
         self.defs.and_then(|d| d.get(name)).unwrap_or(prop)
+    }
+
+    /// A schema with its `items` resolved, so an array of enum values reads as strings.
+    fn items_resolved(&self, schema: &Value) -> Value {
+        let mut schema = schema.clone();
+        if let Some(items) = schema.get("items").map(|i| self.resolve(i).clone()) {
+            schema["items"] = items;
+        }
+        schema
     }
 
     /// The rows of the keys of an object schema under `prefix`.
@@ -132,7 +149,11 @@ impl<'a> Doc<'a> {
         }
         if required {
             let table = path.rsplit_once('.').map_or("", |(t, _)| t);
-            let _ = write!(meaning, " Required in `[{table}]`.");
+            if table.is_empty() {
+                meaning += " Required.";
+            } else {
+                let _ = write!(meaning, " Required in `[{table}]`.");
+            }
         }
         let mut default_text = default.map_or("none".to_string(), inline);
         if let Some(d) = prop.get("default")
@@ -152,7 +173,7 @@ impl<'a> Doc<'a> {
         let _ = writeln!(
             out,
             "| `{path}` | {} | {} | {} | {} |",
-            kind(resolved),
+            kind(&self.items_resolved(resolved)),
             cell(&default_text),
             cell(&allowed.join("; ")),
             cell(&meaning)

@@ -1,15 +1,23 @@
 //! Every scenario in `configs/` parses, is named after its file, and every key of the schema
-//! is documented in `configs/README.md`.
+//! is documented in `configs/README.md`; the same for the sweeps in `configs/sweeps/`. Both
+//! READMEs are generated from the schemas' doc comments: after changing a schema, regenerate
+//! them with `HILRIG_BLESS=1 cargo test -p hilrig-tests --test configs`.
 
 use std::path::{Path, PathBuf};
 
 use rig_tests::workspace;
 use scenario::{Disturbance, Integrator, LawName, Mode, Scenario};
 
+/// The folder of sweep files, which are not scenarios.
+const SWEEPS: &str = "sweeps";
+
 fn scenario_files(dir: &Path, out: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).unwrap() {
         let path = entry.unwrap().path();
         if path.is_dir() {
+            if path.file_name().is_some_and(|n| n == SWEEPS) {
+                continue;
+            }
             scenario_files(&path, out);
         } else if path.extension().is_some_and(|e| e == "toml") {
             out.push(path);
@@ -157,8 +165,108 @@ fn every_key_and_paper_scenario_is_documented() {
     for f in files {
         let name = f.file_name().unwrap().to_string_lossy().into_owned();
         assert!(
-            readme.contains(&format!("`{name}`")),
+            readme.contains(&format!("`paper/{name}`")),
             "configs/README.md does not list {name}"
         );
     }
+}
+
+/// `HILRIG_BLESS=1` rewrites a generated file; otherwise it must be what the code generates.
+fn check_generated(path: &Path, generated: &str) {
+    if std::env::var_os("HILRIG_BLESS").is_some() {
+        std::fs::write(path, generated).unwrap();
+        return;
+    }
+    let on_disk = std::fs::read_to_string(path).unwrap_or_default();
+    if on_disk != generated {
+        let line = on_disk
+            .lines()
+            .zip(generated.lines())
+            .position(|(a, b)| a != b)
+            .map_or(
+                on_disk.lines().count().min(generated.lines().count()),
+                |n| n,
+            )
+            + 1;
+        panic!(
+            "{} is not what the schema generates (first difference at line {line}); \
+             regenerate it with `HILRIG_BLESS=1 cargo test -p hilrig-tests --test configs`",
+            path.display()
+        );
+    }
+}
+
+#[test]
+fn configs_readme_is_generated_from_the_schema() {
+    let root = workspace().join("configs");
+    let mut files = Vec::new();
+    scenario_files(&root, &mut files);
+    files.sort();
+    let listed: Vec<scenario::docs::Listed> = files
+        .iter()
+        .map(|f| scenario::docs::Listed {
+            path: f
+                .strip_prefix(&root)
+                .unwrap()
+                .to_string_lossy()
+                .into_owned(),
+            description: Scenario::load(f).unwrap().description,
+        })
+        .collect();
+    check_generated(&root.join("README.md"), &scenario::docs::markdown(&listed));
+}
+
+fn sweep_files() -> Vec<PathBuf> {
+    let dir = workspace().join("configs").join(SWEEPS);
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn every_sweep_loads_and_is_named_after_its_file() {
+    let files = sweep_files();
+    assert!(files.len() >= 3, "{files:?}");
+    for f in &files {
+        let s = sweep::Sweep::load(f).unwrap_or_else(|e| panic!("{e}"));
+        let stem = f.file_stem().unwrap().to_string_lossy();
+        assert_eq!(s.file.name, stem, "the name in {stem}.toml");
+        assert!(
+            !s.file.description.is_empty(),
+            "{stem}.toml has no description"
+        );
+    }
+}
+
+#[test]
+fn sweeps_readme_is_generated_from_the_schema() {
+    let listed: Vec<sweep::docs::Listed> = sweep_files()
+        .iter()
+        .map(|f| sweep::docs::Listed {
+            path: f.file_name().unwrap().to_string_lossy().into_owned(),
+            description: sweep::Sweep::load(f).unwrap().file.description,
+        })
+        .collect();
+    let md = sweep::docs::markdown(&listed);
+    // Every key of the sweep file and every axis key has a row.
+    for key in [
+        "base",
+        "laws",
+        "axes[n].key",
+        "converged.rms-error",
+        "diverged.error",
+    ] {
+        assert!(md.contains(&format!("| `{key}` |")), "no row for `{key}`");
+    }
+    for key in sweep::keys::AXIS_KEYS {
+        assert!(md.contains(&format!("| `{}` |", key.name)), "{}", key.name);
+    }
+    check_generated(
+        &workspace().join("configs").join(SWEEPS).join("README.md"),
+        &md,
+    );
 }

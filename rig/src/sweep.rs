@@ -1,0 +1,359 @@
+//! `rig sweep`: runs a sweep file's cells on all cores with [`sweep`], shows progress, and
+//! writes `results.csv`, the heatmaps and `report.md`; `rig sweep merge` combines shards;
+//! `rig sweep --cell K --record FILE` reruns one cell through the real rig and checks that the
+//! recording is what the cell computed.
+
+mod heatmap;
+
+use std::io::IsTerminal as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use bus::Namespace;
+use recorder::compare::{self, ChannelComparison, Tolerance};
+use recorder::{CommandRecord, Recording, StateRecord, channels};
+use scenario::{ConfigError, LawName, Mode, Scenario};
+use sweep::closed_loop::{self, End, Trace};
+use sweep::execute::{self, Interrupted};
+use sweep::results::{self, MANIFEST, REPORT, RESULTS};
+use sweep::{Grid, Manifest, Progress, Results, Shard, Sweep};
+
+use crate::cli::{MergeArgs, SweepArgs, SweepCommand};
+use crate::run::{self, RunOptions};
+
+pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
+    if let Some(SweepCommand::Merge(m)) = args.command {
+        return merge(m);
+    }
+    let Some(path) = &args.sweep else {
+        bail!("no sweep file given");
+    };
+    let sweep = Sweep::load(path)?;
+    if let Some(k) = args.cell {
+        return cell(&sweep, k, args.law, args.record.as_deref(), args.namespace);
+    }
+    let shard = args.shard.unwrap_or(Shard::ALL);
+    let jobs = args.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+    });
+    let out = args
+        .out
+        .unwrap_or_else(|| default_out(&sweep.file.name, shard));
+    let grid = Grid::of(&sweep);
+    let cells = (0..grid.cells()).filter(|c| shard.contains(*c)).count();
+    let total = cells * sweep.file.laws.len();
+    say!(
+        "sweep {}: {} cells{} x {} laws, {} s each, on {jobs} threads -> {}",
+        sweep.file.name,
+        cells,
+        if shard == Shard::ALL {
+            String::new()
+        } else {
+            format!(" (shard {shard} of {})", grid.cells())
+        },
+        sweep.file.laws.len(),
+        sweep.duration(),
+        out.display()
+    );
+    let progress = Progress::default();
+    let stop = runtime::signals::stop_flag();
+    let started = Instant::now();
+    let finished = AtomicBool::new(false);
+    let rows = std::thread::scope(|scope| {
+        scope.spawn(|| show_progress(&progress, total, &finished, started));
+        let rows = execute::run(&sweep, shard, jobs, &progress, &stop);
+        finished.store(true, Ordering::Relaxed);
+        rows
+    });
+    let wall = started.elapsed();
+    let rows = match rows {
+        Ok(rows) => rows,
+        Err(Interrupted { done, total }) => {
+            eprintln!("sweep: interrupted after {done} of {total} runs; nothing written");
+            return Ok(ExitCode::from(130));
+        }
+    };
+    let ticks: u64 = rows
+        .iter()
+        .filter_map(|r| r.stats.as_ref().map(|s| s.last_tick + 1))
+        .sum();
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    if shard == Shard::ALL {
+        let results = Results::of(&sweep, &rows);
+        write_whole(&results, &out)?;
+        say!();
+        print!("{}", results.basin_table());
+        say!();
+    } else {
+        write(&out.join(MANIFEST), &Manifest::new(&sweep, shard).to_toml())?;
+        write(&out.join(RESULTS), &results::csv(&sweep.file, &rows))?;
+        say!(
+            "sweep: shard {shard} written; combine all {} with `rig sweep merge DIR...`",
+            shard.count
+        );
+    }
+    let secs = wall.as_secs_f64().max(1e-9);
+    say!(
+        "sweep: {} runs, {:.1} M ticks in {:.2} s wall on {jobs} threads: {:.2} M ticks/s ({:.2} M per thread) -> {}",
+        rows.len(),
+        ticks as f64 * 1e-6,
+        secs,
+        ticks as f64 * 1e-6 / secs,
+        ticks as f64 * 1e-6 / secs / jobs.min(total.max(1)) as f64,
+        out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `sweep-out/<name>`, or `sweep-out/<name>/shard-I-of-N` for a shard.
+fn default_out(name: &str, shard: Shard) -> PathBuf {
+    let base = Path::new("sweep-out").join(name);
+    if shard == Shard::ALL {
+        base
+    } else {
+        base.join(format!("shard-{}-of-{}", shard.index, shard.count))
+    }
+}
+
+fn write(path: &Path, text: &str) -> anyhow::Result<()> {
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Everything a whole sweep leaves in `out`: the same for a single run and a merge.
+fn write_whole(results: &Results, out: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    write(
+        &out.join(MANIFEST),
+        &Manifest::new(&results.sweep, Shard::ALL).to_toml(),
+    )?;
+    write(&out.join(RESULTS), &results.csv())?;
+    let mut figures = Vec::new();
+    for law in &results.sweep.file.laws {
+        let name = format!("heatmap-{}.png", law.as_str());
+        heatmap::draw_law(results, *law, &out.join(&name))?;
+        figures.push((*law, name));
+    }
+    let overview = "heatmaps.png";
+    heatmap::draw_overview(results, &out.join(overview))?;
+    write(&out.join(REPORT), &results.report(&figures, Some(overview)))?;
+    Ok(())
+}
+
+fn merge(args: MergeArgs) -> anyhow::Result<ExitCode> {
+    let results = results::merge(&args.dirs).map_err(|e| match e {
+        results::MergeError::Config(c) => anyhow::Error::new(c),
+        other => anyhow::Error::new(other),
+    })?;
+    let out = args
+        .out
+        .unwrap_or_else(|| default_out(&results.sweep.file.name, Shard::ALL));
+    write_whole(&results, &out)?;
+    print!("{}", results.basin_table());
+    say!(
+        "sweep merge: {} folders, {} rows -> {}",
+        args.dirs.len(),
+        results.records.len(),
+        out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// A progress bar on a terminal, else a status line every 10 s.
+fn show_progress(progress: &Progress, total: usize, finished: &AtomicBool, started: Instant) {
+    let tty = std::io::stderr().is_terminal();
+    let mut next_line = Duration::from_secs(10);
+    loop {
+        let done = finished.load(Ordering::Relaxed);
+        let runs = progress.runs.load(Ordering::Relaxed);
+        let ticks = progress.ticks.load(Ordering::Relaxed);
+        let secs = started.elapsed().as_secs_f64();
+        let rate = ticks as f64 / secs.max(1e-9) * 1e-6;
+        let eta = if runs > 0 {
+            secs / runs as f64 * total.saturating_sub(runs) as f64
+        } else {
+            0.0
+        };
+        if tty {
+            const WIDTH: usize = 32;
+            let filled = WIDTH * runs / total.max(1);
+            eprint!(
+                "\r[{}{}] {runs}/{total} runs, {rate:.1} M ticks/s, {secs:.0} s, about {eta:.0} s left  ",
+                "#".repeat(filled),
+                "-".repeat(WIDTH - filled)
+            );
+            if done {
+                eprintln!();
+            }
+        } else if done || started.elapsed() >= next_line {
+            eprintln!("sweep: {runs}/{total} runs, {rate:.1} M ticks/s, {secs:.0} s");
+            next_line += Duration::from_secs(10);
+        }
+        if done {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// `--cell K`: the rows of one cell, and with `--record` its rerun through the real rig.
+fn cell(
+    sweep: &Sweep,
+    k: usize,
+    law: Option<LawName>,
+    record: Option<&Path>,
+    namespace: Option<String>,
+) -> anyhow::Result<ExitCode> {
+    let grid = Grid::of(sweep);
+    if k >= grid.cells() {
+        return Err(ConfigError::Invalid {
+            file: "command line".into(),
+            key: "--cell".into(),
+            message: format!(
+                "is {k}; the sweep has {} cells (0 to {})",
+                grid.cells(),
+                grid.cells() - 1
+            ),
+        }
+        .into());
+    }
+    let laws = match law {
+        Some(l) if !sweep.file.laws.contains(&l) => {
+            return Err(ConfigError::Invalid {
+                file: "command line".into(),
+                key: "--law".into(),
+                message: format!("`{}` is not one of the sweep's laws", l.as_str()),
+            }
+            .into());
+        }
+        Some(l) => vec![l],
+        None => sweep.file.laws.clone(),
+    };
+    let values = grid.values(k);
+    say!("{}", results::header(&sweep.file));
+    let mut all_identical = true;
+    for law in &laws {
+        let row = sweep::cell::run(sweep, k, &values, *law);
+        say!("{}", results::line(&row));
+        let Some(path) = record else { continue };
+        let mut scenario = match sweep::cell::scenario(sweep, &values, *law) {
+            Ok(s) => s,
+            Err(reason) => {
+                eprintln!(
+                    "sweep: cell {k} is invalid for `{}`, nothing to record: {reason}",
+                    law.as_str()
+                );
+                all_identical = false;
+                continue;
+            }
+        };
+        scenario.mode = Mode::Lockstep;
+        scenario.name = format!("{}-cell-{k}-{}", sweep.file.name, law.as_str());
+        scenario.description = format!(
+            "Cell {k} of sweep `{}` for {}: {}.",
+            sweep.file.name,
+            law.as_str(),
+            sweep
+                .file
+                .axes
+                .iter()
+                .zip(&values)
+                .map(|(a, v)| format!("{} = {}", a.key, results::number(*v)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        let output = if laws.len() > 1 {
+            let stem = path
+                .file_stem()
+                .map_or("cell".into(), |s| s.to_string_lossy());
+            path.with_file_name(format!("{stem}-{}.mcap", law.as_str()))
+        } else {
+            path.to_path_buf()
+        };
+        let namespace = match &namespace {
+            Some(ns) if laws.len() == 1 => Namespace::new(ns)?,
+            Some(ns) => Namespace::new(&format!("{ns}-{}", law.as_str()))?,
+            None => Namespace::new(&format!("sweep-{}-{}", std::process::id(), law.as_str()))?,
+        };
+        let options = RunOptions {
+            namespace,
+            output: output.clone(),
+            quiet: true,
+        };
+        let mut trace = Trace::default();
+        let end = closed_loop::run(&scenario, &mut trace);
+        match run::run_scenario(&scenario, &options) {
+            Ok(outcome) if outcome.interrupted => return Ok(ExitCode::from(130)),
+            Ok(outcome) => say!(
+                "sweep: cell {k} {} through the rig in {:.2} s -> {}",
+                law.as_str(),
+                outcome.wall.as_secs_f64(),
+                output.display()
+            ),
+            // rig-plant ends a run whose state became non-finite with an error, after the
+            // recording is complete: the cell said it would.
+            Err(e) if matches!(end, End::Fault { .. }) && output.exists() => say!(
+                "sweep: cell {k} {}: the plant became non-finite at tick {}, as in the cell ({e:#}) -> {}",
+                law.as_str(),
+                end.last_tick(),
+                output.display()
+            ),
+            Err(e) => return Err(e),
+        }
+        let comparisons = against_recording(&scenario, &trace, &output)?;
+        for c in &comparisons {
+            say!("  {}", c.summary("recorded", "cell"));
+            all_identical &= c.is_identical();
+        }
+    }
+    Ok(if all_identical {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+/// Compares a recording's `/plant/state` and `/controller/command` with the in-process closed
+/// loop of the same scenario (`trace`, run to the rig's end: the duration, or a fault), message
+/// by message and bit for bit; the samples become records as the recorder makes them.
+fn against_recording(
+    scenario: &Scenario,
+    trace: &Trace,
+    path: &Path,
+) -> anyhow::Result<Vec<ChannelComparison>> {
+    let period = scenario.period;
+    // The recorder turns a sample it cannot hold into a `fault` event and records the others.
+    let mut states = Vec::new();
+    for r in trace
+        .states
+        .iter()
+        .filter_map(|s| StateRecord::from_wire(s, period).ok())
+    {
+        states.push(serde_json::to_vec(&r)?);
+    }
+    let mut commands = Vec::new();
+    for r in trace
+        .commands
+        .iter()
+        .filter_map(|c| CommandRecord::from_wire(c, period).ok())
+    {
+        commands.push(serde_json::to_vec(&r)?);
+    }
+    let recording = Recording::open(path)?;
+    let mut out = Vec::new();
+    for (channel, ours) in [(channels::STATE, &states), (channels::COMMAND, &commands)] {
+        out.push(compare::compare_messages(
+            channel,
+            ("recorded", "cell"),
+            recording
+                .messages(channel)
+                .iter()
+                .map(|m| m.data.as_slice()),
+            ours.iter().map(Vec::as_slice),
+            Tolerance::EXACT,
+        )?);
+    }
+    Ok(out)
+}

@@ -1,0 +1,734 @@
+//! What a sweep leaves in its output folder, and how shards are merged.
+//!
+//! * `results.csv`: one row per cell and law. Numbers are written in Rust's shortest form that
+//!   reads back to the same bits, so a merge that reads shards' rows loses nothing.
+//! * `sweep.toml`: the manifest, the sweep file and its base scenario as run plus the shard,
+//!   so `rig sweep merge` needs nothing but the folders.
+//! * `report.md`: the table of basin areas per law (written from the parsed `results.csv`, so
+//!   a single run and a merge of its shards write the same bytes).
+//!
+//! No wall-clock time enters any of them.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use scenario::{ConfigError, LawName, Scenario};
+use serde::{Deserialize, Serialize};
+
+use crate::cell::{Outcome, Row, Stats};
+use crate::execute::{Grid, Shard};
+use crate::keys::axis_key;
+use crate::spec::{Sweep, SweepFile};
+
+pub const RESULTS: &str = "results.csv";
+pub const MANIFEST: &str = "sweep.toml";
+pub const REPORT: &str = "report.md";
+
+/// A number column of `results.csv`: its name, unit and meaning, and how a run fills it.
+#[derive(Debug)]
+pub struct Column {
+    pub name: &'static str,
+    pub unit: &'static str,
+    pub meaning: &'static str,
+    pub value: fn(&Stats) -> Option<f64>,
+}
+
+/// The number columns after `cell`, `law`, the axes, `outcome` and `reason`; empty in an
+/// invalid cell's row.
+pub const COLUMNS: &[Column] = &[
+    Column {
+        name: "last_tick",
+        unit: "1",
+        meaning: "tick of the last state (a diverged run stops early)",
+        value: |s| Some(s.last_tick as f64),
+    },
+    Column {
+        name: "rms_e1",
+        unit: "rad",
+        meaning: "RMS tracking error of axis 1 over every state",
+        value: |s| Some(s.rms_error[0]),
+    },
+    Column {
+        name: "rms_e2",
+        unit: "m",
+        meaning: "RMS tracking error of axis 2 over every state",
+        value: |s| Some(s.rms_error[1]),
+    },
+    Column {
+        name: "rms_e1_after",
+        unit: "rad",
+        meaning: "RMS tracking error of axis 1 over t >= t0 (the criterion)",
+        value: |s| s.rms_error_after.map(|r| r[0]),
+    },
+    Column {
+        name: "rms_e2_after",
+        unit: "m",
+        meaning: "RMS tracking error of axis 2 over t >= t0 (the criterion)",
+        value: |s| s.rms_error_after.map(|r| r[1]),
+    },
+    Column {
+        name: "max_e1",
+        unit: "rad",
+        meaning: "largest |e1|",
+        value: |s| Some(s.max_error[0]),
+    },
+    Column {
+        name: "max_e2",
+        unit: "m",
+        meaning: "largest |e2|",
+        value: |s| Some(s.max_error[1]),
+    },
+    Column {
+        name: "max_f1",
+        unit: "N m",
+        meaning: "largest applied |Q1|",
+        value: |s| Some(s.max_force[0]),
+    },
+    Column {
+        name: "max_f2",
+        unit: "N",
+        meaning: "largest applied |Q2|",
+        value: |s| Some(s.max_force[1]),
+    },
+    Column {
+        name: "time_to_converge",
+        unit: "s",
+        meaning: "from when on |e| stayed within the convergence band on both axes (empty: never, or diverged)",
+        value: |s| s.time_to_converge,
+    },
+    Column {
+        name: "diverged_at",
+        unit: "s",
+        meaning: "when the run diverged (empty: it did not)",
+        value: |s| s.diverged_at,
+    },
+    Column {
+        name: "basin_left_at",
+        unit: "s",
+        meaning: "RFPT: when the iteration first left its basin (the law's `basin_left` flag; empty: never, or a law without the flag)",
+        value: |s| s.basin_left_at,
+    },
+];
+
+/// The header of `results.csv` for a sweep.
+pub fn header(sweep: &SweepFile) -> String {
+    let mut h = String::from("cell,law");
+    for axis in &sweep.axes {
+        h.push(',');
+        h += &field(&axis.key);
+    }
+    h += ",outcome,reason";
+    for c in COLUMNS {
+        h.push(',');
+        h += c.name;
+    }
+    h
+}
+
+/// A number as the CSV writes it: the shortest text that parses back to the same bits.
+pub fn number(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || (1e-4..1e15).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// A CSV field, quoted when it must be.
+fn field(text: &str) -> String {
+    if text.contains([',', '"', '\n']) {
+        format!("\"{}\"", text.replace('"', "\"\""))
+    } else {
+        text.to_string()
+    }
+}
+
+/// The line of one row (without the newline).
+pub fn line(row: &Row) -> String {
+    let mut l = format!("{},{}", row.cell, row.law.as_str());
+    for x in &row.values {
+        l.push(',');
+        l += &number(*x);
+    }
+    let reason = match &row.outcome {
+        Outcome::Diverged { reason, .. } => reason.describe(),
+        Outcome::Invalid { reason } => reason.clone(),
+        _ => String::new(),
+    };
+    let _ = write!(l, ",{},{}", row.outcome.as_str(), field(&reason));
+    for c in COLUMNS {
+        l.push(',');
+        if let Some(x) = row.stats.as_ref().and_then(c.value) {
+            l += &number(x);
+        }
+    }
+    l
+}
+
+/// `results.csv` of rows in order.
+pub fn csv(sweep: &SweepFile, rows: &[Row]) -> String {
+    let mut out = header(sweep);
+    out.push('\n');
+    for r in rows {
+        out += &line(r);
+        out.push('\n');
+    }
+    out
+}
+
+/// One parsed line of `results.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Record {
+    pub cell: usize,
+    pub law: LawName,
+    pub values: Vec<f64>,
+    /// `converged`, `not-converged`, `diverged` or `invalid`.
+    pub outcome: String,
+    pub reason: String,
+    /// The [`COLUMNS`], in order.
+    pub numbers: Vec<Option<f64>>,
+    /// The line as written.
+    pub line: String,
+}
+
+impl Record {
+    pub fn number(&self, name: &str) -> Option<f64> {
+        COLUMNS
+            .iter()
+            .position(|c| c.name == name)
+            .and_then(|i| self.numbers[i])
+    }
+
+    pub fn converged(&self) -> bool {
+        self.outcome == "converged"
+    }
+}
+
+/// Splits a CSV line into fields (quotes as [`field`] writes them).
+fn split(line: &str) -> Vec<String> {
+    let mut fields = vec![String::new()];
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                chars.next();
+                if let Some(f) = fields.last_mut() {
+                    f.push('"');
+                }
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => fields.push(String::new()),
+            (c, _) => {
+                if let Some(f) = fields.last_mut() {
+                    f.push(c);
+                }
+            }
+        }
+    }
+    fields
+}
+
+/// Reads `results.csv` text of `sweep`; `file` names it in errors.
+pub fn parse(sweep: &SweepFile, text: &str, file: &str) -> Result<Vec<Record>, ConfigError> {
+    let bad = |line: usize, message: String| ConfigError::Parse {
+        file: file.to_string(),
+        line: format!(":{line}"),
+        message,
+    };
+    let mut lines = text.lines();
+    let expected = header(sweep);
+    match lines.next() {
+        Some(h) if h == expected => {}
+        other => {
+            return Err(bad(
+                1,
+                format!(
+                    "the header is `{}`; this sweep's is `{expected}`",
+                    other.unwrap_or("")
+                ),
+            ));
+        }
+    }
+    let axes = sweep.axes.len();
+    let width = 4 + axes + COLUMNS.len();
+    let mut records = Vec::new();
+    for (n, line) in lines.enumerate() {
+        let at = n + 2;
+        let f = split(line);
+        if f.len() != width {
+            return Err(bad(at, format!("{} fields; expected {width}", f.len())));
+        }
+        let num = |s: &str| -> Result<Option<f64>, ConfigError> {
+            if s.is_empty() {
+                return Ok(None);
+            }
+            s.parse::<f64>()
+                .map(Some)
+                .map_err(|_| bad(at, format!("`{s}` is not a number")))
+        };
+        let cell = f[0]
+            .parse()
+            .map_err(|_| bad(at, format!("`{}` is not a cell number", f[0])))?;
+        let law =
+            LawName::from_name(&f[1]).ok_or_else(|| bad(at, format!("`{}` is not a law", f[1])))?;
+        let mut values = Vec::with_capacity(axes);
+        for s in &f[2..2 + axes] {
+            values.push(num(s)?.ok_or_else(|| bad(at, "an axis value is empty".into()))?);
+        }
+        let outcome = f[2 + axes].clone();
+        if !["converged", "not-converged", "diverged", "invalid"].contains(&outcome.as_str()) {
+            return Err(bad(at, format!("`{outcome}` is not an outcome")));
+        }
+        let numbers = f[4 + axes..]
+            .iter()
+            .map(|s| num(s))
+            .collect::<Result<Vec<_>, _>>()?;
+        records.push(Record {
+            cell,
+            law,
+            values,
+            outcome,
+            reason: f[3 + axes].clone(),
+            numbers,
+            line: line.to_string(),
+        });
+    }
+    Ok(records)
+}
+
+/// The manifest of an output folder: what was run, and which shard of it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct Manifest {
+    /// `I/N`; `0/1` for a whole sweep.
+    pub shard: String,
+    /// Cells of the whole sweep.
+    pub cells: usize,
+    /// The base scenario as run, as TOML.
+    pub base_scenario: String,
+    /// The sweep file as run.
+    pub sweep: SweepFile,
+}
+
+impl Manifest {
+    pub fn new(sweep: &Sweep, shard: Shard) -> Self {
+        Self {
+            shard: shard.to_string(),
+            cells: Grid::of(sweep).cells(),
+            base_scenario: sweep.base.to_toml(),
+            sweep: sweep.file.clone(),
+        }
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a manifest always serialises")
+    }
+
+    /// Reads a folder's manifest and rebuilds its sweep.
+    pub fn load(dir: &Path) -> Result<(Manifest, Sweep, Shard), ConfigError> {
+        let path = dir.join(MANIFEST);
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(&path).map_err(|cause| ConfigError::Read {
+            file: file.clone(),
+            cause,
+        })?;
+        let manifest: Manifest = toml::from_str(&text).map_err(|e| ConfigError::Parse {
+            file: file.clone(),
+            line: String::new(),
+            message: e.message().trim().replace('\n', " "),
+        })?;
+        let invalid = |key: &str, message: String| ConfigError::Invalid {
+            file: file.clone(),
+            key: key.to_string(),
+            message,
+        };
+        let shard: Shard = manifest
+            .shard
+            .parse()
+            .map_err(|e: crate::execute::BadShard| invalid("shard", e.to_string()))?;
+        let base = Scenario::from_toml(&manifest.base_scenario, &format!("{file} base-scenario"))?;
+        // The sweep file's own checks, again: a manifest is input like any other.
+        let sweep_file = SweepFile::from_toml(&manifest.sweep.to_toml(), &file)?;
+        let sweep = Sweep::new(sweep_file, base, &path)?;
+        if Grid::of(&sweep).cells() != manifest.cells {
+            return Err(invalid(
+                "cells",
+                format!(
+                    "is {}; the sweep has {} cells",
+                    manifest.cells,
+                    Grid::of(&sweep).cells()
+                ),
+            ));
+        }
+        Ok((manifest, sweep, shard))
+    }
+}
+
+/// A sweep's rows, parsed from `results.csv`: what the report and the figures are drawn from.
+#[derive(Debug, Clone)]
+pub struct Results {
+    pub sweep: Sweep,
+    pub grid: Grid,
+    pub records: Vec<Record>,
+}
+
+impl Results {
+    /// The results of a finished whole sweep from its rows (through their CSV text).
+    pub fn of(sweep: &Sweep, rows: &[Row]) -> Self {
+        let text = csv(&sweep.file, rows);
+        let records = parse(&sweep.file, &text, RESULTS)
+            .unwrap_or_else(|e| unreachable!("the CSV just written reads back: {e}"));
+        Self {
+            sweep: sweep.clone(),
+            grid: Grid::of(sweep),
+            records,
+        }
+    }
+
+    pub fn csv(&self) -> String {
+        let mut out = header(&self.sweep.file);
+        out.push('\n');
+        for r in &self.records {
+            out += &r.line;
+            out.push('\n');
+        }
+        out
+    }
+
+    /// The record of cell `cell` for `law`.
+    pub fn get(&self, cell: usize, law: LawName) -> Option<&Record> {
+        let laws = &self.sweep.file.laws;
+        let at = cell * laws.len() + laws.iter().position(|l| *l == law)?;
+        self.records
+            .get(at)
+            .filter(|r| r.cell == cell && r.law == law)
+    }
+}
+
+/// Why shards do not merge.
+#[derive(Debug, thiserror::Error)]
+pub enum MergeError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error("no folder to merge")]
+    Nothing,
+}
+
+/// Merges shard folders into the results of the whole sweep. Every shard of one sweep must be
+/// there exactly once, and every cell's rows must be present.
+pub fn merge(dirs: &[PathBuf]) -> Result<Results, MergeError> {
+    let mut parts: Vec<(PathBuf, Manifest, Sweep, Shard)> = Vec::new();
+    for dir in dirs {
+        let (manifest, sweep, shard) = Manifest::load(dir)?;
+        parts.push((dir.clone(), manifest, sweep, shard));
+    }
+    let Some((first_dir, first, sweep, first_shard)) = parts.first().cloned() else {
+        return Err(MergeError::Nothing);
+    };
+    let invalid = |dir: &Path, key: &str, message: String| ConfigError::Invalid {
+        file: dir.join(MANIFEST).display().to_string(),
+        key: key.to_string(),
+        message,
+    };
+    let count = first_shard.count;
+    let mut seen = vec![None::<PathBuf>; count];
+    for (dir, manifest, _, shard) in &parts {
+        if manifest.sweep != first.sweep || manifest.base_scenario != first.base_scenario {
+            return Err(invalid(
+                dir,
+                "sweep",
+                format!(
+                    "is not the sweep of {} (a different sweep file or base scenario)",
+                    first_dir.display()
+                ),
+            )
+            .into());
+        }
+        if shard.count != count {
+            return Err(invalid(
+                dir,
+                "shard",
+                format!(
+                    "is {shard}, but {} is {first_shard}: all shards of one run share N",
+                    first_dir.display()
+                ),
+            )
+            .into());
+        }
+        if let Some(other) = &seen[shard.index] {
+            return Err(invalid(
+                dir,
+                "shard",
+                format!("is {shard}, which {} is too", other.display()),
+            )
+            .into());
+        }
+        seen[shard.index] = Some(dir.clone());
+    }
+    if let Some(missing) = seen.iter().position(Option::is_none) {
+        return Err(invalid(
+            &first_dir,
+            "shard",
+            format!("shard {missing}/{count} of this sweep is not among the folders to merge"),
+        )
+        .into());
+    }
+    let grid = Grid::of(&sweep);
+    let laws = sweep.file.laws.clone();
+    let mut slots: Vec<Option<Record>> = vec![None; grid.cells() * laws.len()];
+    for (dir, _, _, shard) in &parts {
+        let path = dir.join(RESULTS);
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(&path).map_err(|cause| ConfigError::Read {
+            file: file.clone(),
+            cause,
+        })?;
+        for record in parse(&sweep.file, &text, &file)? {
+            let bad = |message: String| ConfigError::Invalid {
+                file: file.clone(),
+                key: format!("cell {}", record.cell),
+                message,
+            };
+            if record.cell >= grid.cells() || !shard.contains(record.cell) {
+                return Err(bad(format!("does not belong to shard {shard}")).into());
+            }
+            if grid.values(record.cell) != record.values {
+                return Err(bad("has other axis values than the sweep's cell".into()).into());
+            }
+            let Some(law) = laws.iter().position(|l| *l == record.law) else {
+                return Err(bad(format!(
+                    "has law `{}`, not in the sweep",
+                    record.law.as_str()
+                ))
+                .into());
+            };
+            let slot = &mut slots[record.cell * laws.len() + law];
+            if slot.is_some() {
+                return Err(bad(format!("appears twice for law `{}`", record.law.as_str())).into());
+            }
+            *slot = Some(record);
+        }
+    }
+    let mut records = Vec::with_capacity(slots.len());
+    for (n, slot) in slots.into_iter().enumerate() {
+        match slot {
+            Some(r) => records.push(r),
+            None => {
+                let (cell, law) = (n / laws.len(), laws[n % laws.len()]);
+                let shard = Shard {
+                    index: cell % count,
+                    count,
+                };
+                let dir = seen[shard.index].as_deref().unwrap_or(Path::new("?"));
+                return Err(invalid(
+                    dir,
+                    "results",
+                    format!(
+                        "cell {cell} law `{}` is missing from {}: was shard {shard} interrupted?",
+                        law.as_str(),
+                        dir.join(RESULTS).display()
+                    ),
+                )
+                .into());
+            }
+        }
+    }
+    Ok(Results {
+        sweep,
+        grid,
+        records,
+    })
+}
+
+/// Counts of one law's outcomes.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Basin {
+    pub cells: usize,
+    pub converged: usize,
+    pub not_converged: usize,
+    pub diverged: usize,
+    pub invalid: usize,
+    /// Runs in which the law reported leaving its basin; `None` for laws that do not report it.
+    pub basin_left: Option<usize>,
+    /// Median time to converge over the converged cells [s].
+    pub median_time_to_converge: Option<f64>,
+}
+
+impl Basin {
+    /// Fraction of all cells that converged: the basin's area on the sweep's grid.
+    pub fn area(&self) -> f64 {
+        self.converged as f64 / self.cells.max(1) as f64
+    }
+}
+
+impl Results {
+    pub fn basin(&self, law: LawName) -> Basin {
+        let mut b = Basin::default();
+        let mut times = Vec::new();
+        let reports = controller::laws::spec(law)
+            .diagnostics
+            .iter()
+            .any(|f| f.name == "basin_left");
+        let mut left = 0;
+        for r in self.records.iter().filter(|r| r.law == law) {
+            b.cells += 1;
+            match r.outcome.as_str() {
+                "converged" => b.converged += 1,
+                "not-converged" => b.not_converged += 1,
+                "diverged" => b.diverged += 1,
+                _ => b.invalid += 1,
+            }
+            if r.converged()
+                && let Some(t) = r.number("time_to_converge")
+            {
+                times.push(t);
+            }
+            if r.number("basin_left_at").is_some() {
+                left += 1;
+            }
+        }
+        times.sort_by(f64::total_cmp);
+        b.median_time_to_converge = (!times.is_empty()).then(|| times[times.len() / 2]);
+        b.basin_left = reports.then_some(left);
+        b
+    }
+
+    /// `report.md`: the criterion, the axes, the table of basin areas and the figures.
+    pub fn report(&self, figures: &[(LawName, String)], overview: Option<&str>) -> String {
+        let s = &self.sweep;
+        let f = &s.file;
+        let mut out = format!("# Sweep `{}`\n\n", f.name);
+        if !f.description.is_empty() {
+            out += &f.description;
+            out += "\n\n";
+        }
+        let period = s.base.period;
+        let _ = writeln!(
+            out,
+            "Base scenario `{}` ({}), each cell run for {} s per law as an in-process lockstep \
+closed loop of the rig's plant and controller ({} ticks at the base period {} s).\n",
+            f.base,
+            if s.base.disturbance.is_none() {
+                "undisturbed"
+            } else {
+                "disturbed"
+            },
+            s.duration(),
+            (s.duration() / period).round(),
+            period
+        );
+        out += "Axes:\n\n";
+        for (n, axis) in f.axes.iter().enumerate() {
+            let values = &self.grid.axes[n];
+            let unit = axis_key(&axis.key).map_or("", |k| k.unit);
+            let (lo, hi) = (values[0], values[values.len() - 1]);
+            let _ = writeln!(
+                out,
+                "* {} `{}` [{unit}]: {} values from {} to {}{}",
+                if n == 0 { "x" } else { "y" },
+                axis.key,
+                values.len(),
+                number(lo),
+                number(hi),
+                if axis.values.is_none() && axis.spacing == crate::spec::Spacing::Log {
+                    ", equal ratios"
+                } else {
+                    ""
+                }
+            );
+        }
+        let c = f.converged;
+        let d = f.diverged;
+        let _ = writeln!(
+            out,
+            "\n* **converged**: completed, and the RMS tracking error over t >= {} s below \
+{} rad (axis 1) and {} m (axis 2);\n* **not converged**: completed and bounded, but not \
+converged;\n* **diverged**: a non-finite state or command, |e| beyond {} rad or {} m, or a \
+plant fault; the run stops there;\n* **invalid**: the cell's scenario does not pass the \
+scenario's validation (e.g. an RFPT K that does not contract); not run, the reason is in \
+`results.csv`.\n",
+            number(c.after),
+            number(c.rms_error[0]),
+            number(c.rms_error[1]),
+            number(d.error[0]),
+            number(d.error[1]),
+        );
+        let _ = writeln!(
+            out,
+            "{} cells × {} laws. The basin area is the fraction of all cells that converged.\n",
+            self.grid.cells(),
+            f.laws.len()
+        );
+        out += &self.basin_table();
+        out += "\nTime to converge: from when on |e| stayed within the convergence bound on \
+both axes, median over the converged cells. RFPT left basin: runs in which the law's \
+`basin_left` flag was raised at least once (its iteration nearer the false fixed point -K than \
+a_des).\n";
+        if overview.is_some() || !figures.is_empty() {
+            out += "\n## Figures\n\n";
+        }
+        if let Some(o) = overview {
+            let _ = writeln!(out, "![every law]({o})\n");
+        }
+        for (law, path) in figures {
+            let _ = writeln!(out, "* `{}`: [{path}]({path})", law.as_str());
+        }
+        out
+    }
+
+    /// The table of basin areas per law, as markdown.
+    pub fn basin_table(&self) -> String {
+        let mut out = String::from(
+            "| law | basin area | converged | not converged | diverged | invalid | median time to converge [s] | RFPT left basin |\n|---|---|---|---|---|---|---|---|\n",
+        );
+        for law in &self.sweep.file.laws {
+            let b = self.basin(*law);
+            let _ = writeln!(
+                out,
+                "| {} | {:.3} | {} | {} | {} | {} | {} | {} |",
+                law.as_str(),
+                b.area(),
+                b.converged,
+                b.not_converged,
+                b.diverged,
+                b.invalid,
+                b.median_time_to_converge
+                    .map_or("-".into(), |t| format!("{t:.3}")),
+                b.basin_left.map_or("-".into(), |n| n.to_string()),
+            );
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_read_back_to_the_same_bits() {
+        for x in [
+            0.0,
+            -0.0,
+            1.0,
+            0.1 + 0.2,
+            1e-300,
+            -2.5e-5,
+            123456.789,
+            1e20,
+            f64::MIN_POSITIVE,
+        ] {
+            let back: f64 = number(x).parse().unwrap();
+            assert_eq!(back.to_bits(), x.to_bits(), "{x} -> {}", number(x));
+        }
+    }
+
+    #[test]
+    fn fields_with_commas_and_quotes_split_back() {
+        let text = "a, \"b\", c";
+        let line = format!("1,{},x", field(text));
+        assert_eq!(split(&line), ["1", text, "x"]);
+    }
+}
