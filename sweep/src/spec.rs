@@ -376,19 +376,22 @@ impl Axis {
         let last = steps.saturating_sub(1).max(1) as f64;
         (0..steps)
             .map(|i| {
-                let u = i as f64 / last;
                 if i == 0 {
                     from
                 } else if i + 1 == steps {
                     to
                 } else {
                     match self.spacing {
-                        Spacing::Linear => from * (1.0 - u) + to * u,
+                        // One rounding where the ends are integers or simple decimals: a grid
+                        // from -3 to 3 has the values 0.15 and 0.45, not 0.44999999999999996.
+                        Spacing::Linear => (from * (last - i as f64) + to * i as f64) / last,
+                        // In decades, so a range between powers of ten meets every power
+                        // of ten on its way exactly (1e-5 to 1e-1 in 41 steps has 0.001).
                         Spacing::Log => {
-                            from.signum()
-                                * libm::exp(
-                                    libm::log(from.abs()) * (1.0 - u) + libm::log(to.abs()) * u,
-                                )
+                            let decades = (libm::log10(from.abs()) * (last - i as f64)
+                                + libm::log10(to.abs()) * i as f64)
+                                / last;
+                            from.signum() * libm::pow(10.0, decades)
                         }
                     }
                 }
@@ -585,6 +588,14 @@ rms-error = [1e-2, 1e-2]
     fn a_good_file_parses_with_its_values() {
         let s = SweepFile::from_toml(GOOD, "s.toml").unwrap();
         assert_eq!(s.values(0), [-1.0, -0.5, 0.0, 0.5, 1.0]);
+        let grid = Axis {
+            from: Some(-3.0),
+            to: Some(3.0),
+            steps: Some(41),
+            ..s.axes[0].clone()
+        };
+        let v = grid.values();
+        assert_eq!((v[20], v[23], v[29]), (0.0, 0.45, 1.35), "{v:?}");
         assert_eq!(s.values(1), [0.0, 0.1]);
         assert_eq!(s.diverged, Diverged::default());
         assert_eq!(SweepFile::from_toml(&s.to_toml(), "rt").unwrap(), s);
@@ -601,8 +612,14 @@ rms-error = [1e-2, 1e-2]
             values: None,
         };
         let v = a.values();
-        assert_eq!((v[0], v[2]), (1e-4, 1e-2));
-        assert!((v[1] - 1e-3).abs() < 1e-15, "{v:?}");
+        assert_eq!(v, [1e-4, 1e-3, 1e-2]);
+        let paper = Axis {
+            from: Some(1e-5),
+            to: Some(1e-1),
+            steps: Some(41),
+            ..a
+        };
+        assert_eq!(paper.values()[20], 1e-3, "the paper's A is a cell");
     }
 
     #[test]
