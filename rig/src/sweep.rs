@@ -64,9 +64,9 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
     let finished = AtomicBool::new(false);
     let rows = std::thread::scope(|scope| {
         scope.spawn(|| show_progress(&progress, total, &finished, started));
-        let rows = execute::run(&sweep, shard, jobs, &progress, &stop);
-        finished.store(true, Ordering::Relaxed);
-        rows
+        // Raised however the sweep ends, so the progress thread never outlives it.
+        let _done = Raise(&finished);
+        execute::run(&sweep, shard, jobs, &progress, &stop)
     });
     let wall = started.elapsed();
     let rows = match rows {
@@ -106,6 +106,15 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
         out.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// Raises its flag when dropped.
+struct Raise<'a>(&'a AtomicBool);
+
+impl Drop for Raise<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
 }
 
 /// `sweep-out/<name>`, or `sweep-out/<name>/shard-I-of-N` for a shard.

@@ -10,7 +10,7 @@ fn help_lists_the_subcommands() {
         .unwrap();
     let help = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success());
-    for sub in ["run", "report", "paper", "replay", "compare"] {
+    for sub in ["run", "report", "paper", "replay", "compare", "sweep"] {
         assert!(
             help.lines().any(|l| l.trim_start().starts_with(sub)),
             "`{sub}` missing from:\n{help}"
