@@ -139,8 +139,9 @@ pub struct SweepArgs {
     /// `sweep-out/<sweep name>/shard-I-of-N`.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Threads to run the cells on (default: every core). The results do not depend on it.
-    #[arg(long, value_parser = positive)]
+    /// Threads to run the cells on, 1 to 1024 (default: every core). The results do not
+    /// depend on it.
+    #[arg(long, value_parser = jobs)]
     pub jobs: Option<usize>,
     /// Run only the cells `c` with `c mod N = I` (0-based `I/N`, as Kubernetes'
     /// JOB_COMPLETION_INDEX); combine the folders with `rig sweep merge`.
@@ -178,10 +179,10 @@ pub struct MergeArgs {
     pub out: Option<PathBuf>,
 }
 
-fn positive(s: &str) -> Result<usize, String> {
+fn jobs(s: &str) -> Result<usize, String> {
     match s.parse::<usize>() {
-        Ok(n) if n > 0 => Ok(n),
-        _ => Err(format!("`{s}` is not a positive whole number")),
+        Ok(n) if (1..=1024).contains(&n) => Ok(n),
+        _ => Err(format!("`{s}` is not a number of threads from 1 to 1024")),
     }
 }
 

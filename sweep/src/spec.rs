@@ -18,8 +18,9 @@ use crate::keys::axis_key;
 pub const MAX_AXES: usize = 2;
 /// Most values one axis may have.
 pub const MAX_STEPS: usize = 10_000;
-/// Most runs (cells × laws) one sweep may ask for.
-pub const MAX_RUNS: usize = 10_000_000;
+/// Most runs (cells × laws) one sweep may ask for: their rows stay in memory (about 250 bytes
+/// each) until the results are written.
+pub const MAX_RUNS: usize = 1_000_000;
 
 /// A map of where each law converges: every combination of the axes' values is a cell, and
 /// every cell runs each law.
