@@ -17,6 +17,9 @@ use std::fmt::Write as _;
 
 use serde_json::Value;
 
+use std::path::{Path, PathBuf};
+
+use crate::reader::ChannelMessages;
 use crate::{ReadError, Recording, channels};
 
 /// How close two floats must be to count as the same.
@@ -187,11 +190,11 @@ impl ChannelComparison {
 }
 
 /// Compares two message streams of `channel`; `sides` name them in errors.
-pub fn compare_messages<'a, 'b>(
+pub fn compare_messages(
     channel: &str,
     sides: (&str, &str),
-    a: impl IntoIterator<Item = &'a [u8]>,
-    b: impl IntoIterator<Item = &'b [u8]>,
+    a: impl IntoIterator<Item = impl AsRef<[u8]>>,
+    b: impl IntoIterator<Item = impl AsRef<[u8]>>,
     tolerance: Tolerance,
 ) -> Result<ChannelComparison, CompareError> {
     let mut out = ChannelComparison {
@@ -227,6 +230,7 @@ pub fn compare_messages<'a, 'b>(
             }
             (None, None) => break,
         };
+        let (x, y) = (x.as_ref(), y.as_ref());
         let index = out.len_a;
         out.len_a += 1;
         out.len_b += 1;
@@ -361,12 +365,12 @@ impl Walk<'_> {
     }
 }
 
-/// Channels compared by default: every channel either recording has, but the wall clock's.
+/// Channels compared by default: every channel either recording declares, but the wall clock's.
 pub fn default_channels(a: &Recording, b: &Recording) -> Vec<String> {
     let mut names: Vec<String> = a
-        .channels
+        .declared
         .keys()
-        .chain(b.channels.keys())
+        .chain(b.declared.keys())
         .cloned()
         .collect();
     names.sort();
@@ -375,7 +379,16 @@ pub fn default_channels(a: &Recording, b: &Recording) -> Vec<String> {
     names
 }
 
-/// Checks that the tick-carrying channels among `names` have no gaps on either side.
+/// The tick of a recorded message.
+fn tick_in(data: &[u8]) -> Result<u64, serde_json::Error> {
+    #[derive(serde::Deserialize)]
+    struct Tick {
+        tick: u64,
+    }
+    serde_json::from_slice::<Tick>(data).map(|t| t.tick)
+}
+
+/// Checks that the tick-carrying channels among `names` have no gaps, in the kept messages.
 pub fn check_ticks(rec: &Recording, names: &[String]) -> Result<(), CompareError> {
     for name in names {
         if !channels::cyclic().any(|c| c == name) {
@@ -386,18 +399,12 @@ pub fn check_ticks(rec: &Recording, names: &[String]) -> Result<(), CompareError
             .iter()
             .enumerate()
             .map(|(index, m)| {
-                #[derive(serde::Deserialize)]
-                struct Tick {
-                    tick: u64,
-                }
-                serde_json::from_slice::<Tick>(&m.data)
-                    .map(|t| t.tick)
-                    .map_err(|e| ReadError::BadMessage {
-                        path: rec.path.clone(),
-                        channel: name.clone(),
-                        index,
-                        detail: e.to_string(),
-                    })
+                tick_in(&m.data).map_err(|e| ReadError::BadMessage {
+                    path: rec.path.clone(),
+                    channel: name.clone(),
+                    index,
+                    detail: e.to_string(),
+                })
             })
             .collect::<Result<Vec<u64>, ReadError>>()?;
         rec.check_contiguous(name, ticks)?;
@@ -405,7 +412,86 @@ pub fn check_ticks(rec: &Recording, names: &[String]) -> Result<(), CompareError
     Ok(())
 }
 
-/// Compares `names` (all of them present in at least one recording) between two recordings.
+/// One channel's message bytes, streamed from its file; the first problem (a damaged file, a
+/// gap in the ticks of a cyclic channel) ends the stream and is kept for [`Checked::finish`].
+struct Checked {
+    messages: ChannelMessages,
+    path: PathBuf,
+    channel: String,
+    cyclic: bool,
+    next_tick: u64,
+    index: usize,
+    error: Option<ReadError>,
+}
+
+impl Checked {
+    fn open(path: &Path, channel: &str) -> Result<Self, ReadError> {
+        Ok(Self {
+            messages: ChannelMessages::open(path, channel)?,
+            path: path.to_path_buf(),
+            channel: channel.to_string(),
+            cyclic: channels::cyclic().any(|c| c == channel),
+            next_tick: 0,
+            index: 0,
+            error: None,
+        })
+    }
+
+    /// Reads what is left (so that the file's end-of-file checks run) and returns the first
+    /// problem met.
+    fn finish(mut self) -> Result<(), ReadError> {
+        while self.next().is_some() {}
+        self.error.map_or(Ok(()), Err)
+    }
+}
+
+impl Iterator for Checked {
+    type Item = Vec<u8>;
+
+    fn next(&mut self) -> Option<Vec<u8>> {
+        if self.error.is_some() {
+            return None;
+        }
+        let m = match self.messages.next()? {
+            Ok(m) => m,
+            Err(e) => {
+                self.error = Some(e);
+                return None;
+            }
+        };
+        if self.cyclic {
+            let fail = match tick_in(&m.data) {
+                Err(e) => Some(ReadError::BadMessage {
+                    path: self.path.clone(),
+                    channel: self.channel.clone(),
+                    index: self.index,
+                    detail: e.to_string(),
+                }),
+                Ok(tick) if tick != self.next_tick => Some(ReadError::Gap {
+                    path: self.path.clone(),
+                    channel: self.channel.clone(),
+                    after: self.next_tick.saturating_sub(1),
+                    next: tick,
+                }),
+                Ok(tick) => {
+                    self.next_tick = tick + 1;
+                    None
+                }
+            };
+            if let Some(e) = fail {
+                self.error = Some(e);
+                return None;
+            }
+        }
+        self.index += 1;
+        Some(m.data)
+    }
+}
+
+/// Compares `names` (each declared by at least one of the two) between two recordings. Each
+/// channel is streamed from both files at once, so memory holds a chunk of each whatever the
+/// recordings' size; `a` and `b` need not keep any messages ([`Recording::open_only`] with
+/// `&[]`). A damaged file or a gap in a cyclic channel is an error, never a difference.
 pub fn compare_recordings(
     a: &Recording,
     b: &Recording,
@@ -413,11 +499,11 @@ pub fn compare_recordings(
     tolerance: Tolerance,
 ) -> Result<Vec<ChannelComparison>, CompareError> {
     for name in names {
-        if !a.channels.contains_key(name) && !b.channels.contains_key(name) {
+        if !a.declared.contains_key(name) && !b.declared.contains_key(name) {
             let mut all: Vec<String> = a
-                .channels
+                .declared
                 .keys()
-                .chain(b.channels.keys())
+                .chain(b.declared.keys())
                 .cloned()
                 .collect();
             all.sort();
@@ -428,21 +514,16 @@ pub fn compare_recordings(
             });
         }
     }
-    check_ticks(a, names)?;
-    check_ticks(b, names)?;
     let (sa, sb) = (a.path.display().to_string(), b.path.display().to_string());
-    names
-        .iter()
-        .map(|name| {
-            compare_messages(
-                name,
-                (&sa, &sb),
-                a.messages(name).iter().map(|m| m.data.as_slice()),
-                b.messages(name).iter().map(|m| m.data.as_slice()),
-                tolerance,
-            )
-        })
-        .collect()
+    let mut results = Vec::with_capacity(names.len());
+    for name in names {
+        let (mut ma, mut mb) = (Checked::open(&a.path, name)?, Checked::open(&b.path, name)?);
+        let result = compare_messages(name, (&sa, &sb), &mut ma, &mut mb, tolerance);
+        ma.finish()?;
+        mb.finish()?;
+        results.push(result?);
+    }
+    Ok(results)
 }
 
 /// The first difference between two recordings' scenarios, if any (as `field: a vs b`).

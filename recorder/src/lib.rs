@@ -8,8 +8,11 @@
 //! `float_roundtrip`, so every recorded `f64` comes back bit for bit; non-finite values are
 //! refused, never written.
 //!
-//! [`compare`] decides whether two message streams are the same, for replay and for comparing
-//! recordings. The recorder's loop ([`process`]) gets its clock and its sources from its
+//! Recordings are read only through [`stream`], a checked, bounded, streaming reader on mcap's
+//! `sans_io::LinearReader`: checksums verified, allocations bounded, never the whole file in
+//! memory. [`recover`] rewrites a file whose writer stopped early (killed, disk full) from its
+//! intact chunks. [`compare`] decides whether two message streams are the same, for replay and
+//! for comparing recordings. The recorder's loop ([`process`]) gets its clock and its sources from its
 //! caller; this crate never publishes on the bus.
 
 pub mod assemble;
@@ -18,11 +21,14 @@ pub mod compare;
 pub mod process;
 pub mod reader;
 pub mod records;
+pub mod recover;
+pub mod stream;
 pub mod writer;
 
 pub use compare::{ChannelComparison, CompareError, Tolerance};
-pub use reader::{ReadError, Recording};
+pub use reader::{ChannelMessages, ReadError, Recording};
 pub use records::{CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, TimingRecord};
+pub use stream::StreamError;
 pub use writer::{RecordingWriter, WriteError};
 
 /// Format of the recordings this build writes, in the `rig` metadata record.

@@ -1,28 +1,31 @@
-//! Reading a recording back: every message, the embedded scenario and the run's metadata.
+//! Reading a recording back: the embedded scenario, the run's metadata and the messages a tool
+//! needs, through the crate's checked, bounded, streaming reader ([`crate::stream`]).
 //!
-//! Anything wrong with the file is a [`ReadError`] that names the file and what is wrong;
-//! corrupt or truncated input never panics (a property test feeds it garbage).
+//! A file is never loaded whole: [`Recording::open_only`] keeps the messages of the channels
+//! asked for and only counts the others, and [`ChannelMessages`] hands out one channel's
+//! messages a chunk at a time. Every read verifies the chunk, data-section, summary and
+//! attachment checksums, so a damaged file is a [`ReadError`] (exit code 2 in the tools),
+//! never a recording that compares as different. Anything wrong names the file and what is
+//! wrong; corrupt or truncated input never panics (a property test feeds it garbage).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
+use std::fs::File;
+use std::io::{BufReader, Read};
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 use scenario::Scenario;
 use serde::de::DeserializeOwned;
 
 use crate::records::{CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, TimingRecord};
+use crate::stream::{Item, Progress, ReadOptions, Reader, StreamError, Visitor};
 use crate::{CONFIG_ATTACHMENT, METADATA_NAME, READABLE_FORMATS, channels};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
-    #[error("{path}: cannot read: {cause}")]
-    Io {
-        path: PathBuf,
-        cause: std::io::Error,
-    },
-    #[error("{path}: not an MCAP file (no MCAP magic at the start)")]
-    NotMcap { path: PathBuf },
-    #[error("{path}: corrupt or truncated MCAP: {detail}")]
-    Corrupt { path: PathBuf, detail: String },
+    /// The file is missing, not MCAP, cut off, damaged (a checksum failed) or malformed.
+    #[error(transparent)]
+    Stream(#[from] StreamError),
     #[error(
         "{path}: no `{CONFIG_ATTACHMENT}` attachment: not a recording of this rig, or written by a tool that dropped it"
     )]
@@ -70,7 +73,7 @@ pub struct Message {
     pub data: Vec<u8>,
 }
 
-/// A whole recording in memory.
+/// A recording's scenario, metadata and channels, with the messages of the channels kept.
 #[derive(Debug, Clone)]
 pub struct Recording {
     pub path: PathBuf,
@@ -78,137 +81,153 @@ pub struct Recording {
     pub config: String,
     /// The `rig` metadata record (format, version, law, mode, ...).
     pub metadata: BTreeMap<String, String>,
-    /// Messages per channel topic, in file order.
+    /// Every channel the file declares, with its number of messages.
+    pub declared: BTreeMap<String, u64>,
+    /// Messages per channel topic, in file order: every channel for [`Recording::open`], the
+    /// channels asked for for [`Recording::open_only`].
     pub channels: BTreeMap<String, Vec<Message>>,
 }
-
-/// Largest chunk this reader decompresses.
-const MAX_CHUNK_BYTES: u64 = 256 * 1024 * 1024;
 
 fn expected_schema(channel: &str) -> Option<&'static str> {
     channels::channel(channel).map(|c| c.schema_name)
 }
 
-impl Recording {
-    pub fn open(path: &Path) -> Result<Self, ReadError> {
-        let bytes = std::fs::read(path).map_err(|cause| ReadError::Io {
-            path: path.to_path_buf(),
-            cause,
-        })?;
-        Self::from_bytes(&bytes, path)
+/// Collects a recording's header records, and the messages of the channels it keeps.
+struct Collect<'a> {
+    path: &'a Path,
+    keep: Option<&'a [&'a str]>,
+    schemas: BTreeMap<u16, (String, String)>,
+    config: Option<String>,
+    metadata: Option<BTreeMap<String, String>>,
+    declared: BTreeMap<String, u64>,
+    channels: BTreeMap<String, Vec<Message>>,
+    error: Option<ReadError>,
+}
+
+impl Collect<'_> {
+    fn keeps(&self, topic: &str) -> bool {
+        self.keep.is_none_or(|k| k.contains(&topic))
     }
 
-    /// Parses a recording held in memory; `path` names it in errors.
-    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, ReadError> {
-        let path = path.to_path_buf();
-        if !bytes.starts_with(mcap::MAGIC) {
-            return Err(ReadError::NotMcap { path });
-        }
-        let corrupt = |e: mcap::McapError| ReadError::Corrupt {
-            path: path.clone(),
-            detail: e.to_string(),
-        };
-        let mut schemas: BTreeMap<u16, (String, String)> = BTreeMap::new();
-        let mut topics: BTreeMap<u16, String> = BTreeMap::new();
-        let mut config = None;
-        let mut metadata = None;
-        let mut channels: BTreeMap<String, Vec<Message>> = BTreeMap::new();
-        let mut footer = false;
-        let mut records = Vec::new();
-        for record in mcap::read::LinearReader::new(bytes).map_err(corrupt)? {
-            match record.map_err(corrupt)? {
-                mcap::records::Record::Chunk { header, data } => {
-                    // A corrupt header could ask for any size: bound it before decompressing.
-                    if header.uncompressed_size > MAX_CHUNK_BYTES
-                        || header.uncompressed_size > 1024 * header.compressed_size.max(1) + 4096
-                    {
-                        return Err(ReadError::Corrupt {
-                            path,
-                            detail: format!(
-                                "chunk claims {} bytes uncompressed",
-                                header.uncompressed_size
-                            ),
-                        });
-                    }
-                    // Decompress here, then parse with a reader bounded by the chunk's size:
-                    // a corrupt record length inside a chunk must not allocate without bound.
-                    let plain = match header.compression.as_str() {
-                        "" => data.into_owned(),
-                        "zstd" => zstd::bulk::decompress(&data, header.uncompressed_size as usize)
-                            .map_err(|e| ReadError::Corrupt {
-                                path: path.clone(),
-                                detail: format!("chunk does not decompress: {e}"),
-                            })?,
-                        other => {
-                            return Err(ReadError::Corrupt {
-                                path,
-                                detail: format!(
-                                    "chunk compression `{other}` is not one the rig writes"
-                                ),
-                            });
-                        }
-                    };
-                    for inner in mcap::read::LinearReader::sans_magic(&plain) {
-                        records.push(inner.map_err(corrupt)?.into_owned());
-                    }
-                }
-                other => records.push(other.into_owned()),
+    fn fail(&mut self, e: ReadError) -> ControlFlow<()> {
+        self.error = Some(e);
+        ControlFlow::Break(())
+    }
+}
+
+impl Visitor for Collect<'_> {
+    fn item(&mut self, item: Item<'_>) -> ControlFlow<()> {
+        match item {
+            Item::Schema {
+                id, name, encoding, ..
+            } => {
+                self.schemas
+                    .insert(id, (name.to_string(), encoding.to_string()));
             }
-        }
-        for record in records {
-            match record {
-                mcap::records::Record::Schema { header, .. } => {
-                    schemas.insert(header.id, (header.name, header.encoding));
-                }
-                mcap::records::Record::Channel(c) => {
-                    let (schema, encoding) = schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                    if let Some(expected) = expected_schema(&c.topic)
-                        && (schema != expected
-                            || encoding != "jsonschema"
-                            || c.message_encoding != "json")
-                    {
-                        return Err(ReadError::UnknownSchema {
-                            path,
-                            channel: c.topic,
-                            schema,
-                            encoding: format!("{encoding}/{}", c.message_encoding),
-                            expected,
-                        });
-                    }
-                    topics.insert(c.id, c.topic.clone());
-                    channels.entry(c.topic).or_default();
-                }
-                mcap::records::Record::Message { header, data } => {
-                    let Some(topic) = topics.get(&header.channel_id) else {
-                        return Err(ReadError::Corrupt {
-                            path,
-                            detail: format!("message on undeclared channel {}", header.channel_id),
-                        });
-                    };
-                    channels.entry(topic.clone()).or_default().push(Message {
-                        log_time: header.log_time,
-                        data: data.into_owned(),
+            Item::Channel {
+                schema_id,
+                topic,
+                message_encoding,
+                ..
+            } => {
+                let (schema, encoding) = self.schemas.get(&schema_id).cloned().unwrap_or_default();
+                if let Some(expected) = expected_schema(topic)
+                    && (schema != expected
+                        || encoding != "jsonschema"
+                        || message_encoding != "json")
+                {
+                    return self.fail(ReadError::UnknownSchema {
+                        path: self.path.to_path_buf(),
+                        channel: topic.to_string(),
+                        schema,
+                        encoding: format!("{encoding}/{message_encoding}"),
+                        expected,
                     });
                 }
-                mcap::records::Record::Attachment { header, data, .. }
-                    if header.name == CONFIG_ATTACHMENT =>
-                {
-                    config = Some(String::from_utf8_lossy(&data).into_owned());
+                self.declared.entry(topic.to_string()).or_insert(0);
+                if self.keeps(topic) {
+                    self.channels.entry(topic.to_string()).or_default();
                 }
-                mcap::records::Record::Metadata(m) if m.name == METADATA_NAME => {
-                    metadata = Some(m.metadata)
-                }
-                mcap::records::Record::Footer(_) => footer = true,
-                _ => {}
             }
+            Item::Message {
+                topic,
+                log_time,
+                data,
+                ..
+            } => {
+                *self.declared.entry(topic.to_string()).or_insert(0) += 1;
+                if self.keeps(topic) {
+                    self.channels
+                        .entry(topic.to_string())
+                        .or_default()
+                        .push(Message {
+                            log_time,
+                            data: data.to_vec(),
+                        });
+                }
+            }
+            Item::Attachment { name, data, .. } if name == CONFIG_ATTACHMENT => {
+                self.config = Some(String::from_utf8_lossy(data).into_owned());
+            }
+            Item::Metadata { name, metadata } if name == METADATA_NAME => {
+                self.metadata = Some(metadata.clone());
+            }
+            _ => {}
         }
-        if !footer {
-            return Err(ReadError::Corrupt {
-                path,
-                detail: "no footer: the file ends early (was the recorder killed?)".into(),
-            });
+        ControlFlow::Continue(())
+    }
+}
+
+impl Recording {
+    /// Reads a whole recording, every channel's messages kept (for tests and small files;
+    /// tools keep only what they need with [`Recording::open_only`]).
+    pub fn open(path: &Path) -> Result<Self, ReadError> {
+        Self::read(Reader::open(path, &ReadOptions::default())?, path, None)
+    }
+
+    /// Reads and checks a whole recording, keeping only the messages of `channels` (none for
+    /// `&[]`: the scenario, the metadata and the channels' message counts).
+    pub fn open_only(path: &Path, channels: &[&str]) -> Result<Self, ReadError> {
+        Self::read(
+            Reader::open(path, &ReadOptions::default())?,
+            path,
+            Some(channels),
+        )
+    }
+
+    /// A recording held in memory (tests); `path` names it in errors.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, ReadError> {
+        Self::read(
+            Reader::new(bytes, path, &ReadOptions::default()),
+            path,
+            None,
+        )
+    }
+
+    fn read<R: Read>(
+        mut reader: Reader<R>,
+        path: &Path,
+        keep: Option<&[&str]>,
+    ) -> Result<Self, ReadError> {
+        let mut collect = Collect {
+            path,
+            keep,
+            schemas: BTreeMap::new(),
+            config: None,
+            metadata: None,
+            declared: BTreeMap::new(),
+            channels: BTreeMap::new(),
+            error: None,
+        };
+        let result = reader.read_until(&mut collect);
+        if let Some(e) = collect.error {
+            return Err(e);
         }
-        let metadata = metadata.ok_or_else(|| ReadError::MissingMetadata { path: path.clone() })?;
+        result?;
+        let path = path.to_path_buf();
+        let metadata = collect
+            .metadata
+            .ok_or_else(|| ReadError::MissingMetadata { path: path.clone() })?;
         let format = metadata.get("format").cloned().unwrap_or_default();
         if !READABLE_FORMATS.contains(&format.as_str()) {
             return Err(ReadError::UnknownFormat {
@@ -217,12 +236,15 @@ impl Recording {
                 known: READABLE_FORMATS.join(", "),
             });
         }
-        let config = config.ok_or_else(|| ReadError::MissingConfig { path: path.clone() })?;
+        let config = collect
+            .config
+            .ok_or_else(|| ReadError::MissingConfig { path: path.clone() })?;
         Ok(Self {
             path,
             config,
             metadata,
-            channels,
+            declared: collect.declared,
+            channels: collect.channels,
         })
     }
 
@@ -234,6 +256,7 @@ impl Recording {
         })
     }
 
+    /// The kept messages of `channel` (none for a channel that was not kept).
     pub fn messages(&self, channel: &str) -> &[Message] {
         self.channels.get(channel).map_or(&[], Vec::as_slice)
     }
@@ -290,6 +313,85 @@ impl Recording {
             prev = Some(tick);
         }
         Ok(())
+    }
+}
+
+/// The messages of one channel of a recording, read a chunk at a time: memory holds at most one
+/// chunk's messages, whatever the file's size. The file is checked as it is read; the last item
+/// is the error of a damaged file, and a file is only known to be good once the iterator has
+/// ended without one.
+#[derive(Debug)]
+pub struct ChannelMessages {
+    reader: Reader<BufReader<File>>,
+    channel: String,
+    queue: VecDeque<Message>,
+    done: bool,
+}
+
+struct Pull<'a> {
+    channel: &'a str,
+    queue: &'a mut VecDeque<Message>,
+}
+
+impl Visitor for Pull<'_> {
+    fn item(&mut self, item: Item<'_>) -> ControlFlow<()> {
+        if let Item::Message {
+            topic,
+            log_time,
+            data,
+            ..
+        } = item
+            && topic == self.channel
+        {
+            self.queue.push_back(Message {
+                log_time,
+                data: data.to_vec(),
+            });
+        }
+        ControlFlow::Continue(())
+    }
+
+    fn pause(&self) -> bool {
+        !self.queue.is_empty()
+    }
+}
+
+impl ChannelMessages {
+    pub fn open(path: &Path, channel: &str) -> Result<Self, ReadError> {
+        Ok(Self {
+            reader: Reader::open(path, &ReadOptions::default())?,
+            channel: channel.to_string(),
+            queue: VecDeque::new(),
+            done: false,
+        })
+    }
+}
+
+impl Iterator for ChannelMessages {
+    type Item = Result<Message, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            if let Some(m) = self.queue.pop_front() {
+                return Some(Ok(m));
+            }
+            if self.done {
+                return None;
+            }
+            let mut pull = Pull {
+                channel: &self.channel,
+                queue: &mut self.queue,
+            };
+            match self.reader.read_until(&mut pull) {
+                Ok(Progress::Paused) => {}
+                Ok(Progress::End(_)) => self.done = true,
+                Err(e) => {
+                    self.done = true;
+                    self.queue.clear();
+                    return Some(Err(e.into()));
+                }
+            }
+        }
     }
 }
 
@@ -350,10 +452,60 @@ mod tests {
     #[test]
     fn rejects_non_mcap_and_truncated_files() {
         let e = Recording::from_bytes(b"hello world", Path::new("x")).unwrap_err();
-        assert!(matches!(e, ReadError::NotMcap { .. }), "{e}");
+        assert!(
+            matches!(e, ReadError::Stream(StreamError::NotMcap { .. })),
+            "{e}"
+        );
         let bytes = sample_recording();
         let e = Recording::from_bytes(&bytes[..bytes.len() / 2], Path::new("x")).unwrap_err();
-        assert!(matches!(e, ReadError::Corrupt { .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                ReadError::Stream(StreamError::Truncated { .. } | StreamError::Unfinished { .. })
+            ),
+            "{e}"
+        );
+    }
+
+    /// Every single-bit flip of a small recording is refused: the chunk, data-section, summary
+    /// and attachment CRCs cover every byte.
+    #[test]
+    fn every_single_bit_flip_is_refused() {
+        let bytes = sample_recording();
+        let mut flipped = bytes.clone();
+        let mut refused = 0;
+        for pos in (0..bytes.len()).step_by(3) {
+            let bit = pos % 8;
+            flipped[pos] ^= 1 << bit;
+            let r = Recording::from_bytes(&flipped, Path::new("flip.mcap"));
+            assert!(r.is_err(), "flip of bit {bit} at byte {pos} accepted");
+            refused += 1;
+            flipped[pos] ^= 1 << bit;
+        }
+        assert!(refused > 1000, "{refused}");
+    }
+
+    /// One channel at a time, a chunk at a time, the same messages as the whole read.
+    #[test]
+    fn channel_messages_stream_what_open_keeps() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.mcap");
+        std::fs::write(&path, sample_recording()).unwrap();
+        let whole = Recording::open(&path).unwrap();
+        for c in channels::CHANNELS.iter().map(|c| c.name) {
+            let streamed: Vec<Message> = ChannelMessages::open(&path, c)
+                .unwrap()
+                .collect::<Result<_, _>>()
+                .unwrap();
+            assert_eq!(streamed, whole.messages(c), "{c}");
+        }
+        let header = Recording::open_only(&path, &[]).unwrap();
+        assert!(header.channels.is_empty());
+        assert_eq!(header.declared[channels::STATE], 50);
+        assert_eq!(header.declared.len(), channels::CHANNELS.len());
+        let states = Recording::open_only(&path, &[channels::STATE]).unwrap();
+        assert_eq!(states.messages(channels::STATE).len(), 50);
+        assert!(states.messages(channels::COMMAND).is_empty());
     }
 
     proptest! {

@@ -41,8 +41,10 @@ pub fn tolerance(given: Option<f64>) -> anyhow::Result<Tolerance> {
 
 fn compare(args: &CompareArgs) -> anyhow::Result<bool> {
     let tolerance = tolerance(args.tolerance)?;
-    let a = Recording::open(&args.a)?;
-    let b = Recording::open(&args.b)?;
+    // A first checked pass over each file: its scenario, metadata and channels. The messages are
+    // then streamed a channel at a time from both files.
+    let a = Recording::open_only(&args.a, &[])?;
+    let b = Recording::open_only(&args.b, &[])?;
     let names = match &args.channels {
         Some(names) => names.clone(),
         None => compare::default_channels(&a, &b),

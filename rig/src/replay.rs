@@ -54,7 +54,11 @@ struct Input {
 
 fn load(path: &Path, answers_needed: &[&str]) -> anyhow::Result<Input> {
     let started = Instant::now();
-    let recording = Recording::open(path)?;
+    // The states to feed and the recorded answers to compare with; nothing else is kept.
+    let recording = Recording::open_only(
+        path,
+        &[channels::STATE, channels::COMMAND, channels::DIAGNOSTICS],
+    )?;
     let scenario = recording.scenario()?;
     let states = recording.states()?;
     let decode = started.elapsed();

@@ -14,7 +14,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use controller::laws::{self, Field};
-use recorder::Recording;
+use recorder::{Recording, channels};
 use scenario::{LawName, Scenario};
 
 use crate::cli::ReportArgs;
@@ -114,7 +114,7 @@ pub struct Run {
 impl Run {
     /// Reads a recording; every error names the file.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let rec = Recording::open(path)?;
+        let rec = Recording::open_only(path, &[channels::STATE, channels::DIAGNOSTICS])?;
         Self::of(&rec)
     }
 

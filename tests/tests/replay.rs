@@ -479,7 +479,7 @@ fn a_truncated_recording_is_refused() {
     {
         let path = dir.path().join(format!("cut-{i}.mcap"));
         std::fs::write(&path, &bytes[..cut]).unwrap();
-        assert_refused(&path, "corrupt or truncated MCAP");
+        assert_refused(&path, "it was cut off");
     }
 }
 
