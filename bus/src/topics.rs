@@ -6,13 +6,14 @@ use core::fmt;
 /// Longest namespace accepted; iceoryx2 service names are bounded.
 pub const MAX_NAMESPACE_LEN: usize = 64;
 
-/// A validated rig namespace: ASCII letters, digits, `-` and `_`.
+/// A validated rig namespace: ASCII letters, digits, `-` and `_`, starting with a letter or a
+/// digit (it is passed on command lines, where a leading `-` would read as a flag).
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct Namespace(String);
 
 #[derive(Debug, thiserror::Error)]
 #[error(
-    "namespace `{given}`: {why} (allowed: 1 to {MAX_NAMESPACE_LEN} ASCII letters, digits, `-`, `_`)"
+    "namespace `{given}`: {why} (allowed: 1 to {MAX_NAMESPACE_LEN} ASCII letters, digits, `-`, `_`, starting with a letter or a digit)"
 )]
 pub struct NamespaceError {
     pub given: String,
@@ -33,6 +34,9 @@ impl Namespace {
             .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
         {
             return Err(fail("contains a character that is not allowed"));
+        }
+        if !name.starts_with(|c: char| c.is_ascii_alphanumeric()) {
+            return Err(fail("does not start with a letter or a digit"));
         }
         Ok(Self(name.to_string()))
     }
@@ -94,6 +98,8 @@ mod tests {
         assert_eq!(ns.service(Topic::PlantState), "rig/bench-1/plant/state");
         assert!(Namespace::new("a/b").is_err());
         assert!(Namespace::new("").is_err());
+        assert!(Namespace::new("-x").is_err());
+        assert!(Namespace::new("_x").is_err());
         assert!(Namespace::new(&"x".repeat(65)).is_err());
     }
 }

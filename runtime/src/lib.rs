@@ -9,6 +9,7 @@
 //!
 //! This crate never computes physics or control and never writes recordings.
 
+pub mod cli;
 pub mod clock;
 pub mod memory;
 pub mod process;
@@ -18,5 +19,5 @@ pub mod supervise;
 pub mod transport;
 
 pub use clock::{Backoff, Clock, MonotonicClock, Pause, SimulatedClock, TickSchedule};
-pub use process::{Process, ProcessArgs, StartError, exit, exit_code};
+pub use process::{BadInput, Process, ProcessArgs, StartError, exit, exit_code, is_bad_input};
 pub use transport::{Inbox, Outbox, Publish, Subscribe};

@@ -22,7 +22,7 @@ pub struct ProcessArgs {
     pub namespace: String,
     /// Give up if the peers have not connected after this many seconds
     /// (default: wait until interrupted).
-    #[arg(long)]
+    #[arg(long, value_name = "SECONDS", value_parser = crate::cli::seconds)]
     pub peer_timeout: Option<f64>,
 }
 
@@ -165,31 +165,48 @@ pub fn wait_for_peers(
     Ok(())
 }
 
-/// Exit code for an error that ends a binary: 2 for bad input (a scenario or argument that
-/// does not validate), 1 for everything else.
-pub fn exit_code(e: &anyhow::Error) -> ExitCode {
-    let bad_input = e.chain().any(|err| {
+/// An error in what the user gave (a file, a flag, a key), not in the run: exit code 2. Tools
+/// wrap their own refusals in it; scenario and namespace errors count as bad input already.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadInput(pub String);
+
+/// Whether `e` is bad input: a scenario, namespace, flag or file the user gave that cannot be
+/// used.
+pub fn is_bad_input(e: &anyhow::Error) -> bool {
+    e.chain().any(|err| {
         matches!(
             err.downcast_ref::<StartError>(),
             Some(StartError::Config(_) | StartError::Namespace(_))
         ) || err.is::<ConfigError>()
             || err.is::<NamespaceError>()
-    });
-    if bad_input {
+            || err.is::<BadInput>()
+    })
+}
+
+/// Exit code for an error that ends a binary: 2 for bad input (a scenario or argument that
+/// does not validate), 1 for everything else.
+pub fn exit_code(e: &anyhow::Error) -> ExitCode {
+    if is_bad_input(e) {
         ExitCode::from(2)
     } else {
         ExitCode::FAILURE
     }
 }
 
-/// Ends a process: prints the error and its causes on one line and picks the exit code
-/// (2 for bad input, 1 otherwise).
+/// Ends a process: prints the error and its causes on one line and picks the exit code: 2 for
+/// bad input, 1 for another error, and 128 + the signal's number when a stop signal ended the
+/// run (130 for SIGINT, 143 for SIGTERM), whether the run then ended cleanly or not.
 pub fn exit(name: &str, result: anyhow::Result<()>) -> ExitCode {
+    let signal = crate::signals::received();
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => signal.map_or(ExitCode::SUCCESS, crate::signals::exit_code),
         Err(e) => {
             eprintln!("{name}: {e:#}");
-            exit_code(&e)
+            match signal {
+                Some(s) if !is_bad_input(&e) => crate::signals::exit_code(s),
+                _ => exit_code(&e),
+            }
         }
     }
 }

@@ -1,8 +1,10 @@
 //! Child processes started by a tool (`rig run`, `rig replay`): started, watched, signalled
 //! and always reaped, so no zombie keeps its bus ports alive and no child outlives its parent.
 
+use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
-use std::process::{Child, Command, ExitStatus};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use nix::sys::signal::{Signal, kill};
@@ -30,6 +32,9 @@ struct Supervised {
     name: String,
     child: Child,
     status: Option<ExitStatus>,
+    /// The last line a quiet child wrote to stderr, and the thread reading it.
+    last_line: Option<Arc<Mutex<String>>>,
+    reader: Option<std::thread::JoinHandle<()>>,
 }
 
 /// The children of one tool run. Dropping it kills and reaps the ones still running.
@@ -50,8 +55,56 @@ impl Children {
             name: name.to_string(),
             child,
             status: None,
+            last_line: None,
+            reader: None,
         });
         Ok(())
+    }
+
+    /// Starts `command` as the child called `name` with its stderr not shown, but its last
+    /// line kept ([`Children::last_line`]): what a failing child said, for the tool's own error.
+    pub fn spawn_quiet(&mut self, name: &str, command: &mut Command) -> std::io::Result<()> {
+        let mut child = command.stderr(Stdio::piped()).spawn()?;
+        let last = Arc::new(Mutex::new(String::new()));
+        let reader = child.stderr.take().map(|stderr| {
+            let keep = last.clone();
+            std::thread::spawn(move || {
+                for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                    if let Ok(mut l) = keep.lock() {
+                        *l = line;
+                    }
+                }
+            })
+        });
+        self.children.push(Supervised {
+            name: name.to_string(),
+            child,
+            status: None,
+            last_line: Some(last),
+            reader,
+        });
+        Ok(())
+    }
+
+    /// The last line the quiet child called `name` wrote to stderr, if any; once the child
+    /// has ended, everything it wrote has been read.
+    pub fn last_line(&mut self, name: &str) -> Option<String> {
+        let c = self.children.iter_mut().find(|c| c.name == name)?;
+        if c.status.is_some()
+            && let Some(reader) = c.reader.take()
+        {
+            let _ = reader.join();
+        }
+        let line = c.last_line.as_ref()?.lock().ok()?.clone();
+        (!line.is_empty()).then_some(line)
+    }
+
+    /// The process id of the child called `name`.
+    pub fn pid(&self, name: &str) -> Option<u32> {
+        self.children
+            .iter()
+            .find(|c| c.name == name)
+            .map(|c| c.child.id())
     }
 
     /// Collects the children that ended since the last call: `(name, status)` of each.

@@ -3,14 +3,13 @@
 
 use std::process::ExitCode;
 
-use clap::Parser;
 use controller::Controller;
 use controller::process::{self, BusPorts, Outcome};
 use runtime::{MonotonicClock, ProcessArgs};
 
 /// The controller of the rig: runs one of the paper's control laws on the plant's states.
 /// `[controller]` of the scenario picks the law and its parameters.
-#[derive(Debug, Parser)]
+#[derive(Debug, clap::Parser)]
 #[command(version, about, long_about = None)]
 struct Args {
     #[command(flatten)]
@@ -22,7 +21,8 @@ fn main() -> ExitCode {
 }
 
 fn run() -> anyhow::Result<()> {
-    let p = Args::parse().process.start("rig-controller")?;
+    let args: Args = runtime::cli::parse("rig-controller");
+    let p = args.process.start("rig-controller")?;
     let mut ports = BusPorts::open(&p.node, p.stop.clone())?;
     if !p.wait_for_peers("rig-plant and rig-recorder", || ports.peers_ready())? {
         return Ok(());

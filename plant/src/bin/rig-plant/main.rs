@@ -5,12 +5,11 @@ use std::process::ExitCode;
 
 use anyhow::bail;
 use bus::wire::status;
-use clap::Parser;
 use plant::emulator::{self, BusPorts};
 use runtime::{MonotonicClock, ProcessArgs};
 
 /// The plant emulator of the rig: a wheel with a spring-held mass on a spoke.
-#[derive(Debug, Parser)]
+#[derive(Debug, clap::Parser)]
 #[command(version, about, long_about = None)]
 struct Args {
     #[command(flatten)]
@@ -22,7 +21,7 @@ fn main() -> ExitCode {
 }
 
 fn run() -> anyhow::Result<()> {
-    let p = Args::parse().process.start("rig-plant")?;
+    let p = runtime::cli::parse::<Args>("rig-plant").process.start("rig-plant")?;
     let mut ports = BusPorts::open(&p.node, p.stop.clone())?;
     if !p.wait_for_peers("rig-controller and rig-recorder", || ports.peers_ready())? {
         return Ok(());
