@@ -26,8 +26,10 @@ pub type Ipc = ipc::Service;
 pub type RigPublisher<T> = Publisher<Ipc, T, ()>;
 pub type RigSubscriber<T> = Subscriber<Ipc, T, ()>;
 
-/// Samples a subscriber can hold at most; the recorder asks for all of them.
+/// Samples a subscriber can hold at most.
 pub const MAX_BUFFER: usize = 4096;
+/// The recorder's buffer in lockstep: how far the plant may run ahead of what is recorded.
+pub const LOCKSTEP_RECORDER_BUFFER: usize = 256;
 /// A lockstep publisher gives up when a subscriber has not made room for this long.
 pub const STALL_LIMIT: Duration = Duration::from_secs(10);
 
@@ -49,6 +51,13 @@ pub enum BusError {
         "topic `{service}`: a peer runs in the other mode (lockstep vs realtime); start all processes with the same scenario"
     )]
     IncompatibleMode { service: String },
+    /// A lockstep publisher gave up: a subscriber had no room for [`STALL_LIMIT`] (or the
+    /// process was asked to stop while it waited).
+    #[error(
+        "a subscriber took no sample for {} s (lockstep holds the publisher until every subscriber has room)",
+        STALL_LIMIT.as_secs()
+    )]
+    Undelivered,
     #[error("{what}: {detail}")]
     Iceoryx { what: String, detail: String },
 }
@@ -67,6 +76,19 @@ pub enum Qos {
     Lockstep,
     /// Nothing waits: a full subscriber loses its oldest samples.
     Realtime,
+}
+
+impl Qos {
+    /// Samples the recorder's subscribers hold. In lockstep the buffer only bounds how far the
+    /// plant runs ahead of what is recorded (and so, beyond the open chunk, what a killed
+    /// recorder loses): backpressure makes any size lossless. In realtime it is how long the
+    /// recorder may stall before it loses samples: 4096 ticks, 4 s at 1 ms.
+    pub fn recorder_buffer(self) -> usize {
+        match self {
+            Qos::Lockstep => LOCKSTEP_RECORDER_BUFFER,
+            Qos::Realtime => MAX_BUFFER,
+        }
+    }
 }
 
 /// One process's connection to the rig's bus.
@@ -246,11 +268,11 @@ pub fn publish<T: Debug + ZeroCopySend + Copy + 'static>(
     let sample = publisher
         .loan_uninit()
         .map_err(|e| iceoryx("cannot loan a sample", e))?;
-    sample
-        .write_payload(value)
-        .send()
-        .map_err(|e| iceoryx("cannot deliver a sample (a peer stopped reading)", e))?;
-    Ok(())
+    match sample.write_payload(value).send() {
+        Ok(_) => Ok(()),
+        Err(iceoryx2::port::SendError::UnableToDeliver) => Err(BusError::Undelivered),
+        Err(e) => Err(iceoryx("cannot deliver a sample", e)),
+    }
 }
 
 /// Connects a publisher to every subscriber that has appeared so far (iceoryx2 0.10 connects

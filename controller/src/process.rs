@@ -23,6 +23,14 @@ pub enum ControllerError {
     Lost { expected: u64, received: u64 },
     #[error("rig-plant went away after tick {after} without a final state")]
     PlantGone { after: u64 },
+    #[error(
+        "rig-recorder took no {what} for {seconds} s (stopped, hung or starved of CPU?): the lockstep run ends at tick {tick}"
+    )]
+    RecorderStalled {
+        what: &'static str,
+        tick: u64,
+        seconds: u64,
+    },
     #[error("publishing {what} {tick}: {cause}")]
     Publish {
         what: &'static str,
@@ -120,10 +128,19 @@ where
             command.state_received_ns = received;
             command.published_ns = clock.now_ns();
             let publish_error = |what| {
-                move |cause| ControllerError::Publish {
-                    what,
-                    tick: state.tick,
-                    cause,
+                move |cause| match cause {
+                    // The plant takes every command at once in lockstep (it waits for it): a
+                    // subscriber that holds the controller back is the recorder.
+                    BusError::Undelivered if !stop() => ControllerError::RecorderStalled {
+                        what,
+                        tick: state.tick,
+                        seconds: bus::ports::STALL_LIMIT.as_secs(),
+                    },
+                    cause => ControllerError::Publish {
+                        what,
+                        tick: state.tick,
+                        cause,
+                    },
                 }
             };
             ports

@@ -29,6 +29,10 @@ pub enum PlantError {
     ControllerGone { tick: u64 },
     #[error("no command for tick {tick} after {seconds:.1} s: is rig-controller running?")]
     NoCommand { tick: u64, seconds: f64 },
+    #[error(
+        "rig-recorder took no state for {seconds} s (stopped, hung or starved of CPU?): the lockstep run ends at tick {tick}"
+    )]
+    RecorderStalled { tick: u64, seconds: u64 },
     #[error("publishing state {tick}: {cause}")]
     Publish { tick: u64, cause: BusError },
     #[error(transparent)]
@@ -136,10 +140,15 @@ where
                 state.scheduled_ns = schedule.deadline(k);
             }
         }
-        ports
-            .states
-            .publish(&state)
-            .map_err(|cause| PlantError::Publish { tick: k, cause })?;
+        ports.states.publish(&state).map_err(|cause| match cause {
+            // In lockstep the controller is never more than one state behind (the plant waits
+            // for its command), so a subscriber that holds the plant back is the recorder.
+            BusError::Undelivered if !stop() => PlantError::RecorderStalled {
+                tick: k,
+                seconds: STALL_LIMIT.as_secs(),
+            },
+            cause => PlantError::Publish { tick: k, cause },
+        })?;
         if state.is_final() {
             return Ok(state);
         }

@@ -37,7 +37,13 @@ pub struct Assembler {
     /// Newest tick answered per topic.
     newest: [Option<u64>; Topic::ALL.len()],
     gaps: u64,
+    /// Samples lost in all gaps.
+    lost: u64,
     faults: u64,
+    /// Per axis: the sum of the squared tracking errors of the recorded diagnostics, and how
+    /// many there are, for the run's RMS error.
+    error_squares: [f64; 2],
+    errors: u64,
     last_state: Option<PlantStateV1>,
     final_tick: Option<u64>,
 }
@@ -60,6 +66,7 @@ impl Assembler {
         let i = slot(topic);
         if tick > self.expected[i] {
             self.gaps += 1;
+            self.lost += tick - self.expected[i];
             let detail = format!(
                 "{}: ticks {}..{} were lost before recording",
                 topic.suffix(),
@@ -76,7 +83,15 @@ impl Assembler {
         match out.sample(sample) {
             // Non-finite values are refused by the writer; they become a `fault` event.
             Err(WriteError::NonFinite(e)) => self.fault(tick, &e, out)?,
-            other => other?,
+            Err(e) => return Err(e),
+            Ok(()) => {
+                if let Sample::Diagnostics(d) = sample {
+                    for (sum, e) in self.error_squares.iter_mut().zip(d.error) {
+                        *sum += e * e;
+                    }
+                    self.errors += 1;
+                }
+            }
         }
         if let Sample::State(s) = sample {
             if s.is_final() {
@@ -138,22 +153,37 @@ impl Assembler {
             .all(|t| self.newest[slot(*t)].is_some_and(|n| n >= last))
     }
 
-    /// Writes the `stop` event: why the recording ends.
-    pub fn finish(&self, reason: &str, out: &mut impl Sink) -> Result<(), WriteError> {
+    /// Writes the `stop` event: why the recording ends, which it returns.
+    pub fn finish(&self, reason: &str, out: &mut impl Sink) -> Result<String, WriteError> {
         let last = self.last_state.map_or(0, |s| s.tick);
         let detail = match self.last_state {
             Some(s) if s.status & status::STOPPED != 0 => "stopped early by request".to_string(),
             _ => reason.to_string(),
         };
-        out.event(last, "stop", detail)
+        out.event(last, "stop", detail.clone())?;
+        Ok(detail)
     }
 
     pub fn last_state(&self) -> Option<&PlantStateV1> {
         self.last_state.as_ref()
     }
 
+    /// Runs of lost ticks, over all topics (one `gap` event each).
     pub fn gaps(&self) -> u64 {
         self.gaps
+    }
+
+    /// Samples lost, over all topics.
+    pub fn lost_samples(&self) -> u64 {
+        self.lost
+    }
+
+    /// RMS of the tracking error `e` per axis over the recorded diagnostics [rad, m].
+    pub fn rms_error(&self) -> [f64; 2] {
+        if self.errors == 0 {
+            return [0.0; 2];
+        }
+        self.error_squares.map(|s| (s / self.errors as f64).sqrt())
     }
 
     pub fn faults(&self) -> u64 {
@@ -258,6 +288,7 @@ mod tests {
             state(5, 0, 0, 0),
         ]);
         assert_eq!(a.gaps(), 2);
+        assert_eq!(a.lost_samples(), 3 + 2);
         assert!(
             lines.contains(
                 &"event gap 4: plant/state: ticks 1..3 were lost before recording".to_string()

@@ -407,6 +407,20 @@ impl Default for RealtimeConfig {
     }
 }
 
+/// What the recording must hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RecordingConfig {
+    /// Whether a recording that lost samples fails the run (exit code 1 from `rig-recorder`
+    /// and `rig run`). In lockstep nothing can be lost (the bus holds the plant back until the
+    /// recorder has taken its samples), and a loss there fails the run whatever this says. In
+    /// realtime a recorder that falls more than 4096 samples behind loses the oldest: they are
+    /// counted, recorded as `gap` events on `/rig/events` and printed by `rig run`, and fail the
+    /// run only when this is true.
+    #[serde(default)]
+    pub lossless: bool,
+}
+
 /// A whole run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
@@ -436,6 +450,8 @@ pub struct Scenario {
     pub controller: ControllerConfig,
     #[serde(default)]
     pub realtime: RealtimeConfig,
+    #[serde(default)]
+    pub recording: RecordingConfig,
 }
 
 fn default_period() -> f64 {
@@ -458,6 +474,7 @@ impl Default for Scenario {
             disturbance: Disturbance::default(),
             controller: ControllerConfig::default(),
             realtime: RealtimeConfig::default(),
+            recording: RecordingConfig::default(),
         }
     }
 }
@@ -517,6 +534,11 @@ impl Scenario {
     /// Number of ticks after tick 0: the run publishes states 0..=ticks.
     pub fn ticks(&self) -> u64 {
         (self.duration / self.period).round() as u64
+    }
+
+    /// Whether a lost sample fails the run: always in lockstep, in realtime when asked for.
+    pub fn lossless_recording(&self) -> bool {
+        self.mode == Mode::Lockstep || self.recording.lossless
     }
 
     /// Logical time of tick `k` [s].

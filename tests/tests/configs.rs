@@ -157,8 +157,40 @@ fn every_key_and_paper_scenario_is_documented() {
     for f in files {
         let name = f.file_name().unwrap().to_string_lossy().into_owned();
         assert!(
-            readme.contains(&format!("`{name}`")),
+            readme.contains(&format!("`paper/{name}`")),
             "configs/README.md does not list {name}"
         );
     }
+}
+
+/// `configs/README.md` is what `scenario::docs::markdown` makes of the schema and the scenario
+/// files, so it cannot drift from the code. After a schema change, regenerate it with
+/// `HILRIG_BLESS=1 cargo test -p hilrig-tests --test configs`.
+#[test]
+fn configs_readme_is_generated_from_the_schema() {
+    let root = workspace().join("configs");
+    let mut files = Vec::new();
+    scenario_files(&root, &mut files);
+    files.sort();
+    let listed: Vec<scenario::docs::Listed> = files
+        .iter()
+        .map(|f| scenario::docs::Listed {
+            path: f
+                .strip_prefix(&root)
+                .unwrap()
+                .to_string_lossy()
+                .into_owned(),
+            description: Scenario::load(f).unwrap().description,
+        })
+        .collect();
+    let generated = scenario::docs::markdown(&listed);
+    let path = root.join("README.md");
+    if std::env::var_os("HILRIG_BLESS").is_some() {
+        std::fs::write(&path, &generated).unwrap();
+    }
+    let on_disk = std::fs::read_to_string(&path).unwrap();
+    assert!(
+        on_disk == generated,
+        "configs/README.md is not the generated one: run HILRIG_BLESS=1 cargo test -p hilrig-tests --test configs"
+    );
 }
