@@ -18,11 +18,14 @@
 pub mod assemble;
 pub mod channels;
 pub mod compare;
+pub mod output;
 pub mod process;
 pub mod reader;
 pub mod records;
 pub mod recover;
+pub mod session;
 pub mod stream;
+pub mod summary;
 pub mod writer;
 
 pub use compare::{ChannelComparison, CompareError, Tolerance};

@@ -1,8 +1,12 @@
 //! The recorder's loop: drain every topic, assemble, write, until the run is complete, the
 //! peers are gone, or a stop request has drained for a while.
 //!
-//! Lossless in lockstep (the bus applies backpressure to the plant); in realtime a recorder
-//! that falls behind loses the oldest samples, which [`Assembler`] records as `gap` events.
+//! Lossless in lockstep: the bus holds the plant (and the controller) back while the recorder's
+//! buffer is full, however long the recorder is descheduled, up to the bus's stall limit, past
+//! which the plant stops the run with an error naming the recorder. In realtime a recorder that
+//! falls behind loses the oldest samples, which [`Assembler`] counts and records as `gap`
+//! events. Every record is made from one sample as it arrives: nothing waits for another
+//! topic's sample of the same tick, so nothing is ever written half assembled.
 
 use bus::{BusError, RigNode, Topic};
 use runtime::{Backoff, Clock};
@@ -67,10 +71,17 @@ pub fn publishers_ready(topics: &[Box<dyn OpenTopic>]) -> bool {
 /// Subscribe only once every publisher exists: a subscriber made earlier connects to a
 /// publisher only on a receive after it appeared, and nothing waits for the recorder, so a
 /// short lockstep run could end before the recorder first looked.
-pub fn subscribe(topics: Vec<Box<dyn OpenTopic>>) -> Result<Vec<Box<dyn SampleSource>>, BusError> {
+///
+/// `buffer` is [`bus::Qos::recorder_buffer`]: in lockstep it bounds how far the plant runs
+/// ahead of what is recorded, in realtime how long the recorder may stall before it loses
+/// samples.
+pub fn subscribe(
+    topics: Vec<Box<dyn OpenTopic>>,
+    buffer: usize,
+) -> Result<Vec<Box<dyn SampleSource>>, BusError> {
     let mut sources: Vec<Box<dyn SampleSource>> = Vec::with_capacity(topics.len());
     for topic in topics.into_iter().rev() {
-        sources.push(topic.subscribe(bus::ports::MAX_BUFFER)?);
+        sources.push(topic.subscribe(buffer)?);
     }
     sources.reverse();
     Ok(sources)

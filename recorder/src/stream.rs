@@ -215,6 +215,10 @@ impl StreamError {
             McapError::BadMagic if read_up_to <= mcap::MAGIC.len() as u64 => {
                 StreamError::NotMcap { path }
             }
+            // Not even the magic: an empty file, or a few bytes of something else.
+            McapError::UnexpectedEof if read_up_to < mcap::MAGIC.len() as u64 => {
+                StreamError::NotMcap { path }
+            }
             McapError::UnexpectedEof => StreamError::Truncated { path, read_up_to },
             McapError::BadChunkCrc { saved, calculated } => StreamError::Checksum {
                 path,

@@ -1,31 +1,95 @@
 //! Writing a recording: one JSON channel per row of [`CHANNELS`], the scenario attached.
+//!
+//! A recording survives its writer: the open chunk is closed and flushed to the file at every
+//! second of logical time (and whenever it holds 256 KiB), so a recorder that is killed, or
+//! runs out of disk, leaves a file whose complete chunks [`crate::recover`] saves, losing at
+//! most the last second. The first write error is kept and reported in plain words; the
+//! writer refuses everything after it, as mcap's own writer does.
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, Seek, Write};
+use std::io::{self, BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 
+use mcap::McapError;
 use mcap::records::{MessageHeader, Metadata};
 use scenario::Scenario;
 
 use crate::channels::{CHANNELS, Context, Sample, Source};
+use crate::output::{Output, OutputError};
 use crate::records::{EventRecord, NonFinite};
 use crate::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME};
 
+/// The recorder closes and flushes its chunk at least this often, in logical time [ns].
+pub const FLUSH_EVERY_NS: u64 = 1_000_000_000;
+/// The recorder closes its chunk once it holds this much (uncompressed) [bytes].
+pub const CHUNK_SIZE: u64 = 256 * 1024;
+
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
-    #[error("{path}: cannot create: {cause}")]
-    Create {
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    /// The disk (or the quota, or the file size limit) is full: the file holds every chunk
+    /// completed before.
+    #[error(
+        "{path}: {what}: recording stopped at tick {tick}. The file keeps every chunk completed \
+         before that; `rig recover {path} -o FIXED.mcap` (to a disk with free space) makes it a \
+         complete recording"
+    )]
+    Full {
         path: PathBuf,
-        cause: std::io::Error,
+        tick: u64,
+        what: &'static str,
     },
-    #[error("{path}: MCAP write failed: {cause}")]
+    #[error("{path}: writing failed at tick {tick}: {cause}")]
+    Io {
+        path: PathBuf,
+        tick: u64,
+        cause: io::Error,
+    },
+    #[error("{path}: MCAP write failed at tick {tick}: {cause}")]
     Mcap {
         path: PathBuf,
-        cause: mcap::McapError,
+        tick: u64,
+        cause: McapError,
     },
+    #[error("{path}: cannot put the new recording in place of the old one: {cause}")]
+    Replace { path: PathBuf, cause: io::Error },
     #[error(transparent)]
     NonFinite(#[from] NonFinite),
+}
+
+impl WriteError {
+    /// The error of a failed MCAP write, in plain words where the cause is known.
+    pub fn of(path: &Path, tick: u64, cause: McapError) -> Self {
+        let path = path.to_path_buf();
+        match cause {
+            McapError::Io(io) => match full(&io) {
+                Some(what) => WriteError::Full { path, tick, what },
+                None => WriteError::Io {
+                    path,
+                    tick,
+                    cause: io,
+                },
+            },
+            cause => WriteError::Mcap { path, tick, cause },
+        }
+    }
+
+    /// Whether the storage filled up (the disk, the quota or the file size limit).
+    pub fn is_full(&self) -> bool {
+        matches!(self, WriteError::Full { .. })
+    }
+}
+
+/// What a full storage is called, if `e` says the storage is full.
+fn full(e: &io::Error) -> Option<&'static str> {
+    match e.kind() {
+        io::ErrorKind::StorageFull => Some("no space left on the device"),
+        io::ErrorKind::QuotaExceeded => Some("the disk quota is exhausted"),
+        io::ErrorKind::FileTooLarge => Some("the file has reached the largest size allowed"),
+        _ => None,
+    }
 }
 
 /// An MCAP file being written.
@@ -37,6 +101,13 @@ pub struct RecordingWriter<W: Write + Seek> {
     sequences: Vec<u32>,
     context: Context,
     buffer: Vec<u8>,
+    /// The open chunk is closed before the first message at or after this log time [ns].
+    next_flush_ns: u64,
+    /// A message went into the open chunk (a chunk without one must never be closed).
+    chunk_has_message: bool,
+    last_tick: u64,
+    /// The first write error; every later write is refused with it.
+    failed: bool,
 }
 
 impl<W: Write + Seek> core::fmt::Debug for RecordingWriter<W> {
@@ -48,16 +119,14 @@ impl<W: Write + Seek> core::fmt::Debug for RecordingWriter<W> {
 }
 
 impl RecordingWriter<BufWriter<File>> {
-    /// Creates `path` (replacing it) and writes the header, config, metadata and channels.
+    /// Creates `path`, which must not exist, and writes the header, config, metadata and
+    /// channels (the recorder itself goes through [`Output`] to honour `--force`).
     pub fn create(
         path: &Path,
         scenario: &Scenario,
         extra: &BTreeMap<String, String>,
     ) -> Result<Self, WriteError> {
-        let file = File::create(path).map_err(|cause| WriteError::Create {
-            path: path.to_path_buf(),
-            cause,
-        })?;
+        let (_, file) = Output::create(path, false)?;
         Self::new(BufWriter::new(file), path, scenario, extra)
     }
 }
@@ -74,13 +143,10 @@ impl<W: Write + Seek> RecordingWriter<W> {
         extra: &BTreeMap<String, String>,
     ) -> Result<Self, WriteError> {
         let path = path.to_path_buf();
-        let err = |cause| WriteError::Mcap {
-            path: path.clone(),
-            cause,
-        };
+        let err = |cause| WriteError::of(&path, 0, cause);
         let options = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
-            .chunk_size(Some(256 * 1024))
+            .chunk_size(Some(CHUNK_SIZE))
             .library(format!("hilrig {}", bus::RIG_VERSION))
             .profile("");
         let mut writer = mcap::Writer::with_options(out, options).map_err(err)?;
@@ -131,11 +197,32 @@ impl<W: Write + Seek> RecordingWriter<W> {
                 period: scenario.period,
             },
             buffer: Vec::with_capacity(1024),
+            next_flush_ns: FLUSH_EVERY_NS,
+            chunk_has_message: false,
+            last_tick: 0,
+            failed: false,
         })
     }
 
+    fn fail(&mut self, tick: u64, cause: McapError) -> WriteError {
+        self.failed = true;
+        WriteError::of(&self.path, tick, cause)
+    }
+
     fn write(&mut self, channel: usize, tick: u64) -> Result<(), WriteError> {
+        if self.failed {
+            return Err(self.fail(tick, McapError::AttemptedWriteAfterFailure));
+        }
         let log_time = (tick as f64 * self.context.period * 1e9).round() as u64;
+        if log_time >= self.next_flush_ns {
+            // A second of logical time is complete: end its chunk and hand it to the file, so
+            // that a killed recorder loses at most this second.
+            if self.chunk_has_message {
+                self.writer.flush().map_err(|e| self.fail(tick, e))?;
+                self.chunk_has_message = false;
+            }
+            self.next_flush_ns = (log_time / FLUSH_EVERY_NS + 1) * FLUSH_EVERY_NS;
+        }
         let header = MessageHeader {
             channel_id: self.channel_ids[channel],
             sequence: self.sequences[channel],
@@ -145,10 +232,10 @@ impl<W: Write + Seek> RecordingWriter<W> {
         self.sequences[channel] = self.sequences[channel].wrapping_add(1);
         self.writer
             .write_to_known_channel(&header, &self.buffer)
-            .map_err(|cause| WriteError::Mcap {
-                path: self.path.clone(),
-                cause,
-            })
+            .map_err(|e| self.fail(tick, e))?;
+        self.chunk_has_message = true;
+        self.last_tick = self.last_tick.max(tick);
+        Ok(())
     }
 
     /// Writes the message of every channel `sample` feeds. A value JSON cannot hold leaves
@@ -194,10 +281,18 @@ impl<W: Write + Seek> RecordingWriter<W> {
 
     /// Writes the summary and footer. Must be called: dropping the writer loses its error.
     pub fn finish(mut self) -> Result<W, WriteError> {
-        self.writer.finish().map_err(|cause| WriteError::Mcap {
-            path: self.path.clone(),
-            cause,
-        })?;
-        Ok(self.writer.into_inner())
+        let tick = self.last_tick;
+        if self.failed {
+            return Err(self.fail(tick, McapError::AttemptedWriteAfterFailure));
+        }
+        self.writer.finish().map_err(|e| self.fail(tick, e))?;
+        let mut out = self.writer.into_inner();
+        out.flush()
+            .map_err(|e| WriteError::of(&self.path, tick, McapError::Io(e)))?;
+        Ok(out)
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
     }
 }

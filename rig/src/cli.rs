@@ -32,6 +32,18 @@ pub enum Command {
     Replay(ReplayArgs),
     /// Compare two recordings message by message.
     Compare(CompareArgs),
+    /// Rewrite a damaged recording (recorder killed, disk full) from its intact chunks.
+    Recover(RecoverArgs),
+}
+
+impl Command {
+    /// Whether the command stops cleanly on Ctrl-C or SIGTERM (the others just end).
+    pub fn stops_cleanly(&self) -> bool {
+        matches!(
+            self,
+            Command::Run(_) | Command::Paper(_) | Command::Replay(_)
+        )
+    }
 }
 
 #[derive(Debug, Args)]
@@ -43,12 +55,16 @@ pub struct RunArgs {
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
     /// Override the scenario's duration [s].
-    #[arg(long)]
+    #[arg(long, value_name = "SECONDS", value_parser = runtime::cli::seconds)]
     pub duration: Option<f64>,
-    /// Recording to write. Default: `<scenario name>.mcap` in the current directory, never
-    /// overwriting an existing file (a number is appended instead).
+    /// Recording to write; it must not exist, unless `--force` is given. Default:
+    /// `<scenario name>.mcap` in the current directory, or `<name>-N.mcap` for the first N
+    /// not taken.
     #[arg(long, short)]
     pub output: Option<PathBuf>,
+    /// Replace an existing output, once the new run has started (until then it is kept).
+    #[arg(long)]
+    pub force: bool,
     /// Namespace of the rig's topics (`rig/<namespace>/...`); two rigs need two namespaces.
     #[arg(long, default_value = "default")]
     pub namespace: String,
@@ -93,6 +109,9 @@ pub struct PaperArgs {
     /// Namespace prefix for the runs (each run gets its own namespace).
     #[arg(long, default_value = "paper")]
     pub namespace: String,
+    /// Replace recordings of an earlier `rig paper` in the output folder.
+    #[arg(long)]
+    pub force: bool,
 }
 
 #[derive(Debug, Args)]
@@ -106,7 +125,7 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub plant: bool,
     /// Accept relative deviations up to this size (default: bit-identical).
-    #[arg(long)]
+    #[arg(long, value_name = "REL", value_parser = runtime::cli::tolerance)]
     pub tolerance: Option<f64>,
     /// Namespace for the cross-process replay.
     #[arg(long)]
@@ -118,9 +137,18 @@ pub struct CompareArgs {
     pub a: PathBuf,
     pub b: PathBuf,
     /// Accept relative deviations up to this size (default: bit-identical).
-    #[arg(long)]
+    #[arg(long, value_name = "REL", value_parser = runtime::cli::tolerance)]
     pub tolerance: Option<f64>,
     /// Channels to compare (default: all but the wall-clock channel `/rig/timing`).
     #[arg(long, num_args = 1.., value_delimiter = ',')]
     pub channels: Option<Vec<String>>,
+}
+
+#[derive(Debug, Args)]
+pub struct RecoverArgs {
+    /// The damaged recording.
+    pub damaged: PathBuf,
+    /// Where to write the recovered recording; it must not exist.
+    #[arg(long, short)]
+    pub output: PathBuf,
 }

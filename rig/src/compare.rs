@@ -20,7 +20,7 @@ pub fn exit(result: anyhow::Result<bool>) -> ExitCode {
         Ok(false) => ExitCode::from(1),
         Err(e) => {
             eprintln!("rig: {e:#}");
-            ExitCode::from(2)
+            crate::exit::cannot_compare()
         }
     }
 }

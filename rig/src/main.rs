@@ -13,22 +13,26 @@ macro_rules! say {
 
 mod cli;
 mod compare;
+mod exit;
 mod paper;
+mod recover;
 mod replay;
 mod report;
 mod run;
 
 use std::process::ExitCode;
 
-use clap::Parser;
-
 fn main() -> ExitCode {
-    let cli = cli::Cli::parse();
+    let cli: cli::Cli = runtime::cli::parse("rig");
+    if cli.command.stops_cleanly() {
+        // Before any thread starts: the signals are read by one thread, blocked in all others.
+        runtime::signals::install();
+    }
     match dispatch(cli) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("rig: {e:#}");
-            runtime::exit_code(&e)
+            exit::code(&e)
         }
     }
 }
@@ -40,5 +44,6 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Paper(args) => paper::run(args),
         cli::Command::Replay(args) => replay::run(args),
         cli::Command::Compare(args) => compare::run(args),
+        cli::Command::Recover(args) => recover::run(args),
     }
 }

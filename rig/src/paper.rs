@@ -11,6 +11,7 @@ use bus::Namespace;
 use scenario::{LawName, Mode, Scenario};
 
 use crate::cli::PaperArgs;
+use crate::exit::BadInput;
 use crate::report::{self, Metrics, Run};
 use crate::run::{self, RunOptions};
 
@@ -19,6 +20,19 @@ pub fn run(args: PaperArgs) -> anyhow::Result<ExitCode> {
     let scenarios = load_all(&args.configs)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
+    if !args.force {
+        // Refuse before the first run, not after some of them.
+        for (stem, _) in &scenarios {
+            let recording = args.out.join(format!("{stem}.mcap"));
+            if recording.exists() {
+                return Err(BadInput(format!(
+                    "{}: a recording of an earlier run is there; rig paper never replaces one: pick another --out, or pass --force",
+                    recording.display()
+                ))
+                .into());
+            }
+        }
+    }
     say!(
         "paper: {} scenarios from {} -> {}",
         scenarios.len(),
@@ -36,11 +50,15 @@ pub fn run(args: PaperArgs) -> anyhow::Result<ExitCode> {
             namespace,
             output: args.out.join(format!("{stem}.mcap")),
             quiet: true,
+            force: args.force,
         };
         let outcome = run::run_scenario(&scenario, &options)?;
-        if outcome.interrupted {
+        if let Some(signal) = outcome.interrupted {
             eprintln!("paper: interrupted during {stem}");
-            return Ok(ExitCode::from(130));
+            return Ok(runtime::signals::exit_code(signal));
+        }
+        if let Some(failed) = outcome.failed {
+            bail!("{stem}: {failed}");
         }
         let run = Run::load(&options.output)?;
         // A run cut short (Ctrl-C reaches the children directly) must not enter the table.

@@ -9,12 +9,12 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use bus::{Namespace, RigNode};
 use nix::sys::signal::Signal;
-use recorder::Recording;
+use recorder::summary::RunSummary;
 use runtime::supervise::{Children, sibling_binary};
 use scenario::Scenario;
 
 use crate::cli::RunArgs;
-use crate::report::ErrorStats;
+use crate::exit::BadInput;
 
 /// The scenario `rig run` uses without a config file.
 pub const DEFAULT_SCENARIO: &str = include_str!("../../configs/paper/rfpt-disturbed.toml");
@@ -33,17 +33,19 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(d) = args.duration {
         scenario.duration = d;
+        scenario.validate("--duration")?;
     }
-    scenario.validate("command line")?;
     let namespace = Namespace::new(&args.namespace)?;
     let output = match args.output {
         Some(o) => o,
         None => free_name(&scenario),
     };
+    check_output(&output, args.config.as_deref(), args.force)?;
     let options = RunOptions {
         namespace,
         output,
         quiet: args.quiet,
+        force: args.force,
     };
     if !options.quiet {
         say!(
@@ -58,13 +60,46 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let outcome = run_scenario(&scenario, &options)?;
-    let summary = Summary::of(&Recording::open(&options.output)?)?;
-    summary.print(&options.output, outcome.wall);
-    Ok(if outcome.interrupted {
-        ExitCode::from(130)
-    } else {
-        ExitCode::SUCCESS
-    })
+    if let Some(summary) = &outcome.summary {
+        print_summary(summary, outcome.wall);
+    }
+    if let Some(failed) = outcome.failed {
+        bail!(failed);
+    }
+    if let Some(signal) = outcome.interrupted {
+        return Ok(runtime::signals::exit_code(signal));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Refuses an output that would destroy a file: the scenario itself, or any existing file
+/// without `--force`.
+fn check_output(output: &Path, config: Option<&Path>, force: bool) -> anyhow::Result<()> {
+    if let Some(config) = config
+        && let (Ok(a), Ok(b)) = (output.canonicalize(), config.canonicalize())
+        && a == b
+    {
+        return Err(BadInput(format!(
+            "{}: is the scenario being run; the recording needs another --output",
+            output.display()
+        ))
+        .into());
+    }
+    if output.is_dir() {
+        return Err(BadInput(format!(
+            "{}: is a directory; --output names the recording file",
+            output.display()
+        ))
+        .into());
+    }
+    if !force && output.exists() {
+        return Err(BadInput(format!(
+            "{}: the file exists; rig run never replaces a file: pick another --output, or pass --force to replace it once the new run has started",
+            output.display()
+        ))
+        .into());
+    }
+    Ok(())
 }
 
 /// How one rig run is set up, beyond its scenario.
@@ -73,13 +108,20 @@ pub struct RunOptions {
     pub namespace: Namespace,
     pub output: PathBuf,
     pub quiet: bool,
+    /// Replace an existing output once the run has started.
+    pub force: bool,
 }
 
 /// How the three processes ended.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Outcome {
     pub wall: Duration,
-    pub interrupted: bool,
+    /// The stop signal that ended the run early, if one did.
+    pub interrupted: Option<Signal>,
+    /// The first process that failed, with what it said.
+    pub failed: Option<String>,
+    /// What the recorder recorded, if it finished its file.
+    pub summary: Option<RunSummary>,
 }
 
 fn display_name(s: &Scenario) -> &str {
@@ -111,7 +153,8 @@ pub fn binary(name: &str) -> anyhow::Result<PathBuf> {
     Ok(sibling_binary(name)?)
 }
 
-/// Runs one scenario through the three real processes and waits until all have ended.
+/// Runs one scenario through the three real processes and waits until all have ended. A
+/// process that fails stops the others; the outcome says which and what it said.
 pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result<Outcome> {
     let stop = runtime::signals::stop_flag();
     // Creating a node cleans up after dead rigs; a service that still exists then is live.
@@ -128,38 +171,49 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
     }
     drop(node);
     let config = ConfigFile::write(scenario, &options.namespace)?;
+    let summary = TempFile(config.path.with_extension("summary.json"));
     let started = Instant::now();
     let mut children = Children::new();
     for name in PROCESSES {
         let mut cmd = Command::new(binary(name)?);
         cmd.arg("--config")
             .arg(&config.path)
-            .arg("--namespace")
-            .arg(options.namespace.as_str())
+            .arg(format!("--namespace={}", options.namespace))
             .stdin(Stdio::null());
         // A peer that never appears must not hang the run.
         cmd.arg("--peer-timeout").arg("30");
         if name == "rig-recorder" {
             cmd.arg("--output").arg(&options.output);
+            cmd.arg("--summary").arg(&summary.0);
+            if options.force {
+                cmd.arg("--force");
+            }
         }
-        if options.quiet {
-            cmd.stderr(Stdio::null());
-        }
-        children
-            .spawn(name, &mut cmd)
-            .with_context(|| format!("starting {name}"))?;
+        let spawned = if options.quiet {
+            children.spawn_quiet(name, &mut cmd)
+        } else {
+            children.spawn(name, &mut cmd)
+        };
+        spawned.with_context(|| format!("starting {name}"))?;
     }
     let mut failed: Option<String> = None;
-    let mut interrupted = false;
+    let mut interrupted = None;
     while !children.all_ended() {
-        if stop.load(Ordering::Relaxed) && !interrupted {
+        if stop.load(Ordering::Relaxed) && interrupted.is_none() {
             // The terminal sent SIGINT to the whole group already; forwarding covers `kill`.
-            interrupted = true;
-            children.signal(Signal::SIGINT);
+            let signal = runtime::signals::received().unwrap_or(Signal::SIGINT);
+            interrupted = Some(signal);
+            children.signal(signal);
         }
         for (name, status) in children.poll()? {
-            if !status.success() && failed.is_none() {
-                failed = Some(format!("{name} failed ({status})"));
+            let by_request = interrupted.is_some() && runtime::signals::is_stop_status(status);
+            if !status.success() && !by_request && failed.is_none() {
+                let said = match children.last_line(&name) {
+                    Some(line) => format!(": {line}"),
+                    None if options.quiet => String::new(),
+                    None => " (its error is above)".to_string(),
+                };
+                failed = Some(format!("{name} failed ({status}){said}"));
             }
         }
         if failed.is_some() {
@@ -171,13 +225,25 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
         std::thread::sleep(Duration::from_millis(5));
     }
     let wall = started.elapsed();
-    if let Some(f) = failed {
-        bail!(
-            "{f}; the recording {} may be incomplete",
+    let summary = if summary.0.exists() {
+        Some(RunSummary::read(&summary.0)?)
+    } else {
+        None
+    };
+    if let Some(f) = &mut failed
+        && summary.is_none()
+    {
+        f.push_str(&format!(
+            "; the recording {} may be incomplete (`rig recover` saves its complete chunks)",
             options.output.display()
-        );
+        ));
     }
-    Ok(Outcome { wall, interrupted })
+    Ok(Outcome {
+        wall,
+        interrupted,
+        failed,
+        summary,
+    })
 }
 
 /// The resolved scenario, written for the child processes and removed afterwards.
@@ -201,65 +267,42 @@ impl Drop for ConfigFile {
     }
 }
 
-/// The numbers `rig run` prints after a run, read back from the recording.
-#[derive(Debug, Clone)]
-pub struct Summary {
-    pub ticks: usize,
-    pub commands: usize,
-    pub diagnostics: usize,
-    pub logical_duration: f64,
-    pub rms_error: [f64; 2],
-    pub missed: u64,
-    pub late: u64,
-    pub gaps: usize,
-    pub stop: String,
+/// A file of this run, removed afterwards.
+struct TempFile(PathBuf);
+
+impl Drop for TempFile {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
 }
 
-impl Summary {
-    pub fn of(rec: &Recording) -> anyhow::Result<Self> {
-        let states = rec.states()?;
-        let diags = rec.diagnostics()?;
-        let events = rec.events()?;
-        let rms = ErrorStats::of(diags.iter().map(|d| d.error)).map_or([0.0; 2], |s| s.rms);
-        let last = states.last();
-        Ok(Self {
-            ticks: states.len(),
-            commands: rec.commands()?.len(),
-            diagnostics: diags.len(),
-            logical_duration: last.map_or(0.0, |s| s.t),
-            rms_error: rms,
-            missed: last.map_or(0, |s| s.missed_commands),
-            late: last.map_or(0, |s| s.late_commands),
-            gaps: events.iter().filter(|e| e.kind == "gap").count(),
-            stop: events
-                .iter()
-                .rev()
-                .find(|e| e.kind == "stop")
-                .map_or("no stop event".into(), |e| e.detail.clone()),
-        })
-    }
-
-    fn print(&self, output: &Path, wall: Duration) {
-        say!(
-            "rig: {}: {} states, {} commands, {} diagnostics over {:.3} s logical in {:.2} s wall",
-            self.stop,
-            self.ticks,
-            self.commands,
-            self.diagnostics,
-            self.logical_duration,
-            wall.as_secs_f64()
-        );
-        say!(
-            "rig: RMS tracking error: q1 {:.3e} rad, q2 {:.3e} m",
-            self.rms_error[0],
-            self.rms_error[1]
-        );
-        say!(
-            "rig: deadline misses {}, late commands {}, recording gaps {}",
-            self.missed,
-            self.late,
-            self.gaps
-        );
-        say!("rig: recording: {}", output.display());
-    }
+/// The numbers `rig run` prints after a run: the recorder's own counts.
+fn print_summary(s: &RunSummary, wall: Duration) {
+    say!(
+        "rig: {}: {} states, {} commands, {} diagnostics over {:.3} s logical in {:.2} s wall",
+        s.stop,
+        s.states,
+        s.commands,
+        s.diagnostics,
+        s.logical_duration,
+        wall.as_secs_f64()
+    );
+    say!(
+        "rig: RMS tracking error: q1 {:.3e} rad, q2 {:.3e} m",
+        s.rms_error[0],
+        s.rms_error[1]
+    );
+    say!(
+        "rig: deadline misses {}, late commands {}, recording gaps {} ({} samples lost{})",
+        s.missed_commands,
+        s.late_commands,
+        s.gaps,
+        s.lost_samples,
+        if s.lost_too_much() {
+            ", which this run must not lose"
+        } else {
+            ""
+        }
+    );
+    say!("rig: recording: {}", s.output.display());
 }

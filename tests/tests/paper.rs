@@ -288,7 +288,7 @@ fn report_on_a_file_that_is_not_a_recording_is_one_error_line() {
         // A good recording first: the bad one must still fail the whole command.
         let out = rig(&["report", good.to_str().unwrap(), path.to_str().unwrap()]);
         let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(1), "{name}: {err}");
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "{name}: {err}");
         assert!(
             err.contains(name) && !err.contains("panicked"),

@@ -21,7 +21,9 @@ fn main() -> ExitCode {
 }
 
 fn run() -> anyhow::Result<()> {
-    let p = runtime::cli::parse::<Args>("rig-plant").process.start("rig-plant")?;
+    let p = runtime::cli::parse::<Args>("rig-plant")
+        .process
+        .start("rig-plant")?;
     let mut ports = BusPorts::open(&p.node, p.stop.clone())?;
     if !p.wait_for_peers("rig-controller and rig-recorder", || ports.peers_ready())? {
         return Ok(());

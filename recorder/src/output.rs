@@ -1,0 +1,160 @@
+//! Where a recording is written, so that no file is ever destroyed by accident.
+//!
+//! * Without `force`, the output must not exist. It is created exclusively (`O_CREAT|O_EXCL`),
+//!   so two rigs given the same output can never both write it: the second is refused.
+//! * With `force` and an existing output, the new recording is written beside it, under
+//!   `NAME.PID.partial`, and takes the output's name by an atomic rename once the run has
+//!   started ([`Output::start`], called at the first plant state). From then on the name holds
+//!   the new recording, which stays recoverable however the recorder ends. If no run starts
+//!   (no peers, interrupted while waiting), [`Output::abandon`] removes the partial file and
+//!   the old recording is left exactly as it was.
+
+use std::fs::File;
+use std::io;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    #[error("{path}: the file exists; a recording never replaces a file unless asked to (--force)")]
+    Exists { path: PathBuf },
+    #[error("{path}: is a directory, not a recording")]
+    Directory { path: PathBuf },
+    #[error("{path}: cannot create: {cause}")]
+    Create { path: PathBuf, cause: io::Error },
+}
+
+/// The file a recording is being written to.
+#[derive(Debug)]
+pub struct Output {
+    path: PathBuf,
+    /// While the new recording still waits beside the old one: its name.
+    partial: Option<PathBuf>,
+}
+
+impl Output {
+    /// Creates the file to write the recording of `path` into (see the module docs).
+    pub fn create(path: &Path, force: bool) -> Result<(Self, File), OutputError> {
+        let create = |p: &Path| {
+            File::create_new(p).map_err(|cause| OutputError::Create {
+                path: p.to_path_buf(),
+                cause,
+            })
+        };
+        if path.is_dir() {
+            return Err(OutputError::Directory {
+                path: path.to_path_buf(),
+            });
+        }
+        match File::create_new(path) {
+            Ok(file) => {
+                return Ok((
+                    Self {
+                        path: path.to_path_buf(),
+                        partial: None,
+                    },
+                    file,
+                ));
+            }
+            Err(e) if e.kind() == io::ErrorKind::AlreadyExists && force => {}
+            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
+                return Err(OutputError::Exists {
+                    path: path.to_path_buf(),
+                });
+            }
+            Err(cause) => {
+                return Err(OutputError::Create {
+                    path: path.to_path_buf(),
+                    cause,
+                });
+            }
+        }
+        let name = path
+            .file_name()
+            .map_or("recording".into(), |n| n.to_string_lossy().into_owned());
+        let partial = path.with_file_name(format!("{name}.{}.partial", std::process::id()));
+        let file = create(&partial)?;
+        Ok((
+            Self {
+                path: path.to_path_buf(),
+                partial: Some(partial),
+            },
+            file,
+        ))
+    }
+
+    /// The output as the user named it.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Where the recording is on disk now: the output, or the partial file beside it.
+    pub fn on_disk(&self) -> &Path {
+        self.partial.as_deref().unwrap_or(&self.path)
+    }
+
+    /// The run has started: a recording written beside an existing output replaces it.
+    pub fn start(&mut self) -> io::Result<()> {
+        if let Some(partial) = &self.partial {
+            std::fs::rename(partial, &self.path)?;
+            self.partial = None;
+        }
+        Ok(())
+    }
+
+    /// No run started: a partial file is removed and an existing output left as it was.
+    /// Returns whether something was removed.
+    pub fn abandon(&mut self) -> bool {
+        match self.partial.take() {
+            Some(partial) => std::fs::remove_file(partial).is_ok(),
+            None => false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    #[test]
+    fn an_existing_output_is_refused_and_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("old.mcap");
+        std::fs::write(&path, "old").unwrap();
+        let e = Output::create(&path, false).unwrap_err();
+        assert!(matches!(e, OutputError::Exists { .. }), "{e}");
+        assert!(e.to_string().contains("--force"), "{e}");
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "old");
+        // Two writers of one new file: the second is refused.
+        let fresh = dir.path().join("new.mcap");
+        let _first = Output::create(&fresh, false).unwrap();
+        assert!(matches!(
+            Output::create(&fresh, false),
+            Err(OutputError::Exists { .. })
+        ));
+    }
+
+    #[test]
+    fn with_force_the_old_file_is_replaced_only_once_started() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("old.mcap");
+        std::fs::write(&path, "old").unwrap();
+        // No run: the old file stays, nothing is left behind.
+        let (mut out, mut file) = Output::create(&path, true).unwrap();
+        file.write_all(b"new").unwrap();
+        assert_ne!(out.on_disk(), path);
+        assert!(out.abandon());
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "old");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        // A run: the new recording takes the name, and the file written on goes on.
+        let (mut out, mut file) = Output::create(&path, true).unwrap();
+        file.write_all(b"new").unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "old");
+        out.start().unwrap();
+        file.write_all(b"er").unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "newer");
+        assert_eq!(out.on_disk(), path);
+        assert!(!out.abandon());
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+}

@@ -1,0 +1,252 @@
+//! One recording from start to end, as `rig-recorder` makes it: create the output without
+//! destroying anything ([`crate::output`]), wait for the peers, record until the run ends
+//! ([`crate::process::run`]), finish the file and tell `rig run` how it went
+//! ([`crate::summary`]).
+//!
+//! A write error (a full disk) stops the recording at once: the file keeps every chunk
+//! completed before it (one per second of logical time at least), which `rig recover` makes a
+//! complete recording, and the error says so in plain words.
+
+use std::collections::BTreeMap;
+use std::io::{BufWriter, Seek, Write};
+use std::path::PathBuf;
+
+use bus::BusError;
+use runtime::{MonotonicClock, Process, StartError};
+
+use crate::assemble::{Assembler, Sink};
+use crate::channels::{COMMAND, DIAGNOSTICS, STATE, Sample};
+use crate::output::{Output, OutputError};
+use crate::process::{self, Options, Outcome, RecorderError};
+use crate::summary::{RunSummary, SummaryError};
+use crate::writer::{RecordingWriter, WriteError};
+
+/// What to record and where.
+#[derive(Debug, Clone)]
+pub struct Request {
+    pub output: PathBuf,
+    /// Replace an existing output once the run has started.
+    pub force: bool,
+    /// Where to write the run's summary for `rig run`.
+    pub summary: Option<PathBuf>,
+    /// Print progress every 2 s.
+    pub progress: bool,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error(transparent)]
+    Start(#[from] StartError),
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    #[error(transparent)]
+    Summary(#[from] SummaryError),
+    #[error("no state arrived from rig-plant within the peer timeout on namespace `{namespace}`")]
+    NoPeers { namespace: String },
+    #[error(
+        "the recording is incomplete: it ends at tick {last_tick}, the plant and controller went away before the final tick"
+    )]
+    Incomplete { last_tick: u64 },
+    #[error(
+        "{path}: {lost} samples were lost in {gaps} gaps, and this run must record every sample ({why})"
+    )]
+    Lossy {
+        path: PathBuf,
+        lost: u64,
+        gaps: u64,
+        why: &'static str,
+    },
+}
+
+impl SessionError {
+    /// The error for a binary: an output that must not be written is bad input (exit code 2).
+    pub fn into_error(self) -> anyhow::Error {
+        match self {
+            SessionError::Output(
+                e @ (OutputError::Exists { .. } | OutputError::Directory { .. }),
+            ) => runtime::BadInput(e.to_string()).into(),
+            SessionError::Start(e) => e.into(),
+            e => e.into(),
+        }
+    }
+}
+
+impl From<RecorderError> for SessionError {
+    fn from(e: RecorderError) -> Self {
+        match e {
+            RecorderError::Bus(e) => SessionError::Bus(e),
+            RecorderError::Write(e) => SessionError::Write(e),
+        }
+    }
+}
+
+/// A finished recording.
+#[derive(Debug)]
+pub struct Recorded {
+    pub outcome: Outcome,
+    pub summary: RunSummary,
+    namespace: String,
+    lockstep: bool,
+    last_tick: u64,
+}
+
+impl Recorded {
+    /// The recorder's last line.
+    pub fn line(&self) -> String {
+        let s = &self.summary;
+        format!(
+            "{}: {} states, {} commands, {} diagnostics, {} gaps ({} samples lost), {} faults -> {}",
+            s.stop,
+            s.states,
+            s.commands,
+            s.diagnostics,
+            s.gaps,
+            s.lost_samples,
+            s.faults,
+            s.output.display()
+        )
+    }
+
+    /// Whether the run recorded what it had to: every tick, from peers that were there.
+    pub fn verdict(&self) -> Result<(), SessionError> {
+        let s = &self.summary;
+        if s.lost_too_much() {
+            return Err(SessionError::Lossy {
+                path: s.output.clone(),
+                lost: s.lost_samples,
+                gaps: s.gaps,
+                why: if self.lockstep {
+                    "lockstep never loses one: report this as a bug"
+                } else {
+                    "the scenario sets `recording.lossless`"
+                },
+            });
+        }
+        match self.outcome {
+            Outcome::NoPeers => Err(SessionError::NoPeers {
+                namespace: self.namespace.clone(),
+            }),
+            Outcome::PeersGone => Err(SessionError::Incomplete {
+                last_tick: self.last_tick,
+            }),
+            Outcome::Completed | Outcome::Interrupted => Ok(()),
+        }
+    }
+}
+
+/// Writes into the recording, and puts it in place of the file it replaces at the first state:
+/// the run has started.
+struct Starting<'a, W: Write + Seek> {
+    writer: &'a mut RecordingWriter<W>,
+    output: &'a mut Output,
+    started: bool,
+}
+
+impl<W: Write + Seek> Sink for Starting<'_, W> {
+    fn sample(&mut self, sample: &Sample) -> Result<(), WriteError> {
+        if !self.started && matches!(sample, Sample::State(_)) {
+            self.output.start().map_err(|cause| WriteError::Replace {
+                path: self.output.path().to_path_buf(),
+                cause,
+            })?;
+            self.started = true;
+        }
+        self.writer.write_sample(sample)
+    }
+
+    fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), WriteError> {
+        self.writer.write_event(tick, kind, detail)
+    }
+}
+
+/// Records one run of `p`'s scenario on its namespace.
+pub fn record(p: &Process, request: &Request) -> Result<Recorded, SessionError> {
+    let topics = process::open(&p.node)?;
+    let (mut output, file) = Output::create(&request.output, request.force)?;
+    let extra = BTreeMap::from([("namespace".to_string(), p.namespace.to_string())]);
+    let mut writer =
+        RecordingWriter::new(BufWriter::new(file), output.path(), &p.scenario, &extra)?;
+    let lossless = p.scenario.lossless_recording();
+    let period = p.scenario.period;
+    let mut assembler = Assembler::new();
+    let summarise = |assembler: &Assembler, writer: &RecordingWriter<_>, stop: &str| {
+        let counts = [STATE, COMMAND, DIAGNOSTICS].map(|c| u64::from(writer.count(c)));
+        RunSummary::of(assembler, &request.output, stop, counts, period, lossless)
+    };
+    // Interrupted while waiting, the recording says so and holds no sample.
+    let ready = p.wait_for_peers("rig-plant and rig-controller", || {
+        process::publishers_ready(&topics)
+    })?;
+    let mut started = false;
+    let outcome = if ready {
+        let mut sources = process::subscribe(topics, p.node.qos().recorder_buffer())?;
+        let options = Options {
+            peer_timeout_ns: p.peer_timeout.map(|t| t.as_nanos() as u64),
+            progress_every_ns: request.progress.then_some(2_000_000_000),
+        };
+        let ticks = p.scenario.ticks();
+        let mut sink = Starting {
+            writer: &mut writer,
+            output: &mut output,
+            started: false,
+        };
+        let result = process::run(
+            &mut sources,
+            &mut assembler,
+            &mut sink,
+            &mut MonotonicClock,
+            options,
+            &|| p.stopping(),
+            &mut |a| {
+                if let Some(s) = a.last_state() {
+                    eprintln!(
+                        "rig-recorder: tick {}/{ticks}, deadline misses {}, gaps {}",
+                        s.tick,
+                        s.missed_commands,
+                        a.gaps()
+                    );
+                }
+            },
+        );
+        started = sink.started;
+        match result {
+            Ok(outcome) => outcome,
+            Err(e) => {
+                // The file keeps its complete chunks; nothing more can be written to it.
+                let e = SessionError::from(e);
+                if !started {
+                    output.abandon();
+                }
+                if let Some(path) = &request.summary {
+                    summarise(&assembler, &writer, &e.to_string()).write(path)?;
+                }
+                return Err(e);
+            }
+        }
+    } else {
+        Outcome::Interrupted
+    };
+    let stop = assembler.finish(outcome.reason(), &mut writer)?;
+    let summary = summarise(&assembler, &writer, &stop);
+    writer.finish()?;
+    if !started && output.abandon() {
+        eprintln!(
+            "rig-recorder: no run started; {} is left as it was",
+            output.path().display()
+        );
+    }
+    if let Some(path) = &request.summary {
+        summary.write(path)?;
+    }
+    Ok(Recorded {
+        outcome,
+        summary,
+        namespace: p.namespace.to_string(),
+        lockstep: p.scenario.mode == scenario::Mode::Lockstep,
+        last_tick: assembler.last_state().map_or(0, |s| s.tick),
+    })
+}

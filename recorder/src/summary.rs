@@ -1,0 +1,117 @@
+//! What the recorder tells `rig run` about the run it recorded: the numbers `rig run` prints,
+//! from the recorder's own counts, so that nobody has to read the recording back for them.
+//!
+//! Written as one small JSON file (`rig-recorder --summary FILE`) when the recorder ends,
+//! whether the recording completed or not.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::assemble::Assembler;
+
+/// The run as the recorder saw it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// The recording, by the name it was asked for.
+    pub output: PathBuf,
+    /// Why the recording ended (the `stop` event's words), or what failed.
+    pub stop: String,
+    /// Messages recorded per cyclic channel.
+    pub states: u64,
+    pub commands: u64,
+    pub diagnostics: u64,
+    /// Logical time of the last state recorded [s].
+    pub logical_duration: f64,
+    /// RMS of the tracking error over the recorded diagnostics [rad, m].
+    pub rms_error: [f64; 2],
+    /// Deadline misses and late commands, from the last state's counters.
+    pub missed_commands: u64,
+    pub late_commands: u64,
+    /// Runs of lost ticks (`gap` events) and the samples they lost, over all topics.
+    pub gaps: u64,
+    pub lost_samples: u64,
+    pub faults: u64,
+    /// Whether a lost sample fails the run: always in lockstep, and in realtime when the
+    /// scenario asks for lossless recording.
+    pub lossless: bool,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SummaryError {
+    #[error("{path}: cannot write the run's summary: {cause}")]
+    Write {
+        path: PathBuf,
+        cause: std::io::Error,
+    },
+    #[error("{path}: cannot read the run's summary: {cause}")]
+    Read {
+        path: PathBuf,
+        cause: std::io::Error,
+    },
+    #[error("{path}: not a run summary: {cause}")]
+    Parse {
+        path: PathBuf,
+        cause: serde_json::Error,
+    },
+}
+
+impl RunSummary {
+    /// The summary of what `assembler` saw, with `counts` of `[states, commands, diagnostics]`
+    /// recorded.
+    pub fn of(
+        assembler: &Assembler,
+        output: &Path,
+        stop: &str,
+        counts: [u64; 3],
+        period: f64,
+        lossless: bool,
+    ) -> Self {
+        let last = assembler.last_state();
+        Self {
+            output: output.to_path_buf(),
+            stop: stop.to_string(),
+            states: counts[0],
+            commands: counts[1],
+            diagnostics: counts[2],
+            logical_duration: last.map_or(0.0, |s| s.tick as f64 * period),
+            rms_error: assembler.rms_error(),
+            missed_commands: last.map_or(0, |s| s.missed_commands),
+            late_commands: last.map_or(0, |s| s.late_commands),
+            gaps: assembler.gaps(),
+            lost_samples: assembler.lost_samples(),
+            faults: assembler.faults(),
+            lossless,
+        }
+    }
+
+    /// Whether the run lost samples it must not lose.
+    pub fn lost_too_much(&self) -> bool {
+        self.lossless && self.lost_samples > 0
+    }
+
+    /// Writes the summary to `path` (a temporary name, then a rename: a reader never sees
+    /// half of it).
+    pub fn write(&self, path: &Path) -> Result<(), SummaryError> {
+        let err = |cause| SummaryError::Write {
+            path: path.to_path_buf(),
+            cause,
+        };
+        let tmp = path.with_extension("partial");
+        // A struct of numbers and strings always serialises.
+        let json = serde_json::to_vec_pretty(self).unwrap_or_default();
+        std::fs::write(&tmp, json).map_err(err)?;
+        std::fs::rename(&tmp, path).map_err(err)
+    }
+
+    pub fn read(path: &Path) -> Result<Self, SummaryError> {
+        let text = std::fs::read(path).map_err(|cause| SummaryError::Read {
+            path: path.to_path_buf(),
+            cause,
+        })?;
+        serde_json::from_slice(&text).map_err(|cause| SummaryError::Parse {
+            path: path.to_path_buf(),
+            cause,
+        })
+    }
+}
