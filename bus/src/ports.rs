@@ -21,6 +21,7 @@ use iceoryx2::service::builder::publish_subscribe::{
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 use crate::topics::{Namespace, Topic};
+use crate::wire::Wire;
 
 pub type Ipc = ipc::Service;
 pub type RigPublisher<T> = Publisher<Ipc, T, ()>;
@@ -145,7 +146,7 @@ impl RigNode {
     }
 
     /// Opens (or creates) one topic with the rig's QoS for this mode.
-    pub fn topic<T: Debug + ZeroCopySend + 'static>(
+    pub fn topic<T: Debug + ZeroCopySend + Wire + 'static>(
         &self,
         topic: Topic,
     ) -> Result<RigTopic<T>, BusError> {
@@ -170,7 +171,7 @@ impl RigNode {
                     PublishSubscribeCreateError::AlreadyExists,
                 ) => BusError::IncompatibleTypes {
                     service: service.clone(),
-                    type_name: core::any::type_name::<T>(),
+                    type_name: T::WIRE_NAME,
                 },
                 PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
                     PublishSubscribeOpenError::IncompatibleOverflowBehavior,
@@ -301,6 +302,59 @@ mod tests {
     use super::*;
     use crate::wire::{CommandV2, PlantStateV1};
 
+    mod probe {
+        use iceoryx2::prelude::ZeroCopySend;
+        include!(concat!(env!("OUT_DIR"), "/wire_probe.rs"));
+    }
+    use probe::{ProbeA, ProbeB, ProbeC};
+
+    /// The layout is part of the type name: a peer whose type has the same name, version, size
+    /// and alignment but other fields (swapped, or of another type of the same size) is
+    /// refused, where comparing sizes alone would let it misread every sample.
+    #[test]
+    fn a_same_size_layout_change_is_refused() {
+        assert_eq!(size_of::<ProbeA>(), size_of::<ProbeB>());
+        assert_eq!(size_of::<ProbeA>(), size_of::<ProbeC>());
+        assert_eq!(align_of::<ProbeA>(), align_of::<ProbeB>());
+        let names = [ProbeA::WIRE_NAME, ProbeB::WIRE_NAME, ProbeC::WIRE_NAME];
+        for name in names {
+            assert!(name.starts_with("hilrig::ProbeV1@"), "{name}");
+        }
+        assert!(names[0] != names[1] && names[0] != names[2] && names[1] != names[2]);
+        for (i, open_other) in [
+            (|n: &RigNode| n.topic::<ProbeB>(Topic::PlantState).map(drop)) as fn(&RigNode) -> _,
+            |n: &RigNode| n.topic::<ProbeC>(Topic::PlantState).map(drop),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let n = node(&format!("layout{i}"));
+            let _a = n.topic::<ProbeA>(Topic::PlantState).unwrap();
+            let e = open_other(&n).unwrap_err();
+            assert!(matches!(e, BusError::IncompatibleTypes { .. }), "{e}");
+            assert!(e.to_string().contains("hilrig::ProbeV1@"), "{e}");
+        }
+    }
+
+    /// The rig's own wire types carry their version and a layout hash in their names.
+    #[test]
+    fn wire_names_carry_version_and_layout_hash() {
+        for (name, prefix) in [
+            (PlantStateV1::WIRE_NAME, "hilrig::PlantStateV1@"),
+            (CommandV2::WIRE_NAME, "hilrig::CommandV2@"),
+            (
+                crate::wire::DiagnosticsV2::WIRE_NAME,
+                "hilrig::DiagnosticsV2@",
+            ),
+        ] {
+            let hash = name
+                .strip_prefix(prefix)
+                .unwrap_or_else(|| panic!("{name}"));
+            assert_eq!(hash.len(), 16, "{name}");
+            assert!(hash.bytes().all(|b| b.is_ascii_hexdigit()), "{name}");
+        }
+    }
+
     fn node(tag: &str) -> RigNode {
         let ns = Namespace::new(&format!("t-ports-{tag}-{}", std::process::id())).unwrap();
         RigNode::new(&ns, "test", Qos::Lockstep).unwrap()
@@ -316,7 +370,7 @@ mod tests {
         let msg = e.to_string();
         assert!(matches!(e, BusError::IncompatibleTypes { .. }), "{msg}");
         assert!(
-            msg.contains("plant/state") && msg.contains("CommandV2"),
+            msg.contains("plant/state") && msg.contains("hilrig::CommandV2@"),
             "{msg}"
         );
     }

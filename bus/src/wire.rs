@@ -1,8 +1,10 @@
 //! Wire types: the cyclic process data exchanged every tick.
 //!
 //! Each type is plain old data (`#[repr(C)]`, scalars and fixed arrays only) so iceoryx2 can
-//! share it without copying. The `type_name` carries the layout version: change a field, bump
-//! the version, and a peer of the old build gets `IncompatibleTypes` naming the type.
+//! share it without copying. Its iceoryx2 type name is its name with the layout version
+//! (`hilrig::PlantStateV1`) and a hash of the layout computed at build time (`bus/build.rs`):
+//! field names, types, offsets and sizes. Any layout change, even one that keeps the size,
+//! changes the name, and a peer of the old build gets `IncompatibleTypes` naming the type.
 //! Fields are ordered so that no implicit padding exists; reserved fields leave room for the
 //! drive-bus words (CiA 402 controlword/statusword) and counters that come next.
 //!
@@ -12,11 +14,17 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
+/// A type that travels on the bus: its iceoryx2 type name, layout hash included.
+pub trait Wire {
+    /// `hilrig::<Name><Version>@<layout hash>`, as iceoryx2 compares it.
+    const WIRE_NAME: &'static str;
+}
+
 /// Marks "no command" where a command tick is expected (e.g. before the first command).
 pub const NO_COMMAND: u64 = u64::MAX;
 
 /// A wire type and the tick it belongs to.
-pub trait Sample: core::fmt::Debug + Copy + ZeroCopySend + 'static {
+pub trait Sample: core::fmt::Debug + Copy + ZeroCopySend + Wire + 'static {
     fn tick(&self) -> u64;
 }
 
@@ -34,93 +42,7 @@ pub mod status {
     pub const SATURATED: u32 = 1 << 4;
 }
 
-/// The plant's state at tick `k`, published at `t_k = k * period`.
-///
-/// `q`, `qd` are the state at `t_k`; `qdd`, `force`, `disturbance` describe the interval
-/// `[t_(k-1), t_k)` that led to it (all zero for `k = 0`).
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[repr(C)]
-#[type_name("hilrig::PlantStateV1")]
-pub struct PlantStateV1 {
-    pub tick: u64,
-    /// Generalised coordinates: wheel angle [rad], radial position [m].
-    pub q: [f64; 2],
-    /// Their rates [rad/s, m/s].
-    pub qd: [f64; 2],
-    /// Acceleration realised over the previous interval [rad/s², m/s²].
-    pub qdd: [f64; 2],
-    /// Generalised force actually applied over the previous interval, after saturation [N m, N].
-    pub force: [f64; 2],
-    /// External disturbance applied over the previous interval [N m, N].
-    pub disturbance: [f64; 2],
-    /// Tick of the command applied over the previous interval ([`NO_COMMAND`] if none).
-    pub applied_command: u64,
-    /// Commands that missed their deadline so far (the last command was held instead).
-    pub missed_commands: u64,
-    /// Commands that arrived after their deadline so far (discarded).
-    pub late_commands: u64,
-    /// When this state was published [ns, monotonic clock]; never part of deterministic channels.
-    pub published_ns: u64,
-    /// When this state was scheduled for [ns, monotonic clock] (realtime); equal to
-    /// `published_ns` in lockstep.
-    pub scheduled_ns: u64,
-    /// [`status`] bits.
-    pub status: u32,
-    /// Reserved for a CiA 402 statusword and drive state.
-    pub statusword: u16,
-    pub reserved: u16,
-}
-
-/// The controller's command for tick `k`: the force to apply over `[t_k, t_(k+1))`, with the
-/// timing of the exchange that produced it.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[repr(C)]
-#[type_name("hilrig::CommandV2")]
-pub struct CommandV2 {
-    pub tick: u64,
-    /// Generalised force [N m, N].
-    pub force: [f64; 2],
-    /// State `k`'s `published_ns`, copied [ns, monotonic clock].
-    pub state_published_ns: u64,
-    /// State `k`'s `scheduled_ns`, copied [ns, monotonic clock].
-    pub state_scheduled_ns: u64,
-    /// When the controller received state `k` [ns, monotonic clock].
-    pub state_received_ns: u64,
-    /// When this command was published [ns, monotonic clock].
-    pub published_ns: u64,
-    /// Reserved for a CiA 402 controlword.
-    pub controlword: u16,
-    pub reserved: [u16; 3],
-}
-
-/// Slots for a law's own diagnostic values in [`DiagnosticsV2::law_values`].
-pub const LAW_VALUES: usize = 16;
-
-/// What the controller computed at tick `k`, for recording and inspection.
-///
-/// The common part is the same for every law. `law_values` holds the law's own values in the
-/// order its declaration lists them, and `flags` its flag bits; [`DiagnosticsV2::law`] says
-/// which law wrote them.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[repr(C)]
-#[type_name("hilrig::DiagnosticsV2")]
-pub struct DiagnosticsV2 {
-    pub tick: u64,
-    /// Nominal trajectory at `t_k` [rad, m].
-    pub q_nominal: [f64; 2],
-    pub qd_nominal: [f64; 2],
-    pub qdd_nominal: [f64; 2],
-    /// The PD-type kinematic prescription `a_des` [rad/s², m/s²].
-    pub qdd_desired: [f64; 2],
-    /// Tracking error `e = q - q_nominal` of the state answered [rad, m].
-    pub error: [f64; 2],
-    /// The law's own values, as its declaration lists them; unused slots are zero.
-    pub law_values: [f64; LAW_VALUES],
-    /// Which law wrote this (its registry id).
-    pub law: u32,
-    /// The law's flag bits, as its declaration lists them.
-    pub flags: u32,
-}
+include!(concat!(env!("OUT_DIR"), "/wire_types.rs"));
 
 impl PlantStateV1 {
     /// A state with every field zero, the starting point the plant fills in.
