@@ -12,5 +12,5 @@
 pub mod signal;
 pub mod wheel;
 
-pub use signal::{Derivatives, Sine, sum_of_sines};
+pub use signal::{Derivatives, Sine, axes, sum_of_sines};
 pub use wheel::{ModelParameters, Parameters, WheelModel, parameter_vector, regressor};

@@ -7,11 +7,13 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct Sine {
     /// Amplitude per axis [rad, m] in a trajectory, [N m, N] in a disturbance.
+    #[serde(deserialize_with = "axes::deserialize")]
     pub amplitude: [f64; 2],
     /// Angular frequency per axis [rad/s].
+    #[serde(deserialize_with = "axes::deserialize")]
     pub omega: [f64; 2],
     /// Phase per axis [rad].
-    #[serde(default)]
+    #[serde(default, deserialize_with = "axes::deserialize")]
     pub phase: [f64; 2],
 }
 
@@ -71,5 +73,28 @@ mod tests {
             assert!(((b.rate[i] - a.rate[i]) / (2.0 * h) - d.acceleration[i]).abs() < 1e-8);
         }
         assert_eq!(sum_of_sines([0.1, 1.0], &[], t).value, [0.1, 1.0]);
+    }
+}
+
+/// Deserialising a per-axis array `[axis 1, axis 2]` exactly: serde's `[f64; 2]` takes the
+/// first two elements of a longer array and drops the rest without a word (`q = [0, 1, 2]`
+/// read as `[0, 1]`); these refuse any length but 2, and the error names the key.
+pub mod axes {
+    use serde::de::{Deserialize, Deserializer, Error};
+
+    const EXPECTED: &str = "an array of 2 numbers, [axis 1, axis 2]";
+
+    fn exact<E: Error>(v: Vec<f64>) -> Result<[f64; 2], E> {
+        let n = v.len();
+        v.try_into().map_err(|_| E::invalid_length(n, &EXPECTED))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
+        exact(Vec::<f64>::deserialize(d)?)
+    }
+
+    /// For an optional per-axis array.
+    pub fn option<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {
+        Option::<Vec<f64>>::deserialize(d)?.map(exact).transpose()
     }
 }

@@ -14,7 +14,7 @@ pub mod docs;
 
 use std::path::Path;
 
-use model::{Derivatives, sum_of_sines};
+use model::{Derivatives, axes, sum_of_sines};
 pub use model::{ModelParameters, Sine};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -24,6 +24,8 @@ use serde::{Deserialize, Serialize};
 pub enum ConfigError {
     #[error("{file}: cannot read: {cause}")]
     Read { file: String, cause: std::io::Error },
+    #[error("{file}: larger than {limit} bytes: not a scenario (a scenario is a few KiB of TOML)")]
+    TooLarge { file: String, limit: u64 },
     #[error("{file}{line}: {message}")]
     Parse {
         file: String,
@@ -121,7 +123,7 @@ impl LawName {
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct Trajectory {
     /// Constant part per axis [rad, m].
-    #[serde(default)]
+    #[serde(default, deserialize_with = "axes::deserialize")]
     pub offset: [f64; 2],
     /// Sine terms [rad, m; rad/s; rad].
     #[serde(default)]
@@ -167,7 +169,7 @@ pub struct Disturbance {
     #[serde(default)]
     pub kind: DisturbanceKind,
     /// Constant part per axis [N m, N].
-    #[serde(default)]
+    #[serde(default, deserialize_with = "axes::deserialize")]
     pub offset: [f64; 2],
     /// Sine terms [N m, N; rad/s; rad].
     #[serde(default)]
@@ -217,7 +219,11 @@ pub struct PlantConfig {
     #[serde(default)]
     pub integrator: Integrator,
     /// Symmetric limit on the applied generalised force per axis [N m, N]; absent: none.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "axes::option"
+    )]
     pub force_limit: Option<[f64; 2]>,
     /// Exact parameters of the emulated mechanics.
     #[serde(default = "exact")]
@@ -250,9 +256,10 @@ impl Default for PlantConfig {
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct InitialState {
     /// [rad, m]
+    #[serde(deserialize_with = "axes::deserialize")]
     pub q: [f64; 2],
     /// [rad/s, m/s]
-    #[serde(default)]
+    #[serde(default, deserialize_with = "axes::deserialize")]
     pub qd: [f64; 2],
 }
 
@@ -482,13 +489,59 @@ impl Default for Scenario {
 /// Longest run a scenario may ask for, in ticks (about 11.6 days at 1 ms).
 pub const MAX_TICKS: u64 = 1_000_000_000;
 
+/// Largest scenario file read [bytes]: the paper's scenarios are about 1 KiB.
+pub const MAX_SCENARIO_BYTES: u64 = 1024 * 1024;
+
+/// `key =` with nothing after it, on the line of a parse error: the error to give instead of
+/// the parser's ("string values must be quoted"), naming the key with its table.
+fn missing_value(text: &str, line: usize) -> Option<String> {
+    let lines: Vec<&str> = text.lines().collect();
+    let l = lines.get(line.checked_sub(1)?)?;
+    let code = l.split('#').next().unwrap_or_default().trim();
+    let key = code.strip_suffix('=')?.trim();
+    if key.is_empty() || key.contains(['=', '[', '"', '\'']) {
+        return None;
+    }
+    let table = lines[..line - 1]
+        .iter()
+        .rev()
+        .map(|l| l.trim())
+        .find(|l| l.starts_with('['))
+        .map(|h| h.trim_matches(['[', ']']).trim().to_string());
+    let key = match table {
+        Some(t) if !t.is_empty() => format!("{t}.{key}"),
+        _ => key.to_string(),
+    };
+    Some(format!("key `{key}` has no value after `=`"))
+}
+
 impl Scenario {
-    /// Reads and validates a scenario file.
+    /// Reads and validates a scenario file of at most [`MAX_SCENARIO_BYTES`]; a larger one (or
+    /// an endless one, such as `/dev/zero`) is refused after reading one byte more.
     pub fn load(path: &Path) -> Result<Scenario, ConfigError> {
+        use std::io::Read as _;
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read {
+        let read = |cause| ConfigError::Read {
             file: file.clone(),
             cause,
+        };
+        let mut bytes = Vec::new();
+        std::fs::File::open(path)
+            .map_err(read)?
+            .take(MAX_SCENARIO_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(read)?;
+        if bytes.len() as u64 > MAX_SCENARIO_BYTES {
+            return Err(ConfigError::TooLarge {
+                file,
+                limit: MAX_SCENARIO_BYTES,
+            });
+        }
+        let text = String::from_utf8(bytes).map_err(|e| {
+            read(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
+            ))
         })?;
         Self::from_toml(&text, &file)
     }
@@ -510,8 +563,26 @@ impl Scenario {
                 message: message.trim().replace('\n', " "),
             }
         };
-        let de = toml::Deserializer::parse(text)
-            .map_err(|e| parse_error(e.message().to_string(), e.span()))?;
+        let de = toml::Deserializer::parse(text).map_err(|e| {
+            let error = parse_error(e.message().to_string(), e.span());
+            let missing = match &error {
+                ConfigError::Parse { line, .. } => line
+                    .trim_start_matches(':')
+                    .parse::<usize>()
+                    .ok()
+                    .and_then(|n| missing_value(text, n))
+                    .map(|message| (line.clone(), message)),
+                _ => None,
+            };
+            match missing {
+                Some((line, message)) => ConfigError::Parse {
+                    file: file.to_string(),
+                    line,
+                    message,
+                },
+                None => error,
+            }
+        })?;
         let scenario: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
             let inner = e.into_inner();
@@ -840,6 +911,60 @@ mod tests {
         assert!(e.contains("`period`") && e.contains("finite"), "{e}");
         let e = err("period = -0.001\n");
         assert!(e.contains("`period`"), "{e}");
+    }
+
+    /// Per-axis arrays have exactly two elements; a longer one was silently cut to two.
+    #[test]
+    fn per_axis_arrays_of_another_length_are_refused_naming_the_key() {
+        for (text, key) in [
+            ("[plant.initial]\nq = [0.0, 1.0, 2.0]\n", "plant.initial.q"),
+            (
+                "[plant.initial]\nq = [0.0, 1.0]\nqd = [0.0]\n",
+                "plant.initial.qd",
+            ),
+            (
+                "[plant]\nforce-limit = [1.0, 2.0, 3.0]\n",
+                "plant.force-limit",
+            ),
+            ("[trajectory]\noffset = [0, 1, 2]\n", "trajectory.offset"),
+            (
+                "[disturbance]\nsines = [{ amplitude = [1, 2, 3], omega = [1, 1] }]\n",
+                "disturbance.sines[0].amplitude",
+            ),
+        ] {
+            let e = err(text);
+            assert!(
+                e.contains(&format!("`{key}`")) && e.contains("an array of 2 numbers"),
+                "{text}: {e}"
+            );
+            assert!(!e.contains('\n'), "{e}");
+        }
+    }
+
+    #[test]
+    fn a_missing_value_is_named_as_such() {
+        let e = err("[controller]\nlambda =\n");
+        assert_eq!(
+            e,
+            "x.toml:2: key `controller.lambda` has no value after `=`"
+        );
+        let e = err("duration =   # seconds\n");
+        assert!(e.contains("key `duration` has no value"), "{e}");
+    }
+
+    #[test]
+    fn an_oversized_or_endless_file_is_refused_without_reading_it_whole() {
+        let e = Scenario::load(Path::new("/dev/zero"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("/dev/zero: larger than 1048576 bytes"), "{e}");
+        let dir = std::env::temp_dir().join(format!("hilrig-scenario-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let big = dir.join("big.toml");
+        std::fs::write(&big, "# padding\n".repeat(120_000)).unwrap();
+        let e = Scenario::load(&big).unwrap_err().to_string();
+        assert!(e.contains("big.toml: larger than"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
