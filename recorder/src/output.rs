@@ -8,6 +8,8 @@
 //!   the new recording, which stays recoverable however the recorder ends. If no run starts
 //!   (no peers, interrupted while waiting), [`Output::abandon`] removes the partial file and
 //!   the old recording is left exactly as it was.
+//! * A recorder that fails before its run started removes the file it created
+//!   ([`Output::abandon`] again): nothing is left that looks like a recording of a run.
 
 use std::fs::File;
 use std::io;
@@ -29,6 +31,7 @@ pub struct Output {
     path: PathBuf,
     /// While the new recording still waits beside the old one: its name.
     partial: Option<PathBuf>,
+    started: bool,
 }
 
 impl Output {
@@ -51,6 +54,7 @@ impl Output {
                     Self {
                         path: path.to_path_buf(),
                         partial: None,
+                        started: false,
                     },
                     file,
                 ));
@@ -77,6 +81,7 @@ impl Output {
             Self {
                 path: path.to_path_buf(),
                 partial: Some(partial),
+                started: false,
             },
             file,
         ))
@@ -92,22 +97,32 @@ impl Output {
         self.partial.as_deref().unwrap_or(&self.path)
     }
 
+    /// Whether the recording is written beside an existing file it is to replace.
+    pub fn replaces(&self) -> bool {
+        self.partial.is_some()
+    }
+
     /// The run has started: a recording written beside an existing output replaces it.
     pub fn start(&mut self) -> io::Result<()> {
         if let Some(partial) = &self.partial {
             std::fs::rename(partial, &self.path)?;
             self.partial = None;
         }
+        self.started = true;
         Ok(())
     }
 
-    /// No run started: a partial file is removed and an existing output left as it was.
-    /// Returns whether something was removed.
+    /// No run started: the file this created is removed (the partial file, or the new
+    /// output), and an existing output is left as it was. Does nothing once the run has
+    /// started. Returns whether a file was removed.
     pub fn abandon(&mut self) -> bool {
-        match self.partial.take() {
-            Some(partial) => std::fs::remove_file(partial).is_ok(),
-            None => false,
+        if self.started {
+            return false;
         }
+        let removed = std::fs::remove_file(self.on_disk()).is_ok();
+        self.partial = None;
+        self.started = true;
+        removed
     }
 }
 
@@ -127,11 +142,14 @@ mod tests {
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "old");
         // Two writers of one new file: the second is refused.
         let fresh = dir.path().join("new.mcap");
-        let _first = Output::create(&fresh, false).unwrap();
+        let (mut first, _) = Output::create(&fresh, false).unwrap();
         assert!(matches!(
             Output::create(&fresh, false),
             Err(OutputError::Exists { .. })
         ));
+        // A new output of a run that never started is removed again.
+        assert!(first.abandon());
+        assert!(!fresh.exists());
     }
 
     #[test]

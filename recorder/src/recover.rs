@@ -66,34 +66,18 @@ impl RecoverReport {
 
 #[derive(Debug, thiserror::Error)]
 pub enum RecoverError {
-    #[error("{path}: cannot open the damaged recording: {source}")]
-    Open {
-        path: PathBuf,
-        #[source]
-        source: io::Error,
-    },
-    #[error("{path}: cannot create the recovered file (it must not exist yet): {source}")]
-    Create {
-        path: PathBuf,
-        #[source]
-        source: io::Error,
-    },
+    #[error("{path}: cannot open the damaged recording: {cause}")]
+    Open { path: PathBuf, cause: io::Error },
+    #[error("{path}: cannot create the recovered file (it must not exist yet): {cause}")]
+    Create { path: PathBuf, cause: io::Error },
     #[error(
         "{path}: the disk is full: the recovered file could not be written; free some space or write it to another disk"
     )]
     DiskFull { path: PathBuf },
-    #[error("{path}: writing the recovered file failed: {source}")]
-    Write {
-        path: PathBuf,
-        #[source]
-        source: McapError,
-    },
+    #[error("{path}: writing the recovered file failed: {cause}")]
+    Write { path: PathBuf, cause: McapError },
     #[error("{path}: nothing could be recovered: {cause}")]
-    Nothing {
-        path: PathBuf,
-        #[source]
-        cause: StreamError,
-    },
+    Nothing { path: PathBuf, cause: StreamError },
 }
 
 /// True when an MCAP write failed because the disk (or quota) is full.
@@ -141,23 +125,23 @@ fn recover_inner(
     fixed: &Path,
     options: WriteOptions,
 ) -> Result<RecoverReport, RecoverError> {
-    let input = File::open(damaged).map_err(|source| RecoverError::Open {
+    let input = File::open(damaged).map_err(|cause| RecoverError::Open {
         path: damaged.to_path_buf(),
-        source,
+        cause,
     })?;
-    let output = File::create_new(fixed).map_err(|source| RecoverError::Create {
+    let output = File::create_new(fixed).map_err(|cause| RecoverError::Create {
         path: fixed.to_path_buf(),
-        source,
+        cause,
     })?;
-    let write_err = |source: McapError| {
-        if is_storage_full(&source) {
+    let write_err = |cause: McapError| {
+        if is_storage_full(&cause) {
             RecoverError::DiskFull {
                 path: fixed.to_path_buf(),
             }
         } else {
             RecoverError::Write {
                 path: fixed.to_path_buf(),
-                source,
+                cause,
             }
         }
     };
@@ -197,9 +181,9 @@ fn recover_inner(
             path: damaged.to_path_buf(),
             read_up_to: pump.fed,
         }),
-        Err(stream::PumpError::Source(source)) => Some(StreamError::Io {
+        Err(stream::PumpError::Source(cause)) => Some(StreamError::Io {
             path: damaged.to_path_buf(),
-            source,
+            cause,
         }),
         Err(stream::PumpError::Mcap(e)) => Some(stream::map_mcap_error(
             damaged,

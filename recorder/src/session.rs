@@ -163,6 +163,17 @@ impl<W: Write + Seek> Sink for Starting<'_, W> {
     }
 }
 
+/// No run started: the file created is removed, an existing output kept.
+fn abandoned(output: &mut Output) {
+    let replaced = output.replaces();
+    if output.abandon() && replaced {
+        eprintln!(
+            "rig-recorder: no run started; {} is left as it was",
+            output.path().display()
+        );
+    }
+}
+
 /// Records one run of `p`'s scenario on its namespace.
 pub fn record(p: &Process, request: &Request) -> Result<Recorded, SessionError> {
     let topics = process::open(&p.node)?;
@@ -177,10 +188,17 @@ pub fn record(p: &Process, request: &Request) -> Result<Recorded, SessionError> 
         let counts = [STATE, COMMAND, DIAGNOSTICS].map(|c| u64::from(writer.count(c)));
         RunSummary::of(assembler, &request.output, stop, counts, period, lossless)
     };
-    // Interrupted while waiting, the recording says so and holds no sample.
-    let ready = p.wait_for_peers("rig-plant and rig-controller", || {
+    // Interrupted while waiting, the recording says so and holds no sample (a file it was to
+    // replace is kept). Peers that never came: no recording at all.
+    let ready = match p.wait_for_peers("rig-plant and rig-controller", || {
         process::publishers_ready(&topics)
-    })?;
+    }) {
+        Ok(ready) => ready,
+        Err(e) => {
+            abandoned(&mut output);
+            return Err(e.into());
+        }
+    };
     let mut started = false;
     let outcome = if ready {
         let mut sources = process::subscribe(topics, p.node.qos().recorder_buffer())?;
@@ -218,9 +236,7 @@ pub fn record(p: &Process, request: &Request) -> Result<Recorded, SessionError> 
             Err(e) => {
                 // The file keeps its complete chunks; nothing more can be written to it.
                 let e = SessionError::from(e);
-                if !started {
-                    output.abandon();
-                }
+                abandoned(&mut output);
                 if let Some(path) = &request.summary {
                     summarise(&assembler, &writer, &e.to_string()).write(path)?;
                 }
@@ -233,11 +249,8 @@ pub fn record(p: &Process, request: &Request) -> Result<Recorded, SessionError> 
     let stop = assembler.finish(outcome.reason(), &mut writer)?;
     let summary = summarise(&assembler, &writer, &stop);
     writer.finish()?;
-    if !started && output.abandon() {
-        eprintln!(
-            "rig-recorder: no run started; {} is left as it was",
-            output.path().display()
-        );
+    if !started && output.replaces() {
+        abandoned(&mut output);
     }
     if let Some(path) = &request.summary {
         summary.write(path)?;

@@ -158,12 +158,8 @@ impl std::fmt::Display for Checksum {
 /// file had been read when the problem showed (the problem lies at or before it).
 #[derive(Debug, thiserror::Error)]
 pub enum StreamError {
-    #[error("{path}: cannot read: {source}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: io::Error,
-    },
+    #[error("{path}: cannot read: {cause}")]
+    Io { path: PathBuf, cause: io::Error },
     #[error("{path}: not an MCAP file (no MCAP magic at the start)")]
     NotMcap { path: PathBuf },
     #[error(
@@ -388,9 +384,9 @@ impl<R> std::fmt::Debug for Reader<R> {
 impl Reader<BufReader<File>> {
     /// Opens `path` for a checked read.
     pub fn open(path: &Path, options: &ReadOptions) -> Result<Self, StreamError> {
-        let file = File::open(path).map_err(|source| StreamError::Io {
+        let file = File::open(path).map_err(|cause| StreamError::Io {
             path: path.to_path_buf(),
-            source,
+            cause,
         })?;
         Ok(Self::new(BufReader::new(file), path, options))
     }
@@ -456,9 +452,9 @@ impl<R: Read> Reader<R> {
             Err(e) => {
                 self.ended = true;
                 return Err(match e {
-                    PumpError::Source(source) => StreamError::Io {
+                    PumpError::Source(cause) => StreamError::Io {
                         path: path.clone(),
-                        source,
+                        cause,
                     },
                     PumpError::Mcap(err) => map_mcap_error(path, self.pump.fed, err, limit),
                     PumpError::Handler(err) => err.with_limit(limit),

@@ -55,7 +55,7 @@ pub struct RunArgs {
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
     /// Override the scenario's duration [s].
-    #[arg(long, value_name = "SECONDS", value_parser = runtime::cli::seconds)]
+    #[arg(long, value_name = "SECONDS", value_parser = runtime::cli::seconds, allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Recording to write; it must not exist, unless `--force` is given. Default:
     /// `<scenario name>.mcap` in the current directory, or `<name>-N.mcap` for the first N
@@ -125,7 +125,7 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub plant: bool,
     /// Accept relative deviations up to this size (default: bit-identical).
-    #[arg(long, value_name = "REL", value_parser = runtime::cli::tolerance)]
+    #[arg(long, value_name = "REL", value_parser = runtime::cli::tolerance, allow_negative_numbers = true)]
     pub tolerance: Option<f64>,
     /// Namespace for the cross-process replay.
     #[arg(long)]
@@ -137,7 +137,7 @@ pub struct CompareArgs {
     pub a: PathBuf,
     pub b: PathBuf,
     /// Accept relative deviations up to this size (default: bit-identical).
-    #[arg(long, value_name = "REL", value_parser = runtime::cli::tolerance)]
+    #[arg(long, value_name = "REL", value_parser = runtime::cli::tolerance, allow_negative_numbers = true)]
     pub tolerance: Option<f64>,
     /// Channels to compare (default: all but the wall-clock channel `/rig/timing`).
     #[arg(long, num_args = 1.., value_delimiter = ',')]

@@ -47,7 +47,7 @@ pub fn seconds(text: &str) -> Result<f64, String> {
         .map_err(|_| format!("`{text}` is not a number of seconds"))?;
     if !x.is_finite() || x <= 0.0 || x > MAX_SECONDS {
         return Err(format!(
-            "{x} s: must be a finite number of seconds greater than 0 and at most {MAX_SECONDS:e}"
+            "must be a finite number of seconds greater than 0 and at most {MAX_SECONDS:e}"
         ));
     }
     Ok(x)
@@ -60,7 +60,7 @@ pub fn tolerance(text: &str) -> Result<f64, String> {
         .parse()
         .map_err(|_| format!("`{text}` is not a number"))?;
     if !x.is_finite() || !(0.0..=1.0).contains(&x) {
-        return Err(format!("{x}: must be a finite number from 0 to 1"));
+        return Err("must be a finite number from 0 to 1".to_string());
     }
     Ok(x)
 }
@@ -83,10 +83,10 @@ mod tests {
 
     #[test]
     fn a_clap_error_is_one_line() {
-        let text = "error: invalid value 'nan' for '--peer-timeout <SECONDS>': NaN s: must be\n\nFor more information, try '--help'.\n";
+        let text = "error: invalid value 'nan' for '--peer-timeout <SECONDS>': must be\n\nFor more information, try '--help'.\n";
         assert_eq!(
             one_line(text),
-            "invalid value 'nan' for '--peer-timeout <SECONDS>': NaN s: must be"
+            "invalid value 'nan' for '--peer-timeout <SECONDS>': must be"
         );
         let text = "error: the following required arguments were not provided:\n  --config <CONFIG>\n\nUsage: x\n";
         assert_eq!(

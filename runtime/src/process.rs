@@ -22,7 +22,7 @@ pub struct ProcessArgs {
     pub namespace: String,
     /// Give up if the peers have not connected after this many seconds
     /// (default: wait until interrupted).
-    #[arg(long, value_name = "SECONDS", value_parser = crate::cli::seconds)]
+    #[arg(long, value_name = "SECONDS", value_parser = crate::cli::seconds, allow_negative_numbers = true)]
     pub peer_timeout: Option<f64>,
 }
 
