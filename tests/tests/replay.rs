@@ -168,9 +168,11 @@ macro_rules! goldens {
 // One module of four tests per `tests/golden/*.toml`, found by build.rs.
 include!(concat!(env!("OUT_DIR"), "/goldens.rs"));
 
-/// Every scenario in `tests/golden/` has its recording, every law has a golden, each recording
-/// was made from its scenario as it is now, and the goldens stay small enough to live in the
-/// repository.
+/// Every scenario in `tests/golden/` has its recording, every law has a golden with and
+/// without disturbance, the configurations users run beyond the paper's defaults have one each
+/// (RK4, a force limit that saturates, a second trajectory, other RFPT start-up cycles, the
+/// robustness set), each recording was made from its scenario as it is now, and the goldens
+/// stay small enough to live in the repository.
 #[test]
 fn goldens_are_complete_current_and_small() {
     let mut on_disk: Vec<String> = std::fs::read_dir(golden_dir())
@@ -187,6 +189,8 @@ fn goldens_are_complete_current_and_small() {
     assert_eq!(on_disk, listed, "build.rs did not find every golden");
     let mut covered = Vec::new();
     let mut total = 0;
+    let (mut rk4, mut saturated, mut trajectory, mut startup, mut robust) =
+        (false, false, false, false, false);
     for name in GOLDENS {
         let path = golden(name);
         total += std::fs::metadata(&path)
@@ -202,18 +206,47 @@ fn goldens_are_complete_current_and_small() {
         );
         assert_eq!(rec.metadata["mode"], "lockstep", "{name}");
         covered.push((embedded.controller.law, embedded.disturbance.is_none()));
-    }
-    assert!(GOLDENS.len() >= 10, "{} goldens", GOLDENS.len());
-    for law in scenario::LawName::ALL {
-        assert!(
-            covered.iter().any(|(l, _)| *l == law),
-            "no golden for {}",
-            law.as_str()
+        let rfpt = matches!(
+            embedded.controller.law,
+            scenario::LawName::Rfpt | scenario::LawName::RfptNorm
         );
+        rk4 |= embedded.plant.integrator == scenario::Integrator::Rk4;
+        saturated |= rec
+            .states()
+            .unwrap()
+            .iter()
+            .any(|s| s.status & status::SATURATED != 0);
+        trajectory |= embedded.trajectory != scenario::Trajectory::default();
+        startup |= rfpt && embedded.controller.rfpt.startup_cycles != 10;
+        let p = &embedded.controller.rfpt;
+        robust |= rfpt && (p.a, p.b, p.k) == (2e-3, 0.4, -1000.0);
     }
+    assert!(GOLDENS.len() >= 15, "{} goldens", GOLDENS.len());
+    for law in scenario::LawName::ALL {
+        for disturbed in [false, true] {
+            assert!(
+                covered.contains(&(law, !disturbed)),
+                "no golden for {} {}",
+                law.as_str(),
+                if disturbed {
+                    "disturbed"
+                } else {
+                    "undisturbed"
+                }
+            );
+        }
+    }
+    assert!(rk4, "no golden on the RK4 integrator");
+    assert!(saturated, "no golden saturates a force limit");
+    assert!(trajectory, "no golden on another trajectory");
+    assert!(startup, "no golden with other RFPT start-up cycles");
+    assert!(robust, "no golden with the RFPT robustness set");
+    // 15 goldens of 1 s at about 0.38 MB each: 5.8 MB. The limit keeps the repository from
+    // growing by accident (zstd data does not delta-compress in git); it was 5 MB for the
+    // first ten and is 6.5 MB since the five configurations above were added.
     assert!(
-        total < 5_000_000,
-        "golden recordings take {total} bytes; keep them under 5 MB"
+        total < 6_500_000,
+        "golden recordings take {total} bytes; keep them under 6.5 MB"
     );
 }
 
