@@ -6,7 +6,8 @@ message against its channel's jsonschema, and optionally checks the sample count
 
     python3 tests/validate_mcap.py [--expect N] RECORDING.mcap...
 
-Exit status 0 when every file is valid, 1 otherwise.
+Exit status 0 when every file is valid, 1 otherwise. A file the reader cannot read (cut off,
+damaged, not MCAP) is reported as INVALID with the reader's reason, never with a traceback.
 """
 import argparse
 import json
@@ -20,8 +21,16 @@ CYCLIC = ("/plant/state", "/controller/command", "/controller/diagnostics")
 
 
 def validate(path, expect):
-    problems = []
     counts = Counter()
+    try:
+        return check(path, expect, counts)
+    except Exception as e:  # the reader's errors have no common base class
+        reason = f"{type(e).__name__}: {e}".strip().replace("\n", " ")
+        return [f"{path}: cannot be read as a complete MCAP file: {reason}"], counts
+
+
+def check(path, expect, counts):
+    problems = []
     validators = {}
     with open(path, "rb") as f:
         reader = make_reader(f)
