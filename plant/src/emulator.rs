@@ -178,8 +178,14 @@ where
     }
 }
 
+/// How long the lockstep plant waits for a command: longer than [`STALL_LIMIT`], so that a
+/// controller held back by a stalled recorder gives up first, with an error naming the
+/// recorder, and the plant then sees the controller go.
+pub const COMMAND_WAIT_LIMIT: std::time::Duration =
+    std::time::Duration::from_secs(STALL_LIMIT.as_secs() + 5);
+
 /// Lockstep: waits for command k, however long, unless the controller went away, stalled past
-/// [`STALL_LIMIT`], or a stop request has waited 2 s.
+/// [`COMMAND_WAIT_LIMIT`], or a stop request has waited 2 s.
 fn wait_for_command(
     commands: &mut impl Subscribe<CommandV2>,
     k: u64,
@@ -207,7 +213,7 @@ fn wait_for_command(
                 return Err(PlantError::ControllerGone { tick: k });
             }
             let waited = clock.now_ns() - started;
-            if waited > STALL_LIMIT.as_nanos() as u64 || (stop() && waited > 2_000_000_000) {
+            if waited > COMMAND_WAIT_LIMIT.as_nanos() as u64 || (stop() && waited > 2_000_000_000) {
                 return Err(PlantError::NoCommand {
                     tick: k,
                     seconds: waited as f64 * 1e-9,

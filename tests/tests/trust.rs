@@ -176,6 +176,7 @@ fn a_recorder_stopped_past_the_stall_limit_ends_the_run_naming_it() {
     signal(recorder, Signal::SIGCONT);
     let out = run.wait_with_output().unwrap();
     let (stdout, stderr) = text(&out);
+    eprintln!("{}", stderr.trim());
     assert_eq!(out.status.code(), Some(1), "{stdout}{stderr}");
     assert!(
         stderr.contains("rig-recorder took no") && stderr.contains("for 10 s"),
