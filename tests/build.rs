@@ -5,11 +5,11 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 fn main() {
-    // Read when the script runs (not `env!`): a build script compiled in one checkout may run
-    // for another (a copied or shared target directory).
-    let root = std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR");
-    let dir = Path::new(&root).join("golden");
-    println!("cargo:rerun-if-changed=golden");
+    // At run time, not `env!`: a build script compiled in another checkout (a shared or copied
+    // target folder) must look at this checkout's goldens.
+    let manifest = std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR");
+    let dir = Path::new(&manifest).join("golden");
+    println!("cargo:rerun-if-changed={}", dir.display());
     let mut names: Vec<String> = std::fs::read_dir(&dir)
         .map(|entries| {
             entries

@@ -29,6 +29,10 @@ pub enum PlantError {
     ControllerGone { tick: u64 },
     #[error("no command for tick {tick} after {seconds:.1} s: is rig-controller running?")]
     NoCommand { tick: u64, seconds: f64 },
+    #[error(
+        "rig-recorder took no state for {seconds} s (stopped, hung or starved of CPU?): the lockstep run ends at tick {tick}"
+    )]
+    RecorderStalled { tick: u64, seconds: u64 },
     #[error("publishing state {tick}: {cause}")]
     Publish { tick: u64, cause: BusError },
     #[error(transparent)]
@@ -136,10 +140,15 @@ where
                 state.scheduled_ns = schedule.deadline(k);
             }
         }
-        ports
-            .states
-            .publish(&state)
-            .map_err(|cause| PlantError::Publish { tick: k, cause })?;
+        ports.states.publish(&state).map_err(|cause| match cause {
+            // In lockstep the controller is never more than one state behind (the plant waits
+            // for its command), so a subscriber that holds the plant back is the recorder.
+            BusError::Undelivered if !stop() => PlantError::RecorderStalled {
+                tick: k,
+                seconds: STALL_LIMIT.as_secs(),
+            },
+            cause => PlantError::Publish { tick: k, cause },
+        })?;
         if state.is_final() {
             return Ok(state);
         }
@@ -169,8 +178,14 @@ where
     }
 }
 
+/// How long the lockstep plant waits for a command: longer than [`STALL_LIMIT`], so that a
+/// controller held back by a stalled recorder gives up first, with an error naming the
+/// recorder, and the plant then sees the controller go.
+pub const COMMAND_WAIT_LIMIT: std::time::Duration =
+    std::time::Duration::from_secs(STALL_LIMIT.as_secs() + 5);
+
 /// Lockstep: waits for command k, however long, unless the controller went away, stalled past
-/// [`STALL_LIMIT`], or a stop request has waited 2 s.
+/// [`COMMAND_WAIT_LIMIT`], or a stop request has waited 2 s.
 fn wait_for_command(
     commands: &mut impl Subscribe<CommandV2>,
     k: u64,
@@ -198,7 +213,7 @@ fn wait_for_command(
                 return Err(PlantError::ControllerGone { tick: k });
             }
             let waited = clock.now_ns() - started;
-            if waited > STALL_LIMIT.as_nanos() as u64 || (stop() && waited > 2_000_000_000) {
+            if waited > COMMAND_WAIT_LIMIT.as_nanos() as u64 || (stop() && waited > 2_000_000_000) {
                 return Err(PlantError::NoCommand {
                     tick: k,
                     seconds: waited as f64 * 1e-9,

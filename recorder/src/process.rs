@@ -1,8 +1,12 @@
 //! The recorder's loop: drain every topic, assemble, write, until the run is complete, the
 //! peers are gone, or a stop request has drained for a while.
 //!
-//! Lossless in lockstep (the bus applies backpressure to the plant); in realtime a recorder
-//! that falls behind loses the oldest samples, which [`Assembler`] records as `gap` events.
+//! Lossless in lockstep: the bus holds the plant (and the controller) back while the recorder's
+//! buffer is full, however long the recorder is descheduled, up to the bus's stall limit, past
+//! which the plant stops the run with an error naming the recorder. In realtime a recorder that
+//! falls behind loses the oldest samples, which [`Assembler`] counts and records as `gap`
+//! events. Every record is made from one sample as it arrives: nothing waits for another
+//! topic's sample of the same tick, so nothing is ever written half assembled.
 
 use bus::{BusError, RigNode, Topic};
 use runtime::{Backoff, Clock};
@@ -46,72 +50,6 @@ pub enum RecorderError {
     Bus(#[from] BusError),
     #[error(transparent)]
     Write(#[from] WriteError),
-    #[error("{} on namespace `{namespace}`", Outcome::NoPeers.reason())]
-    NoPeers { namespace: String },
-    #[error("the recording is incomplete: it ends at tick {last_tick}, {}", Outcome::PeersGone.reason())]
-    PeersGone { last_tick: u64 },
-}
-
-/// What a finished recording holds.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Summary {
-    pub outcome: Outcome,
-    /// Messages per cyclic channel: states, commands, diagnostics.
-    pub states: u32,
-    pub commands: u32,
-    pub diagnostics: u32,
-    pub gaps: u64,
-    pub faults: u64,
-    pub last_tick: u64,
-}
-
-impl Summary {
-    /// The recorder's last line.
-    pub fn line(&self, output: &std::path::Path) -> String {
-        format!(
-            "{}: {} states, {} commands, {} diagnostics, {} gaps, {} faults -> {}",
-            self.outcome.reason(),
-            self.states,
-            self.commands,
-            self.diagnostics,
-            self.gaps,
-            self.faults,
-            output.display()
-        )
-    }
-
-    /// A recording that ended without its peers is an error.
-    pub fn result(&self, namespace: &str) -> Result<(), RecorderError> {
-        match self.outcome {
-            Outcome::NoPeers => Err(RecorderError::NoPeers {
-                namespace: namespace.to_string(),
-            }),
-            Outcome::PeersGone => Err(RecorderError::PeersGone {
-                last_tick: self.last_tick,
-            }),
-            Outcome::Completed | Outcome::Interrupted => Ok(()),
-        }
-    }
-}
-
-/// Ends a recording: the `stop` event saying why, then the summary and footer.
-pub fn finish<W: std::io::Write + std::io::Seek>(
-    outcome: Outcome,
-    assembler: &Assembler,
-    mut writer: crate::RecordingWriter<W>,
-) -> Result<Summary, RecorderError> {
-    assembler.finish(outcome.reason(), &mut writer)?;
-    let summary = Summary {
-        outcome,
-        states: writer.count(channels::STATE),
-        commands: writer.count(channels::COMMAND),
-        diagnostics: writer.count(channels::DIAGNOSTICS),
-        gaps: assembler.gaps(),
-        faults: assembler.faults(),
-        last_tick: assembler.last_state().map_or(0, |s| s.tick),
-    };
-    writer.finish()?;
-    Ok(summary)
 }
 
 /// Every topic the recorder reads, opened on the bus, in [`Topic::ALL`] order.
@@ -133,10 +71,17 @@ pub fn publishers_ready(topics: &[Box<dyn OpenTopic>]) -> bool {
 /// Subscribe only once every publisher exists: a subscriber made earlier connects to a
 /// publisher only on a receive after it appeared, and nothing waits for the recorder, so a
 /// short lockstep run could end before the recorder first looked.
-pub fn subscribe(topics: Vec<Box<dyn OpenTopic>>) -> Result<Vec<Box<dyn SampleSource>>, BusError> {
+///
+/// `buffer` is [`bus::Qos::recorder_buffer`]: in lockstep it bounds how far the plant runs
+/// ahead of what is recorded, in realtime how long the recorder may stall before it loses
+/// samples.
+pub fn subscribe(
+    topics: Vec<Box<dyn OpenTopic>>,
+    buffer: usize,
+) -> Result<Vec<Box<dyn SampleSource>>, BusError> {
     let mut sources: Vec<Box<dyn SampleSource>> = Vec::with_capacity(topics.len());
     for topic in topics.into_iter().rev() {
-        sources.push(topic.subscribe(bus::ports::MAX_BUFFER)?);
+        sources.push(topic.subscribe(buffer)?);
     }
     sources.reverse();
     Ok(sources)
