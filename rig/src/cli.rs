@@ -36,6 +36,12 @@ pub enum Command {
     Sweep(SweepArgs),
     /// Rewrite a damaged recording (recorder killed, disk full) from its intact chunks.
     Recover(RecoverArgs),
+    /// Measure the rig near its limits on this machine: round trips against UDP and Unix
+    /// sockets, throughput, the realtime loop, allocations, memory and recording size.
+    Bench(bench::BenchArgs),
+    /// What `rig bench` runs in processes of its own.
+    #[command(name = "bench-helper", hide = true)]
+    BenchHelper(bench::HelperArgs),
 }
 
 impl Command {

@@ -11,6 +11,7 @@ macro_rules! say {
     }};
 }
 
+mod bench;
 mod cli;
 mod compare;
 mod exit;
@@ -22,6 +23,10 @@ mod run;
 mod sweep;
 
 use std::process::ExitCode;
+
+/// Counts allocations per thread for `rig bench` (a thread-local add per allocation).
+#[global_allocator]
+static ALLOCATOR: ::bench::alloc::Counting = ::bench::alloc::Counting;
 
 fn main() -> ExitCode {
     let cli: cli::Cli = runtime::cli::parse("rig");
@@ -47,5 +52,7 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Compare(args) => compare::run(args),
         cli::Command::Sweep(args) => sweep::run(args),
         cli::Command::Recover(args) => recover::run(args),
+        cli::Command::Bench(args) => bench::run(args),
+        cli::Command::BenchHelper(args) => bench::helper(args),
     }
 }

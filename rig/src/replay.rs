@@ -85,6 +85,7 @@ fn replay(args: &ReplayArgs) -> anyhow::Result<bool> {
     if args.plant {
         return replay_plant(args, tolerance);
     }
+    let started = Instant::now();
     let input = load(&args.recording, &[channels::COMMAND, channels::DIAGNOSTICS])?;
     let period = input.scenario.period;
     let wire: Vec<PlantStateV1> = input.states.iter().map(StateRecord::to_wire).collect();
@@ -99,7 +100,7 @@ fn replay(args: &ReplayArgs) -> anyhow::Result<bool> {
             "the rig-controller process"
         }
     );
-    let (answers, speed) = if args.in_process {
+    let (answers, mut speed) = if args.in_process {
         let mut controller = Controller::new(&input.scenario);
         let mut answers = Vec::with_capacity(wire.len());
         let started = Instant::now();
@@ -151,6 +152,9 @@ fn replay(args: &ReplayArgs) -> anyhow::Result<bool> {
         say(&format!(
             "note: the replay produced a value the recorder refuses, not compared: {e}"
         ));
+    }
+    if args.in_process {
+        speed.end_to_end(wire.len(), started.elapsed());
     }
     Ok(report(&results, &speed))
 }
@@ -300,6 +304,16 @@ impl Speed {
                 rate(n, wall)
             )],
         }
+    }
+
+    /// The whole replay in this process: read, decode, law, encode, compare (`rig bench`
+    /// reads this line).
+    fn end_to_end(&mut self, n: usize, all: Duration) {
+        self.lines.push(format!(
+            "speed: end to end {n} ticks in {:.3} ms = {} (read, decode, law, encode, compare)",
+            all.as_secs_f64() * 1e3,
+            rate(n, all)
+        ));
     }
 
     fn print(&self) {

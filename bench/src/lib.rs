@@ -1,0 +1,294 @@
+//! `rig bench`: the rig near its limits, measured in one run on the user's machine.
+//!
+//! 1. [`roundtrip`]: state -> command -> back between two processes, with the rig's wire types,
+//!    over iceoryx2 with each way the rig waits, and over UDP loopback and a Unix datagram
+//!    socket pair;
+//! 2. [`throughput`]: lockstep ticks per second of the full rig with recording, of plant and
+//!    controller without a recorder, of `rig replay` (through the controller process and
+//!    `--in-process`), and of the same plant and controller code in one loop without a bus;
+//! 3. [`realtime`]: the 1 kHz loop for a set time, with `cyclictest` beside it when installed;
+//! 4. [`loops`]: heap allocations per tick in each process loop, counted by [`alloc::Counting`];
+//! 5. peak RSS of each process ([`rigrun`]) and MCAP bytes per simulated second.
+//!
+//! Speed is measured and reported, never asserted: the machines are shared and their timing
+//! varies. The binary that runs this (`rig`) installs [`alloc::Counting`] as its allocator and
+//! hands `rig bench-helper` to [`helper`] (the round-trip peer and the RSS wrapper).
+//!
+//! This crate never changes what the rig does: it drives the rig's own binaries and loops.
+
+pub mod alloc;
+pub mod loops;
+pub mod machine;
+mod raw;
+pub mod realtime;
+pub mod report;
+pub mod rigrun;
+pub mod roundtrip;
+pub mod stats;
+pub mod throughput;
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use bus::{BusError, Namespace};
+use scenario::{Mode, Scenario};
+
+pub use report::Report;
+
+/// The wire types of a round trip.
+pub type State = bus::wire::PlantStateV1;
+pub type Command = bus::wire::CommandV2;
+
+/// The hidden subcommand of `rig` that runs [`helper`].
+pub const HELPER: &str = "bench-helper";
+
+/// The scenario every part runs: the paper's RFPT under disturbance, `rig run`'s default.
+pub const SCENARIO: &str = include_str!("../../configs/paper/rfpt-disturbed.toml");
+
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    #[error(transparent)]
+    Namespace(#[from] bus::NamespaceError),
+    #[error(transparent)]
+    Config(#[from] scenario::ConfigError),
+    #[error(transparent)]
+    Read(#[from] recorder::ReadError),
+    #[error("{what}: {detail}")]
+    Iceoryx { what: String, detail: String },
+    #[error("{what}: {cause}")]
+    Io { what: String, cause: std::io::Error },
+    /// A part of the bench could not be measured.
+    #[error("{0}")]
+    Failed(String),
+}
+
+impl BenchError {
+    pub(crate) fn io(what: &str, cause: std::io::Error) -> Self {
+        BenchError::Io {
+            what: what.to_string(),
+            cause,
+        }
+    }
+}
+
+pub(crate) fn iceoryx(what: &str, e: impl core::fmt::Debug) -> BenchError {
+    BenchError::Iceoryx {
+        what: what.to_string(),
+        detail: format!("{e:?}"),
+    }
+}
+
+/// A namespace no other rig uses: the bench's process id and a counter.
+pub(crate) fn fresh_namespace(tag: &str) -> Result<Namespace, BenchError> {
+    static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    Ok(Namespace::new(&format!(
+        "bench-{tag}-{}-{n}",
+        std::process::id()
+    ))?)
+}
+
+/// `rig bench`'s options.
+#[derive(Debug, Clone, clap::Args)]
+pub struct BenchArgs {
+    /// Short runs (under 30 s in all): for a smoke test, not for figures.
+    #[arg(long)]
+    pub quick: bool,
+    /// Also write the results as JSON to FILE (replaced if it exists).
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Do not run cyclictest, even where it is installed.
+    #[arg(long)]
+    pub no_cyclictest: bool,
+}
+
+/// `rig bench-helper`: what the bench starts in processes of its own.
+#[derive(Debug, Clone, clap::Args)]
+pub struct HelperArgs {
+    #[command(subcommand)]
+    pub helper: Helper,
+}
+
+#[derive(Debug, Clone, clap::Subcommand)]
+pub enum Helper {
+    /// The controller's side of a round trip.
+    Peer {
+        transport: String,
+        rendezvous: String,
+    },
+    /// Runs a program and writes its peak RSS [kB] to FILE.
+    Rusage {
+        file: PathBuf,
+        #[arg(last = true, required = true)]
+        command: Vec<std::ffi::OsString>,
+    },
+}
+
+/// Runs a helper; its exit code.
+pub fn helper(args: HelperArgs) -> Result<i32, BenchError> {
+    match args.helper {
+        Helper::Peer {
+            transport,
+            rendezvous,
+        } => roundtrip::peer(&transport, &rendezvous).map(|()| 0),
+        Helper::Rusage { file, command } => rigrun::rusage(&file, &command),
+    }
+}
+
+/// How long each part runs.
+#[derive(Debug, Clone, Copy)]
+pub struct Plan {
+    pub round_trips: roundtrip::Counts,
+    /// Lockstep runs [s of logical time].
+    pub lockstep_s: f64,
+    pub realtime_s: f64,
+    pub alloc_s: f64,
+    /// Repetitions of the no-bus limit.
+    pub limit_repeat: usize,
+}
+
+impl Plan {
+    pub fn new(quick: bool) -> Self {
+        if quick {
+            Self {
+                round_trips: roundtrip::Counts {
+                    round_trips: 5_000,
+                    warmup: 1_000,
+                },
+                lockstep_s: 5.0,
+                realtime_s: 2.0,
+                alloc_s: 3.0,
+                limit_repeat: 3,
+            }
+        } else {
+            Self {
+                round_trips: roundtrip::Counts {
+                    round_trips: 50_000,
+                    warmup: 5_000,
+                },
+                lockstep_s: 30.0,
+                realtime_s: 20.0,
+                alloc_s: 10.0,
+                limit_repeat: 10,
+            }
+        }
+    }
+}
+
+/// Runs every part; `progress` hears what is being measured.
+pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, BenchError> {
+    let started = Instant::now();
+    let plan = Plan::new(args.quick);
+    let machine = machine::Machine::describe();
+    let mut base = Scenario::from_toml(SCENARIO, "<embedded rfpt-disturbed.toml>")?;
+    base.mode = Mode::Lockstep;
+    let dir = roundtrip::TempDir::new("run")?;
+
+    let mut round_trips = Vec::new();
+    for t in roundtrip::Transport::ALL {
+        progress(&format!("round trips: {}", t.describe()));
+        round_trips.push(roundtrip::measure(t, plan.round_trips)?);
+    }
+
+    let mut lockstep = base.clone();
+    lockstep.duration = plan.lockstep_s;
+    progress("throughput: the no-bus limit");
+    let (limit_ticks, limit_rate, limit_wall) = throughput::no_bus(&lockstep, plan.limit_repeat);
+    progress("throughput: full rig with recording");
+    let full = rigrun::run(&lockstep, &dir, true)?;
+    progress("throughput: plant and controller without a recorder");
+    let bare = rigrun::run(&lockstep, &dir, false)?;
+    let recording = full
+        .recording
+        .clone()
+        .ok_or_else(|| BenchError::Failed("no recording".into()))?;
+    progress("throughput: rig replay through rig-controller");
+    let through = throughput::replay(&recording, false)?;
+    progress("throughput: rig replay --in-process");
+    let in_process = throughput::replay(&recording, true)?;
+    let bytes = std::fs::metadata(&recording)
+        .map_err(|e| BenchError::io("reading the recording's size", e))?
+        .len();
+
+    let row = |what, ticks, rate: f64, wall_s, measured| throughput::Throughput {
+        what,
+        ticks,
+        ticks_per_s: rate,
+        wall_s,
+        ratio_to_limit: rate / limit_rate,
+        measured,
+    };
+    let throughput = vec![
+        row(
+            "full rig with recording",
+            full.states,
+            full.loop_rate(),
+            full.wall.as_secs_f64(),
+            "first to last state published (/rig/timing); wall: process start to end",
+        ),
+        row(
+            "plant + controller, no recorder",
+            bare.states,
+            bare.loop_rate(),
+            bare.wall.as_secs_f64(),
+            "first to last state published; the bench drains the topics",
+        ),
+        row(
+            "rig replay through rig-controller",
+            through.ticks,
+            through.ticks as f64 / through.seconds,
+            through.wall_s,
+            "rig replay's own line: round trips, controller start and stop included",
+        ),
+        row(
+            "rig replay --in-process, end to end",
+            in_process.ticks,
+            in_process.ticks as f64 / in_process.seconds,
+            in_process.wall_s,
+            "rig replay's own line: read, decode, law, encode, compare",
+        ),
+        row(
+            "plant + controller in one loop, no bus (limit)",
+            limit_ticks,
+            limit_rate,
+            limit_wall,
+            "sweep::closed_loop, fastest of the repetitions",
+        ),
+    ];
+
+    let realtime = if plan.realtime_s > 0.0 {
+        progress("realtime: the 1 kHz loop");
+        let with_ct = !args.no_cyclictest && realtime::cyclictest_path().is_some();
+        if with_ct {
+            progress("realtime: cyclictest after it");
+        }
+        Some(realtime::measure(&base, plan.realtime_s, &dir, with_ct)?)
+    } else {
+        None
+    };
+
+    progress("allocations: the process loops in threads over iceoryx2");
+    let mut alloc_run = base.clone();
+    alloc_run.duration = plan.alloc_s;
+    let ticks = alloc_run.ticks();
+    let window = (ticks / 5, ticks - 10);
+    let allocations = loops::measure(&alloc_run, window)?;
+
+    Ok(Report {
+        machine,
+        quick: args.quick,
+        scenario: base.name.clone(),
+        round_trips,
+        throughput,
+        realtime,
+        allocations,
+        peak_rss_kb: full.peak_rss_kb,
+        recording_bytes: bytes,
+        recording_simulated_s: lockstep.duration,
+        recording_bytes_per_simulated_s: bytes as f64 / lockstep.duration,
+        seconds: started.elapsed().as_secs_f64(),
+        load_at_end: machine::load(),
+    })
+}

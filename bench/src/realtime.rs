@@ -1,0 +1,199 @@
+//! The 1 kHz realtime loop through the three processes, read back from its recording, and
+//! `cyclictest` (rt-tests) for comparison when it is installed: the machine's own wake-up
+//! latency at the same period and priority.
+
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+
+use scenario::{Mode, Scenario};
+use serde::Serialize;
+
+use crate::BenchError;
+use crate::roundtrip::TempDir;
+use crate::stats::Percentiles;
+
+/// What the realtime run measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct Realtime {
+    pub duration_s: f64,
+    pub ticks: u64,
+    /// Commands that missed their deadline (the plant held the last one).
+    pub misses: u64,
+    /// Commands that came after their deadline.
+    pub late: u64,
+    /// State publication minus its deadline.
+    pub period_error: Percentiles,
+    /// State publication to command publication.
+    pub state_to_command: Percentiles,
+    pub load: f64,
+    pub peak_rss_kb: std::collections::BTreeMap<&'static str, u64>,
+    pub cyclictest: Option<Cyclictest>,
+}
+
+/// cyclictest's wake-up latency.
+#[derive(Debug, Clone, Serialize)]
+pub struct Cyclictest {
+    pub command: String,
+    pub latency: Percentiles,
+    /// Wake-ups later than half a period.
+    pub late_half_period: u64,
+    pub load: f64,
+}
+
+pub fn measure(
+    base: &Scenario,
+    duration: f64,
+    dir: &TempDir,
+    cyclictest: bool,
+) -> Result<Realtime, BenchError> {
+    let mut scenario = base.clone();
+    scenario.mode = Mode::Realtime;
+    scenario.duration = duration;
+    let load = crate::machine::load()[0];
+    let ran = crate::rigrun::run(&scenario, dir, true)?;
+    let path = ran
+        .recording
+        .ok_or_else(|| BenchError::Failed("no recording".into()))?;
+    let r = recorder::Recording::open_only(
+        &path,
+        &[recorder::channels::STATE, recorder::channels::TIMING],
+    )?;
+    let states = r.states()?;
+    let timing = r.timing()?;
+    let _ = std::fs::remove_file(&path);
+    let mut period: Vec<i64> = timing.iter().map(|t| t.period_error_ns).collect();
+    let mut latency: Vec<i64> = timing.iter().map(|t| t.state_to_command_ns).collect();
+    let last = states.last();
+    let period_us = (scenario.period * 1e6).round() as u64;
+    let ct = if cyclictest {
+        run_cyclictest(duration, period_us, scenario.realtime.priority)?
+    } else {
+        None
+    };
+    Ok(Realtime {
+        duration_s: duration,
+        ticks: states.len() as u64,
+        misses: last.map_or(0, |s| s.missed_commands),
+        late: last.map_or(0, |s| s.late_commands),
+        period_error: Percentiles::of_ns(&mut period),
+        state_to_command: Percentiles::of_ns(&mut latency),
+        load,
+        peak_rss_kb: ran.peak_rss_kb,
+        cyclictest: ct,
+    })
+}
+
+/// Where `cyclictest` is, if installed.
+pub fn cyclictest_path() -> Option<PathBuf> {
+    std::env::var_os("PATH").and_then(|paths| {
+        std::env::split_paths(&paths)
+            .map(|p| p.join("cyclictest"))
+            .find(|p| p.is_file())
+    })
+}
+
+/// Histogram buckets [µs]: wake-ups past the last count as overflows.
+const HISTOGRAM_US: u64 = 10_000;
+
+fn run_cyclictest(
+    duration: f64,
+    period_us: u64,
+    priority: u8,
+) -> Result<Option<Cyclictest>, BenchError> {
+    let Some(path) = cyclictest_path() else {
+        return Ok(None);
+    };
+    let args = vec![
+        "-m".to_string(),
+        "-q".into(),
+        "-t1".into(),
+        format!("-p{}", priority.max(1)),
+        format!("-i{period_us}"),
+        format!("-D{}", duration.ceil() as u64),
+        format!("-h{HISTOGRAM_US}"),
+    ];
+    let load = crate::machine::load()[0];
+    let out = Command::new(&path)
+        .args(&args)
+        .stdin(Stdio::null())
+        .stderr(Stdio::null())
+        .output()
+        .map_err(|e| BenchError::io("running cyclictest", e))?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    Ok(
+        parse_histogram(&text, period_us).map(|(latency, late)| Cyclictest {
+            command: format!("cyclictest {}", args.join(" ")),
+            latency,
+            late_half_period: late,
+            load,
+        }),
+    )
+}
+
+/// cyclictest's `-h` output: `BUCKET COUNT` per µs, `# Max Latencies: N`, `# Histogram
+/// Overflows: N`. Percentiles at bucket resolution (1 µs); overflows count at the maximum.
+fn parse_histogram(text: &str, period_us: u64) -> Option<(Percentiles, u64)> {
+    let mut buckets: Vec<(u64, u64)> = Vec::new();
+    let (mut overflows, mut max) = (0u64, 0u64);
+    for line in text.lines() {
+        if let Some(rest) = line.strip_prefix("# Histogram Overflows:") {
+            overflows = rest.trim().parse().unwrap_or(0);
+        } else if let Some(rest) = line.strip_prefix("# Max Latencies:") {
+            max = rest.trim().parse().unwrap_or(0);
+        } else if !line.starts_with('#') {
+            let mut parts = line.split_whitespace();
+            if let (Some(Ok(b)), Some(Ok(c))) = (
+                parts.next().map(str::parse::<u64>),
+                parts.next().map(str::parse::<u64>),
+            ) {
+                buckets.push((b, c));
+            }
+        }
+    }
+    let samples = buckets.iter().map(|b| b.1).sum::<u64>() + overflows;
+    if samples == 0 {
+        return None;
+    }
+    let at = |q: f64| {
+        let want = ((samples as f64 * q).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (b, c) in &buckets {
+            seen += c;
+            if seen >= want {
+                return *b as f64;
+            }
+        }
+        max as f64
+    };
+    let late = buckets
+        .iter()
+        .filter(|(b, _)| *b > period_us / 2)
+        .map(|b| b.1)
+        .sum::<u64>()
+        + overflows;
+    Some((
+        Percentiles {
+            samples: samples as usize,
+            p50_us: at(0.5),
+            p99_us: at(0.99),
+            p999_us: at(0.999),
+            max_us: max as f64,
+        },
+        late,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cyclictest_histograms_are_read() {
+        let text = "# /dev/cpu_dma_latency set to 0us\n# Histogram\n000001 000010\n000002 000080\n000600 000009\n# Total: 000099\n# Min Latencies: 00001\n# Max Latencies: 12000\n# Histogram Overflows: 00001\n";
+        let (p, late) = parse_histogram(text, 1000).unwrap();
+        assert_eq!(p.samples, 100);
+        assert_eq!((p.p50_us, p.p99_us, p.max_us), (2.0, 600.0, 12000.0));
+        assert_eq!(late, 10);
+        assert!(parse_histogram("", 1000).is_none());
+    }
+}

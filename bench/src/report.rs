@@ -1,0 +1,270 @@
+//! What `rig bench` found: the JSON it writes and the tables it prints, with the issue's
+//! targets beside the measurements.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+use crate::loops::LoopAllocations;
+use crate::machine::Machine;
+use crate::realtime::Realtime;
+use crate::roundtrip::{RoundTrip, Transport, Wait};
+use crate::throughput::Throughput;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    pub machine: Machine,
+    pub quick: bool,
+    pub scenario: String,
+    pub round_trips: Vec<RoundTrip>,
+    pub throughput: Vec<Throughput>,
+    pub realtime: Option<Realtime>,
+    pub allocations: Vec<LoopAllocations>,
+    /// Peak RSS per process of the full lockstep run with recording [kB].
+    pub peak_rss_kb: BTreeMap<&'static str, u64>,
+    pub recording_bytes: u64,
+    pub recording_simulated_s: f64,
+    pub recording_bytes_per_simulated_s: f64,
+    /// How long the bench took [s].
+    pub seconds: f64,
+    pub load_at_end: [f64; 3],
+}
+
+/// One of the issue's targets and what was measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct Target {
+    pub what: &'static str,
+    pub target: &'static str,
+    pub measured: String,
+    pub met: bool,
+}
+
+impl Report {
+    pub fn round_trip(&self, t: Transport) -> Option<&RoundTrip> {
+        self.round_trips.iter().find(|r| r.transport == t.key())
+    }
+
+    fn throughput_of(&self, what: &str) -> Option<&Throughput> {
+        self.throughput.iter().find(|t| t.what.starts_with(what))
+    }
+
+    /// The issue's targets, each met or not on this run.
+    pub fn targets(&self) -> Vec<Target> {
+        let mut out = Vec::new();
+        if let Some(t) = self.throughput_of("full rig") {
+            out.push(Target {
+                what: "full rig, lockstep, recording on",
+                target: ">= 100 000 ticks/s",
+                measured: format!("{:.0} ticks/s", t.ticks_per_s),
+                met: t.ticks_per_s >= 100_000.0,
+            });
+        }
+        if let Some(t) = self.throughput_of("rig replay --in-process") {
+            out.push(Target {
+                what: "rig replay --in-process, end to end",
+                target: ">= 1 000 000 ticks/s",
+                measured: format!("{:.0} ticks/s", t.ticks_per_s),
+                met: t.ticks_per_s >= 1_000_000.0,
+            });
+        }
+        for a in &self.allocations {
+            let total = a.rig_per_tick
+                + a.iceoryx2_per_publish * a.publishes as f64 / a.ticks.max(1) as f64;
+            out.push(Target {
+                what: a.process,
+                target: "0 heap allocations per tick",
+                measured: format!(
+                    "{total:.3} per tick: rig {:.3}, iceoryx2 {:.3} per publish",
+                    a.rig_per_tick, a.iceoryx2_per_publish
+                ),
+                met: total == 0.0,
+            });
+        }
+        for (process, kb) in &self.peak_rss_kb {
+            out.push(Target {
+                what: process,
+                target: "RSS < 20 MB",
+                measured: format!("{:.1} MB", *kb as f64 / 1024.0),
+                met: (*kb as f64) < 20.0 * 1024.0,
+            });
+        }
+        out.push(Target {
+            what: "recording size",
+            target: "<= 250 KB per simulated second",
+            measured: format!("{:.0} KB", self.recording_bytes_per_simulated_s / 1000.0),
+            met: self.recording_bytes_per_simulated_s <= 250_000.0,
+        });
+        let spin = self.round_trip(Transport::Iceoryx(Wait::Spin));
+        if let Some(s) = spin {
+            out.push(Target {
+                what: "iceoryx2 spin round trip",
+                target: "p50 <= 2 µs",
+                measured: format!("{:.2} µs", s.latency.p50_us),
+                met: s.latency.p50_us <= 2.0,
+            });
+            for (udp, name) in [
+                (Transport::Udp { poll: false }, "UDP loopback (blocking)"),
+                (Transport::Udp { poll: true }, "UDP loopback (busy-poll)"),
+            ] {
+                if let Some(u) = self.round_trip(udp) {
+                    let p50 = u.latency.p50_us / s.latency.p50_us;
+                    let p99 = u.latency.p99_us / s.latency.p99_us;
+                    out.push(Target {
+                        what: name,
+                        target: ">= 3x iceoryx2 spin at p50, >= 10x at p99",
+                        measured: format!("{p50:.1}x at p50, {p99:.1}x at p99"),
+                        met: p50 >= 3.0 && p99 >= 10.0,
+                    });
+                }
+            }
+        }
+        out
+    }
+
+    /// The tables `rig bench` prints (Markdown).
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "rig bench{} on {}",
+            if self.quick { " --quick" } else { "" },
+            self.machine.line()
+        );
+        let spin = self.round_trip(Transport::Iceoryx(Wait::Spin));
+        let _ = writeln!(
+            s,
+            "\nRound trips state -> command -> back ({} B state, {} B command; {} each, two processes)\n",
+            size_of::<crate::State>(),
+            size_of::<crate::Command>(),
+            self.round_trips.first().map_or(0, |r| r.latency.samples)
+        );
+        s += "| transport | p50 µs | p99 µs | p99.9 µs | max µs | p50 / iceoryx2 spin | p99 / iceoryx2 spin | load |\n";
+        s += "|---|---:|---:|---:|---:|---:|---:|---:|\n";
+        for r in &self.round_trips {
+            let l = &r.latency;
+            let ratio = |x: f64, base: Option<f64>| match base {
+                Some(b) if b > 0.0 => format!("{:.1}x", x / b),
+                _ => "-".into(),
+            };
+            let _ = writeln!(
+                s,
+                "| {} | {:.2} | {:.2} | {:.1} | {:.0} | {} | {} | {:.2} |",
+                r.description,
+                l.p50_us,
+                l.p99_us,
+                l.p999_us,
+                l.max_us,
+                ratio(l.p50_us, spin.map(|b| b.latency.p50_us)),
+                ratio(l.p99_us, spin.map(|b| b.latency.p99_us)),
+                r.load
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\nLockstep throughput ({}, {} s of logical time)\n",
+            self.scenario, self.recording_simulated_s
+        );
+        s += "| what | ticks | ticks/s | / limit | wall s | how |\n|---|---:|---:|---:|---:|---|\n";
+        for t in &self.throughput {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {:.0} | {:.3} | {:.3} | {} |",
+                t.what, t.ticks, t.ticks_per_s, t.ratio_to_limit, t.wall_s, t.measured
+            );
+        }
+        if let Some(rt) = &self.realtime {
+            let _ = writeln!(
+                s,
+                "\nRealtime, 1 kHz, {} s (load {:.2})\n",
+                rt.duration_s, rt.load
+            );
+            s += "| what | samples | p50 µs | p99 µs | p99.9 µs | max µs | misses |\n|---|---:|---:|---:|---:|---:|---|\n";
+            let row = |s: &mut String, what: &str, p: &crate::stats::Percentiles, misses: &str| {
+                let _ = writeln!(
+                    s,
+                    "| {what} | {} | {:.1} | {:.1} | {:.1} | {:.0} | {misses} |",
+                    p.samples, p.p50_us, p.p99_us, p.p999_us, p.max_us
+                );
+            };
+            let misses = format!(
+                "{} missed, {} late of {} ticks",
+                rt.misses, rt.late, rt.ticks
+            );
+            row(
+                &mut s,
+                "rig period error (state published - deadline)",
+                &rt.period_error,
+                &misses,
+            );
+            row(&mut s, "rig state -> command", &rt.state_to_command, "");
+            match &rt.cyclictest {
+                Some(c) => row(
+                    &mut s,
+                    &format!("`{}` wake-up latency (load {:.2})", c.command, c.load),
+                    &c.latency,
+                    &format!("{} later than half a period", c.late_half_period),
+                ),
+                None => {
+                    s += "| cyclictest | not run (not installed or --no-cyclictest) | | | | | |\n"
+                }
+            }
+        }
+        s += "\nHeap allocations in the steady state of each process loop (in threads over iceoryx2)\n\n";
+        s += "| loop | ticks | rig's own code per tick | publishes | iceoryx2 per publish | bytes per publish |\n|---|---:|---:|---:|---:|---:|\n";
+        for a in &self.allocations {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {:.3} ({}) | {} | {:.3} ({}) | {:.0} |",
+                a.process,
+                a.ticks,
+                a.rig_per_tick,
+                a.rig,
+                a.publishes,
+                a.iceoryx2_per_publish,
+                a.iceoryx2,
+                a.iceoryx2_bytes_per_publish
+            );
+        }
+        s += "\nMemory and recording size (the full lockstep run with recording)\n\n";
+        s += "| process | peak RSS MB |\n|---|---:|\n";
+        for (p, kb) in &self.peak_rss_kb {
+            let _ = writeln!(s, "| {p} | {:.1} |", *kb as f64 / 1024.0);
+        }
+        let _ = writeln!(
+            s,
+            "\nrecording: {} bytes for {} s simulated = {:.0} bytes per simulated second",
+            self.recording_bytes, self.recording_simulated_s, self.recording_bytes_per_simulated_s
+        );
+        s += "\nTargets (issue 11)\n\n| what | target | measured | met |\n|---|---|---|---|\n";
+        for t in self.targets() {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} |",
+                t.what,
+                t.target,
+                t.measured,
+                if t.met { "yes" } else { "**no**" }
+            );
+        }
+        let [a, b, c] = self.load_at_end;
+        let _ = write!(
+            s,
+            "\n{:.1} s in all; load average {a:.2} / {b:.2} / {c:.2} at the end",
+            self.seconds
+        );
+        s
+    }
+
+    /// The report as JSON, with the targets.
+    pub fn json(&self) -> serde_json::Value {
+        let mut v = serde_json::to_value(self).unwrap_or_default();
+        if let Some(o) = v.as_object_mut() {
+            o.insert(
+                "targets".into(),
+                serde_json::to_value(self.targets()).unwrap_or_default(),
+            );
+        }
+        v
+    }
+}
