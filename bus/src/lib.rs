@@ -9,13 +9,14 @@
 //! command line or a scenario: it describes and moves samples. It depends on iceoryx2 and on
 //! nothing of the rig's.
 
+pub mod cia402;
 pub mod ports;
 pub mod topics;
 pub mod wire;
 
 pub use ports::{BusError, Qos, RigNode};
-pub use topics::{Namespace, NamespaceError, Topic};
-pub use wire::{CommandV2, DiagnosticsV2, PlantStateV1};
+pub use topics::{Namespace, NamespaceError, Role, Topic};
+pub use wire::{CommandV3, DiagnosticsV2, HeartbeatV1, PlantStateV2, ScenarioV1};
 
 /// Version of the rig, recorded in every recording's metadata.
 pub const RIG_VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -20,7 +20,7 @@ use iceoryx2::service::builder::publish_subscribe::{
 };
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
-use crate::topics::{Namespace, Topic};
+use crate::topics::{Namespace, Role, Topic};
 
 pub type Ipc = ipc::Service;
 pub type RigPublisher<T> = Publisher<Ipc, T, ()>;
@@ -28,6 +28,8 @@ pub type RigSubscriber<T> = Subscriber<Ipc, T, ()>;
 
 /// Samples a subscriber can hold at most; the recorder asks for all of them.
 pub const MAX_BUFFER: usize = 4096;
+/// Samples a subscriber of a role's own services (heartbeat, scenario) holds at most.
+pub const ROLE_BUFFER: usize = 4;
 /// A lockstep publisher gives up when a subscriber has not made room for this long.
 pub const STALL_LIMIT: Duration = Duration::from_secs(10);
 
@@ -38,6 +40,15 @@ pub enum BusError {
         "namespace `{namespace}` is already in use by another rig (a second {role} tried to join); stop it or pick another --namespace"
     )]
     NamespaceInUse { namespace: String, role: String },
+    #[error(
+        "namespace `{namespace}` already has a {role}{}; one {role} per namespace: stop it or pick another --namespace",
+        pid.map_or(String::new(), |p| format!(" (pid {p})"))
+    )]
+    RoleTaken {
+        namespace: String,
+        role: Role,
+        pid: Option<u32>,
+    },
     #[error(
         "topic `{service}`: a peer uses a different wire layout than `{type_name}`; rebuild all rig binaries from one source"
     )]
@@ -127,17 +138,66 @@ impl RigNode {
         &self,
         topic: Topic,
     ) -> Result<RigTopic<T>, BusError> {
-        let service = self.namespace.service(topic);
+        let mut t = self.service::<T>(self.namespace.service(topic), self.qos, 0, MAX_BUFFER, 4)?;
+        if self.qos == Qos::Lockstep {
+            // The backpressure handler asks whether a stuck subscriber's node died through a
+            // factory of its own (the handler must be Send, the port is not).
+            let second = self
+                .service::<T>(t.service.clone(), self.qos, 0, MAX_BUFFER, 4)?
+                .factory;
+            t.handler_factory = core::cell::RefCell::new(Some(second));
+        }
+        Ok(t)
+    }
+
+    /// A role's heartbeat: never blocks (safe overflow), the last one kept for newcomers.
+    pub fn heartbeat(&self, role: Role) -> Result<RigTopic<crate::HeartbeatV1>, BusError> {
+        let name = self.namespace.role_service(role, "heartbeat");
+        self.service(name, Qos::Realtime, 1, ROLE_BUFFER, 8)
+    }
+
+    /// The scenario a role runs, published once and kept for newcomers. Small buffers: the
+    /// publisher's shared memory is buffers × subscribers × 16 KiB.
+    pub fn scenario(&self, role: Role) -> Result<RigTopic<crate::ScenarioV1>, BusError> {
+        let name = self.namespace.role_service(role, "scenario");
+        self.service(name, Qos::Realtime, 1, ROLE_BUFFER, 8)
+    }
+
+    /// The event a topic's publisher notifies after each sample (wait strategies `event` and
+    /// `hybrid`).
+    pub fn event(&self, topic: Topic) -> Result<RigEvent, BusError> {
+        let service = self.namespace.event_service(topic);
+        let name = ServiceName::new(&service).map_err(|e| iceoryx(&service, e))?;
+        let factory = self
+            .node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(4)
+            .max_listeners(4)
+            .max_nodes(8)
+            .open_or_create()
+            .map_err(|e| iceoryx(format!("cannot open event `{service}`"), e))?;
+        Ok(RigEvent { factory, service })
+    }
+
+    fn service<T: Debug + ZeroCopySend + 'static>(
+        &self,
+        service: String,
+        qos: Qos,
+        history: usize,
+        buffer: usize,
+        subscribers: usize,
+    ) -> Result<RigTopic<T>, BusError> {
         let name = ServiceName::new(&service).map_err(|e| iceoryx(&service, e))?;
         let factory = self
             .node
             .service_builder(&name)
             .publish_subscribe::<T>()
-            .enable_safe_overflow(self.qos == Qos::Realtime)
-            .subscriber_max_buffer_size(MAX_BUFFER)
-            .history_size(0)
+            .enable_safe_overflow(qos == Qos::Realtime)
+            .subscriber_max_buffer_size(buffer)
+            .history_size(history)
             .max_publishers(1)
-            .max_subscribers(4)
+            .max_subscribers(subscribers)
             .max_nodes(8)
             .open_or_create()
             .map_err(|e| match e {
@@ -159,18 +219,74 @@ impl RigNode {
             })?;
         Ok(RigTopic {
             factory,
+            handler_factory: core::cell::RefCell::new(None),
             service,
             namespace: self.namespace.to_string(),
             role: self.role.clone(),
-            qos: self.qos,
+            qos,
         })
     }
+}
+
+/// What became of the node that owns a topic's publisher.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Owner {
+    /// No publisher.
+    None,
+    Alive,
+    /// Its process is gone; its ports stay registered until someone cleans up.
+    Dead,
+}
+
+/// An event service: notifiers wake listeners.
+#[derive(Debug)]
+pub struct RigEvent {
+    factory: iceoryx2::service::port_factory::event::PortFactory<Ipc>,
+    service: String,
+}
+
+pub type RigNotifier = iceoryx2::port::notifier::Notifier<Ipc>;
+pub type RigListener = iceoryx2::port::listener::Listener<Ipc>;
+
+impl RigEvent {
+    pub fn notifier(&self) -> Result<RigNotifier, BusError> {
+        self.factory
+            .notifier_builder()
+            .create()
+            .map_err(|e| iceoryx(format!("cannot notify on `{}`", self.service), e))
+    }
+
+    pub fn listener(&self) -> Result<RigListener, BusError> {
+        self.factory
+            .listener_builder()
+            .create()
+            .map_err(|e| iceoryx(format!("cannot listen on `{}`", self.service), e))
+    }
+}
+
+/// Wakes the listeners of an event (one `sendto`; no allocation).
+pub fn notify(notifier: &RigNotifier) -> Result<(), BusError> {
+    notifier
+        .notify()
+        .map(|_| ())
+        .map_err(|e| iceoryx("cannot notify", e))
+}
+
+/// Blocks until the event is notified or `timeout` passes; consumes every pending
+/// notification. `Ok(true)` when notified.
+pub fn wait(listener: &RigListener, timeout: Duration) -> Result<bool, BusError> {
+    let mut woke = false;
+    listener
+        .timed_wait(|_| woke = true, timeout)
+        .map_err(|e| iceoryx("cannot wait on an event", e))?;
+    Ok(woke)
 }
 
 /// An open topic: makes ports and tells who is connected.
 #[derive(Debug)]
 pub struct RigTopic<T: Debug + ZeroCopySend + 'static> {
     factory: PubSubFactory<Ipc, T, ()>,
+    handler_factory: core::cell::RefCell<Option<PubSubFactory<Ipc, T, ()>>>,
     service: String,
     namespace: String,
     role: String,
@@ -190,25 +306,76 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> RigTopic<T> {
         self.factory.dynamic_config().number_of_subscribers()
     }
 
-    /// The single publisher of this topic. In lockstep it blocks while a subscriber is full,
-    /// until `stop` is raised or a subscriber stalls past [`STALL_LIMIT`].
+    /// Whether the node that owns the publisher is alive (a scan of the system's nodes:
+    /// a fraction of a millisecond, and it allocates; for the watchdog path only).
+    pub fn owner(&self) -> Owner {
+        let mut id = None;
+        self.factory.dynamic_config().list_publishers(|p| {
+            id = Some(p.node_id);
+            CallbackProgression::Stop
+        });
+        let Some(id) = id else {
+            return Owner::None;
+        };
+        match Node::<Ipc>::state_of(Config::global_config(), id) {
+            Ok(Some(NodeState::Dead(_))) => Owner::Dead,
+            Ok(None) => Owner::None,
+            _ => Owner::Alive,
+        }
+    }
+
+    /// Removes the ports of dead nodes from this topic (frees a dead publisher's slot).
+    pub fn cleanup_dead(&self) {
+        let _ = self.factory.try_cleanup_dead_nodes();
+    }
+
+    /// The single publisher of this topic, with a stall limit of [`STALL_LIMIT`].
     pub fn publisher(&self, stop: Arc<AtomicBool>) -> Result<RigPublisher<T>, BusError> {
+        self.publisher_with(stop, STALL_LIMIT)
+    }
+
+    /// The single publisher of this topic. In lockstep it blocks while a subscriber is full,
+    /// until `stop` is raised, a subscriber stalls past `stall_limit`, or the node of the
+    /// stuck subscriber is found dead (checked every 10 ms of a stall, never on a healthy
+    /// tick); then the sample is dropped for that subscriber and the send fails.
+    pub fn publisher_with(
+        &self,
+        stop: Arc<AtomicBool>,
+        stall_limit: Duration,
+    ) -> Result<RigPublisher<T>, BusError> {
+        // A dead publisher of an earlier process may still hold the single slot.
+        if self.owner() == Owner::Dead {
+            self.cleanup_dead();
+        }
         let builder = self.factory.publisher_builder().max_loaned_samples(2);
-        let builder = match self.qos {
-            Qos::Realtime => builder.backpressure_strategy(BackpressureStrategy::DiscardData),
-            Qos::Lockstep => builder
-                .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-                .set_backpressure_handler(move |info: &BackpressureInfo| {
-                    if stop.load(Ordering::Relaxed) || info.elapsed_time > STALL_LIMIT {
-                        return BackpressureAction::DiscardDataAndFail;
-                    }
-                    if info.retries > 64 {
-                        std::thread::sleep(Duration::from_micros(20));
-                    } else {
-                        std::thread::yield_now();
-                    }
-                    BackpressureAction::Retry
-                }),
+        let handler_factory = self.handler_factory.borrow_mut().take();
+        let builder = match (self.qos, handler_factory) {
+            (Qos::Lockstep, Some(factory)) => {
+                let checked_at = core::cell::Cell::new(Duration::ZERO);
+                builder
+                    .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+                    .set_backpressure_handler(move |info: &BackpressureInfo| {
+                        if stop.load(Ordering::Relaxed) || info.elapsed_time > stall_limit {
+                            return BackpressureAction::DiscardDataAndFail;
+                        }
+                        if info.retries == 0 {
+                            checked_at.set(Duration::ZERO);
+                        }
+                        if info.elapsed_time > checked_at.get() + Duration::from_millis(10) {
+                            checked_at.set(info.elapsed_time);
+                            if subscriber_is_dead(&factory, info.receiver_port_id) {
+                                return BackpressureAction::DiscardDataAndFail;
+                            }
+                        }
+                        if info.retries > 64 {
+                            std::thread::sleep(Duration::from_micros(20));
+                        } else {
+                            std::thread::yield_now();
+                        }
+                        BackpressureAction::Retry
+                    })
+            }
+            _ => builder.backpressure_strategy(BackpressureStrategy::DiscardData),
         };
         builder.create().map_err(|e| match e {
             PublisherCreateError::ExceedsMaxSupportedPublishers => BusError::NamespaceInUse {
@@ -236,6 +403,56 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> RigTopic<T> {
         })?;
         Ok(subscriber)
     }
+}
+
+fn subscriber_is_dead<T: Debug + ZeroCopySend + 'static>(
+    factory: &PubSubFactory<Ipc, T, ()>,
+    port: u128,
+) -> bool {
+    let mut owner = None;
+    factory.dynamic_config().list_subscribers(|d| {
+        if d.subscriber_id.value() == port {
+            owner = Some(d.node_id);
+            CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
+        }
+    });
+    owner.is_some_and(|id| {
+        matches!(
+            Node::<Ipc>::state_of(Config::global_config(), id),
+            Ok(Some(NodeState::Dead(_)))
+        )
+    })
+}
+
+/// Sends tick 0 so that every one of `expected` subscribers has it: connects first, sends,
+/// and if `send` reached fewer (a subscriber registered but not yet connectable), connects
+/// again and resends; subscribers drop the repeated tick. Fails after `attempts`.
+pub fn publish_first<T: Debug + ZeroCopySend + Copy + 'static>(
+    publisher: &RigPublisher<T>,
+    value: T,
+    expected: usize,
+    attempts: u32,
+) -> Result<usize, BusError> {
+    let mut reached = 0;
+    for _ in 0..attempts.max(1) {
+        connect(publisher)?;
+        reached = publisher
+            .loan_uninit()
+            .map_err(|e| iceoryx("cannot loan a sample", e))?
+            .write_payload(value)
+            .send()
+            .map_err(|e| iceoryx("cannot deliver the first sample", e))?;
+        if reached >= expected {
+            return Ok(reached);
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    Err(BusError::Iceoryx {
+        what: "the first sample".into(),
+        detail: format!("reached {reached} of {expected} subscribers"),
+    })
 }
 
 /// Publishes one sample by copying `value` into a loaned slot.
@@ -277,7 +494,7 @@ pub fn take<T: Debug + ZeroCopySend + Copy + 'static>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::wire::{CommandV2, PlantStateV1};
+    use crate::wire::{CommandV3, PlantStateV2};
 
     fn node(tag: &str) -> RigNode {
         let ns = Namespace::new(&format!("t-ports-{tag}-{}", std::process::id())).unwrap();
@@ -289,12 +506,12 @@ mod tests {
     #[test]
     fn a_different_wire_type_is_refused_by_name() {
         let n = node("types");
-        let _state = n.topic::<PlantStateV1>(Topic::PlantState).unwrap();
-        let e = n.topic::<CommandV2>(Topic::PlantState).unwrap_err();
+        let _state = n.topic::<PlantStateV2>(Topic::PlantState).unwrap();
+        let e = n.topic::<CommandV3>(Topic::PlantState).unwrap_err();
         let msg = e.to_string();
         assert!(matches!(e, BusError::IncompatibleTypes { .. }), "{msg}");
         assert!(
-            msg.contains("plant/state") && msg.contains("CommandV2"),
+            msg.contains("plant/state") && msg.contains("CommandV3"),
             "{msg}"
         );
     }
@@ -302,7 +519,7 @@ mod tests {
     #[test]
     fn a_second_publisher_means_the_namespace_is_in_use() {
         let n = node("busy");
-        let topic = n.topic::<PlantStateV1>(Topic::PlantState).unwrap();
+        let topic = n.topic::<PlantStateV2>(Topic::PlantState).unwrap();
         let stop = Arc::new(AtomicBool::new(false));
         let _first = topic.publisher(stop.clone()).unwrap();
         let e = topic.publisher(stop).unwrap_err();
@@ -313,15 +530,15 @@ mod tests {
     #[test]
     fn samples_arrive_in_order() {
         let n = node("order");
-        let topic = n.topic::<PlantStateV1>(Topic::PlantState).unwrap();
+        let topic = n.topic::<PlantStateV2>(Topic::PlantState).unwrap();
         let sub = topic.subscriber(16).unwrap();
         let publisher = topic.publisher(Arc::new(AtomicBool::new(false))).unwrap();
         for tick in 0..10 {
             publish(
                 &publisher,
-                PlantStateV1 {
+                PlantStateV2 {
                     tick,
-                    ..PlantStateV1::ZERO
+                    ..PlantStateV2::ZERO
                 },
             )
             .unwrap();

@@ -45,6 +45,16 @@ impl Namespace {
     pub fn service(&self, topic: Topic) -> String {
         format!("rig/{}/{}", self.0, topic.suffix())
     }
+
+    /// Full service name of one of a role's own services (`heartbeat`, `scenario`).
+    pub fn role_service(&self, role: Role, kind: &str) -> String {
+        format!("rig/{}/{}/{kind}", self.0, role.suffix())
+    }
+
+    /// Full service name of the event a topic's publisher notifies after each sample.
+    pub fn event_service(&self, topic: Topic) -> String {
+        format!("rig/{}/{}/event", self.0, topic.suffix())
+    }
 }
 
 impl core::str::FromStr for Namespace {
@@ -63,9 +73,9 @@ impl fmt::Display for Namespace {
 /// The cyclic topics on the bus.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Topic {
-    /// [`crate::PlantStateV1`], plant → controller, recorder.
+    /// [`crate::PlantStateV2`], plant → controller, recorder.
     PlantState,
-    /// [`crate::CommandV2`], controller → plant, recorder.
+    /// [`crate::CommandV3`], controller → plant, recorder.
     Command,
     /// [`crate::DiagnosticsV2`], controller → recorder.
     Diagnostics,
@@ -81,6 +91,51 @@ impl Topic {
             Topic::Command => "controller/command",
             Topic::Diagnostics => "controller/diagnostics",
         }
+    }
+}
+
+/// The three processes of a rig. Each has its own heartbeat and scenario services, whose
+/// single publisher is its claim on the namespace: one of each role per namespace.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Role {
+    Plant,
+    Controller,
+    Recorder,
+}
+
+impl Role {
+    pub const ALL: [Role; 3] = [Role::Plant, Role::Controller, Role::Recorder];
+
+    /// The process's name, as users know it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Plant => "rig-plant",
+            Role::Controller => "rig-controller",
+            Role::Recorder => "rig-recorder",
+        }
+    }
+
+    pub fn suffix(self) -> &'static str {
+        match self {
+            Role::Plant => "plant",
+            Role::Controller => "controller",
+            Role::Recorder => "recorder",
+        }
+    }
+
+    /// The other two roles.
+    pub fn peers(self) -> [Role; 2] {
+        match self {
+            Role::Plant => [Role::Controller, Role::Recorder],
+            Role::Controller => [Role::Plant, Role::Recorder],
+            Role::Recorder => [Role::Plant, Role::Controller],
+        }
+    }
+}
+
+impl fmt::Display for Role {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
     }
 }
 

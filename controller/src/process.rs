@@ -1,18 +1,30 @@
 //! The controller's loop: answer every plant state with a command and the law's diagnostics,
 //! in tick order. All timing is the plant's: the loop waits for the next state and answers it
-//! as fast as it can; in realtime it sleeps until shortly before the next state is due.
+//! as fast as it can. In realtime it waits as the scenario's `realtime.wait` says: `spin`
+//! sleeps until shortly before the next state is due and polls; `event` blocks on the plant's
+//! event; `hybrid` sleeps until shortly before, polls for a short window, then blocks.
+//!
+//! A controller may join a realtime run that is under way (a restarted controller taking
+//! over): its first state may be any tick, and the drives it finds faulted by their watchdog
+//! are reset and enabled again by [`Controller::step`].
+//!
+//! Its peers ([`Watch`]) are read about once a millisecond while waiting: a lost plant ends
+//! the loop with an error; a lost recorder is reported at the end (the plant ends the run). A
+//! stop request here is passed on to the plant, which ends the run at its next tick.
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
-use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1};
-use bus::{BusError, RigNode, Topic};
-use runtime::{Backoff, Clock, Inbox, Outbox, Publish, Subscribe};
-use scenario::{Mode, Scenario};
+use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, heartbeat};
+use bus::{BusError, RigNode, Role, Topic};
+use runtime::{
+    Backoff, Clock, Inbox, LostPeer, Outbox, Pause, PeerEvent, Publish, Subscribe, Watch,
+};
+use scenario::{Mode, Scenario, WaitStrategy};
 
 use crate::Controller;
 
-/// How long the loop waits for a state after a stop request, or after the plant went away,
+/// How long the loop waits for a state after a stop request, or after the plant finished,
 /// before it concludes the run is over [ns].
 pub const LINGER_NS: u64 = 1_000_000_000;
 
@@ -23,6 +35,8 @@ pub enum ControllerError {
     Lost { expected: u64, received: u64 },
     #[error("rig-plant went away after tick {after} without a final state")]
     PlantGone { after: u64 },
+    #[error("{0}; no more states will come")]
+    PlantLost(LostPeer),
     #[error("publishing {what} {tick}: {cause}")]
     Publish {
         what: &'static str,
@@ -51,30 +65,35 @@ pub struct Ports<S, C, D> {
 }
 
 /// The controller's iceoryx2 ports.
-pub type BusPorts = Ports<Inbox<PlantStateV1>, Outbox<CommandV2>, Outbox<DiagnosticsV2>>;
+pub type BusPorts = Ports<Inbox<PlantStateV2>, Outbox<CommandV3>, Outbox<DiagnosticsV2>>;
 
 impl BusPorts {
-    /// Opens the controller's topics; `stop` ends a blocked lockstep publish.
-    pub fn open(node: &RigNode, stop: Arc<AtomicBool>) -> Result<Self, BusError> {
-        let states = node.topic::<PlantStateV1>(Topic::PlantState)?;
-        let commands = node.topic::<CommandV2>(Topic::Command)?;
+    /// Opens the controller's topics; `stop` ends a blocked lockstep publish, which also gives
+    /// up after `stall_limit` or when the stuck subscriber's process died.
+    pub fn open(
+        node: &RigNode,
+        scenario: &Scenario,
+        stop: Arc<AtomicBool>,
+        stall_limit: std::time::Duration,
+    ) -> Result<Self, BusError> {
+        let states = node.topic::<PlantStateV2>(Topic::PlantState)?;
+        let commands = node.topic::<CommandV3>(Topic::Command)?;
         let diagnostics = node.topic::<DiagnosticsV2>(Topic::Diagnostics)?;
-        Ok(Self {
+        let mut ports = Self {
             // A full buffer: a controller descheduled for a while catches up instead of
             // losing states.
-            states: Inbox {
-                subscriber: states.subscriber(bus::ports::MAX_BUFFER)?,
-                topic: states,
-            },
-            commands: Outbox {
-                publisher: commands.publisher(stop.clone())?,
-                topic: commands,
-            },
-            diagnostics: Outbox {
-                publisher: diagnostics.publisher(stop)?,
-                topic: diagnostics,
-            },
-        })
+            states: Inbox::new(states.subscriber(bus::ports::MAX_BUFFER)?, states),
+            commands: Outbox::new(
+                commands.publisher_with(stop.clone(), stall_limit)?,
+                commands,
+            ),
+            diagnostics: Outbox::new(diagnostics.publisher_with(stop, stall_limit)?, diagnostics),
+        };
+        if scenario.mode == Mode::Realtime && scenario.realtime.wait != WaitStrategy::Spin {
+            ports.states.listener = Some(node.event(Topic::PlantState)?.listener()?);
+            ports.commands.notifier = Some(node.event(Topic::Command)?.notifier()?);
+        }
+        Ok(ports)
     }
 
     /// Whether the plant and the recorder subscribe to what the controller publishes.
@@ -84,35 +103,48 @@ impl BusPorts {
 }
 
 /// Answers states until the final one (or a stop request, or the plant's end).
-pub fn run<S, C, D>(
+pub fn run<S, C, D, W>(
     scenario: &Scenario,
     controller: &mut Controller,
     ports: &mut Ports<S, C, D>,
+    peers: &mut W,
     clock: &mut impl Clock,
     stop: &dyn Fn() -> bool,
 ) -> Result<Outcome, ControllerError>
 where
-    S: Subscribe<PlantStateV1>,
-    C: Publish<CommandV2>,
+    S: Subscribe<PlantStateV2>,
+    C: Publish<CommandV3>,
     D: Publish<DiagnosticsV2>,
+    W: Watch,
 {
-    let mut backoff = match scenario.mode {
-        Mode::Lockstep => Backoff::lockstep(),
-        Mode::Realtime => Backoff::realtime(),
-    };
+    let mut backoff = Backoff::lockstep();
     let period_ns = (scenario.period * 1e9) as u64;
     let spin_ns = (scenario.realtime.spin * 1e9) as u64;
-    let mut expected = 0u64;
+    let strategy = scenario.realtime.wait;
+    let mut expected: Option<u64> = None;
     let mut idle_since = clock.now_ns();
-    let mut polls = 0u64;
+    let mut next_look = 0u64;
+    let mut next_due: Option<u64> = None;
+    let mut stop_passed = false;
+    let mut plant_finished = false;
     loop {
         if let Some(state) = ports.states.take()? {
             let received = clock.now_ns();
-            if state.tick != expected && scenario.mode == Mode::Lockstep {
-                return Err(ControllerError::Lost {
-                    expected,
-                    received: state.tick,
-                });
+            let first_ok = scenario.mode == Mode::Realtime || state.tick == 0;
+            match expected {
+                Some(e) if state.tick != e && scenario.mode == Mode::Lockstep => {
+                    return Err(ControllerError::Lost {
+                        expected: e,
+                        received: state.tick,
+                    });
+                }
+                None if !first_ok => {
+                    return Err(ControllerError::Lost {
+                        expected: 0,
+                        received: state.tick,
+                    });
+                }
+                _ => {}
             }
             let (mut command, diagnostics) = controller.step(&state);
             command.state_published_ns = state.published_ns;
@@ -139,29 +171,64 @@ where
                     ticks: state.tick + 1,
                 });
             }
-            expected = state.tick + 1;
+            expected = Some(state.tick + 1);
+            next_due = Some(state.scheduled_ns.saturating_add(period_ns));
             backoff.reset();
             idle_since = clock.now_ns();
-            if scenario.mode == Mode::Realtime {
-                // Time-triggered: the next state is due one period after this one was
-                // scheduled. Sleep until shortly before, then poll.
-                let due = state.scheduled_ns.saturating_add(period_ns);
-                clock.sleep_until(due.saturating_sub(spin_ns), 0);
-            }
             continue;
         }
-        polls += 1;
-        if polls.is_multiple_of(256) && clock.now_ns().saturating_sub(idle_since) > LINGER_NS {
-            if stop() {
-                return Ok(Outcome::Interrupted { answered: expected });
+        let now = clock.now_ns();
+        if now >= next_look {
+            next_look = now + 1_000_000;
+            if stop() && !stop_passed {
+                stop_passed = true;
+                peers.raise(heartbeat::STOP);
             }
-            if ports.states.publishers() == 0 && expected > 0 {
-                return Err(ControllerError::PlantGone {
-                    after: expected - 1,
-                });
+            let tick = expected.map_or(bus::wire::NO_COMMAND, |e| e.saturating_sub(1));
+            while let Some(event) = peers.poll(now, tick)? {
+                match event {
+                    PeerEvent::Lost(l) if l.role == Role::Plant => {
+                        return Err(ControllerError::PlantLost(l));
+                    }
+                    PeerEvent::Lost(l) => eprintln!("rig-controller: {l}"),
+                    PeerEvent::Finished { role: Role::Plant } => plant_finished = true,
+                    _ => {}
+                }
+            }
+            let idle = now.saturating_sub(idle_since);
+            if idle > LINGER_NS {
+                if stop() {
+                    return Ok(Outcome::Interrupted {
+                        answered: expected.unwrap_or(0),
+                    });
+                }
+                if plant_finished || (ports.states.publishers() == 0 && expected.is_some()) {
+                    return Err(ControllerError::PlantGone {
+                        after: expected.unwrap_or(1).saturating_sub(1),
+                    });
+                }
             }
         }
-        backoff.snooze(clock);
+        match (scenario.mode, strategy, next_due) {
+            (Mode::Lockstep, _, _) => backoff.snooze(clock),
+            (Mode::Realtime, WaitStrategy::Event, _) | (Mode::Realtime, _, None) => {
+                ports.states.wait(clock, now + 1_000_000)?
+            }
+            (Mode::Realtime, _, Some(due)) => {
+                let window_end = match strategy {
+                    WaitStrategy::Spin => due.saturating_add(period_ns),
+                    _ => due.saturating_add(spin_ns),
+                };
+                if now + spin_ns < due {
+                    // Time-triggered: sleep until shortly before the state is due.
+                    clock.sleep_until(due - spin_ns, 0);
+                } else if now < window_end {
+                    clock.pause(Pause::Spin);
+                } else {
+                    ports.states.wait(clock, now + 1_000_000)?;
+                }
+            }
+        }
     }
 }
 
@@ -172,20 +239,22 @@ mod tests {
     use runtime::SimulatedClock;
     use runtime::memory::Topic;
 
-    fn state(tick: u64, status: u32) -> PlantStateV1 {
-        PlantStateV1 {
+    fn state(tick: u64, status: u32) -> PlantStateV2 {
+        PlantStateV2 {
             tick,
             q: [0.0, 1.0],
+            q_measured: [0.0, 1.0],
+            drive_state: [bus::cia402::DriveState::OperationEnabled as u8; 2],
             published_ns: 1_000 + tick,
             scheduled_ns: 900 + tick,
             status,
-            ..PlantStateV1::ZERO
+            ..PlantStateV2::ZERO
         }
     }
 
     fn setup() -> (
-        Topic<PlantStateV1>,
-        Topic<CommandV2>,
+        Topic<PlantStateV2>,
+        Topic<CommandV3>,
         Topic<DiagnosticsV2>,
         Scenario,
     ) {
@@ -214,9 +283,14 @@ mod tests {
         }
         let mut clock = SimulatedClock::starting_at(5_000);
         let mut controller = Controller::new(&scenario);
-        let outcome = run(&scenario, &mut controller, &mut ports, &mut clock, &|| {
-            false
-        })
+        let outcome = run(
+            &scenario,
+            &mut controller,
+            &mut ports,
+            &mut runtime::Alone,
+            &mut clock,
+            &|| false,
+        )
         .unwrap();
         assert_eq!(outcome, Outcome::Completed { ticks: 3 });
         let mut reference = Controller::new(&scenario);
@@ -225,6 +299,11 @@ mod tests {
             let d = got_d.take().unwrap().unwrap();
             let (rc, rd) = reference.step(&state(k, 0));
             assert_eq!((c.tick, c.force, d), (k, rc.force, rd));
+            assert_ne!(c.force, [0.0; 2], "the law ran: the drives are enabled");
+            assert_eq!(
+                c.controlword,
+                [bus::cia402::controlword::ENABLE_OPERATION_CMD; 2]
+            );
             assert_eq!(
                 (c.state_published_ns, c.state_scheduled_ns),
                 (1_000 + k, 900 + k)
@@ -249,6 +328,7 @@ mod tests {
             &scenario,
             &mut controller,
             &mut ports,
+            &mut runtime::Alone,
             &mut SimulatedClock::default(),
             &|| false,
         )
@@ -282,9 +362,14 @@ mod tests {
             drop(plant);
             let mut controller = Controller::new(&scenario);
             let mut clock = SimulatedClock::default();
-            let result = run(&scenario, &mut controller, &mut ports, &mut clock, &|| {
-                stop_requested
-            });
+            let result = run(
+                &scenario,
+                &mut controller,
+                &mut ports,
+                &mut runtime::Alone,
+                &mut clock,
+                &|| stop_requested,
+            );
             if stop_requested {
                 assert_eq!(result.unwrap(), Outcome::Interrupted { answered: 2 });
             } else {
@@ -314,7 +399,14 @@ mod tests {
         plant.publish(&state(0, 0)).unwrap();
         let mut controller = Controller::new(&scenario);
         let mut clock = SimulatedClock::default();
-        let _ = run(&scenario, &mut controller, &mut ports, &mut clock, &|| true);
+        let _ = run(
+            &scenario,
+            &mut controller,
+            &mut ports,
+            &mut runtime::Alone,
+            &mut clock,
+            &|| true,
+        );
         // State 0 was scheduled at 900 ns; the next is due 1 ms later, minus the spin.
         let woke = 900 + 1_000_000 - (scenario.realtime.spin * 1e9) as u64;
         assert!(clock.now_ns() >= woke, "{}", clock.now_ns());

@@ -2,21 +2,35 @@
 //!
 //! Lockstep: publish state k, wait for command k, integrate. Realtime: publish state k on its
 //! absolute deadline (sleep, then spin), wait for command k until half a period (by default)
-//! after that deadline, else hold the last command and count a **miss**; a command that
-//! arrives after its deadline is discarded and counted as **late**. Physics never waits for
+//! after that deadline, else the drives hold the last command and the plant counts a **miss**;
+//! a command that arrives after its deadline is discarded and counted as **late**. How the plant
+//! waits is the scenario's `realtime.wait`: poll (`spin`), block on the controller's event
+//! (`event`), or poll for `realtime.spin` and then block (`hybrid`). Physics never waits for
 //! the controller in realtime. Each state names the command applied over the interval that led
 //! to it, so a recording replays exactly whatever the timing was.
+//!
+//! Tick 0 goes out only when both peers are ready and subscribed, and `send` must reach both
+//! (the start handshake, [`BusPorts::peers_ready`] and [`Publish::publish_first`]).
+//!
+//! The peers ([`Watch`]) are read once per tick: a stop request from any process ends the run
+//! at the next tick (FINAL | STOPPED). A lost recorder, or a controller that froze or gave up,
+//! ends it at once (FINAL | ABORTED). A controller that died is, in realtime, given the peer
+//! timeout to be replaced: meanwhile the drives' watchdog faults them, and a new
+//! `rig-controller` that joins resets the fault and enables them again. In lockstep, where
+//! nothing can replace it mid-tick, a lost controller ends the run with an error.
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use bus::ports::STALL_LIMIT;
-use bus::wire::{CommandV2, NO_COMMAND, PlantStateV1, status};
-use bus::{BusError, RigNode, Topic};
-use runtime::{Backoff, Clock, Inbox, Outbox, Publish, Subscribe, TickSchedule};
-use scenario::{Mode, Scenario};
+use bus::wire::{CommandV3, PlantStateV2, status};
+use bus::{BusError, RigNode, Role, Topic};
+use runtime::{
+    Clock, Inbox, LostPeer, Outbox, Pause, PeerEvent, Publish, Subscribe, TickSchedule, Watch,
+};
+use scenario::{Mode, Scenario, WaitStrategy};
 
-use crate::Plant;
+use crate::Machine;
 
 /// Why the loop stopped before its final state.
 #[derive(Debug, thiserror::Error)]
@@ -25,14 +39,28 @@ pub enum PlantError {
         "received command {received} while waiting for command {waiting_for}: is a second controller running?"
     )]
     CommandFromTheFuture { received: u64, waiting_for: u64 },
-    #[error("rig-controller went away before answering state {tick}")]
-    ControllerGone { tick: u64 },
     #[error("no command for tick {tick} after {seconds:.1} s: is rig-controller running?")]
     NoCommand { tick: u64, seconds: f64 },
+    #[error("{} (noticed at tick {tick}); the run ended without a final state", lost_list(.lost))]
+    PeersLost { lost: Vec<LostPeer>, tick: u64 },
     #[error("publishing state {tick}: {cause}")]
     Publish { tick: u64, cause: BusError },
     #[error(transparent)]
     Bus(#[from] BusError),
+}
+
+fn lost_list(lost: &[LostPeer]) -> String {
+    let mut out = String::new();
+    for (i, l) in lost.iter().enumerate() {
+        if i > 0 {
+            out += "; ";
+        }
+        out += &l.to_string();
+    }
+    if out.is_empty() {
+        out = "a peer was lost".into();
+    }
+    out
 }
 
 /// The loop's inputs and outputs.
@@ -43,87 +71,151 @@ pub struct Ports<S, C> {
 }
 
 /// The plant's iceoryx2 ports.
-pub type BusPorts = Ports<Outbox<PlantStateV1>, Inbox<CommandV2>>;
-
-/// How long the plant lets new connections settle before tick 0 [ns].
-///
-/// iceoryx2 0.10 connects lazily; a subscriber whose connection is still being set up while the
-/// first sample goes out can miss it (seen about once in 600 short lockstep runs). A sample
-/// lost anyway shows up as a `gap` in the recording.
-pub const SETTLE_NS: u64 = 20_000_000;
+pub type BusPorts = Ports<Outbox<PlantStateV2>, Inbox<CommandV3>>;
 
 impl BusPorts {
-    /// Opens the plant's topics; `stop` ends a blocked lockstep publish.
-    pub fn open(node: &RigNode, stop: Arc<AtomicBool>) -> Result<Self, BusError> {
-        let states = node.topic::<PlantStateV1>(Topic::PlantState)?;
-        let commands = node.topic::<CommandV2>(Topic::Command)?;
-        Ok(Self {
-            states: Outbox {
-                publisher: states.publisher(stop)?,
-                topic: states,
-            },
-            commands: Inbox {
-                subscriber: commands.subscriber(64)?,
-                topic: commands,
-            },
-        })
+    /// Opens the plant's topics; `stop` ends a blocked lockstep publish, which also gives up
+    /// after `stall_limit` or when the stuck subscriber's process died. With an event wait
+    /// strategy in realtime, the state is notified and the command waited for on events.
+    pub fn open(
+        node: &RigNode,
+        scenario: &Scenario,
+        stop: Arc<AtomicBool>,
+        stall_limit: std::time::Duration,
+    ) -> Result<Self, BusError> {
+        let states = node.topic::<PlantStateV2>(Topic::PlantState)?;
+        let commands = node.topic::<CommandV3>(Topic::Command)?;
+        let mut ports = Self {
+            states: Outbox::new(states.publisher_with(stop, stall_limit)?, states),
+            commands: Inbox::new(commands.subscriber(64)?, commands),
+        };
+        if uses_events(scenario) {
+            ports.states.notifier = Some(node.event(Topic::PlantState)?.notifier()?);
+            ports.commands.listener = Some(node.event(Topic::Command)?.listener()?);
+        }
+        Ok(ports)
     }
 
-    /// Whether the controller and the recorder are there.
-    pub fn peers_ready(&self) -> bool {
-        self.states.subscribers() >= 2 && self.commands.publishers() >= 1
-    }
-
-    /// Connects the state publisher to its subscribers before tick 0.
-    pub fn connect(&self, clock: &mut impl Clock) -> Result<(), BusError> {
-        bus::ports::connect(&self.states.publisher)?;
-        let until = clock.now_ns() + SETTLE_NS;
-        clock.sleep_until(until, 0);
-        bus::ports::connect(&self.states.publisher)
+    /// Whether the controller and the recorder are ready and subscribed: the plant may
+    /// publish tick 0.
+    pub fn peers_ready(&self, peers: &impl Watch) -> bool {
+        peers.is_ready(Role::Controller)
+            && peers.is_ready(Role::Recorder)
+            && self.states.subscribers() >= 2
+            && self.commands.publishers() >= 1
     }
 }
 
-/// The command currently applied, kept when a new one misses its deadline.
-#[derive(Debug, Clone, Copy)]
-struct Held {
-    force: [f64; 2],
-    tick: u64,
+/// Whether the processes of a run of `scenario` notify and block on events.
+pub fn uses_events(scenario: &Scenario) -> bool {
+    scenario.mode == Mode::Realtime && scenario.realtime.wait != WaitStrategy::Spin
+}
+
+/// What the peers' news mean for the run.
+#[derive(Debug, Default)]
+struct PeerWatch {
+    /// A peer asked to stop.
+    stop: bool,
+    /// The run must end now (FINAL | ABORTED).
+    abort: bool,
+    /// The controller died at this time; waiting for a replacement.
+    controller_lost_ns: Option<u64>,
+}
+
+impl PeerWatch {
+    fn poll(
+        &mut self,
+        peers: &mut impl Watch,
+        now_ns: u64,
+        tick: u64,
+        mode: Mode,
+    ) -> Result<(), BusError> {
+        while let Some(event) = peers.poll(now_ns, tick)? {
+            match event {
+                PeerEvent::Stop { role } => {
+                    if !self.stop {
+                        eprintln!("rig-plant: {role} asked to stop; ending the run at tick {tick}");
+                    }
+                    self.stop = true;
+                }
+                PeerEvent::Lost(l)
+                    if l.role == Role::Controller
+                        && l.loss == runtime::peers::Loss::Died
+                        && mode == Mode::Realtime =>
+                {
+                    eprintln!(
+                        "rig-plant: {l} (noticed at tick {tick}); the drives fault on their watchdog; waiting {:.1} s for another rig-controller",
+                        peers.timeout_ns() as f64 * 1e-9
+                    );
+                    self.controller_lost_ns = Some(now_ns);
+                }
+                PeerEvent::Lost(l) => {
+                    eprintln!("rig-plant: {l} (noticed at tick {tick}); ending the run");
+                    self.abort = true;
+                }
+                PeerEvent::Joined { role, pid } => {
+                    if role == Role::Controller && self.controller_lost_ns.take().is_some() {
+                        eprintln!(
+                            "rig-plant: {role} (pid {pid}) joined at tick {tick}; it takes over"
+                        );
+                    }
+                }
+                PeerEvent::Mismatch { role, pid, key, .. } => {
+                    eprintln!(
+                        "rig-plant: {role} (pid {pid}) runs another scenario (first difference at `{key}`) and is refused"
+                    );
+                }
+                PeerEvent::Finished { .. } => {}
+            }
+        }
+        if self
+            .controller_lost_ns
+            .is_some_and(|t| now_ns.saturating_sub(t) > peers.timeout_ns())
+        {
+            eprintln!("rig-plant: no rig-controller took over; ending the run at tick {tick}");
+            self.controller_lost_ns = None;
+            self.abort = true;
+        }
+        Ok(())
+    }
 }
 
 /// Runs ticks 0..=N and returns the last state published (FINAL; FAULT if it became
-/// non-finite; STOPPED if `stop` was raised first).
-pub fn run<S, C>(
+/// non-finite; STOPPED if a stop was requested here or by a peer; ABORTED if a peer was lost).
+pub fn run<S, C, W>(
     scenario: &Scenario,
     ports: &mut Ports<S, C>,
+    peers: &mut W,
     clock: &mut impl Clock,
     stop: &dyn Fn() -> bool,
-) -> Result<PlantStateV1, PlantError>
+) -> Result<PlantStateV2, PlantError>
 where
-    S: Publish<PlantStateV1>,
-    C: Subscribe<CommandV2>,
+    S: Publish<PlantStateV2>,
+    C: Subscribe<CommandV3>,
+    W: Watch,
 {
-    let mut plant = Plant::new(scenario);
+    let mut machine = Machine::new(scenario);
     let last_tick = scenario.ticks();
     let period_ns = (scenario.period * 1e9).round() as u64;
     let spin_ns = (scenario.realtime.spin * 1e9) as u64;
     let window_ns = (period_ns as f64 * scenario.realtime.command_deadline) as u64;
     let schedule = TickSchedule::new(clock.now_ns(), period_ns);
-    let mut state = plant.initial_state();
-    let mut held = Held {
-        force: [0.0; 2],
-        tick: NO_COMMAND,
-    };
-    let (mut missed, mut late) = (0u64, 0u64);
+    let mut state = machine.initial_state();
+    let mut late = 0u64;
+    let mut watch = PeerWatch::default();
     loop {
         let k = state.tick;
-        let stopping = stop();
-        if k >= last_tick || stopping || state.status & status::FAULT != 0 {
+        watch.poll(peers, clock.now_ns(), k, scenario.mode)?;
+        let stopping = stop() || watch.stop;
+        if k >= last_tick || stopping || watch.abort || state.status & status::FAULT != 0 {
             state.status |= status::FINAL;
             if stopping && k < last_tick {
                 state.status |= status::STOPPED;
             }
+            if watch.abort {
+                state.status |= status::ABORTED;
+            }
         }
-        state.missed_commands = missed;
         state.late_commands = late;
         match scenario.mode {
             Mode::Lockstep => {
@@ -136,50 +228,76 @@ where
                 state.scheduled_ns = schedule.deadline(k);
             }
         }
-        ports
-            .states
-            .publish(&state)
-            .map_err(|cause| PlantError::Publish { tick: k, cause })?;
+        let sent = if k == 0 && !state.is_final() {
+            // The handshake's end: both subscribers must have tick 0.
+            ports.states.publish_first(&state, 2)
+        } else {
+            ports.states.publish(&state)
+        };
+        if let Err(cause) = sent {
+            // A lockstep publish gives up on a dead or stalled subscriber: find out which.
+            return Err(match who_is_lost(peers, clock, k) {
+                Some(lost) => PlantError::PeersLost { lost, tick: k },
+                None => PlantError::Publish { tick: k, cause },
+            });
+        }
         if state.is_final() {
             return Ok(state);
         }
         let command = match scenario.mode {
-            Mode::Lockstep => Some(wait_for_command(&mut ports.commands, k, clock, stop)?),
+            Mode::Lockstep => Some(wait_for_command(
+                &mut ports.commands,
+                k,
+                clock,
+                stop,
+                peers,
+                &mut watch,
+            )?),
             Mode::Realtime => command_by_deadline(
                 &mut ports.commands,
                 k,
                 schedule.deadline(k) + window_ns,
                 clock,
                 &mut late,
+                scenario.realtime.wait,
+                spin_ns,
             )?,
         };
-        let mut flags = 0;
-        if let Some(c) = command {
-            held = Held {
-                force: c.force,
-                tick: c.tick,
-            };
-        } else {
-            missed += 1;
-            flags |= status::HELD;
-        }
-        let step = plant.step(held.force);
-        state = plant.state_after(&step, held.tick);
-        state.status |= flags;
+        state = machine.cycle(command.as_ref(), None);
     }
 }
 
-/// Lockstep: waits for command k, however long, unless the controller went away, stalled past
-/// [`STALL_LIMIT`], or a stop request has waited 2 s.
+/// The peers lost, waiting up to the peer timeout for the heartbeats to tell (sleeping).
+fn who_is_lost(peers: &mut impl Watch, clock: &mut impl Clock, tick: u64) -> Option<Vec<LostPeer>> {
+    let until = clock.now_ns().saturating_add(peers.timeout_ns());
+    loop {
+        let lost = peers.losses();
+        if !lost.is_empty() {
+            return Some(lost);
+        }
+        let now = clock.now_ns();
+        if now >= until || peers.poll(now, tick).is_err() {
+            return None;
+        }
+        clock.pause(Pause::Sleep(10_000_000));
+    }
+}
+
+/// Lockstep: waits for command k, however long, looking at the peers every millisecond: a
+/// lost peer ends the wait with an error; a stop request (here or from a peer) is answered
+/// after this tick. A controller that is alive but answers nothing for [`STALL_LIMIT`] is an
+/// error too.
 fn wait_for_command(
-    commands: &mut impl Subscribe<CommandV2>,
+    commands: &mut impl Subscribe<CommandV3>,
     k: u64,
     clock: &mut impl Clock,
     stop: &dyn Fn() -> bool,
-) -> Result<CommandV2, PlantError> {
-    let mut backoff = Backoff::lockstep();
+    peers: &mut impl Watch,
+    watch: &mut PeerWatch,
+) -> Result<CommandV3, PlantError> {
+    let mut backoff = runtime::Backoff::lockstep();
     let started = clock.now_ns();
-    let mut polls = 0u64;
+    let mut next_look = started + 1_000_000;
     loop {
         while let Some(c) = commands.take()? {
             if c.tick == k {
@@ -192,12 +310,17 @@ fn wait_for_command(
                 });
             }
         }
-        polls += 1;
-        if polls.is_multiple_of(256) {
-            if commands.publishers() == 0 {
-                return Err(PlantError::ControllerGone { tick: k });
+        let now = clock.now_ns();
+        if now >= next_look {
+            next_look = now + 1_000_000;
+            watch.poll(peers, now, k, Mode::Lockstep)?;
+            if watch.abort {
+                return Err(PlantError::PeersLost {
+                    lost: peers.losses(),
+                    tick: k,
+                });
             }
-            let waited = clock.now_ns() - started;
+            let waited = now - started;
             if waited > STALL_LIMIT.as_nanos() as u64 || (stop() && waited > 2_000_000_000) {
                 return Err(PlantError::NoCommand {
                     tick: k,
@@ -210,15 +333,23 @@ fn wait_for_command(
 }
 
 /// Realtime: takes command k if it arrives before `deadline_ns`; older commands are late and
-/// discarded.
+/// discarded. Waits as `strategy` says: polling, blocking on the controller's event, or
+/// polling for `spin_ns` and then blocking.
 fn command_by_deadline(
-    commands: &mut impl Subscribe<CommandV2>,
+    commands: &mut impl Subscribe<CommandV3>,
     k: u64,
     deadline_ns: u64,
     clock: &mut impl Clock,
     late: &mut u64,
-) -> Result<Option<CommandV2>, PlantError> {
-    let mut backoff = Backoff::realtime();
+    strategy: WaitStrategy,
+    spin_ns: u64,
+) -> Result<Option<CommandV3>, PlantError> {
+    let now = clock.now_ns();
+    let spin_until = match strategy {
+        WaitStrategy::Spin => deadline_ns,
+        WaitStrategy::Event => now,
+        WaitStrategy::Hybrid => now.saturating_add(spin_ns).min(deadline_ns),
+    };
     loop {
         while let Some(c) = commands.take()? {
             if c.tick == k {
@@ -228,16 +359,24 @@ fn command_by_deadline(
                 *late += 1;
             }
         }
-        if clock.now_ns() >= deadline_ns {
+        let now = clock.now_ns();
+        if now >= deadline_ns {
             return Ok(None);
         }
-        backoff.snooze(clock);
+        if now < spin_until {
+            clock.pause(Pause::Spin);
+        } else {
+            commands.wait(clock, deadline_ns)?;
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use bus::cia402::{DriveState, error_code};
+    use bus::wire::NO_COMMAND;
+    use runtime::peers::Loss;
     use runtime::{Pause, SimulatedClock};
     use std::cell::RefCell;
     use std::collections::VecDeque;
@@ -250,9 +389,68 @@ mod tests {
     struct Script {
         clock: SimulatedClock,
         latency: Box<dyn Fn(u64) -> Option<u64>>,
-        in_flight: VecDeque<(u64, CommandV2)>,
-        states: Vec<PlantStateV1>,
+        in_flight: VecDeque<(u64, CommandV3)>,
+        states: Vec<PlantStateV2>,
         alive: bool,
+        last_word: u16,
+    }
+
+    /// Peers whose news come at scripted times of the simulated clock.
+    struct ScriptedPeers {
+        clock: SimulatedClock,
+        news: VecDeque<(u64, PeerEvent)>,
+        lost: Vec<LostPeer>,
+        raised: u32,
+    }
+
+    impl ScriptedPeers {
+        fn new(clock: &SimulatedClock, news: Vec<(u64, PeerEvent)>) -> Self {
+            Self {
+                clock: clock.clone(),
+                news: news.into(),
+                lost: Vec::new(),
+                raised: 0,
+            }
+        }
+    }
+
+    fn lost(role: Role, loss: runtime::peers::Loss) -> PeerEvent {
+        PeerEvent::Lost(LostPeer {
+            role,
+            pid: Some(4242),
+            tick: Some(7),
+            loss,
+            noticed_ns: 0,
+        })
+    }
+
+    impl Watch for ScriptedPeers {
+        fn poll(&mut self, _: u64, _: u64) -> Result<Option<PeerEvent>, BusError> {
+            let now = self.clock.now_ns();
+            if self.news.front().is_some_and(|(at, _)| *at <= now) {
+                let (_, e) = self.news.pop_front().unwrap();
+                if let PeerEvent::Lost(l) = &e {
+                    self.lost.push(*l);
+                }
+                return Ok(Some(e));
+            }
+            Ok(None)
+        }
+        fn raise(&mut self, flags: u32) {
+            self.raised |= flags;
+        }
+        fn is_lost(&self, _: Role) -> bool {
+            false
+        }
+        fn is_ready(&self, _: Role) -> bool {
+            true
+        }
+        fn losses(&self) -> Vec<LostPeer> {
+            self.lost.clone()
+        }
+        fn timeout_ns(&self) -> u64 {
+            50_000_000
+        }
     }
 
     struct States(Rc<RefCell<Script>>);
@@ -262,15 +460,31 @@ mod tests {
         [k as f64, 1.0]
     }
 
-    impl Publish<PlantStateV1> for States {
-        fn publish(&mut self, s: &PlantStateV1) -> Result<(), BusError> {
+    /// The enable sequence as a controller runs it (the plant crate cannot link the
+    /// controller): reset a fault on a rising edge, then shutdown, switch on, enable.
+    fn controlword(state: Option<DriveState>, last: u16) -> u16 {
+        use bus::cia402::controlword as cw;
+        match state {
+            Some(DriveState::Fault) if last != cw::FAULT_RESET_CMD => cw::FAULT_RESET_CMD,
+            Some(DriveState::SwitchOnDisabled) => cw::SHUTDOWN,
+            Some(DriveState::ReadyToSwitchOn) => cw::SWITCH_ON_CMD,
+            Some(DriveState::SwitchedOn | DriveState::OperationEnabled) => cw::ENABLE_OPERATION_CMD,
+            _ => cw::DISABLE_VOLTAGE,
+        }
+    }
+
+    impl Publish<PlantStateV2> for States {
+        fn publish(&mut self, s: &PlantStateV2) -> Result<(), BusError> {
             let mut script = self.0.borrow_mut();
             script.states.push(*s);
             if let Some(latency) = (script.latency)(s.tick) {
                 let due = script.clock.now_ns() + latency;
-                script
-                    .in_flight
-                    .push_back((due, CommandV2::at(s.tick, force(s.tick))));
+                let word = controlword(s.drive(0), script.last_word);
+                script.last_word = word;
+                let enabled = s.drive(0) == Some(DriveState::OperationEnabled);
+                let mut c = CommandV3::at(s.tick, if enabled { force(s.tick) } else { [0.0; 2] });
+                c.controlword = [word; 2];
+                script.in_flight.push_back((due, c));
             }
             Ok(())
         }
@@ -279,8 +493,8 @@ mod tests {
         }
     }
 
-    impl Subscribe<CommandV2> for Commands {
-        fn take(&mut self) -> Result<Option<CommandV2>, BusError> {
+    impl Subscribe<CommandV3> for Commands {
+        fn take(&mut self) -> Result<Option<CommandV3>, BusError> {
             let mut script = self.0.borrow_mut();
             let now = script.clock.now_ns();
             match script.in_flight.front() {
@@ -309,24 +523,37 @@ mod tests {
         sim: SimulatedClock,
         alive: bool,
         stop: &dyn Fn() -> bool,
-    ) -> (Result<PlantStateV1, PlantError>, Vec<PlantStateV1>) {
+    ) -> (Result<PlantStateV2, PlantError>, Vec<PlantStateV2>) {
+        drive_with(s, latency, clock, sim, alive, stop, &mut runtime::Alone)
+    }
+
+    fn drive_with(
+        s: &Scenario,
+        latency: impl Fn(u64) -> Option<u64> + 'static,
+        clock: &mut impl Clock,
+        sim: SimulatedClock,
+        alive: bool,
+        stop: &dyn Fn() -> bool,
+        peers: &mut impl Watch,
+    ) -> (Result<PlantStateV2, PlantError>, Vec<PlantStateV2>) {
         let script = Rc::new(RefCell::new(Script {
             clock: sim,
             latency: Box::new(latency),
             in_flight: VecDeque::new(),
             states: Vec::new(),
             alive,
+            last_word: 0,
         }));
         let mut ports = Ports {
             states: States(script.clone()),
             commands: Commands(script.clone()),
         };
-        let result = run(s, &mut ports, clock, stop);
+        let result = run(s, &mut ports, peers, clock, stop);
         let states = std::mem::take(&mut script.borrow_mut().states);
         (result, states)
     }
 
-    fn realtime(ticks: u64, latency: impl Fn(u64) -> Option<u64> + 'static) -> Vec<PlantStateV1> {
+    fn realtime(ticks: u64, latency: impl Fn(u64) -> Option<u64> + 'static) -> Vec<PlantStateV2> {
         let clock = SimulatedClock::starting_at(1_000_000_000);
         let (result, states) = drive(
             &scenario(Mode::Realtime, ticks),
@@ -397,6 +624,18 @@ mod tests {
         assert_eq!(last.missed_commands, 20);
         assert_eq!(last.applied_command, 9);
         assert_eq!(last.scheduled_ns, 1_000_000_000 + 30 * PERIOD_NS);
+        // The watchdog (10 cycles) faulted the drives at the 10th missed cycle: state 20 is
+        // the first to show it, and no torque is applied from then on.
+        assert_eq!(states[19].drive(0), Some(DriveState::OperationEnabled));
+        assert_eq!(
+            states[19].force,
+            force(9),
+            "the held command, until the watchdog"
+        );
+        assert_eq!(states[20].drive(0), Some(DriveState::FaultReactionActive));
+        assert_eq!(states[20].error_code, [error_code::WATCHDOG; 2]);
+        assert_eq!((states[20].watchdog, states[20].force), (10, [0.0; 2]));
+        assert_eq!(last.drive(1), Some(DriveState::Fault));
     }
 
     /// A clock whose wake-ups are late by a scripted amount: the plant descheduled.
@@ -467,19 +706,32 @@ mod tests {
         assert!(result.unwrap().is_final());
         assert!(states.iter().all(|s| s.missed_commands == 0));
 
+        // The controller's process dies after answering state 2: the peers say so while the
+        // plant waits for command 3, and the error names it.
         let clock = SimulatedClock::default();
-        let (result, _) = drive(
+        let mut peers = ScriptedPeers::new(
+            &clock,
+            vec![(5_000_000, lost(Role::Controller, Loss::Died))],
+        );
+        let (result, _) = drive_with(
             &scenario(Mode::Lockstep, 10),
             |k| (k < 3).then_some(1_000),
             &mut clock.clone(),
             clock,
             false,
             &|| false,
+            &mut peers,
         );
-        assert!(matches!(
-            result,
-            Err(PlantError::ControllerGone { tick: 3 })
-        ));
+        match result {
+            Err(e @ PlantError::PeersLost { tick: 3, .. }) => {
+                let text = e.to_string();
+                assert!(
+                    text.starts_with("rig-controller (pid 4242) died after tick 7"),
+                    "{text}"
+                );
+            }
+            other => panic!("{other:?}"),
+        }
 
         let clock = SimulatedClock::default();
         let (result, _) = drive(
@@ -515,5 +767,117 @@ mod tests {
         );
         assert!(states.len() < 1001);
         assert_eq!(states.last().unwrap().tick, last.tick);
+    }
+
+    /// A stop request from a peer (Ctrl-C in the controller's or the recorder's terminal) ends
+    /// the run at the plant's next tick, as a local one does.
+    #[test]
+    fn a_peer_stop_request_ends_the_run_at_the_next_tick() {
+        let sim = SimulatedClock::starting_at(1_000_000_000);
+        let mut peers = ScriptedPeers::new(
+            &sim,
+            vec![(
+                1_000_000_000 + 20 * PERIOD_NS + 300_000,
+                PeerEvent::Stop {
+                    role: Role::Recorder,
+                },
+            )],
+        );
+        let (result, states) = drive_with(
+            &scenario(Mode::Realtime, 100),
+            |_| Some(100_000),
+            &mut sim.clone(),
+            sim,
+            true,
+            &|| false,
+            &mut peers,
+        );
+        let last = result.unwrap();
+        // Seen at the look before tick 22 (the one before tick 21 came at 20.1 ms).
+        assert_eq!(last.tick, 22);
+        assert_eq!(
+            last.status & (status::FINAL | status::STOPPED),
+            status::FINAL | status::STOPPED
+        );
+        assert_eq!(states.len(), 23);
+    }
+
+    /// Realtime: the controller dies after state 9; the drives fault on their watchdog; a new
+    /// controller joins and answers from state 40 on: it resets the fault and enables the
+    /// drives again, the run goes on to its end, and no state tick is missing.
+    #[test]
+    fn a_replacement_controller_takes_over_a_realtime_run() {
+        let sim = SimulatedClock::starting_at(1_000_000_000);
+        let t = |k: u64| 1_000_000_000 + k * PERIOD_NS + 600_000;
+        let mut peers = ScriptedPeers::new(
+            &sim,
+            vec![
+                (t(12), lost(Role::Controller, Loss::Died)),
+                (
+                    t(39),
+                    PeerEvent::Joined {
+                        role: Role::Controller,
+                        pid: 5,
+                    },
+                ),
+            ],
+        );
+        let (result, states) = drive_with(
+            &scenario(Mode::Realtime, 100),
+            |k| (!(10..40).contains(&k)).then_some(100_000),
+            &mut sim.clone(),
+            sim,
+            true,
+            &|| false,
+            &mut peers,
+        );
+        let last = result.unwrap();
+        assert_eq!(last.status & status::ABORTED, 0);
+        assert_eq!(
+            states.iter().map(|s| s.tick).collect::<Vec<_>>(),
+            (0..=100).collect::<Vec<_>>()
+        );
+        assert_eq!(states[20].drive(0), Some(DriveState::FaultReactionActive));
+        assert_eq!(states[20].error_code[0], error_code::WATCHDOG);
+        let back = states
+            .iter()
+            .position(|s| s.tick > 40 && s.drive(0) == Some(DriveState::OperationEnabled))
+            .unwrap();
+        assert_eq!(
+            back, 44,
+            "reset, shutdown, switch on, enable: cycles 40..43"
+        );
+        assert_eq!(states[45].force, force(44));
+        assert_eq!(last.missed_commands, 30);
+        assert_eq!(last.drive(1), Some(DriveState::OperationEnabled));
+    }
+
+    /// Without a replacement the run ends after the peer timeout with a final aborted state;
+    /// a lost recorder ends it at once.
+    #[test]
+    fn a_lost_controller_without_replacement_or_a_lost_recorder_aborts_the_run() {
+        for (role, ends_by) in [(Role::Controller, 12 + 50 + 3), (Role::Recorder, 12 + 2)] {
+            let sim = SimulatedClock::starting_at(1_000_000_000);
+            let at = 1_000_000_000 + 12 * PERIOD_NS + 600_000;
+            let mut peers = ScriptedPeers::new(&sim, vec![(at, lost(role, Loss::Died))]);
+            let (result, states) = drive_with(
+                &scenario(Mode::Realtime, 1000),
+                |k| (k < 12).then_some(100_000),
+                &mut sim.clone(),
+                sim,
+                true,
+                &|| false,
+                &mut peers,
+            );
+            let last = result.unwrap();
+            assert_eq!(
+                last.status & (status::FINAL | status::ABORTED),
+                status::FINAL | status::ABORTED,
+                "{role}"
+            );
+            assert!(last.tick <= ends_by, "{role}: ended at {}", last.tick);
+            assert!(last.tick + 3 >= ends_by, "{role}: ended at {}", last.tick);
+            assert_eq!(states.last().unwrap().tick, last.tick);
+        }
     }
 }

@@ -1,14 +1,18 @@
 //! The plant emulator: a wheel with a mass on a spoke held by a spring, in a vertical plane,
-//! integrated from the model equations of `model` with the exact parameters, and the tick loop
-//! that makes it the rig's clock ([`emulator`]).
+//! integrated from the model equations of `model` with the exact parameters, driven by one
+//! emulated CiA 402 drive per axis ([`drive`]) and observed through the drive's sensors
+//! ([`sensors`]); and the tick loop that makes it the rig's clock ([`emulator`]).
 //!
-//! [`Plant`] is pure: no I/O, no clock, no allocation per tick; tests and replay call
-//! [`Plant::step`] directly. The loop in [`emulator`] gets its clock and its transports from
-//! its caller. This crate never links the controller.
+//! [`Plant`] (the mechanics) and [`Machine`] (mechanics, drives and sensors, one bus cycle at a
+//! time) are pure: no I/O, no clock, no allocation per tick; tests and replay call them
+//! directly. The loop in [`emulator`] gets its clock and its transports from its caller.
+//! This crate never links the controller.
 
+pub mod drive;
 pub mod emulator;
+pub mod sensors;
 
-use bus::wire::{PlantStateV1, status};
+use bus::wire::{CommandV3, NO_COMMAND, PlantStateV2, status};
 use nalgebra::Vector2;
 use scenario::{Disturbance, Integrator, Scenario};
 
@@ -74,16 +78,6 @@ impl Plant {
         self.model.energy(&self.q, &self.qd)
     }
 
-    /// The state at tick 0: nothing has been applied yet.
-    pub fn initial_state(&self) -> PlantStateV1 {
-        PlantStateV1 {
-            tick: self.tick,
-            q: self.q(),
-            qd: self.qd(),
-            ..PlantStateV1::ZERO
-        }
-    }
-
     /// The disturbance the plant will apply over the tick starting now.
     pub fn disturbance_now(&self) -> [f64; 2] {
         self.disturbance.at(self.tick as f64 * self.period)
@@ -134,30 +128,16 @@ impl Plant {
         }
     }
 
-    /// The state to publish after a [`Step`]: `applied_command` is the tick of the command used.
-    pub fn state_after(&self, step: &Step, applied_command: u64) -> PlantStateV1 {
-        let mut status = 0;
-        if step.saturated {
-            status |= status::SATURATED;
-        }
-        if !self.is_finite() {
-            status |= status::FAULT;
-        }
-        PlantStateV1 {
-            tick: self.tick,
-            q: self.q(),
-            qd: self.qd(),
-            qdd: step.qdd,
-            force: step.force,
-            disturbance: step.disturbance,
-            applied_command,
-            status,
-            ..PlantStateV1::ZERO
-        }
-    }
-
     pub fn is_finite(&self) -> bool {
         self.q.iter().chain(self.qd.iter()).all(|x| x.is_finite())
+    }
+
+    /// Applies a force the drives already limited (no saturation here) and advances a tick.
+    pub fn step_applied(&mut self, force: [f64; 2], disturbance: [f64; 2]) -> Step {
+        let limit = self.force_limit.take();
+        let step = self.step_with(force, disturbance);
+        self.force_limit = limit;
+        step
     }
 
     fn saturate(&self, force: [f64; 2]) -> ([f64; 2], bool) {
@@ -171,6 +151,110 @@ impl Plant {
             saturated |= out[i] != force[i];
         }
         (out, saturated)
+    }
+}
+
+/// The machine on the bus: the mechanics, their two drives and the drives' sensors, one bus
+/// cycle at a time. This is what the plant process runs and what plant replay re-runs.
+#[derive(Debug, Clone)]
+pub struct Machine {
+    plant: Plant,
+    drives: drive::Drives,
+    sensors: sensors::Sensors,
+    /// Tick of the last command received (held while commands miss).
+    held: u64,
+    /// Cycles without a command so far.
+    missed: u64,
+}
+
+impl Machine {
+    pub fn new(scenario: &Scenario) -> Self {
+        Self {
+            plant: Plant::new(scenario),
+            drives: drive::Drives::new(scenario),
+            sensors: sensors::Sensors::new(&scenario.sensors, scenario.period),
+            held: NO_COMMAND,
+            missed: 0,
+        }
+    }
+
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    pub fn drives(&self) -> &drive::Drives {
+        &self.drives
+    }
+
+    /// The state at tick 0: nothing has been applied yet. Call once, before the first cycle.
+    pub fn initial_state(&mut self) -> PlantStateV2 {
+        let mut state = PlantStateV2 {
+            tick: self.plant.tick(),
+            q: self.plant.q(),
+            qd: self.plant.qd(),
+            ..PlantStateV2::ZERO
+        };
+        self.observe(&mut state);
+        state
+    }
+
+    /// One cycle over `[t_k, t_(k+1))`: `command` is the command received for it (`None`: it
+    /// missed its deadline, the drives hold the last one); the disturbance is the scenario's,
+    /// or `disturbance` (replay). Returns state k+1 without the bus's timestamps and late count.
+    pub fn cycle(
+        &mut self,
+        command: Option<&CommandV3>,
+        disturbance: Option<[f64; 2]>,
+    ) -> PlantStateV2 {
+        let mut flags = 0;
+        match command {
+            Some(c) => self.held = c.tick,
+            None => {
+                self.missed += 1;
+                flags |= status::HELD;
+            }
+        }
+        let applied = self
+            .drives
+            .cycle(command.map(|c| (c.controlword, c.force)), self.plant.qd());
+        let disturbance = disturbance.unwrap_or_else(|| self.plant.disturbance_now());
+        let step = self.plant.step_applied(applied.force, disturbance);
+        if applied.saturated {
+            flags |= status::SATURATED;
+        }
+        if !self.plant.is_finite() {
+            flags |= status::FAULT;
+        }
+        let mut state = PlantStateV2 {
+            tick: self.plant.tick(),
+            q: self.plant.q(),
+            qd: self.plant.qd(),
+            qdd: step.qdd,
+            force: step.force,
+            disturbance: step.disturbance,
+            applied_command: self.held,
+            missed_commands: self.missed,
+            status: flags,
+            ..PlantStateV2::ZERO
+        };
+        self.observe(&mut state);
+        state
+    }
+
+    /// The drive words and what the sensors report, into `state`.
+    fn observe(&mut self, state: &mut PlantStateV2) {
+        let m = self.sensors.measure(state.q, state.qd, state.qdd);
+        state.q_measured = m.q;
+        state.qd_measured = m.qd;
+        state.qdd_measured = m.qdd;
+        if !self.sensors.reports_acceleration() {
+            state.status |= status::NO_ACCELERATION;
+        }
+        state.watchdog = self.drives.missed();
+        state.statusword = self.drives.statuswords();
+        state.error_code = self.drives.error_codes();
+        let s = self.drives.states();
+        state.drive_state = [s[0] as u8, s[1] as u8];
     }
 }
 
@@ -242,7 +326,34 @@ mod tests {
         let step = p.step([100.0, -1.0]);
         assert_eq!(step.force, [10.0, -1.0]);
         assert!(step.saturated);
-        assert_ne!(p.state_after(&step, 0).status & status::SATURATED, 0);
+        let mut m = Machine::new(&s);
+        m.initial_state();
+        let state = m.cycle(Some(&CommandV3::enabled(0, [100.0, -1.0])), None);
+        assert_eq!(state.force, [10.0, -1.0]);
+        assert_ne!(state.status & status::SATURATED, 0);
+    }
+
+    /// The machine with ideal sensors and enabled drives is the bare plant, bit for bit, and
+    /// reports what it measured as the true state.
+    #[test]
+    fn the_machine_with_defaults_is_the_plant() {
+        let s = scenario(Integrator::Rk4);
+        let (mut m, mut p) = (Machine::new(&s), Plant::new(&s));
+        let s0 = m.initial_state();
+        assert_eq!((s0.q_measured, s0.qd_measured), (s0.q, s0.qd));
+        for k in 0..100u64 {
+            let f = [k as f64, -(k as f64) / 3.0];
+            let state = m.cycle(Some(&CommandV3::enabled(k, f)), None);
+            let step = p.step(f);
+            assert_eq!((state.q, state.qd, state.qdd), (p.q(), p.qd(), step.qdd));
+            assert_eq!((state.q_measured, state.qd_measured), (state.q, state.qd));
+            assert_eq!(state.qdd_measured, state.qdd);
+            assert_eq!(state.applied_command, k);
+            assert_eq!(
+                state.drive(0),
+                Some(bus::cia402::DriveState::OperationEnabled)
+            );
+        }
     }
 
     #[test]

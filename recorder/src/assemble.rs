@@ -6,7 +6,8 @@
 //! the bus, tests from a list.
 
 use bus::Topic;
-use bus::wire::{NO_COMMAND, PlantStateV1, status};
+use bus::cia402::{DriveState, error_code};
+use bus::wire::{NO_COMMAND, PlantStateV2, status};
 
 use crate::channels::Sample;
 use crate::records::NonFinite;
@@ -38,7 +39,7 @@ pub struct Assembler {
     newest: [Option<u64>; Topic::ALL.len()],
     gaps: u64,
     faults: u64,
-    last_state: Option<PlantStateV1>,
+    last_state: Option<PlantStateV2>,
     final_tick: Option<u64>,
 }
 
@@ -92,7 +93,7 @@ impl Assembler {
         out.event(tick, "fault", e.to_string())
     }
 
-    fn state_events(&mut self, s: &PlantStateV1, out: &mut impl Sink) -> Result<(), WriteError> {
+    fn state_events(&mut self, s: &PlantStateV2, out: &mut impl Sink) -> Result<(), WriteError> {
         if s.tick == 0 {
             out.event(0, "start", "first state received".into())?;
         }
@@ -115,6 +116,9 @@ impl Assembler {
                     format!("{n} command(s) arrived after their deadline and were discarded");
                 out.event(s.tick, "late-command", detail)?;
             }
+            for axis in 0..2 {
+                drive_events(axis, &prev, s, out)?;
+            }
         }
         if s.status & status::FAULT != 0 {
             self.faults += 1;
@@ -127,11 +131,18 @@ impl Assembler {
         Ok(())
     }
 
-    /// The final state is recorded and every other topic has answered it.
+    /// The final state is recorded and every other topic has answered it (or the plant ended
+    /// the run because a peer was lost: then nobody answers it).
     pub fn complete(&self) -> bool {
         let Some(last) = self.final_tick else {
             return false;
         };
+        if self
+            .last_state
+            .is_some_and(|s| s.status & status::ABORTED != 0)
+        {
+            return true;
+        }
         Topic::ALL
             .iter()
             .filter(|t| **t != Topic::PlantState)
@@ -148,7 +159,7 @@ impl Assembler {
         out.event(last, "stop", detail)
     }
 
-    pub fn last_state(&self) -> Option<&PlantStateV1> {
+    pub fn last_state(&self) -> Option<&PlantStateV2> {
         self.last_state.as_ref()
     }
 
@@ -161,10 +172,43 @@ impl Assembler {
     }
 }
 
+/// The drive of `axis` changed state between `prev` and `s`: a `drive` event, and a
+/// `drive-fault` with the error code and its reason when it faulted.
+fn drive_events(
+    axis: usize,
+    prev: &PlantStateV2,
+    s: &PlantStateV2,
+    out: &mut impl Sink,
+) -> Result<(), WriteError> {
+    let (was, now) = (prev.drive(axis), s.drive(axis));
+    if was == now {
+        return Ok(());
+    }
+    let name = |d: Option<DriveState>| d.map_or("unknown", DriveState::as_str);
+    out.event(
+        s.tick,
+        "drive",
+        format!("axis {}: {} -> {}", axis + 1, name(was), name(now)),
+    )?;
+    let code = s.error_code[axis];
+    if now == Some(DriveState::FaultReactionActive) && code != 0 {
+        let mut reason = error_code::describe(code).to_string();
+        if code == error_code::WATCHDOG {
+            reason = format!("{reason} ({} cycles)", s.watchdog);
+        }
+        out.event(
+            s.tick,
+            "drive-fault",
+            format!("axis {}: error {code:#06x}, {reason}", axis + 1),
+        )?;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use bus::wire::{CommandV2, DiagnosticsV2};
+    use bus::wire::{CommandV3, DiagnosticsV2};
 
     /// A sink that keeps what it is given, as lines, and refuses non-finite forces.
     #[derive(Default)]
@@ -192,19 +236,19 @@ mod tests {
     }
 
     fn state(tick: u64, missed: u64, late: u64, status: u32) -> Sample {
-        Sample::State(PlantStateV1 {
+        Sample::State(PlantStateV2 {
             tick,
             missed_commands: missed,
             late_commands: late,
             applied_command: tick.checked_sub(2).unwrap_or(NO_COMMAND),
             status,
-            ..PlantStateV1::ZERO
+            ..PlantStateV2::ZERO
         })
     }
 
     fn answers(tick: u64) -> [Sample; 2] {
         [
-            Sample::Command(CommandV2::at(tick, [1.0, 2.0])),
+            Sample::Command(CommandV3::at(tick, [1.0, 2.0])),
             Sample::Diagnostics(DiagnosticsV2 {
                 tick,
                 ..DiagnosticsV2::ZERO
@@ -275,7 +319,7 @@ mod tests {
 
     #[test]
     fn misses_late_commands_and_faults_become_events() {
-        let bad = Sample::Command(CommandV2::at(2, [f64::NAN, 0.0]));
+        let bad = Sample::Command(CommandV3::at(2, [f64::NAN, 0.0]));
         let (a, lines) = feed(&[
             state(0, 0, 0, 0),
             state(1, 0, 0, 0),
@@ -297,6 +341,60 @@ mod tests {
             ]
         );
         assert_eq!(a.faults(), 2);
+        let mut out = Lines::default();
+        a.finish("completed", &mut out).unwrap();
+        assert_eq!(out.0, ["event stop 4: completed"]);
+    }
+
+    /// Drive state changes are events; a fault is one more, with its error code and reason.
+    #[test]
+    fn drive_transitions_and_faults_become_events() {
+        let with = |tick, states: [DriveState; 2], code: [u16; 2], watchdog| {
+            Sample::State(PlantStateV2 {
+                tick,
+                drive_state: states.map(|s| s as u8),
+                error_code: code,
+                watchdog,
+                ..PlantStateV2::ZERO
+            })
+        };
+        use DriveState::*;
+        let (_, lines) = feed(&[
+            with(0, [OperationEnabled; 2], [0; 2], 0),
+            with(1, [OperationEnabled; 2], [0; 2], 9),
+            with(2, [FaultReactionActive; 2], [error_code::WATCHDOG; 2], 10),
+            with(
+                3,
+                [Fault, FaultReactionActive],
+                [error_code::WATCHDOG; 2],
+                11,
+            ),
+        ]);
+        let events: Vec<&String> = lines.iter().filter(|l| l.starts_with("event")).collect();
+        assert_eq!(
+            events[1..],
+            [
+                "event drive 2: axis 1: operation-enabled -> fault-reaction-active",
+                "event drive-fault 2: axis 1: error 0x8130, watchdog: consecutive cycles without a command (10 cycles)",
+                "event drive 2: axis 2: operation-enabled -> fault-reaction-active",
+                "event drive-fault 2: axis 2: error 0x8130, watchdog: consecutive cycles without a command (10 cycles)",
+                "event drive 3: axis 1: fault-reaction-active -> fault",
+            ]
+        );
+    }
+
+    #[test]
+    fn an_aborted_final_state_completes_without_answers() {
+        let (a, _) = feed(&[
+            state(0, 0, 0, 0),
+            state(1, 0, 0, status::FINAL | status::ABORTED),
+        ]);
+        assert!(a.complete());
+    }
+
+    #[test]
+    fn finish_says_why() {
+        let (a, _) = feed(&[state(0, 0, 0, 0), state(4, 0, 0, status::FINAL)]);
         let mut out = Lines::default();
         a.finish("completed", &mut out).unwrap();
         assert_eq!(out.0, ["event stop 4: completed"]);

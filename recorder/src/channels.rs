@@ -7,7 +7,7 @@
 //! record here.
 
 use bus::ports::RigTopic;
-use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1, Sample as _};
+use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, Sample as _};
 use bus::{BusError, RigNode, Topic};
 use runtime::{Inbox, Subscribe};
 use serde::Serialize;
@@ -70,7 +70,7 @@ pub const CHANNELS: [Channel; 5] = [
         schema_name: "hilrig.PlantState",
         source: Source::Topic(Topic::PlantState),
         time_base: TimeBase::Logical,
-        description: "`tick`, `t` [s], `q`, `qd`, `qdd`, `force`, `disturbance` as `[axis1, axis2]`, applied command, miss counters, status bits",
+        description: "`tick` (the cycle counter), `t` [s], the true `q`, `qd`, `qdd`, `force`, `disturbance` as `[axis1, axis2]`, applied command, miss counters, status bits, what the controller saw (`q_measured`, `qd_measured`, `qdd_measured`), the watchdog count, and per axis the CiA 402 `statusword`, `error_code` and `drive_state`",
         schema: |_| records::json_schema::<StateRecord>(),
         encode: |s, cx, out| match s {
             Sample::State(s) => json(&StateRecord::from_wire(s, cx.period)?, out),
@@ -82,7 +82,7 @@ pub const CHANNELS: [Channel; 5] = [
         schema_name: "hilrig.Command",
         source: Source::Topic(Topic::Command),
         time_base: TimeBase::Logical,
-        description: "`tick`, `t`, `force`",
+        description: "`tick`, `t`, `force`, the CiA 402 `controlword` per axis",
         schema: |_| records::json_schema::<CommandRecord>(),
         encode: |s, cx, out| match s {
             Sample::Command(c) => json(&CommandRecord::from_wire(c, cx.period)?, out),
@@ -118,7 +118,7 @@ pub const CHANNELS: [Channel; 5] = [
         schema_name: "hilrig.Event",
         source: Source::Recorder,
         time_base: TimeBase::Logical,
-        description: "`start`, `stop`, `deadline-miss`, `late-command`, `gap`, `fault`",
+        description: "`start`, `stop`, `deadline-miss`, `late-command`, `gap`, `fault`, `drive` (state changes), `drive-fault` (error code and reason), `peer` (died, froze, joined, left)",
         schema: |_| records::json_schema::<EventRecord>(),
         encode: |_, _, _| Ok(false),
     },
@@ -197,8 +197,8 @@ pub fn markdown() -> String {
 /// One sample of any topic the recorder subscribes to.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Sample {
-    State(PlantStateV1),
-    Command(CommandV2),
+    State(PlantStateV2),
+    Command(CommandV3),
     Diagnostics(DiagnosticsV2),
 }
 
@@ -220,13 +220,13 @@ impl Sample {
     }
 }
 
-impl From<PlantStateV1> for Sample {
-    fn from(s: PlantStateV1) -> Self {
+impl From<PlantStateV2> for Sample {
+    fn from(s: PlantStateV2) -> Self {
         Sample::State(s)
     }
 }
-impl From<CommandV2> for Sample {
-    fn from(c: CommandV2) -> Self {
+impl From<CommandV3> for Sample {
+    fn from(c: CommandV3) -> Self {
         Sample::Command(c)
     }
 }
@@ -281,18 +281,18 @@ impl<T: bus::wire::Sample + Into<Sample>> OpenTopic for RigTopic<T> {
     }
 
     fn subscribe(self: Box<Self>, buffer: usize) -> Result<Box<dyn SampleSource>, BusError> {
-        Ok(Box::new(Typed::new(Inbox {
-            subscriber: self.subscriber(buffer)?,
-            topic: *self,
-        })))
+        Ok(Box::new(Typed::new(Inbox::new(
+            self.subscriber(buffer)?,
+            *self,
+        ))))
     }
 }
 
 /// Opens `topic` on the bus with its wire type.
 pub fn open(node: &RigNode, topic: Topic) -> Result<Box<dyn OpenTopic>, BusError> {
     Ok(match topic {
-        Topic::PlantState => Box::new(node.topic::<PlantStateV1>(topic)?),
-        Topic::Command => Box::new(node.topic::<CommandV2>(topic)?),
+        Topic::PlantState => Box::new(node.topic::<PlantStateV2>(topic)?),
+        Topic::Command => Box::new(node.topic::<CommandV3>(topic)?),
         Topic::Diagnostics => Box::new(node.topic::<DiagnosticsV2>(topic)?),
     })
 }

@@ -4,8 +4,9 @@
 //! Lossless in lockstep (the bus applies backpressure to the plant); in realtime a recorder
 //! that falls behind loses the oldest samples, which [`Assembler`] records as `gap` events.
 
-use bus::{BusError, RigNode, Topic};
-use runtime::{Backoff, Clock};
+use bus::wire::heartbeat;
+use bus::{BusError, RigNode, Role, Topic};
+use runtime::{Backoff, Clock, PeerEvent, Watch};
 
 use crate::assemble::{Assembler, Sink};
 use crate::channels::{self, OpenTopic, SampleSource};
@@ -26,6 +27,8 @@ pub enum Outcome {
     NoPeers,
     /// The peers went away before the final tick.
     PeersGone,
+    /// The plant died or stopped responding: no more states will come.
+    PlantLost,
 }
 
 impl Outcome {
@@ -36,6 +39,7 @@ impl Outcome {
             Outcome::Interrupted => "interrupted",
             Outcome::NoPeers => "no state arrived from rig-plant within the peer timeout",
             Outcome::PeersGone => "the plant and controller went away before the final tick",
+            Outcome::PlantLost => "rig-plant was lost before the final tick",
         }
     }
 }
@@ -50,6 +54,8 @@ pub enum RecorderError {
     NoPeers { namespace: String },
     #[error("the recording is incomplete: it ends at tick {last_tick}, {}", Outcome::PeersGone.reason())]
     PeersGone { last_tick: u64 },
+    #[error("the recording ends at tick {last_tick}: {lost}")]
+    PeersLost { last_tick: u64, lost: String },
 }
 
 /// What a finished recording holds.
@@ -80,13 +86,21 @@ impl Summary {
         )
     }
 
-    /// A recording that ended without its peers is an error.
-    pub fn result(&self, namespace: &str) -> Result<(), RecorderError> {
+    /// A recording that ended without its peers is an error; so is one whose run lost a peer
+    /// (`lost`, from the recorder's own view of its peers).
+    pub fn result(&self, namespace: &str, lost: &[runtime::LostPeer]) -> Result<(), RecorderError> {
+        if !lost.is_empty() {
+            let lost: Vec<String> = lost.iter().map(|l| l.to_string()).collect();
+            return Err(RecorderError::PeersLost {
+                last_tick: self.last_tick,
+                lost: lost.join("; "),
+            });
+        }
         match self.outcome {
             Outcome::NoPeers => Err(RecorderError::NoPeers {
                 namespace: namespace.to_string(),
             }),
-            Outcome::PeersGone => Err(RecorderError::PeersGone {
+            Outcome::PeersGone | Outcome::PlantLost => Err(RecorderError::PeersGone {
                 last_tick: self.last_tick,
             }),
             Outcome::Completed | Outcome::Interrupted => Ok(()),
@@ -153,10 +167,17 @@ pub struct Options {
 
 /// Records until the run ends; the `stop` event is the caller's to write (with
 /// [`Assembler::finish`]) once it knows what else to say.
+///
+/// The peers are read every few milliseconds: what happens to them becomes a `peer` event; a
+/// lost plant ends the recording (nothing more will come); a lost controller does not (the
+/// plant decides: a replacement may take over, or the plant ends the run). A stop request here
+/// is passed on to the plant, which ends the run at its next tick.
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     sources: &mut [Box<dyn SampleSource>],
     assembler: &mut Assembler,
     sink: &mut impl Sink,
+    peers: &mut impl Watch,
     clock: &mut impl Clock,
     options: Options,
     stop: &dyn Fn() -> bool,
@@ -166,7 +187,33 @@ pub fn run(
     let mut idle_since = clock.now_ns();
     let mut next_progress = options.progress_every_ns.map(|e| clock.now_ns() + e);
     let mut polls = 0u64;
+    let mut next_look = 0u64;
+    let mut stop_passed = false;
     loop {
+        let now = clock.now_ns();
+        if now >= next_look {
+            next_look = now + 5_000_000;
+            if stop() && !stop_passed {
+                stop_passed = true;
+                peers.raise(heartbeat::STOP);
+            }
+            let tick = assembler.last_state().map_or(0, |s| s.tick);
+            while let Some(event) = peers.poll(now, tick)? {
+                let detail = match &event {
+                    PeerEvent::Lost(l) => l.to_string(),
+                    PeerEvent::Joined { role, pid } if tick > 0 => {
+                        format!("{role} (pid {pid}) joined")
+                    }
+                    PeerEvent::Stop { role } => format!("{role} asked to stop the run"),
+                    _ => continue,
+                };
+                eprintln!("rig-recorder: {detail} (at tick {tick})");
+                sink.event(tick, "peer", detail)?;
+                if matches!(&event, PeerEvent::Lost(l) if l.role == Role::Plant) {
+                    return Ok(Outcome::PlantLost);
+                }
+            }
+        }
         let mut got = false;
         for source in sources.iter_mut() {
             while let Some(sample) = source.take()? {
@@ -211,7 +258,7 @@ pub fn run(
 mod tests {
     use super::*;
     use crate::channels::{Sample, Typed};
-    use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1, status};
+    use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, status};
     use runtime::memory::{Publisher, Topic as MemoryTopic};
     use runtime::{Publish, SimulatedClock};
 
@@ -233,8 +280,8 @@ mod tests {
     }
 
     struct Rig {
-        states: Publisher<PlantStateV1>,
-        commands: Publisher<CommandV2>,
+        states: Publisher<PlantStateV2>,
+        commands: Publisher<CommandV3>,
         diagnostics: Publisher<DiagnosticsV2>,
         sources: Vec<Box<dyn SampleSource>>,
     }
@@ -258,13 +305,13 @@ mod tests {
     fn tick(rig: &mut Rig, k: u64, last: u64) {
         let status = if k == last { status::FINAL } else { 0 };
         rig.states
-            .publish(&PlantStateV1 {
+            .publish(&PlantStateV2 {
                 tick: k,
                 status,
-                ..PlantStateV1::ZERO
+                ..PlantStateV2::ZERO
             })
             .unwrap();
-        rig.commands.publish(&CommandV2::at(k, [0.0; 2])).unwrap();
+        rig.commands.publish(&CommandV3::at(k, [0.0; 2])).unwrap();
         rig.diagnostics
             .publish(&DiagnosticsV2 {
                 tick: k,
@@ -281,6 +328,7 @@ mod tests {
             &mut rig.sources,
             &mut assembler,
             &mut kept,
+            &mut runtime::Alone,
             &mut clock,
             options,
             &|| stop,
@@ -344,6 +392,7 @@ mod tests {
             &mut sources,
             &mut Assembler::new(),
             &mut kept,
+            &mut runtime::Alone,
             &mut clock,
             Options::default(),
             &|| false,

@@ -298,7 +298,7 @@ mod tests {
     use super::*;
     use crate::RecordingWriter;
     use crate::channels::Sample;
-    use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1};
+    use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2};
     use proptest::prelude::*;
     use std::io::Cursor;
 
@@ -312,13 +312,13 @@ mod tests {
         )
         .unwrap();
         for tick in 0..50 {
-            let s = PlantStateV1 {
+            let s = PlantStateV2 {
                 tick,
                 q: [tick as f64 * 0.1, 1.0 / 3.0],
-                ..PlantStateV1::ZERO
+                ..PlantStateV2::ZERO
             };
             w.write_sample(&Sample::State(s)).unwrap();
-            w.write_sample(&Sample::Command(CommandV2::at(tick, [1.0, -2.5e-7])))
+            w.write_sample(&Sample::Command(CommandV3::at(tick, [1.0, -2.5e-7])))
                 .unwrap();
             w.write_sample(&Sample::Diagnostics(DiagnosticsV2 {
                 tick,

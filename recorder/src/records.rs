@@ -2,7 +2,8 @@
 //! recording's public contract: `tick`, `t` [s], and two-element arrays `[axis1, axis2]` for
 //! every per-axis quantity.
 
-use bus::wire::{CommandV2, DiagnosticsV2, NO_COMMAND, PlantStateV1};
+use bus::cia402::DriveState;
+use bus::wire::{CommandV3, DiagnosticsV2, NO_COMMAND, PlantStateV2};
 use controller::laws::{self, FieldKind, LawSpec};
 use schemars::JsonSchema;
 use serde::ser::{SerializeMap, Serializer};
@@ -61,14 +62,32 @@ pub struct StateRecord {
     pub missed_commands: u64,
     /// Commands that arrived after their deadline so far (discarded).
     pub late_commands: u64,
-    /// Status bits: 1 final, 2 stopped, 4 held, 8 fault, 16 saturated.
+    /// Status bits: 1 final, 2 stopped, 4 held, 8 fault, 16 saturated, 32 no acceleration
+    /// reported, 64 aborted (a peer was lost).
     pub status: u32,
+    /// Position the drive reported, what the controller saw [rad, m].
+    pub q_measured: [f64; 2],
+    /// Velocity the drive reported [rad/s, m/s].
+    pub qd_measured: [f64; 2],
+    /// Acceleration the drive reported; 0 when it reports none [rad/s², m/s²].
+    pub qdd_measured: [f64; 2],
+    /// The watchdog's count: consecutive cycles without a command up to this state.
+    pub watchdog: u32,
+    /// CiA 402 statusword per axis.
+    pub statusword: [u16; 2],
+    /// CiA 402 error code per axis (0x8130 watchdog, 0x6320 non-finite command, 0x8612 over
+    /// the limit), 0 when none.
+    pub error_code: [u16; 2],
+    /// CiA 402 drive state per axis (`switch-on-disabled`, `ready-to-switch-on`,
+    /// `switched-on`, `operation-enabled`, `quick-stop-active`, `fault-reaction-active`,
+    /// `fault`).
+    pub drive_state: [String; 2],
 }
 
 impl StateRecord {
     pub const CHANNEL: &'static str = "/plant/state";
 
-    pub fn from_wire(s: &PlantStateV1, period: f64) -> Result<Self, NonFinite> {
+    pub fn from_wire(s: &PlantStateV2, period: f64) -> Result<Self, NonFinite> {
         check(
             Self::CHANNEL,
             s.tick,
@@ -78,8 +97,12 @@ impl StateRecord {
                 ("qdd", &s.qdd),
                 ("force", &s.force),
                 ("disturbance", &s.disturbance),
+                ("q_measured", &s.q_measured),
+                ("qd_measured", &s.qd_measured),
+                ("qdd_measured", &s.qdd_measured),
             ],
         )?;
+        let state_name = |i: usize| s.drive(i).map_or("unknown", DriveState::as_str).to_string();
         Ok(Self {
             tick: s.tick,
             t: s.tick as f64 * period,
@@ -92,12 +115,19 @@ impl StateRecord {
             missed_commands: s.missed_commands,
             late_commands: s.late_commands,
             status: s.status,
+            q_measured: s.q_measured,
+            qd_measured: s.qd_measured,
+            qdd_measured: s.qdd_measured,
+            watchdog: s.watchdog,
+            statusword: s.statusword,
+            error_code: s.error_code,
+            drive_state: [state_name(0), state_name(1)],
         })
     }
 
     /// The wire sample this record was made from (timestamps zero).
-    pub fn to_wire(&self) -> PlantStateV1 {
-        PlantStateV1 {
+    pub fn to_wire(&self) -> PlantStateV2 {
+        PlantStateV2 {
             tick: self.tick,
             q: self.q,
             qd: self.qd,
@@ -108,7 +138,17 @@ impl StateRecord {
             missed_commands: self.missed_commands,
             late_commands: self.late_commands,
             status: self.status,
-            ..PlantStateV1::ZERO
+            q_measured: self.q_measured,
+            qd_measured: self.qd_measured,
+            qdd_measured: self.qdd_measured,
+            watchdog: self.watchdog,
+            statusword: self.statusword,
+            error_code: self.error_code,
+            drive_state: self
+                .drive_state
+                .each_ref()
+                .map(|n| DriveState::from_name(n).map_or(0, |s| s as u8)),
+            ..PlantStateV2::ZERO
         }
     }
 }
@@ -123,18 +163,28 @@ pub struct CommandRecord {
     pub t: f64,
     /// Generalised force to apply over `[t_k, t_(k+1))` [N m, N].
     pub force: [f64; 2],
+    /// CiA 402 controlword per axis.
+    pub controlword: [u16; 2],
 }
 
 impl CommandRecord {
     pub const CHANNEL: &'static str = "/controller/command";
 
-    pub fn from_wire(c: &CommandV2, period: f64) -> Result<Self, NonFinite> {
+    pub fn from_wire(c: &CommandV3, period: f64) -> Result<Self, NonFinite> {
         check(Self::CHANNEL, c.tick, &[("force", &c.force)])?;
         Ok(Self {
             tick: c.tick,
             t: c.tick as f64 * period,
             force: c.force,
+            controlword: c.controlword,
         })
+    }
+
+    /// The wire command this record was made from (timestamps zero).
+    pub fn to_wire(&self) -> CommandV3 {
+        let mut c = CommandV3::at(self.tick, self.force);
+        c.controlword = self.controlword;
+        c
     }
 }
 
@@ -162,7 +212,7 @@ pub struct TimingRecord {
 impl TimingRecord {
     pub const CHANNEL: &'static str = "/rig/timing";
 
-    pub fn from_wire(c: &CommandV2, period: f64) -> Self {
+    pub fn from_wire(c: &CommandV3, period: f64) -> Self {
         let diff = |a: u64, b: u64| a as i64 - b as i64;
         Self {
             tick: c.tick,
@@ -184,7 +234,9 @@ pub struct EventRecord {
     pub tick: u64,
     /// Logical time [s].
     pub t: f64,
-    /// `start`, `stop`, `deadline-miss`, `late-command`, `gap` or `fault`.
+    /// `start`, `stop`, `deadline-miss`, `late-command`, `gap`, `fault`, `drive` (a drive state
+    /// change), `drive-fault` (with its error code and reason) or `peer` (a peer died, froze,
+    /// joined or left).
     pub kind: String,
     /// Human-readable detail.
     pub detail: String,
@@ -365,8 +417,8 @@ mod tests {
     use proptest::prelude::*;
     use scenario::LawName;
 
-    fn state(x: f64) -> PlantStateV1 {
-        PlantStateV1 {
+    fn state(x: f64) -> PlantStateV2 {
+        PlantStateV2 {
             tick: 7,
             q: [x, -x],
             qd: [x / 3.0, 1.0],
@@ -374,7 +426,7 @@ mod tests {
             force: [x, x],
             disturbance: [0.0, -0.0],
             applied_command: 6,
-            ..PlantStateV1::ZERO
+            ..PlantStateV2::ZERO
         }
     }
 
@@ -410,6 +462,7 @@ mod tests {
                 tick: 1,
                 t: 0.001,
                 force: [x, -x],
+                controlword: [0x0F, 0x0F],
             };
             let back: CommandRecord =
                 serde_json::from_slice(&serde_json::to_vec(&c).unwrap()).unwrap();
@@ -422,7 +475,7 @@ mod tests {
     fn non_finite_values_are_refused() {
         let e = StateRecord::from_wire(&state(f64::NAN), 1e-3).unwrap_err();
         assert_eq!((e.field, e.tick), ("q", 7));
-        let c = CommandV2::at(3, [1.0, f64::INFINITY]);
+        let c = CommandV3::at(3, [1.0, f64::INFINITY]);
         assert_eq!(
             CommandRecord::from_wire(&c, 1e-3).unwrap_err().field,
             "force"

@@ -55,6 +55,9 @@ pub struct RunArgs {
     /// Print only the summary.
     #[arg(long, short)]
     pub quiet: bool,
+    /// A process whose peer died or stopped responding ends the run after this many seconds.
+    #[arg(long, value_name = "SECONDS", default_value_t = runtime::peers::DEFAULT_PEER_TIMEOUT)]
+    pub peer_timeout: f64,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]

@@ -7,12 +7,12 @@
 //! is lost), with `--in-process` by calling [`controller::Controller`] directly. The answers
 //! become records exactly as the recorder makes them and are compared as JSON.
 //!
-//! Plant replay (`--plant`) integrates the recorded forces and disturbances and compares the
-//! states. The applied force is looked up from the command the recorded state names
-//! (`applied_command`), so the plant saturates it again and `force` and the saturation bit are
-//! checked, not copied. Which command was applied and whether it missed its deadline are facts of
-//! the bus, not of the physics: `applied_command`, `missed_commands`, `late_commands` and the
-//! HELD, FINAL and STOPPED bits are carried over from the recording.
+//! Plant replay (`--plant`) runs the machine (drives, mechanics, sensors) on the recorded
+//! commands and disturbances and compares the states. Each cycle gets the command the recorded
+//! state names (`applied_command`), or none where the state says it was held (a missed
+//! deadline), so the drives apply, limit and fault again and `force`, the drive words, the
+//! saturation bit and the measurements are checked, not copied. Only what the bus alone knows
+//! is carried over: `late_commands` and the FINAL, STOPPED and ABORTED bits.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -22,16 +22,17 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use bus::ports::{self, RigSubscriber, STALL_LIMIT};
-use bus::wire::{CommandV2, DiagnosticsV2, NO_COMMAND, PlantStateV1, status};
-use bus::{Namespace, Qos, RigNode, Topic};
+use bus::wire::heartbeat;
+use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, status};
+use bus::{Namespace, Qos, RigNode, Role, Topic};
 use controller::Controller;
-use plant::Plant;
+use plant::Machine;
 use recorder::compare::{self, ChannelComparison, Tolerance};
 use recorder::records::{DiagnosticsJson, NonFinite};
 use recorder::{CommandRecord, Recording, StateRecord, channels};
 use runtime::clock::monotonic_ns;
 use runtime::supervise::Children;
-use runtime::{Backoff, MonotonicClock};
+use runtime::{Backoff, MonotonicClock, PeerEvent, Peers, Watch};
 use scenario::{Mode, Scenario};
 
 use crate::cli::ReplayArgs;
@@ -83,7 +84,7 @@ fn replay(args: &ReplayArgs) -> anyhow::Result<bool> {
     }
     let input = load(&args.recording, &[channels::COMMAND, channels::DIAGNOSTICS])?;
     let period = input.scenario.period;
-    let wire: Vec<PlantStateV1> = input.states.iter().map(StateRecord::to_wire).collect();
+    let wire: Vec<PlantStateV2> = input.states.iter().map(StateRecord::to_wire).collect();
     eprintln!(
         "rig replay: {}: {} states, {} law, through {}",
         args.recording.display(),
@@ -182,11 +183,11 @@ fn replay_plant(args: &ReplayArgs, tolerance: Tolerance) -> anyhow::Result<bool>
     // only the ones the plant applied are needed.
     let input = load(&args.recording, &[])?;
     let period = input.scenario.period;
-    let commands: HashMap<u64, [f64; 2]> = input
+    let commands: HashMap<u64, CommandV3> = input
         .recording
         .commands()?
         .into_iter()
-        .map(|c| (c.tick, c.force))
+        .map(|c| (c.tick, c.to_wire()))
         .collect();
     eprintln!(
         "rig replay: {}: {} states through the plant model ({:?} integrator)",
@@ -195,16 +196,17 @@ fn replay_plant(args: &ReplayArgs, tolerance: Tolerance) -> anyhow::Result<bool>
         input.scenario.plant.integrator
     );
     let started = Instant::now();
-    let mut plant = Plant::new(&input.scenario);
+    let mut machine = Machine::new(&input.scenario);
     let mut produced = Vec::with_capacity(input.states.len());
-    let mut state = plant.initial_state();
+    let mut state = machine.initial_state();
     carry_bus_facts(&mut state, &input.states[0]);
     produced.push(state);
     for next in &input.states[1..] {
-        let force = match next.applied_command {
-            None => [0.0; 2],
+        let command = match next.applied_command {
+            _ if next.status & status::HELD != 0 => None,
+            None => None,
             Some(j) => match commands.get(&j) {
-                Some(force) => *force,
+                Some(c) => Some(c),
                 None => bail!(
                     "{}: state {} says command {j} was applied, but {} has no command {j}",
                     args.recording.display(),
@@ -213,8 +215,7 @@ fn replay_plant(args: &ReplayArgs, tolerance: Tolerance) -> anyhow::Result<bool>
                 ),
             },
         };
-        let step = plant.step_with(force, next.disturbance);
-        let mut state = plant.state_after(&step, next.applied_command.unwrap_or(NO_COMMAND));
+        let mut state = machine.cycle(command, Some(next.disturbance));
         carry_bus_facts(&mut state, next);
         produced.push(state);
     }
@@ -237,11 +238,9 @@ fn replay_plant(args: &ReplayArgs, tolerance: Tolerance) -> anyhow::Result<bool>
     ))
 }
 
-/// Copies what the bus decided (not the physics) from the recorded state.
-fn carry_bus_facts(state: &mut PlantStateV1, recorded: &StateRecord) {
-    const BUS_BITS: u32 = status::HELD | status::FINAL | status::STOPPED;
-    state.applied_command = recorded.applied_command.unwrap_or(NO_COMMAND);
-    state.missed_commands = recorded.missed_commands;
+/// Copies what only the bus knew (not the machine) from the recorded state.
+fn carry_bus_facts(state: &mut PlantStateV2, recorded: &StateRecord) {
+    const BUS_BITS: u32 = status::FINAL | status::STOPPED | status::ABORTED;
     state.late_commands = recorded.late_commands;
     state.status = (state.status & !BUS_BITS) | (recorded.status & BUS_BITS);
 }
@@ -281,7 +280,7 @@ impl Speed {
     fn plant(n: usize, step: Duration, decode: Duration) -> Self {
         let mut s = Self::law(n, step, decode);
         s.lines[0] = format!(
-            "speed: plant {n} ticks in {:.3} ms = {} (Plant::step_with only)",
+            "speed: plant {n} ticks in {:.3} ms = {} (Machine::cycle only)",
             step.as_secs_f64() * 1e3,
             rate(n, step)
         );
@@ -310,8 +309,8 @@ impl Speed {
 fn through_process(
     scenario: &Scenario,
     namespace: &Namespace,
-    states: &[PlantStateV1],
-) -> anyhow::Result<Vec<(CommandV2, DiagnosticsV2)>> {
+    states: &[PlantStateV2],
+) -> anyhow::Result<Vec<(CommandV3, DiagnosticsV2)>> {
     let mut scenario = scenario.clone();
     scenario.mode = Mode::Lockstep;
     let stop = runtime::signals::stop_flag();
@@ -321,10 +320,16 @@ fn through_process(
             "namespace `{namespace}` is already in use by another rig; stop it or pick another --namespace"
         );
     }
-    let state_topic = node.topic::<PlantStateV1>(Topic::PlantState)?;
-    let command_topic = node.topic::<CommandV2>(Topic::Command)?;
+    let state_topic = node.topic::<PlantStateV2>(Topic::PlantState)?;
+    let command_topic = node.topic::<CommandV3>(Topic::Command)?;
     let diagnostics_topic = node.topic::<DiagnosticsV2>(Topic::Diagnostics)?;
     let publisher = state_topic.publisher(stop.clone())?;
+    // This process is the plant and the recorder to the controller: it beats as both.
+    let timeout = (runtime::peers::DEFAULT_PEER_TIMEOUT * 1e9) as u64;
+    let mut stand = Stand {
+        plant: Peers::join(&node, Role::Plant, &scenario, timeout)?,
+        recorder: Peers::join(&node, Role::Recorder, &scenario, timeout)?,
+    };
     let config = ConfigFile::write(&scenario, namespace)?;
     let mut process = Children::new();
     process
@@ -335,33 +340,37 @@ fn through_process(
                 .arg(&config.path)
                 .arg("--namespace")
                 .arg(namespace.as_str())
-                .arg("--peer-timeout")
+                .arg("--start-timeout")
                 .arg("30")
                 .stdin(Stdio::null()),
         )
         .context("starting rig-controller")?;
     // Subscribe once the controller's publishers exist, as the recorder does: a subscriber made
     // after its publisher is connected from the start.
-    let mut connected = |ready: &dyn Fn() -> bool| -> anyhow::Result<()> {
-        let mut exited = None;
-        runtime::process::wait_for_peers(
-            "rig replay",
-            CONTROLLER,
-            namespace,
-            &stop,
-            Some(Duration::from_secs(30)),
-            || {
-                let _ = process.poll();
-                exited = process.status(CONTROLLER);
-                exited.is_some() || ready()
-            },
-        )?;
-        match exited {
-            Some(status) => bail!("rig-controller exited ({status}) before it connected"),
-            None => Ok(()),
+    let mut connected = |ready: &dyn Fn() -> bool, stand: &mut Stand| -> anyhow::Result<()> {
+        let started = Instant::now();
+        loop {
+            stand.beat()?;
+            process.poll()?;
+            if let Some(status) = process.status(CONTROLLER) {
+                bail!("rig-controller exited ({status}) before it connected");
+            }
+            if ready() {
+                return Ok(());
+            }
+            if stop.load(Ordering::Relaxed) {
+                bail!("interrupted while waiting for rig-controller");
+            }
+            if started.elapsed() > Duration::from_secs(30) {
+                bail!("rig-controller did not connect within 30 s");
+            }
+            std::thread::sleep(Duration::from_millis(2));
         }
     };
-    connected(&|| command_topic.publishers() >= 1 && diagnostics_topic.publishers() >= 1)?;
+    connected(
+        &|| command_topic.publishers() >= 1 && diagnostics_topic.publishers() >= 1,
+        &mut stand,
+    )?;
     // The controller waits for two command subscribers (plant and recorder) and one for
     // diagnostics: this process is both, and drains the second command port as the plant would.
     let answers = Answers {
@@ -369,15 +378,17 @@ fn through_process(
         commands_as_plant: command_topic.subscriber(64)?,
         diagnostics: diagnostics_topic.subscriber(64)?,
     };
-    connected(&|| state_topic.subscribers() >= 1)?;
+    stand.plant.raise(heartbeat::READY);
+    stand.recorder.raise(heartbeat::READY);
+    connected(&|| state_topic.subscribers() >= 1, &mut stand)?;
     let mut out = Vec::with_capacity(states.len());
     for state in states {
         ports::publish(&publisher, *state)
             .with_context(|| format!("publishing state {}", state.tick))?;
-        out.push(answers.wait_for(state.tick, &mut process, &stop)?);
+        out.push(answers.wait_for(state.tick, &mut process, &stop, &mut stand)?);
     }
     // A recording of an interrupted run has no final state: the controller would wait for more.
-    let ended = states.last().is_some_and(PlantStateV1::is_final);
+    let ended = states.last().is_some_and(PlantStateV2::is_final);
     process.finish(if ended {
         Duration::from_secs(3)
     } else {
@@ -393,9 +404,42 @@ fn through_process(
 
 const CONTROLLER: &str = "rig-controller";
 
+/// The heartbeats of the two roles this process plays for the controller.
+struct Stand {
+    plant: Peers,
+    recorder: Peers,
+}
+
+impl Stand {
+    /// Beats as both roles (when due) and drains what they hear.
+    fn beat(&mut self) -> anyhow::Result<()> {
+        let now = monotonic_ns();
+        for peers in [&mut self.plant, &mut self.recorder] {
+            while let Some(event) = peers.poll(now, 0)? {
+                if let PeerEvent::Lost(l) = event
+                    && l.role == Role::Controller
+                {
+                    bail!("{l}");
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Stand {
+    fn drop(&mut self) {
+        let now = monotonic_ns();
+        for peers in [&mut self.plant, &mut self.recorder] {
+            peers.raise(heartbeat::FINISHED);
+            let _ = peers.poll(now, 0);
+        }
+    }
+}
+
 struct Answers {
-    commands: RigSubscriber<CommandV2>,
-    commands_as_plant: RigSubscriber<CommandV2>,
+    commands: RigSubscriber<CommandV3>,
+    commands_as_plant: RigSubscriber<CommandV3>,
     diagnostics: RigSubscriber<DiagnosticsV2>,
 }
 
@@ -405,7 +449,8 @@ impl Answers {
         k: u64,
         process: &mut Children,
         stop: &AtomicBool,
-    ) -> anyhow::Result<(CommandV2, DiagnosticsV2)> {
+        stand: &mut Stand,
+    ) -> anyhow::Result<(CommandV3, DiagnosticsV2)> {
         let mut backoff = Backoff::lockstep();
         let mut clock = MonotonicClock;
         let started = Instant::now();
@@ -437,6 +482,7 @@ impl Answers {
             }
             polls += 1;
             if polls.is_multiple_of(256) {
+                stand.beat()?;
                 process.poll()?;
                 if let Some(status) = process.status(CONTROLLER) {
                     bail!("rig-controller exited ({status}) before answering state {k}");

@@ -44,6 +44,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         namespace,
         output,
         quiet: args.quiet,
+        peer_timeout: args.peer_timeout,
     };
     if !options.quiet {
         say!(
@@ -60,10 +61,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let outcome = run_scenario(&scenario, &options)?;
     let summary = Summary::of(&Recording::open(&options.output)?)?;
     summary.print(&options.output, outcome.wall);
-    Ok(if outcome.interrupted {
-        ExitCode::from(130)
-    } else {
-        ExitCode::SUCCESS
+    Ok(match runtime::signals::received() {
+        Some(signal) if outcome.interrupted => ExitCode::from(runtime::signals::exit_code(signal)),
+        _ if outcome.interrupted => ExitCode::from(130),
+        _ => ExitCode::SUCCESS,
     })
 }
 
@@ -73,6 +74,8 @@ pub struct RunOptions {
     pub namespace: Namespace,
     pub output: PathBuf,
     pub quiet: bool,
+    /// `--peer-timeout` of the three processes [s].
+    pub peer_timeout: f64,
 }
 
 /// How the three processes ended.
@@ -138,7 +141,9 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
             .arg(options.namespace.as_str())
             .stdin(Stdio::null());
         // A peer that never appears must not hang the run.
-        cmd.arg("--peer-timeout").arg("30");
+        cmd.arg("--start-timeout").arg("30");
+        cmd.arg("--peer-timeout")
+            .arg(options.peer_timeout.to_string());
         if name == "rig-recorder" {
             cmd.arg("--output").arg(&options.output);
         }
@@ -149,31 +154,45 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
             .spawn(name, &mut cmd)
             .with_context(|| format!("starting {name}"))?;
     }
-    let mut failed: Option<String> = None;
+    let mut failed: Vec<String> = Vec::new();
+    let mut give_up: Option<Instant> = None;
     let mut interrupted = false;
     while !children.all_ended() {
         if stop.load(Ordering::Relaxed) && !interrupted {
             // The terminal sent SIGINT to the whole group already; forwarding covers `kill`.
+            // One stop request reaches all three: the plant ends the run at its next tick.
             interrupted = true;
-            children.signal(Signal::SIGINT);
+            children.signal(runtime::signals::received().unwrap_or(Signal::SIGINT));
         }
         for (name, status) in children.poll()? {
-            if !status.success() && failed.is_none() {
-                failed = Some(format!("{name} failed ({status})"));
+            // A child that got the stop signal itself ends with 128 + the signal.
+            let clean =
+                status.success() || (interrupted && matches!(status.code(), Some(130 | 143 | 129)));
+            if !clean {
+                failed.push(format!("{name} failed ({status})"));
+                // The others notice a lost peer by themselves and end the run within the
+                // peer timeout (a frozen one is killed after that).
+                give_up.get_or_insert(
+                    Instant::now()
+                        + Duration::from_secs_f64(options.peer_timeout)
+                        + Duration::from_secs(5),
+                );
             }
         }
-        if failed.is_some() {
-            // Stop the plant first so the recorder still gets a final state if it can.
-            children.signal(Signal::SIGINT);
-            children.reap_or_kill(Duration::from_secs(3));
+        if give_up.is_some_and(|t| Instant::now() > t) {
+            children.reap_or_kill(Duration::ZERO);
+            for (name, status) in children.poll()? {
+                failed.push(format!("{name} killed ({status})"));
+            }
             break;
         }
         std::thread::sleep(Duration::from_millis(5));
     }
     let wall = started.elapsed();
-    if let Some(f) = failed {
+    if !failed.is_empty() {
         bail!(
-            "{f}; the recording {} may be incomplete",
+            "{}; the recording {} may be incomplete",
+            failed.join("; "),
             options.output.display()
         );
     }

@@ -53,6 +53,30 @@ pub fn monotonic_ns() -> u64 {
     }
 }
 
+/// The wall clock now, as `YYYY-MM-DDTHH:MM:SSZ` (UTC): metadata only, never a schedule.
+pub fn wall_clock_utc() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Civil from days (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1_460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
+}
+
 /// The system's monotonic clock.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct MonotonicClock;
@@ -60,6 +84,28 @@ pub struct MonotonicClock;
 impl Clock for MonotonicClock {
     fn now_ns(&self) -> u64 {
         monotonic_ns()
+    }
+
+    /// Sleeps with `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)` until `spin_ns` before
+    /// `at_ns`, then spins: an absolute wake-up on the monotonic clock, so neither a step of
+    /// the wall clock nor a preemption between reading the clock and sleeping moves it.
+    fn sleep_until(&mut self, at_ns: u64, spin_ns: u64) -> u64 {
+        let wake = at_ns.saturating_sub(spin_ns);
+        if wake > self.now_ns() {
+            let t = nix::sys::time::TimeSpec::new(
+                (wake / 1_000_000_000) as _,
+                (wake % 1_000_000_000) as _,
+            );
+            let _ = nix::time::clock_nanosleep(
+                nix::time::ClockId::CLOCK_MONOTONIC,
+                nix::time::ClockNanosleepFlags::TIMER_ABSTIME,
+                &t,
+            );
+        }
+        while self.now_ns() < at_ns {
+            core::hint::spin_loop();
+        }
+        self.now_ns().saturating_sub(at_ns)
     }
 
     fn pause(&mut self, pause: Pause) {

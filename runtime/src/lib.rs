@@ -11,6 +11,7 @@
 
 pub mod clock;
 pub mod memory;
+pub mod peers;
 pub mod process;
 pub mod sched;
 pub mod signals;
@@ -18,5 +19,6 @@ pub mod supervise;
 pub mod transport;
 
 pub use clock::{Backoff, Clock, MonotonicClock, Pause, SimulatedClock, TickSchedule};
+pub use peers::{Alone, LostPeer, PeerEvent, Peers, Watch};
 pub use process::{Process, ProcessArgs, StartError, exit, exit_code};
 pub use transport::{Inbox, Outbox, Publish, Subscribe};

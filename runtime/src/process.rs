@@ -6,10 +6,12 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use bus::{BusError, Namespace, NamespaceError, Qos, RigNode};
+use bus::wire::heartbeat;
+use bus::{BusError, Namespace, NamespaceError, Qos, RigNode, Role};
 use scenario::{ConfigError, Mode, Scenario};
 
-use crate::clock::{Backoff, Clock, MonotonicClock};
+use crate::clock::{Clock, MonotonicClock};
+use crate::peers::{DEFAULT_PEER_TIMEOUT, LostPeer, PeerEvent, Peers, Watch};
 
 /// The arguments every process takes.
 #[derive(Debug, Clone, clap::Args)]
@@ -20,10 +22,14 @@ pub struct ProcessArgs {
     /// Namespace of the rig's topics (`rig/<namespace>/...`).
     #[arg(long, default_value = "default")]
     pub namespace: String,
-    /// Give up if the peers have not connected after this many seconds
+    /// Give up if the peers have not appeared after this many seconds
     /// (default: wait until interrupted).
-    #[arg(long)]
-    pub peer_timeout: Option<f64>,
+    #[arg(long, value_name = "SECONDS")]
+    pub start_timeout: Option<f64>,
+    /// A peer that died or stopped responding ends the run after this many seconds: its
+    /// heartbeat is this overdue, or (realtime) no replacement controller joined within it.
+    #[arg(long, value_name = "SECONDS", default_value_t = DEFAULT_PEER_TIMEOUT)]
+    pub peer_timeout: f64,
 }
 
 /// Why a process could not start or find its peers.
@@ -37,6 +43,20 @@ pub enum StartError {
     Bus(#[from] BusError),
     #[error("interrupted while waiting for {waiting_for}")]
     Interrupted { waiting_for: String },
+    #[error("--{flag} {given}: must be a positive number of seconds")]
+    BadTimeout { flag: &'static str, given: f64 },
+    #[error(
+        "{peer} (pid {pid}) runs another scenario: first difference at `{key}`: {mine} here vs {theirs} there; start all three with the same scenario"
+    )]
+    Mismatch {
+        peer: Role,
+        pid: u32,
+        key: String,
+        mine: String,
+        theirs: String,
+    },
+    #[error("{0}")]
+    PeerLost(LostPeer),
     #[error("{waiting_for} did not appear on namespace `{namespace}` within {seconds} s")]
     PeersMissing {
         waiting_for: String,
@@ -53,64 +73,148 @@ pub fn qos(mode: Mode) -> Qos {
     }
 }
 
-/// A started process: its scenario, its node on the bus and its stop flag.
+/// A started process: its scenario, its node on the bus, its peers and its stop flag.
 #[derive(Debug)]
 pub struct Process {
     pub name: &'static str,
+    pub role: Role,
     pub scenario: Scenario,
     pub namespace: Namespace,
     pub node: RigNode,
-    /// Raised by Ctrl-C (SIGINT) or SIGTERM.
+    /// This process's heartbeat and its view of the other two.
+    pub peers: Peers,
+    /// Raised by Ctrl-C (SIGINT), SIGTERM or SIGHUP.
     pub stop: Arc<AtomicBool>,
-    pub peer_timeout: Option<Duration>,
+    pub peer_timeout: Duration,
+    pub start_timeout: Option<Duration>,
+}
+
+fn seconds(flag: &'static str, given: f64) -> Result<Duration, StartError> {
+    if given.is_finite() && given > 0.0 && given < 1e9 {
+        Ok(Duration::from_secs_f64(given))
+    } else {
+        Err(StartError::BadTimeout { flag, given })
+    }
 }
 
 impl ProcessArgs {
-    /// Validates the scenario and namespace before touching shared memory, then joins the bus.
-    pub fn start(&self, name: &'static str) -> Result<Process, StartError> {
+    /// Validates the scenario, namespace and timeouts before touching shared memory, then joins
+    /// the bus as `role`: claims the role on the namespace and starts beating.
+    pub fn start(&self, role: Role) -> Result<Process, StartError> {
         let scenario = Scenario::load(&self.config)?;
         let namespace = Namespace::new(&self.namespace)?;
+        let peer_timeout = seconds("peer-timeout", self.peer_timeout)?;
+        let start_timeout = self
+            .start_timeout
+            .map(|t| seconds("start-timeout", t))
+            .transpose()?;
         let stop = crate::signals::stop_flag();
-        let node = RigNode::new(&namespace, name, qos(scenario.mode))?;
+        let node = RigNode::new(&namespace, role.name(), qos(scenario.mode))?;
+        let peers = Peers::join(&node, role, &scenario, peer_timeout.as_nanos() as u64)?;
         Ok(Process {
-            name,
+            name: role.name(),
+            role,
             scenario,
             namespace,
             node,
+            peers,
             stop,
-            peer_timeout: self.peer_timeout.map(Duration::from_secs_f64),
+            peer_timeout,
+            start_timeout,
         })
     }
 }
 
 impl Process {
-    /// Waits for the peers; `Ok(false)` when interrupted first, which is a clean exit.
+    /// The start handshake's first half: waits until both peers beat with this scenario and
+    /// `ready(peers)` holds, sleeping between looks (never spinning). A peer with another
+    /// scenario is refused (both sides say which key differs). `Ok(false)` when interrupted
+    /// first, which is a clean exit.
     pub fn wait_for_peers(
-        &self,
+        &mut self,
         waiting_for: &str,
-        ready: impl FnMut() -> bool,
+        mut ready: impl FnMut(&Peers) -> bool,
     ) -> Result<bool, StartError> {
-        match wait_for_peers(
-            self.name,
-            waiting_for,
-            &self.namespace,
-            &self.stop,
-            self.peer_timeout,
-            ready,
-        ) {
-            Ok(()) => Ok(true),
-            Err(StartError::Interrupted { .. }) => {
-                eprintln!("{}: interrupted before the run started", self.name);
-                Ok(false)
+        let clock = MonotonicClock;
+        let start = clock.now_ns();
+        let mut next_notice = Duration::from_secs(1);
+        loop {
+            let now = clock.now_ns();
+            while let Some(event) = self.peers.poll(now, bus::wire::NO_COMMAND)? {
+                match event {
+                    PeerEvent::Mismatch {
+                        role,
+                        pid,
+                        key,
+                        mine,
+                        theirs,
+                    } => {
+                        self.peers.raise(heartbeat::REFUSED);
+                        let _ = self.peers.poll(now, bus::wire::NO_COMMAND);
+                        return Err(StartError::Mismatch {
+                            peer: role,
+                            pid,
+                            key,
+                            mine,
+                            theirs,
+                        });
+                    }
+                    PeerEvent::Lost(lost) if lost.loss == crate::peers::Loss::Refused => {
+                        return Err(StartError::PeerLost(lost));
+                    }
+                    _ => {}
+                }
             }
-            Err(e) => Err(e),
+            if self.peers.all_present() && ready(&self.peers) {
+                return Ok(true);
+            }
+            if self.stopping() {
+                eprintln!("{}: interrupted before the run started", self.name);
+                return Ok(false);
+            }
+            let waited = Duration::from_nanos(now - start);
+            if let Some(limit) = self.start_timeout
+                && waited > limit
+            {
+                return Err(StartError::PeersMissing {
+                    waiting_for: waiting_for.to_string(),
+                    namespace: self.namespace.to_string(),
+                    seconds: limit.as_secs_f64(),
+                });
+            }
+            if waited > next_notice {
+                eprintln!(
+                    "{}: waiting for {waiting_for} on namespace `{}` ...",
+                    self.name, self.namespace
+                );
+                next_notice += Duration::from_secs(10);
+            }
+            std::thread::sleep(Duration::from_millis(2));
         }
     }
 
-    /// In realtime mode, moves this thread to `SCHED_FIFO`; warns and goes on if not permitted.
-    pub fn use_realtime_scheduling(&self) {
-        let priority = self.scenario.realtime.priority;
-        if self.scenario.mode != Mode::Realtime || priority == 0 {
+    /// In realtime mode: locks memory, pins the thread to its CPU and moves it to
+    /// `SCHED_FIFO`, as the scenario asks; warns and goes on where not permitted.
+    pub fn use_realtime_scheduling(&self, cpu: Option<u16>) {
+        let rt = &self.scenario.realtime;
+        if self.scenario.mode != Mode::Realtime {
+            return;
+        }
+        if rt.lock_memory
+            && let Err(e) = crate::sched::lock_memory()
+        {
+            eprintln!(
+                "{}: cannot lock memory ({e}); page faults may delay ticks",
+                self.name
+            );
+        }
+        if let Some(cpu) = cpu
+            && let Err(e) = crate::sched::pin_to_cpu(cpu.into())
+        {
+            eprintln!("{}: cannot pin to CPU {cpu} ({e}); not pinned", self.name);
+        }
+        let priority = rt.priority;
+        if priority == 0 {
             return;
         }
         if let Err(e) = crate::sched::use_realtime_scheduling(priority) {
@@ -124,45 +228,15 @@ impl Process {
     pub fn stopping(&self) -> bool {
         self.stop.load(Ordering::Relaxed)
     }
-}
 
-/// Waits until `ready()` holds: the process's peers have connected. Tells the user what it is
-/// waiting for after a second, and again every ten seconds; gives up on `stop` or `timeout`.
-pub fn wait_for_peers(
-    me: &str,
-    waiting_for: &str,
-    namespace: &Namespace,
-    stop: &AtomicBool,
-    timeout: Option<Duration>,
-    mut ready: impl FnMut() -> bool,
-) -> Result<(), StartError> {
-    let mut clock = MonotonicClock;
-    let start = clock.now_ns();
-    let mut next_notice = Duration::from_secs(1);
-    let mut backoff = Backoff::with_max_sleep(Duration::from_millis(2));
-    while !ready() {
-        if stop.load(Ordering::Relaxed) {
-            return Err(StartError::Interrupted {
-                waiting_for: waiting_for.to_string(),
-            });
-        }
-        let waited = Duration::from_nanos(clock.now_ns() - start);
-        if let Some(limit) = timeout
-            && waited > limit
-        {
-            return Err(StartError::PeersMissing {
-                waiting_for: waiting_for.to_string(),
-                namespace: namespace.to_string(),
-                seconds: limit.as_secs_f64(),
-            });
-        }
-        if waited > next_notice {
-            eprintln!("{me}: waiting for {waiting_for} on namespace `{namespace}` ...");
-            next_notice += Duration::from_secs(10);
-        }
-        backoff.snooze(&mut clock);
+    /// Says goodbye: the last heartbeat, `FINISHED` after a clean end, `ABORTED` after a lost
+    /// peer, so that the peers know this process left on purpose.
+    pub fn leave(&mut self, flags: u32) {
+        self.peers.raise(flags);
+        let _ = self
+            .peers
+            .poll(MonotonicClock.now_ns(), bus::wire::NO_COMMAND);
     }
-    Ok(())
 }
 
 /// Exit code for an error that ends a binary: 2 for bad input (a scenario or argument that
@@ -171,7 +245,12 @@ pub fn exit_code(e: &anyhow::Error) -> ExitCode {
     let bad_input = e.chain().any(|err| {
         matches!(
             err.downcast_ref::<StartError>(),
-            Some(StartError::Config(_) | StartError::Namespace(_))
+            Some(
+                StartError::Config(_)
+                    | StartError::Namespace(_)
+                    | StartError::BadTimeout { .. }
+                    | StartError::Mismatch { .. }
+            )
         ) || err.is::<ConfigError>()
             || err.is::<NamespaceError>()
     });
@@ -183,10 +262,14 @@ pub fn exit_code(e: &anyhow::Error) -> ExitCode {
 }
 
 /// Ends a process: prints the error and its causes on one line and picks the exit code
-/// (2 for bad input, 1 otherwise).
+/// (2 for bad input, 1 otherwise); a clean end after this process's own Ctrl-C or SIGTERM is
+/// 130 or 143 (128 + the signal).
 pub fn exit(name: &str, result: anyhow::Result<()>) -> ExitCode {
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => match crate::signals::received() {
+            Some(signal) => ExitCode::from(crate::signals::exit_code(signal)),
+            None => ExitCode::SUCCESS,
+        },
         Err(e) => {
             eprintln!("{name}: {e:#}");
             exit_code(&e)

@@ -371,6 +371,185 @@ impl Default for ControllerConfig {
     }
 }
 
+/// What a command beyond `plant.force-limit` does to the drive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum OverLimit {
+    /// The drive clamps it to the limit (as a drive's max torque does) and sets the saturated bit.
+    #[default]
+    Saturate,
+    /// The drive refuses it: fault 0x8612 (reference limit), the command is not applied.
+    Fault,
+}
+
+/// The drive's fault reaction (CiA 402 fault reaction option code, simplified).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum FaultReaction {
+    /// Torque off at once: the axis coasts.
+    #[default]
+    ZeroTorque,
+    /// A braking torque `-brake-gain * qd`, limited by `plant.force-limit`, for `reaction-time`.
+    Brake,
+}
+
+/// The emulated drives: one CiA 402 state machine per axis, with the sync manager's watchdog.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct DriveConfig {
+    /// Whether the drives start in `switch-on-disabled`, so that the controller must run the
+    /// CiA 402 enable sequence first (three cycles without torque); false: they start in
+    /// `operation-enabled`, as if enabled before tick 0 (the paper's setting).
+    #[serde(default)]
+    pub enable_sequence: bool,
+    /// The watchdog: after this long without a command (consecutive missed cycles, rounded to
+    /// ticks, at least one) the drives fault (0x8130) and stay faulted until a fault reset and
+    /// a new enable sequence [s]. Only realtime runs can miss a command.
+    #[serde(default = "default_watchdog")]
+    pub watchdog: f64,
+    /// What a command beyond `plant.force-limit` does.
+    #[serde(default)]
+    pub over_limit: OverLimit,
+    /// The fault reaction, also used for a quick stop.
+    #[serde(default)]
+    pub fault_reaction: FaultReaction,
+    /// Gain of the braking torque of `fault-reaction = "brake"` [N m s/rad, N s/m].
+    #[serde(default = "default_brake_gain")]
+    pub brake_gain: [f64; 2],
+    /// How long the fault reaction (and a quick stop) lasts before the drive is in `fault`
+    /// (`switch-on-disabled` after a quick stop) [s]; with `zero-torque` one cycle.
+    #[serde(default = "default_reaction_time")]
+    pub reaction_time: f64,
+}
+
+fn default_watchdog() -> f64 {
+    0.010
+}
+fn default_brake_gain() -> [f64; 2] {
+    [500.0, 50.0]
+}
+fn default_reaction_time() -> f64 {
+    0.05
+}
+
+impl Default for DriveConfig {
+    fn default() -> Self {
+        Self {
+            enable_sequence: false,
+            watchdog: default_watchdog(),
+            over_limit: OverLimit::Saturate,
+            fault_reaction: FaultReaction::ZeroTorque,
+            brake_gain: default_brake_gain(),
+            reaction_time: default_reaction_time(),
+        }
+    }
+}
+
+/// How the drive measures the velocity it reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum VelocitySource {
+    /// The plant's velocity (plus `velocity-noise`).
+    #[default]
+    Exact,
+    /// The difference of two consecutive measured positions over one period, as a drive
+    /// computes it from its encoder.
+    EncoderDifference,
+}
+
+/// What the controller sees of the plant: encoders, noise, a transport delay. All off by
+/// default; deterministic when on (the noise is seeded). The recording keeps both the true
+/// state and what the controller saw.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct SensorConfig {
+    /// Encoder resolution per axis: positions are rounded to whole counts [counts/rad,
+    /// counts/m]; absent: exact positions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub encoder_resolution: Option<[f64; 2]>,
+    /// How the reported velocity is measured.
+    #[serde(default)]
+    pub velocity: VelocitySource,
+    /// Standard deviation of Gaussian noise on the measured position, before quantisation
+    /// [rad, m]; 0: none.
+    #[serde(default)]
+    pub position_noise: [f64; 2],
+    /// Standard deviation of Gaussian noise on the reported velocity (`velocity = "exact"`)
+    /// [rad/s, m/s]; 0: none.
+    #[serde(default)]
+    pub velocity_noise: [f64; 2],
+    /// Seed of the noise generator: the same seed gives the same noise.
+    #[serde(default)]
+    pub seed: u32,
+    /// Transport delay: state k carries the measurement of tick k - delay (of tick 0 before
+    /// that) [ticks].
+    #[serde(default)]
+    pub delay: u32,
+    /// Whether the drive reports the realised acceleration. false: it reports positions and
+    /// velocities only, and the controller estimates the acceleration from the difference of
+    /// two reported velocities.
+    #[serde(default = "yes")]
+    pub acceleration: bool,
+}
+
+/// Longest transport delay a scenario may ask for [ticks]; the sensors keep this many
+/// measurements in a ring allocated before the loop.
+pub const MAX_DELAY: u32 = 64;
+
+fn yes() -> bool {
+    true
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        Self {
+            encoder_resolution: None,
+            velocity: VelocitySource::Exact,
+            position_noise: [0.0; 2],
+            velocity_noise: [0.0; 2],
+            seed: 0,
+            delay: 0,
+            acceleration: true,
+        }
+    }
+}
+
+impl SensorConfig {
+    /// Whether the controller sees exactly the plant's state.
+    pub fn is_ideal(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
+/// How the realtime loops wait for their input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum WaitStrategy {
+    /// Poll the subscriber in a busy loop (costs a core per waiting process).
+    Spin,
+    /// Block on an iceoryx2 event the peer notifies after each publish.
+    Event,
+    /// Spin for `spin` seconds, then block on the event.
+    #[default]
+    Hybrid,
+}
+
+impl WaitStrategy {
+    pub const ALL: [WaitStrategy; 3] = [
+        WaitStrategy::Spin,
+        WaitStrategy::Event,
+        WaitStrategy::Hybrid,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            WaitStrategy::Spin => "spin",
+            WaitStrategy::Event => "event",
+            WaitStrategy::Hybrid => "hybrid",
+        }
+    }
+}
+
 /// Pacing in `mode = "realtime"` (ignored in lockstep).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
@@ -386,6 +565,20 @@ pub struct RealtimeConfig {
     /// scheduling. Without the permission to raise it, the processes warn and go on.
     #[serde(default = "default_priority")]
     pub priority: u8,
+    /// How the plant waits for a command and the controller for a state.
+    #[serde(default)]
+    pub wait: WaitStrategy,
+    /// CPU the plant's loop is pinned to; absent: not pinned. Where not permitted the plant
+    /// warns and goes on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant_cpu: Option<u16>,
+    /// CPU the controller's loop is pinned to; absent: not pinned.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller_cpu: Option<u16>,
+    /// Lock the plant's and controller's memory (`mlockall`) so that no page fault delays a
+    /// tick; where not permitted they warn and go on.
+    #[serde(default = "yes")]
+    pub lock_memory: bool,
 }
 
 fn default_priority() -> u8 {
@@ -405,6 +598,10 @@ impl Default for RealtimeConfig {
             command_deadline: default_deadline(),
             spin: default_spin(),
             priority: default_priority(),
+            wait: WaitStrategy::default(),
+            plant_cpu: None,
+            controller_cpu: None,
+            lock_memory: true,
         }
     }
 }
@@ -438,6 +635,10 @@ pub struct Scenario {
     pub controller: ControllerConfig,
     #[serde(default)]
     pub realtime: RealtimeConfig,
+    #[serde(default)]
+    pub drive: DriveConfig,
+    #[serde(default)]
+    pub sensors: SensorConfig,
 }
 
 fn default_period() -> f64 {
@@ -460,6 +661,8 @@ impl Default for Scenario {
             disturbance: Disturbance::default(),
             controller: ControllerConfig::default(),
             realtime: RealtimeConfig::default(),
+            drive: DriveConfig::default(),
+            sensors: SensorConfig::default(),
         }
     }
 }
@@ -521,6 +724,35 @@ impl Scenario {
         (self.duration / self.period).round() as u64
     }
 
+    /// The watchdog in cycles: at least one.
+    pub fn watchdog_ticks(&self) -> u32 {
+        ((self.drive.watchdog / self.period).round() as u32).max(1)
+    }
+
+    /// Ticks of the fault reaction (and of a quick stop): at least one.
+    pub fn reaction_ticks(&self) -> u32 {
+        match self.drive.fault_reaction {
+            FaultReaction::ZeroTorque => 1,
+            FaultReaction::Brake => {
+                ((self.drive.reaction_time / self.period).round() as u32).max(1)
+            }
+        }
+    }
+
+    /// A hash of the scenario as run (FNV-1a of its canonical TOML): two processes agree on a
+    /// scenario when their hashes are equal.
+    pub fn hash(&self) -> u64 {
+        fnv1a(self.to_toml().as_bytes())
+    }
+
+    /// The first key, in the schema's order, whose value differs from `other`'s:
+    /// `(key, mine, theirs)` with the values as TOML.
+    pub fn first_difference(&self, other: &Scenario) -> Option<(String, String, String)> {
+        let a = toml::Value::try_from(self).ok()?;
+        let b = toml::Value::try_from(other).ok()?;
+        first_difference("", &a, &b)
+    }
+
     /// Logical time of tick `k` [s].
     pub fn time_of(&self, tick: u64) -> f64 {
         tick as f64 * self.period
@@ -540,6 +772,8 @@ impl Scenario {
         let mut s = Scenario::default();
         // Optional parts are checked only when present: make them present.
         s.plant.force_limit = Some([1.0, 1.0]);
+        s.sensors.encoder_resolution = Some([1.0, 1.0]);
+        s.realtime.plant_cpu = Some(0);
         s.trajectory.sines = Trajectory::default().sines;
         let mut v = Validator::new("");
         s.check(&mut v);
@@ -599,6 +833,65 @@ impl Scenario {
             self.period,
             "seconds from 0 to one period",
         );
+        for (key, cpu) in [
+            ("realtime.plant-cpu", self.realtime.plant_cpu),
+            ("realtime.controller-cpu", self.realtime.controller_cpu),
+        ] {
+            v.rule(key, "a CPU number from 0 to 1023");
+            if let Some(cpu) = cpu
+                && cpu > 1023
+            {
+                v.fail(
+                    key,
+                    format!("is {cpu}; allowed: a CPU number from 0 to 1023"),
+                );
+            }
+        }
+        let d = &self.drive;
+        v.range(
+            "drive.watchdog",
+            d.watchdog,
+            1e-6,
+            10.0,
+            "seconds from 1e-6 to 10 (rounded to ticks, at least one)",
+        );
+        for (i, g) in d.brake_gain.iter().enumerate() {
+            v.range(&format!("drive.brake-gain[{i}]"), *g, 0.0, 1e9, ">= 0");
+        }
+        v.range(
+            "drive.reaction-time",
+            d.reaction_time,
+            0.0,
+            10.0,
+            "seconds from 0 to 10",
+        );
+        let s = &self.sensors;
+        if let Some(res) = s.encoder_resolution {
+            for (i, r) in res.iter().enumerate() {
+                v.range(
+                    &format!("sensors.encoder-resolution[{i}]"),
+                    *r,
+                    1e-3,
+                    1e12,
+                    "counts per unit from 1e-3 to 1e12",
+                );
+            }
+        }
+        for (name, xs) in [
+            ("sensors.position-noise", s.position_noise),
+            ("sensors.velocity-noise", s.velocity_noise),
+        ] {
+            for (i, x) in xs.iter().enumerate() {
+                v.range(&format!("{name}[{i}]"), *x, 0.0, 1e6, ">= 0");
+            }
+        }
+        v.rule("sensors.delay", &format!("0 to {MAX_DELAY} ticks"));
+        if s.delay > MAX_DELAY {
+            v.fail(
+                "sensors.delay",
+                format!("is {}; allowed: 0 to {MAX_DELAY} ticks", s.delay),
+            );
+        }
         v.rule("realtime.priority", "0 (normal scheduling) to 99");
         if self.realtime.priority > 99 {
             v.fail(
@@ -609,6 +902,49 @@ impl Scenario {
                 ),
             );
         }
+    }
+}
+
+/// FNV-1a, 64 bit: a stable hash without a dependency.
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+fn first_difference(
+    prefix: &str,
+    a: &toml::Value,
+    b: &toml::Value,
+) -> Option<(String, String, String)> {
+    use toml::Value;
+    let show = |v: Option<&Value>| v.map_or("(absent)".to_string(), |v| v.to_string());
+    match (a, b) {
+        (Value::Table(ta), Value::Table(tb)) => {
+            let mut keys: Vec<&String> = ta.keys().collect();
+            keys.extend(tb.keys().filter(|k| !ta.contains_key(*k)));
+            for k in keys {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                match (ta.get(k), tb.get(k)) {
+                    (Some(x), Some(y)) => {
+                        if let Some(d) = first_difference(&key, x, y) {
+                            return Some(d);
+                        }
+                    }
+                    (x, y) => return Some((key, show(x), show(y))),
+                }
+            }
+            None
+        }
+        _ if a == b => None,
+        _ => Some((prefix.to_string(), a.to_string(), b.to_string())),
     }
 }
 
@@ -851,6 +1187,36 @@ mod tests {
             "x",
         )
         .unwrap();
+    }
+
+    #[test]
+    fn the_first_differing_key_is_named() {
+        let a = Scenario::default();
+        let mut b = a.clone();
+        assert_eq!(a.first_difference(&b), None);
+        assert_eq!(a.hash(), b.hash());
+        b.controller.law = LawName::Pd;
+        b.realtime.priority = 3;
+        assert_ne!(a.hash(), b.hash());
+        let (key, mine, theirs) = a.first_difference(&b).unwrap();
+        assert_eq!(key, "controller.law");
+        assert_eq!((mine.as_str(), theirs.as_str()), ("\"rfpt\"", "\"pd\""));
+        let mut c = a.clone();
+        c.plant.force_limit = Some([1.0, 2.0]);
+        assert_eq!(a.first_difference(&c).unwrap().0, "plant.force-limit");
+    }
+
+    #[test]
+    fn drive_and_sensor_keys_are_checked() {
+        let e = err("[drive]\nwatchdog = 0\n");
+        assert!(e.contains("drive.watchdog"), "{e}");
+        let e = err("[sensors]\ndelay = 65\n");
+        assert!(e.contains("sensors.delay") && e.contains("64"), "{e}");
+        let e = err("[sensors]\nposition-noise = [-1.0, 0.0]\n");
+        assert!(e.contains("sensors.position-noise[0]"), "{e}");
+        let s = Scenario::from_toml("[drive]\nwatchdog = 0.0104\n", "x").unwrap();
+        assert_eq!(s.watchdog_ticks(), 10);
+        assert!(Scenario::default().sensors.is_ideal());
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //! the default disturbance it fluctuates (Fig. 6, right).
 
 use controller::Controller;
-use plant::Plant;
+use plant::Machine;
 use scenario::{Disturbance, LawName, Scenario};
 
 /// `V` of every tick of a 10 s run of the default scenario under Slotine-Li.
@@ -13,7 +13,7 @@ fn lyapunov_series(disturbed: bool) -> Vec<f64> {
     if !disturbed {
         s.disturbance = Disturbance::NONE;
     }
-    let mut plant = Plant::new(&s);
+    let mut plant = Machine::new(&s);
     let mut controller = Controller::new(&s);
     let (_, slot) = controller
         .spec()
@@ -28,8 +28,7 @@ fn lyapunov_series(disturbed: bool) -> Vec<f64> {
         if k == s.ticks() {
             break;
         }
-        let step = plant.step(command.force);
-        state = plant.state_after(&step, k);
+        state = plant.cycle(Some(&command), None);
     }
     v
 }

@@ -9,7 +9,7 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1, status};
+use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, status};
 use recorder::channels::{self, CHANNELS, Sample};
 use recorder::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME, Recording, RecordingWriter};
 use rig_tests::{namespace, rig, rig_ok, run_lockstep, workspace};
@@ -715,14 +715,14 @@ fn a_recording_with_a_gap_in_its_ticks_is_refused() {
     };
     let mut w = RecordingWriter::create(&path, &scenario, &BTreeMap::new()).unwrap();
     for tick in (0..=30).filter(|&t| t != 12) {
-        let state = PlantStateV1 {
+        let state = PlantStateV2 {
             tick,
             q: [0.01 * tick as f64, 1.0],
             applied_command: tick.saturating_sub(1),
-            ..PlantStateV1::ZERO
+            ..PlantStateV2::ZERO
         };
         w.write_sample(&Sample::State(state)).unwrap();
-        w.write_sample(&Sample::Command(CommandV2::at(tick, [1.0, 2.0])))
+        w.write_sample(&Sample::Command(CommandV3::at(tick, [1.0, 2.0])))
             .unwrap();
         let diagnostics = DiagnosticsV2 {
             tick,

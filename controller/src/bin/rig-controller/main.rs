@@ -3,13 +3,16 @@
 
 use std::process::ExitCode;
 
+use anyhow::bail;
+use bus::Role;
+use bus::wire::heartbeat;
 use clap::Parser;
 use controller::Controller;
 use controller::process::{self, BusPorts, Outcome};
-use runtime::{MonotonicClock, ProcessArgs};
+use runtime::{MonotonicClock, ProcessArgs, Watch};
 
-/// The controller of the rig: runs one of the paper's control laws on the plant's states.
-/// `[controller]` of the scenario picks the law and its parameters.
+/// The controller of the rig: runs one of the paper's control laws on the plant's states and
+/// the CiA 402 enable sequence of its drives. `[controller]` of the scenario picks the law.
 #[derive(Debug, Parser)]
 #[command(version, about, long_about = None)]
 struct Args {
@@ -22,22 +25,38 @@ fn main() -> ExitCode {
 }
 
 fn run() -> anyhow::Result<()> {
-    let p = Args::parse().process.start("rig-controller")?;
-    let mut ports = BusPorts::open(&p.node, p.stop.clone())?;
-    if !p.wait_for_peers("rig-plant and rig-recorder", || ports.peers_ready())? {
+    let mut p = Args::parse().process.start(Role::Controller)?;
+    if !p.wait_for_peers("rig-plant and rig-recorder", |_| true)? {
         return Ok(());
     }
-    p.use_realtime_scheduling();
+    let mut ports = BusPorts::open(&p.node, &p.scenario, p.stop.clone(), p.peer_timeout)?;
+    p.peers.raise(heartbeat::READY);
+    if !p.wait_for_peers("rig-plant and rig-recorder", |_| ports.peers_ready())? {
+        return Ok(());
+    }
+    p.use_realtime_scheduling(p.scenario.realtime.controller_cpu);
     let mut controller = Controller::new(&p.scenario);
+    let stop = p.stop.clone();
     let outcome = process::run(
         &p.scenario,
         &mut controller,
         &mut ports,
+        &mut p.peers,
         &mut MonotonicClock,
-        &|| p.stopping(),
-    )?;
-    if let Outcome::Interrupted { answered } = outcome {
+        &|| stop.load(std::sync::atomic::Ordering::Relaxed),
+    );
+    let lost = p.peers.losses();
+    p.leave(if outcome.is_err() || !lost.is_empty() {
+        heartbeat::ABORTED
+    } else {
+        heartbeat::FINISHED
+    });
+    if let Outcome::Interrupted { answered } = outcome? {
         eprintln!("rig-controller: interrupted after tick {answered}");
+    }
+    if !lost.is_empty() {
+        let lost: Vec<String> = lost.iter().map(|l| l.to_string()).collect();
+        bail!("{}", lost.join("; "));
     }
     Ok(())
 }

@@ -1,15 +1,17 @@
-//! `rig-plant`: the plant process. Emulates the mechanics and is the rig's clock
-//! ([`plant::emulator`]).
+//! `rig-plant`: the plant process. Emulates the mechanics and their drives and is the rig's
+//! clock ([`plant::emulator`]).
 
 use std::process::ExitCode;
 
 use anyhow::bail;
-use bus::wire::status;
+use bus::Role;
+use bus::wire::{heartbeat, status};
 use clap::Parser;
 use plant::emulator::{self, BusPorts};
-use runtime::{MonotonicClock, ProcessArgs};
+use runtime::{MonotonicClock, ProcessArgs, Watch};
 
-/// The plant emulator of the rig: a wheel with a spring-held mass on a spoke.
+/// The plant emulator of the rig: a wheel with a spring-held mass on a spoke, driven by one
+/// CiA 402 drive per axis.
 #[derive(Debug, Parser)]
 #[command(version, about, long_about = None)]
 struct Args {
@@ -22,15 +24,34 @@ fn main() -> ExitCode {
 }
 
 fn run() -> anyhow::Result<()> {
-    let p = Args::parse().process.start("rig-plant")?;
-    let mut ports = BusPorts::open(&p.node, p.stop.clone())?;
-    if !p.wait_for_peers("rig-controller and rig-recorder", || ports.peers_ready())? {
+    let mut p = Args::parse().process.start(Role::Plant)?;
+    let mut ports = BusPorts::open(&p.node, &p.scenario, p.stop.clone(), p.peer_timeout)?;
+    p.peers.raise(heartbeat::READY);
+    if !p.wait_for_peers("rig-controller and rig-recorder", |peers| {
+        ports.peers_ready(peers)
+    })? {
         return Ok(());
     }
-    let mut clock = MonotonicClock;
-    ports.connect(&mut clock)?;
-    p.use_realtime_scheduling();
-    let last = emulator::run(&p.scenario, &mut ports, &mut clock, &|| p.stopping())?;
+    p.use_realtime_scheduling(p.scenario.realtime.plant_cpu);
+    let stop = p.stop.clone();
+    let last = emulator::run(
+        &p.scenario,
+        &mut ports,
+        &mut p.peers,
+        &mut MonotonicClock,
+        &|| stop.load(std::sync::atomic::Ordering::Relaxed),
+    );
+    let aborted = matches!(&last, Ok(s) if s.status & status::ABORTED != 0) || last.is_err();
+    p.leave(if aborted {
+        heartbeat::ABORTED
+    } else {
+        heartbeat::FINISHED
+    });
+    let last = last?;
+    if aborted {
+        let lost: Vec<String> = p.peers.losses().iter().map(|l| l.to_string()).collect();
+        bail!("{}; the run ended at tick {}", lost.join("; "), last.tick);
+    }
     if last.status & status::FAULT != 0 {
         bail!(
             "the plant's state became non-finite at tick {}: the run was ended",
