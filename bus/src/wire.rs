@@ -123,6 +123,10 @@ pub mod heartbeat {
     pub const REFUSED: u32 = 1 << 3;
     /// The process gave up on the run (a peer died or stopped responding); it is leaving.
     pub const ABORTED: u32 = 1 << 4;
+    /// With ABORTED: the peer whose loss made it give up, `CAUSE << role index`
+    /// (plant 0, controller 1, recorder 2).
+    pub const CAUSE: u32 = 1 << 8;
+    pub const CAUSES: u32 = 0b111 << 8;
 }
 
 /// A process's sign of life, published a few times a second by every process of a rig on

@@ -50,8 +50,9 @@ pub enum ControllerError {
 /// How the loop ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Outcome {
-    /// The final state was answered.
-    Completed { ticks: u64 },
+    /// The final state was answered; `aborted` when the plant ended the run because a peer
+    /// was lost.
+    Completed { ticks: u64, aborted: bool },
     /// A stop request and no state for a while.
     Interrupted { answered: u64 },
 }
@@ -102,6 +103,19 @@ impl BusPorts {
     }
 }
 
+/// Polls the peers (sleeping) until one is known lost, at most the peer timeout.
+fn wait_for_a_loss(peers: &mut impl Watch, clock: &mut impl Clock, tick: u64) {
+    let until = clock.now_ns().saturating_add(peers.timeout_ns());
+    while peers.losses().is_empty() && clock.now_ns() < until {
+        let now = clock.now_ns();
+        peers.settle(now);
+        if peers.poll(now, tick).is_err() {
+            return;
+        }
+        clock.pause(Pause::Sleep(10_000_000));
+    }
+}
+
 /// Answers states until the final one (or a stop request, or the plant's end).
 pub fn run<S, C, D, W>(
     scenario: &Scenario,
@@ -127,6 +141,7 @@ where
     let mut next_due: Option<u64> = None;
     let mut stop_passed = false;
     let mut plant_finished = false;
+    let mut plant_stopped = false;
     loop {
         if let Some(state) = ports.states.take()? {
             let received = clock.now_ns();
@@ -158,17 +173,31 @@ where
                     cause,
                 }
             };
-            ports
+            let sent = ports
                 .commands
                 .publish(&command)
-                .map_err(publish_error("command"))?;
-            ports
-                .diagnostics
-                .publish(&diagnostics)
-                .map_err(publish_error("diagnostics"))?;
+                .map_err(publish_error("command"))
+                .and_then(|()| {
+                    ports
+                        .diagnostics
+                        .publish(&diagnostics)
+                        .map_err(publish_error("diagnostics"))
+                });
+            if let Err(e) = sent {
+                // A lockstep publish gives up on a dead or stalled subscriber: let the
+                // heartbeats tell which, so that the error names it.
+                wait_for_a_loss(peers, clock, state.tick);
+                return Err(e);
+            }
             if state.is_final() {
+                let aborted = state.status & bus::wire::status::ABORTED != 0;
+                if aborted {
+                    // Learn which peer the plant lost, to name it.
+                    wait_for_a_loss(peers, clock, state.tick);
+                }
                 return Ok(Outcome::Completed {
                     ticks: state.tick + 1,
+                    aborted,
                 });
             }
             expected = Some(state.tick + 1);
@@ -188,16 +217,18 @@ where
             while let Some(event) = peers.poll(now, tick)? {
                 match event {
                     PeerEvent::Lost(l) if l.role == Role::Plant => {
+                        peers.settle(now);
                         return Err(ControllerError::PlantLost(l));
                     }
                     PeerEvent::Lost(l) => eprintln!("rig-controller: {l}"),
                     PeerEvent::Finished { role: Role::Plant } => plant_finished = true,
+                    PeerEvent::Stop { role: Role::Plant } => plant_stopped = true,
                     _ => {}
                 }
             }
             let idle = now.saturating_sub(idle_since);
             if idle > LINGER_NS {
-                if stop() {
+                if stop() || (plant_finished && plant_stopped) {
                     return Ok(Outcome::Interrupted {
                         answered: expected.unwrap_or(0),
                     });
@@ -292,7 +323,13 @@ mod tests {
             &|| false,
         )
         .unwrap();
-        assert_eq!(outcome, Outcome::Completed { ticks: 3 });
+        assert_eq!(
+            outcome,
+            Outcome::Completed {
+                ticks: 3,
+                aborted: false
+            }
+        );
         let mut reference = Controller::new(&scenario);
         for k in 0..3 {
             let c = got_c.take().unwrap().unwrap();

@@ -276,6 +276,7 @@ fn who_is_lost(peers: &mut impl Watch, clock: &mut impl Clock, tick: u64) -> Opt
             return Some(lost);
         }
         let now = clock.now_ns();
+        peers.settle(now);
         if now >= until || peers.poll(now, tick).is_err() {
             return None;
         }
@@ -315,6 +316,7 @@ fn wait_for_command(
             next_look = now + 1_000_000;
             watch.poll(peers, now, k, Mode::Lockstep)?;
             if watch.abort {
+                peers.settle(now);
                 return Err(PlantError::PeersLost {
                     lost: peers.losses(),
                     tick: k,

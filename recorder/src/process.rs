@@ -69,6 +69,8 @@ pub struct Summary {
     pub gaps: u64,
     pub faults: u64,
     pub last_tick: u64,
+    /// The plant ended the run because a peer was lost (its final state says ABORTED).
+    pub aborted: bool,
 }
 
 impl Summary {
@@ -86,10 +88,11 @@ impl Summary {
         )
     }
 
-    /// A recording that ended without its peers is an error; so is one whose run lost a peer
-    /// (`lost`, from the recorder's own view of its peers).
+    /// A recording that ended without its peers is an error; so is one whose run the plant
+    /// ended because a peer was lost (`lost`, from the recorder's own view of its peers). A
+    /// controller that was lost and replaced is no error: the run went on.
     pub fn result(&self, namespace: &str, lost: &[runtime::LostPeer]) -> Result<(), RecorderError> {
-        if !lost.is_empty() {
+        if !lost.is_empty() && (self.aborted || self.outcome == Outcome::PlantLost) {
             let lost: Vec<String> = lost.iter().map(|l| l.to_string()).collect();
             return Err(RecorderError::PeersLost {
                 last_tick: self.last_tick,
@@ -123,6 +126,9 @@ pub fn finish<W: std::io::Write + std::io::Seek>(
         gaps: assembler.gaps(),
         faults: assembler.faults(),
         last_tick: assembler.last_state().map_or(0, |s| s.tick),
+        aborted: assembler
+            .last_state()
+            .is_some_and(|s| s.status & bus::wire::status::ABORTED != 0),
     };
     writer.finish()?;
     Ok(summary)
@@ -189,6 +195,8 @@ pub fn run(
     let mut polls = 0u64;
     let mut next_look = 0u64;
     let mut stop_passed = false;
+    let mut plant_left = false;
+    let mut plant_stopped = false;
     loop {
         let now = clock.now_ns();
         if now >= next_look {
@@ -199,6 +207,11 @@ pub fn run(
             }
             let tick = assembler.last_state().map_or(0, |s| s.tick);
             while let Some(event) = peers.poll(now, tick)? {
+                match &event {
+                    PeerEvent::Finished { role: Role::Plant } => plant_left = true,
+                    PeerEvent::Stop { role: Role::Plant } => plant_stopped = true,
+                    _ => {}
+                }
                 let detail = match &event {
                     PeerEvent::Lost(l) => l.to_string(),
                     PeerEvent::Joined { role, pid } if tick > 0 => {
@@ -210,6 +223,8 @@ pub fn run(
                 eprintln!("rig-recorder: {detail} (at tick {tick})");
                 sink.event(tick, "peer", detail)?;
                 if matches!(&event, PeerEvent::Lost(l) if l.role == Role::Plant) {
+                    // Name every peer that is gone, not only the plant.
+                    peers.settle(now);
                     return Ok(Outcome::PlantLost);
                 }
             }
@@ -239,8 +254,11 @@ pub fn run(
         polls += 1;
         let idle = now.saturating_sub(idle_since);
         if polls.is_multiple_of(64) && idle > LINGER_NS {
-            if stop() {
+            if stop() || (plant_left && plant_stopped) {
                 return Ok(Outcome::Interrupted);
+            }
+            if plant_left {
+                return Ok(Outcome::PeersGone);
             }
             let seen_any = assembler.last_state().is_some();
             if !seen_any && options.peer_timeout_ns.is_some_and(|t| idle > t) {

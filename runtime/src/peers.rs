@@ -39,8 +39,8 @@ pub enum Loss {
     Died,
     /// Its node is alive, but no heartbeat came for this long: frozen or hung [ns].
     Silent { ns: u64 },
-    /// It gave up on the run (one of its peers was lost).
-    Aborted,
+    /// It gave up on the run because this peer of its was lost.
+    Aborted { cause: Option<Role> },
     /// It refused to run (another scenario).
     Refused,
 }
@@ -70,7 +70,8 @@ impl fmt::Display for LostPeer {
                 " stopped responding (no heartbeat for {:.1} s)",
                 ns as f64 * 1e-9
             )?,
-            Loss::Aborted => write!(f, " gave up")?,
+            Loss::Aborted { cause: None } => write!(f, " gave up")?,
+            Loss::Aborted { cause: Some(c) } => write!(f, " gave up ({c} was lost)")?,
             Loss::Refused => write!(f, " refused the scenario")?,
         }
         match self.tick {
@@ -122,6 +123,11 @@ pub trait Watch {
     fn losses(&self) -> Vec<LostPeer>;
     /// The peer timeout [ns].
     fn timeout_ns(&self) -> u64;
+    /// Checks at once whether any peer whose heartbeat is overdue has died, so that the
+    /// losses name every peer that is gone (call before reporting a loss).
+    fn settle(&mut self, now_ns: u64) {
+        let _ = now_ns;
+    }
 }
 
 /// No peers at all: nothing ever happens (loop tests that are not about peers).
@@ -166,6 +172,9 @@ impl<W: Watch + ?Sized> Watch for &mut W {
     fn timeout_ns(&self) -> u64 {
         (**self).timeout_ns()
     }
+    fn settle(&mut self, now_ns: u64) {
+        (**self).settle(now_ns)
+    }
 }
 
 #[derive(Debug)]
@@ -182,6 +191,8 @@ struct Peer {
     finished: bool,
     stop_seen: bool,
     mismatch: bool,
+    /// Its joining was reported.
+    announced: bool,
 }
 
 /// This process's heartbeat and its view of its two peers, over iceoryx2.
@@ -197,6 +208,8 @@ pub struct Peers {
     flags: u32,
     published_flags: Option<u32>,
     sequence: u64,
+    /// The newest tick reported by this process's loop.
+    tick: u64,
     next_beat_ns: u64,
     peers: [Peer; 2],
     losses: Vec<LostPeer>,
@@ -240,6 +253,7 @@ impl Peers {
                 finished: false,
                 stop_seen: false,
                 mismatch: false,
+                announced: false,
             })
         };
         let [a, b] = me.peers();
@@ -254,6 +268,7 @@ impl Peers {
             flags: 0,
             published_flags: None,
             sequence: 0,
+            tick: NO_COMMAND,
             next_beat_ns: 0,
             peers: [peer(a)?, peer(b)?],
             losses: Vec::with_capacity(4),
@@ -295,39 +310,70 @@ impl Peers {
     fn receive(&mut self, i: usize, now_ns: u64) -> Result<Option<PeerEvent>, BusError> {
         while let Some(h) = bus::ports::take(&self.peers[i].heartbeats)? {
             let p = &mut self.peers[i];
-            let new_pid = p.last.is_none_or(|l| l.pid != h.pid);
-            let was_lost = p.lost.is_some();
-            p.last = Some(h);
-            p.last_ns = now_ns;
-            if new_pid {
+            let replaced = p.last.is_some_and(|l| l.pid != h.pid);
+            if replaced && p.lost.is_none() && !p.finished {
+                // A replacement claimed the role before the old one was found dead: the old
+                // process is gone (its single slot was freed). Report that first.
+                let event = self.lose(i, Loss::Died, now_ns);
+                let p = &mut self.peers[i];
+                p.last = Some(h);
+                p.last_ns = now_ns;
                 p.lost = None;
                 p.finished = false;
                 p.stop_seen = false;
                 p.mismatch = false;
                 p.scenario = None;
+                p.announced = false;
+                return Ok(Some(event));
             }
-            if h.flags & heartbeat::FINISHED != 0 && !p.finished {
-                p.finished = true;
-                return Ok(Some(PeerEvent::Finished { role: p.role }));
+            if p.last.is_none_or(|l| l.pid != h.pid) {
+                // A new process in this role (the first, or a replacement).
+                p.lost = None;
+                p.finished = false;
+                p.stop_seen = false;
+                p.mismatch = false;
+                p.scenario = None;
+                p.announced = false;
             }
-            if h.flags & (heartbeat::ABORTED | heartbeat::REFUSED) != 0 && p.lost.is_none() {
-                let loss = if h.flags & heartbeat::REFUSED != 0 {
-                    Loss::Refused
-                } else {
-                    Loss::Aborted
-                };
-                return Ok(Some(self.lose(i, loss, now_ns)));
-            }
-            if h.flags & heartbeat::STOP != 0 && !p.stop_seen {
-                p.stop_seen = true;
-                return Ok(Some(PeerEvent::Stop { role: p.role }));
-            }
-            if new_pid || (was_lost && p.lost.is_none()) {
-                return Ok(Some(PeerEvent::Joined {
-                    role: p.role,
-                    pid: h.pid,
-                }));
-            }
+            p.last = Some(h);
+            p.last_ns = now_ns;
+        }
+        let hash = self.hash;
+        let p = &mut self.peers[i];
+        let Some(h) = p.last else { return Ok(None) };
+        if !p.announced {
+            p.announced = true;
+            return Ok(Some(PeerEvent::Joined {
+                role: p.role,
+                pid: h.pid,
+            }));
+        }
+        if h.flags & heartbeat::STOP != 0 && !p.stop_seen {
+            p.stop_seen = true;
+            return Ok(Some(PeerEvent::Stop { role: p.role }));
+        }
+        if h.flags & heartbeat::FINISHED != 0 && !p.finished {
+            p.finished = true;
+            return Ok(Some(PeerEvent::Finished { role: p.role }));
+        }
+        // A refusal over another scenario: name the key first (compare), if it can be.
+        let refused_over_scenario =
+            h.flags & heartbeat::REFUSED != 0 && h.scenario_hash != hash && !p.mismatch;
+        if h.flags & (heartbeat::ABORTED | heartbeat::REFUSED) != 0
+            && p.lost.is_none()
+            && !refused_over_scenario
+        {
+            let loss = if h.flags & heartbeat::REFUSED != 0 {
+                Loss::Refused
+            } else {
+                let cause = Role::ALL
+                    .into_iter()
+                    .enumerate()
+                    .find(|(i, _)| h.flags & (heartbeat::CAUSE << i) != 0)
+                    .map(|(_, r)| r);
+                Loss::Aborted { cause }
+            };
+            return Ok(Some(self.lose(i, loss, now_ns)));
         }
         Ok(None)
     }
@@ -387,7 +433,9 @@ impl Peers {
                     // Free its slot so that a replacement can claim the role.
                     p.topic.cleanup_dead();
                     p.scenario_topic.cleanup_dead();
-                    return Some(self.lose(i, Loss::Died, now_ns));
+                    let refused = p.last.is_some_and(|h| h.flags & heartbeat::REFUSED != 0);
+                    let loss = if refused { Loss::Refused } else { Loss::Died };
+                    return Some(self.lose(i, loss, now_ns));
                 }
             }
         }
@@ -398,6 +446,10 @@ impl Peers {
     }
 
     fn beat(&mut self, now_ns: u64, tick: u64) -> Result<(), BusError> {
+        if tick != NO_COMMAND {
+            self.tick = tick;
+        }
+        let tick = self.tick;
         if now_ns < self.next_beat_ns && self.published_flags == Some(self.flags) {
             return Ok(());
         }
@@ -439,7 +491,28 @@ impl Watch for Peers {
     }
 
     fn raise(&mut self, flags: u32) {
+        if flags & heartbeat::ABORTED != 0
+            && let Some(first) = self.losses.first()
+            && let Some(i) = Role::ALL.iter().position(|r| *r == first.role)
+        {
+            self.flags |= heartbeat::CAUSE << i;
+        }
         self.flags |= flags;
+    }
+
+    fn settle(&mut self, now_ns: u64) {
+        for i in 0..2 {
+            let p = &mut self.peers[i];
+            if p.last.is_some()
+                && p.lost.is_none()
+                && !p.finished
+                && now_ns.saturating_sub(p.last_ns) > BEAT_NS + BEAT_NS / 2
+                && matches!(p.topic.owner(), Owner::Dead | Owner::None)
+            {
+                p.topic.cleanup_dead();
+                let _ = self.lose(i, Loss::Died, now_ns);
+            }
+        }
     }
 
     fn is_lost(&self, role: Role) -> bool {

@@ -170,6 +170,8 @@ impl Process {
             }
             if self.stopping() {
                 eprintln!("{}: interrupted before the run started", self.name);
+                // The peers take it as a stop request of the run that did not start.
+                self.leave(heartbeat::STOP | heartbeat::FINISHED);
                 return Ok(false);
             }
             let waited = Duration::from_nanos(now - start);
@@ -251,6 +253,9 @@ pub fn exit_code(e: &anyhow::Error) -> ExitCode {
                     | StartError::BadTimeout { .. }
                     | StartError::Mismatch { .. }
             )
+        ) || matches!(
+            err.downcast_ref::<StartError>(),
+            Some(StartError::PeerLost(l)) if l.loss == crate::peers::Loss::Refused
         ) || err.is::<ConfigError>()
             || err.is::<NamespaceError>()
     });

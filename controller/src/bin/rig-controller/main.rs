@@ -46,17 +46,28 @@ fn run() -> anyhow::Result<()> {
         &|| stop.load(std::sync::atomic::Ordering::Relaxed),
     );
     let lost = p.peers.losses();
-    p.leave(if outcome.is_err() || !lost.is_empty() {
+    let aborted = matches!(outcome, Ok(Outcome::Completed { aborted: true, .. }));
+    p.leave(if outcome.is_err() || !lost.is_empty() || aborted {
         heartbeat::ABORTED
     } else {
         heartbeat::FINISHED
     });
-    if let Outcome::Interrupted { answered } = outcome? {
-        eprintln!("rig-controller: interrupted after tick {answered}");
+    let lost: Vec<String> = lost.iter().map(|l| l.to_string()).collect();
+    match outcome {
+        // Name every peer lost, earliest first: the first is the cause.
+        Err(process::ControllerError::PlantLost(_)) => {
+            bail!("{}; no more states will come", lost.join("; "))
+        }
+        Err(e) if !lost.is_empty() => bail!("{}; {e}", lost.join("; ")),
+        Err(e) => Err(e.into()),
+        Ok(_) if !lost.is_empty() => bail!("{}", lost.join("; ")),
+        Ok(Outcome::Interrupted { answered }) => {
+            eprintln!("rig-controller: interrupted after tick {answered}");
+            Ok(())
+        }
+        Ok(Outcome::Completed { aborted: true, .. }) => {
+            bail!("rig-plant ended the run early: a peer was lost")
+        }
+        Ok(Outcome::Completed { .. }) => Ok(()),
     }
-    if !lost.is_empty() {
-        let lost: Vec<String> = lost.iter().map(|l| l.to_string()).collect();
-        bail!("{}", lost.join("; "));
-    }
-    Ok(())
 }
