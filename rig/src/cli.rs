@@ -32,6 +32,47 @@ pub enum Command {
     Replay(ReplayArgs),
     /// Compare two recordings message by message.
     Compare(CompareArgs),
+    /// Measure realtime runs per wait strategy, with cyclictest beside them.
+    Bench(BenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Length of each run [s].
+    #[arg(long, default_value_t = 60.0)]
+    pub duration: f64,
+    /// Wait strategies to measure, in order.
+    #[arg(long, value_enum, num_args = 1.., value_delimiter = ',', default_values_t = [WaitArg::Spin, WaitArg::Event, WaitArg::Hybrid])]
+    pub wait: Vec<WaitArg>,
+    /// Folder for the recordings.
+    #[arg(long, default_value = "bench-out")]
+    pub out: PathBuf,
+    /// Do not run cyclictest even if it is installed.
+    #[arg(long)]
+    pub no_cyclictest: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum WaitArg {
+    Spin,
+    Event,
+    Hybrid,
+}
+
+impl WaitArg {
+    pub fn as_str(self) -> &'static str {
+        scenario::WaitStrategy::from(self).as_str()
+    }
+}
+
+impl From<WaitArg> for scenario::WaitStrategy {
+    fn from(w: WaitArg) -> Self {
+        match w {
+            WaitArg::Spin => scenario::WaitStrategy::Spin,
+            WaitArg::Event => scenario::WaitStrategy::Event,
+            WaitArg::Hybrid => scenario::WaitStrategy::Hybrid,
+        }
+    }
 }
 
 #[derive(Debug, Args)]

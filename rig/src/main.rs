@@ -11,6 +11,7 @@ macro_rules! say {
     }};
 }
 
+mod bench;
 mod cli;
 mod compare;
 mod paper;
@@ -40,5 +41,6 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Paper(args) => paper::run(args),
         cli::Command::Replay(args) => replay::run(args),
         cli::Command::Compare(args) => compare::run(args),
+        cli::Command::Bench(args) => bench::run(args),
     }
 }

@@ -234,3 +234,45 @@ fn each_sensor_option_is_seen_by_the_controller_and_is_deterministic() {
             .all(|s| s.status & status::NO_ACCELERATION != 0 && s.qdd_measured == [0.0; 2])
     );
 }
+
+/// Through the real processes in lockstep, with the enable sequence and every sensor option
+/// on: the recording holds what the controller saw and the true state, so it replays exactly
+/// through the controller process, the controller library and the plant's machine.
+#[test]
+fn a_drive_bus_recording_with_sensors_replays_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("sensors.toml");
+    std::fs::write(
+        &cfg,
+        "name = \"sensors\"\nduration = 0.5\n[drive]\nenable-sequence = true\n\
+         [sensors]\nencoder-resolution = [1e4, 1e4]\nvelocity = \"encoder-difference\"\n\
+         position-noise = [1e-5, 1e-5]\nseed = 7\ndelay = 2\nacceleration = false\n",
+    )
+    .unwrap();
+    let out = dir.path().join("sensors.mcap");
+    rig_tests::run_lockstep(Some(&cfg), None, &out);
+    let rec = recorder::Recording::open(&out).unwrap();
+    let states = rec.states().unwrap();
+    assert_eq!(states.len(), 501);
+    assert_eq!(states[0].drive_state[0], "switch-on-disabled");
+    assert_eq!(states[3].drive_state[0], "operation-enabled");
+    assert!(states.iter().any(|s| s.q_measured != s.q));
+    let drive_events = rec
+        .events()
+        .unwrap()
+        .into_iter()
+        .filter(|e| e.kind == "drive")
+        .count();
+    assert_eq!(drive_events, 6, "three transitions per axis");
+    let o = out.to_str().unwrap();
+    for args in [
+        vec!["replay", o],
+        vec!["replay", o, "--in-process"],
+        vec!["replay", o, "--plant"],
+    ] {
+        let r = rig_tests::rig_ok(&args);
+        let text = String::from_utf8_lossy(&r.stdout);
+        assert!(!text.contains("DIFFERS"), "rig {args:?}:\n{text}");
+        assert!(text.contains("identical"), "rig {args:?}:\n{text}");
+    }
+}
