@@ -6,7 +6,7 @@
 //! [`Plant`] (the mechanics) and [`Machine`] (mechanics, drives and sensors, one bus cycle at a
 //! time) are pure: no I/O, no clock, no allocation per tick; tests and replay call them
 //! directly. The loop in [`emulator`] gets its clock and its transports from its caller.
-//! This crate never links the controller.
+//! This crate never links the controller or the recorder.
 
 pub mod drive;
 pub mod emulator;

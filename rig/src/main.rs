@@ -18,6 +18,7 @@ mod paper;
 mod replay;
 mod report;
 mod run;
+mod sweep;
 
 use std::process::ExitCode;
 
@@ -42,5 +43,6 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Replay(args) => replay::run(args),
         cli::Command::Compare(args) => compare::run(args),
         cli::Command::Bench(args) => bench::run(args),
+        cli::Command::Sweep(args) => sweep::run(args),
     }
 }
