@@ -21,15 +21,18 @@ use iceoryx2::service::builder::publish_subscribe::{
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 use crate::topics::{Namespace, Role, Topic};
+use crate::wire::Wire;
 
 pub type Ipc = ipc::Service;
 pub type RigPublisher<T> = Publisher<Ipc, T, ()>;
 pub type RigSubscriber<T> = Subscriber<Ipc, T, ()>;
 
-/// Samples a subscriber can hold at most; the recorder asks for all of them.
+/// Samples a subscriber can hold at most.
 pub const MAX_BUFFER: usize = 4096;
 /// Samples a subscriber of a role's own services (heartbeat, scenario) holds at most.
 pub const ROLE_BUFFER: usize = 4;
+/// The recorder's buffer in lockstep: how far the plant may run ahead of what is recorded.
+pub const LOCKSTEP_RECORDER_BUFFER: usize = 256;
 /// A lockstep publisher gives up when a subscriber has not made room for this long.
 pub const STALL_LIMIT: Duration = Duration::from_secs(10);
 
@@ -60,6 +63,13 @@ pub enum BusError {
         "topic `{service}`: a peer runs in the other mode (lockstep vs realtime); start all processes with the same scenario"
     )]
     IncompatibleMode { service: String },
+    /// A lockstep publisher gave up: a subscriber had no room for [`STALL_LIMIT`] (or the
+    /// process was asked to stop while it waited).
+    #[error(
+        "a subscriber took no sample for {} s (lockstep holds the publisher until every subscriber has room)",
+        STALL_LIMIT.as_secs()
+    )]
+    Undelivered,
     #[error("{what}: {detail}")]
     Iceoryx { what: String, detail: String },
 }
@@ -78,6 +88,19 @@ pub enum Qos {
     Lockstep,
     /// Nothing waits: a full subscriber loses its oldest samples.
     Realtime,
+}
+
+impl Qos {
+    /// Samples the recorder's subscribers hold. In lockstep the buffer only bounds how far the
+    /// plant runs ahead of what is recorded (and so, beyond the open chunk, what a killed
+    /// recorder loses): backpressure makes any size lossless. In realtime it is how long the
+    /// recorder may stall before it loses samples: 4096 ticks, 4 s at 1 ms.
+    pub fn recorder_buffer(self) -> usize {
+        match self {
+            Qos::Lockstep => LOCKSTEP_RECORDER_BUFFER,
+            Qos::Realtime => MAX_BUFFER,
+        }
+    }
 }
 
 /// One process's connection to the rig's bus.
@@ -134,7 +157,7 @@ impl RigNode {
     }
 
     /// Opens (or creates) one topic with the rig's QoS for this mode.
-    pub fn topic<T: Debug + ZeroCopySend + 'static>(
+    pub fn topic<T: Debug + ZeroCopySend + Wire + 'static>(
         &self,
         topic: Topic,
     ) -> Result<RigTopic<T>, BusError> {
@@ -180,7 +203,7 @@ impl RigNode {
         Ok(RigEvent { factory, service })
     }
 
-    fn service<T: Debug + ZeroCopySend + 'static>(
+    fn service<T: Debug + ZeroCopySend + Wire + 'static>(
         &self,
         service: String,
         qos: Qos,
@@ -208,7 +231,7 @@ impl RigNode {
                     PublishSubscribeCreateError::AlreadyExists,
                 ) => BusError::IncompatibleTypes {
                     service: service.clone(),
-                    type_name: core::any::type_name::<T>(),
+                    type_name: T::WIRE_NAME,
                 },
                 PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
                     PublishSubscribeOpenError::IncompatibleOverflowBehavior,
@@ -463,11 +486,11 @@ pub fn publish<T: Debug + ZeroCopySend + Copy + 'static>(
     let sample = publisher
         .loan_uninit()
         .map_err(|e| iceoryx("cannot loan a sample", e))?;
-    sample
-        .write_payload(value)
-        .send()
-        .map_err(|e| iceoryx("cannot deliver a sample (a peer stopped reading)", e))?;
-    Ok(())
+    match sample.write_payload(value).send() {
+        Ok(_) => Ok(()),
+        Err(iceoryx2::port::SendError::UnableToDeliver) => Err(BusError::Undelivered),
+        Err(e) => Err(iceoryx("cannot deliver a sample", e)),
+    }
 }
 
 /// Connects a publisher to every subscriber that has appeared so far (iceoryx2 0.10 connects
@@ -496,6 +519,59 @@ mod tests {
     use super::*;
     use crate::wire::{CommandV3, PlantStateV2};
 
+    mod probe {
+        use iceoryx2::prelude::ZeroCopySend;
+        include!(concat!(env!("OUT_DIR"), "/wire_probe.rs"));
+    }
+    use probe::{ProbeA, ProbeB, ProbeC};
+
+    /// The layout is part of the type name: a peer whose type has the same name, version, size
+    /// and alignment but other fields (swapped, or of another type of the same size) is
+    /// refused, where comparing sizes alone would let it misread every sample.
+    #[test]
+    fn a_same_size_layout_change_is_refused() {
+        assert_eq!(size_of::<ProbeA>(), size_of::<ProbeB>());
+        assert_eq!(size_of::<ProbeA>(), size_of::<ProbeC>());
+        assert_eq!(align_of::<ProbeA>(), align_of::<ProbeB>());
+        let names = [ProbeA::WIRE_NAME, ProbeB::WIRE_NAME, ProbeC::WIRE_NAME];
+        for name in names {
+            assert!(name.starts_with("hilrig::ProbeV1@"), "{name}");
+        }
+        assert!(names[0] != names[1] && names[0] != names[2] && names[1] != names[2]);
+        for (i, open_other) in [
+            (|n: &RigNode| n.topic::<ProbeB>(Topic::PlantState).map(drop)) as fn(&RigNode) -> _,
+            |n: &RigNode| n.topic::<ProbeC>(Topic::PlantState).map(drop),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let n = node(&format!("layout{i}"));
+            let _a = n.topic::<ProbeA>(Topic::PlantState).unwrap();
+            let e = open_other(&n).unwrap_err();
+            assert!(matches!(e, BusError::IncompatibleTypes { .. }), "{e}");
+            assert!(e.to_string().contains("hilrig::ProbeV1@"), "{e}");
+        }
+    }
+
+    /// The rig's own wire types carry their version and a layout hash in their names.
+    #[test]
+    fn wire_names_carry_version_and_layout_hash() {
+        for (name, prefix) in [
+            (PlantStateV2::WIRE_NAME, "hilrig::PlantStateV2@"),
+            (CommandV3::WIRE_NAME, "hilrig::CommandV3@"),
+            (
+                crate::wire::DiagnosticsV2::WIRE_NAME,
+                "hilrig::DiagnosticsV2@",
+            ),
+        ] {
+            let hash = name
+                .strip_prefix(prefix)
+                .unwrap_or_else(|| panic!("{name}"));
+            assert_eq!(hash.len(), 16, "{name}");
+            assert!(hash.bytes().all(|b| b.is_ascii_hexdigit()), "{name}");
+        }
+    }
+
     fn node(tag: &str) -> RigNode {
         let ns = Namespace::new(&format!("t-ports-{tag}-{}", std::process::id())).unwrap();
         RigNode::new(&ns, "test", Qos::Lockstep).unwrap()
@@ -511,7 +587,7 @@ mod tests {
         let msg = e.to_string();
         assert!(matches!(e, BusError::IncompatibleTypes { .. }), "{msg}");
         assert!(
-            msg.contains("plant/state") && msg.contains("CommandV3"),
+            msg.contains("plant/state") && msg.contains("hilrig::CommandV3@"),
             "{msg}"
         );
     }

@@ -37,6 +37,14 @@ pub enum ControllerError {
     PlantGone { after: u64 },
     #[error("{0}; no more states will come")]
     PlantLost(LostPeer),
+    #[error(
+        "rig-recorder took no {what} for {seconds} s (stopped, hung or starved of CPU?): the lockstep run ends at tick {tick}"
+    )]
+    RecorderStalled {
+        what: &'static str,
+        tick: u64,
+        seconds: u64,
+    },
     #[error("publishing {what} {tick}: {cause}")]
     Publish {
         what: &'static str,
@@ -135,6 +143,8 @@ where
     let period_ns = (scenario.period * 1e9) as u64;
     let spin_ns = (scenario.realtime.spin * 1e9) as u64;
     let strategy = scenario.realtime.wait;
+    // The lockstep publishers give up after the peer timeout (`BusPorts::open`).
+    let stall_seconds = peers.timeout_ns() / 1_000_000_000;
     let mut expected: Option<u64> = None;
     let mut idle_since = clock.now_ns();
     let mut next_look = 0u64;
@@ -167,10 +177,19 @@ where
             command.state_received_ns = received;
             command.published_ns = clock.now_ns();
             let publish_error = |what| {
-                move |cause| ControllerError::Publish {
-                    what,
-                    tick: state.tick,
-                    cause,
+                move |cause| match cause {
+                    // The plant takes every command at once in lockstep (it waits for it): a
+                    // subscriber that holds the controller back is the recorder.
+                    BusError::Undelivered if !stop() => ControllerError::RecorderStalled {
+                        what,
+                        tick: state.tick,
+                        seconds: stall_seconds,
+                    },
+                    cause => ControllerError::Publish {
+                        what,
+                        tick: state.tick,
+                        cause,
+                    },
                 }
             };
             let sent = ports

@@ -43,6 +43,10 @@ pub enum PlantError {
     NoCommand { tick: u64, seconds: f64 },
     #[error("{} (noticed at tick {tick}); the run ended without a final state", lost_list(.lost))]
     PeersLost { lost: Vec<LostPeer>, tick: u64 },
+    #[error(
+        "rig-recorder took no state for {seconds} s (stopped, hung or starved of CPU?): the lockstep run ends at tick {tick}"
+    )]
+    RecorderStalled { tick: u64, seconds: u64 },
     #[error("publishing state {tick}: {cause}")]
     Publish { tick: u64, cause: BusError },
     #[error(transparent)]
@@ -235,9 +239,17 @@ where
             ports.states.publish(&state)
         };
         if let Err(cause) = sent {
-            // A lockstep publish gives up on a dead or stalled subscriber: find out which.
+            // A lockstep publish gives up on a dead or stalled subscriber: the heartbeats say
+            // which. In lockstep the controller is never more than one state behind (the
+            // plant waits for its command), so one they do not name is the recorder.
             return Err(match who_is_lost(peers, clock, k) {
                 Some(lost) => PlantError::PeersLost { lost, tick: k },
+                None if matches!(cause, BusError::Undelivered) && !stop() => {
+                    PlantError::RecorderStalled {
+                        tick: k,
+                        seconds: peers.timeout_ns() / 1_000_000_000,
+                    }
+                }
                 None => PlantError::Publish { tick: k, cause },
             });
         }
@@ -284,10 +296,16 @@ fn who_is_lost(peers: &mut impl Watch, clock: &mut impl Clock, tick: u64) -> Opt
     }
 }
 
+/// How long the lockstep plant waits for a command: longer than [`STALL_LIMIT`], so that a
+/// controller held back by a stalled recorder gives up first, with an error naming the
+/// recorder, and the plant then sees the controller go.
+pub const COMMAND_WAIT_LIMIT: std::time::Duration =
+    std::time::Duration::from_secs(STALL_LIMIT.as_secs() + 5);
+
 /// Lockstep: waits for command k, however long, looking at the peers every millisecond: a
 /// lost peer ends the wait with an error; a stop request (here or from a peer) is answered
-/// after this tick. A controller that is alive but answers nothing for [`STALL_LIMIT`] is an
-/// error too.
+/// after this tick. A controller that is alive but answers nothing for [`COMMAND_WAIT_LIMIT`]
+/// is an error too.
 fn wait_for_command(
     commands: &mut impl Subscribe<CommandV3>,
     k: u64,
@@ -323,7 +341,7 @@ fn wait_for_command(
                 });
             }
             let waited = now - started;
-            if waited > STALL_LIMIT.as_nanos() as u64 || (stop() && waited > 2_000_000_000) {
+            if waited > COMMAND_WAIT_LIMIT.as_nanos() as u64 || (stop() && waited > 2_000_000_000) {
                 return Err(PlantError::NoCommand {
                     tick: k,
                     seconds: waited as f64 * 1e-9,

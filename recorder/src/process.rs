@@ -1,8 +1,12 @@
 //! The recorder's loop: drain every topic, assemble, write, until the run is complete, the
 //! peers are gone, or a stop request has drained for a while.
 //!
-//! Lossless in lockstep (the bus applies backpressure to the plant); in realtime a recorder
-//! that falls behind loses the oldest samples, which [`Assembler`] records as `gap` events.
+//! Lossless in lockstep: the bus holds the plant (and the controller) back while the recorder's
+//! buffer is full, however long the recorder is descheduled, up to the bus's stall limit, past
+//! which the plant stops the run with an error naming the recorder. In realtime a recorder that
+//! falls behind loses the oldest samples, which [`Assembler`] counts and records as `gap`
+//! events. Every record is made from one sample as it arrives: nothing waits for another
+//! topic's sample of the same tick, so nothing is ever written half assembled.
 
 use bus::wire::heartbeat;
 use bus::{BusError, RigNode, Role, Topic};
@@ -50,88 +54,6 @@ pub enum RecorderError {
     Bus(#[from] BusError),
     #[error(transparent)]
     Write(#[from] WriteError),
-    #[error("{} on namespace `{namespace}`", Outcome::NoPeers.reason())]
-    NoPeers { namespace: String },
-    #[error("the recording is incomplete: it ends at tick {last_tick}, {}", Outcome::PeersGone.reason())]
-    PeersGone { last_tick: u64 },
-    #[error("the recording ends at tick {last_tick}: {lost}")]
-    PeersLost { last_tick: u64, lost: String },
-}
-
-/// What a finished recording holds.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Summary {
-    pub outcome: Outcome,
-    /// Messages per cyclic channel: states, commands, diagnostics.
-    pub states: u32,
-    pub commands: u32,
-    pub diagnostics: u32,
-    pub gaps: u64,
-    pub faults: u64,
-    pub last_tick: u64,
-    /// The plant ended the run because a peer was lost (its final state says ABORTED).
-    pub aborted: bool,
-}
-
-impl Summary {
-    /// The recorder's last line.
-    pub fn line(&self, output: &std::path::Path) -> String {
-        format!(
-            "{}: {} states, {} commands, {} diagnostics, {} gaps, {} faults -> {}",
-            self.outcome.reason(),
-            self.states,
-            self.commands,
-            self.diagnostics,
-            self.gaps,
-            self.faults,
-            output.display()
-        )
-    }
-
-    /// A recording that ended without its peers is an error; so is one whose run the plant
-    /// ended because a peer was lost (`lost`, from the recorder's own view of its peers). A
-    /// controller that was lost and replaced is no error: the run went on.
-    pub fn result(&self, namespace: &str, lost: &[runtime::LostPeer]) -> Result<(), RecorderError> {
-        if !lost.is_empty() && (self.aborted || self.outcome == Outcome::PlantLost) {
-            let lost: Vec<String> = lost.iter().map(|l| l.to_string()).collect();
-            return Err(RecorderError::PeersLost {
-                last_tick: self.last_tick,
-                lost: lost.join("; "),
-            });
-        }
-        match self.outcome {
-            Outcome::NoPeers => Err(RecorderError::NoPeers {
-                namespace: namespace.to_string(),
-            }),
-            Outcome::PeersGone | Outcome::PlantLost => Err(RecorderError::PeersGone {
-                last_tick: self.last_tick,
-            }),
-            Outcome::Completed | Outcome::Interrupted => Ok(()),
-        }
-    }
-}
-
-/// Ends a recording: the `stop` event saying why, then the summary and footer.
-pub fn finish<W: std::io::Write + std::io::Seek>(
-    outcome: Outcome,
-    assembler: &Assembler,
-    mut writer: crate::RecordingWriter<W>,
-) -> Result<Summary, RecorderError> {
-    assembler.finish(outcome.reason(), &mut writer)?;
-    let summary = Summary {
-        outcome,
-        states: writer.count(channels::STATE),
-        commands: writer.count(channels::COMMAND),
-        diagnostics: writer.count(channels::DIAGNOSTICS),
-        gaps: assembler.gaps(),
-        faults: assembler.faults(),
-        last_tick: assembler.last_state().map_or(0, |s| s.tick),
-        aborted: assembler
-            .last_state()
-            .is_some_and(|s| s.status & bus::wire::status::ABORTED != 0),
-    };
-    writer.finish()?;
-    Ok(summary)
 }
 
 /// Every topic the recorder reads, opened on the bus, in [`Topic::ALL`] order.
@@ -153,10 +75,17 @@ pub fn publishers_ready(topics: &[Box<dyn OpenTopic>]) -> bool {
 /// Subscribe only once every publisher exists: a subscriber made earlier connects to a
 /// publisher only on a receive after it appeared, and nothing waits for the recorder, so a
 /// short lockstep run could end before the recorder first looked.
-pub fn subscribe(topics: Vec<Box<dyn OpenTopic>>) -> Result<Vec<Box<dyn SampleSource>>, BusError> {
+///
+/// `buffer` is [`bus::Qos::recorder_buffer`]: in lockstep it bounds how far the plant runs
+/// ahead of what is recorded, in realtime how long the recorder may stall before it loses
+/// samples.
+pub fn subscribe(
+    topics: Vec<Box<dyn OpenTopic>>,
+    buffer: usize,
+) -> Result<Vec<Box<dyn SampleSource>>, BusError> {
     let mut sources: Vec<Box<dyn SampleSource>> = Vec::with_capacity(topics.len());
     for topic in topics.into_iter().rev() {
-        sources.push(topic.subscribe(bus::ports::MAX_BUFFER)?);
+        sources.push(topic.subscribe(buffer)?);
     }
     sources.reverse();
     Ok(sources)
@@ -225,17 +154,14 @@ pub fn run(
                 if matches!(&event, PeerEvent::Lost(l) if l.role == Role::Plant) {
                     // Name every peer that is gone, not only the plant.
                     peers.settle(now);
+                    // What the plant sent before it went (its final, aborted state among it)
+                    // is still queued: a recorder that fell behind must not drop it.
+                    drain(sources, assembler, sink)?;
                     return Ok(Outcome::PlantLost);
                 }
             }
         }
-        let mut got = false;
-        for source in sources.iter_mut() {
-            while let Some(sample) = source.take()? {
-                assembler.sample(&sample, sink)?;
-                got = true;
-            }
-        }
+        let got = drain(sources, assembler, sink)?;
         if assembler.complete() {
             return Ok(Outcome::Completed);
         }
@@ -270,6 +196,22 @@ pub fn run(
         }
         backoff.snooze(clock);
     }
+}
+
+/// Takes every queued sample of every source into the assembler; true when there was any.
+fn drain(
+    sources: &mut [Box<dyn SampleSource>],
+    assembler: &mut Assembler,
+    sink: &mut impl Sink,
+) -> Result<bool, RecorderError> {
+    let mut got = false;
+    for source in sources.iter_mut() {
+        while let Some(sample) = source.take()? {
+            assembler.sample(&sample, sink)?;
+            got = true;
+        }
+    }
+    Ok(got)
 }
 
 #[cfg(test)]
@@ -428,5 +370,59 @@ mod tests {
         let (outcome, kept, _) = record(&mut r, Options::default(), true);
         assert_eq!(outcome, Outcome::Interrupted);
         assert_eq!(kept.events.last().unwrap().1, "stop");
+    }
+
+    /// A plant that gives up announces it after its last samples: the recorder, however far
+    /// behind, records every one of them before it ends the recording.
+    #[test]
+    fn samples_queued_when_the_plant_is_lost_are_recorded() {
+        struct GaveUp(bool);
+        impl Watch for GaveUp {
+            fn poll(&mut self, now_ns: u64, _: u64) -> Result<Option<PeerEvent>, BusError> {
+                if std::mem::replace(&mut self.0, true) {
+                    return Ok(None);
+                }
+                Ok(Some(PeerEvent::Lost(runtime::LostPeer {
+                    role: Role::Plant,
+                    pid: Some(7),
+                    tick: Some(9),
+                    loss: runtime::peers::Loss::Aborted {
+                        cause: Some(Role::Controller),
+                    },
+                    noticed_ns: now_ns,
+                })))
+            }
+            fn raise(&mut self, _: u32) {}
+            fn is_lost(&self, role: Role) -> bool {
+                self.0 && role == Role::Plant
+            }
+            fn is_ready(&self, _: Role) -> bool {
+                true
+            }
+            fn losses(&self) -> Vec<runtime::LostPeer> {
+                Vec::new()
+            }
+            fn timeout_ns(&self) -> u64 {
+                1_000_000_000
+            }
+        }
+        let mut r = rig(64);
+        for k in 0..10 {
+            tick(&mut r, k, 100);
+        }
+        let mut kept = Kept::default();
+        let outcome = run(
+            &mut r.sources,
+            &mut Assembler::new(),
+            &mut kept,
+            &mut GaveUp(false),
+            &mut SimulatedClock::default(),
+            Options::default(),
+            &|| false,
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(outcome, Outcome::PlantLost);
+        assert_eq!(kept.samples.len(), 10 * TOPICS);
     }
 }

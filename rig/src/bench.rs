@@ -91,6 +91,8 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
             output: output.clone(),
             quiet: true,
             peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,
+            // The bench's own recordings, written again on every bench.
+            force: true,
         };
         let outcome = run_scenario(&scenario, &options);
         let ct = match ct {
@@ -100,7 +102,9 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
             }
             None => None,
         };
-        outcome?;
+        if let Some(failed) = outcome?.failed {
+            anyhow::bail!(failed);
+        }
         rows.push(measure(*wait, load, &output, ct)?);
     }
     say!("{}", table(&rows, args.duration));

@@ -20,7 +20,7 @@ pub fn exit(result: anyhow::Result<bool>) -> ExitCode {
         Ok(false) => ExitCode::from(1),
         Err(e) => {
             eprintln!("rig: {e:#}");
-            ExitCode::from(2)
+            crate::exit::cannot_compare()
         }
     }
 }
@@ -41,8 +41,10 @@ pub fn tolerance(given: Option<f64>) -> anyhow::Result<Tolerance> {
 
 fn compare(args: &CompareArgs) -> anyhow::Result<bool> {
     let tolerance = tolerance(args.tolerance)?;
-    let a = Recording::open(&args.a)?;
-    let b = Recording::open(&args.b)?;
+    // A first checked pass over each file: its scenario, metadata and channels. The messages are
+    // then streamed a channel at a time from both files.
+    let a = Recording::open_only(&args.a, &[])?;
+    let b = Recording::open_only(&args.b, &[])?;
     let names = match &args.channels {
         Some(names) => names.clone(),
         None => compare::default_channels(&a, &b),

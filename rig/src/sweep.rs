@@ -291,12 +291,16 @@ fn cell(
             output: output.clone(),
             quiet: true,
             peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,
+            force: false,
         };
         let mut trace = Trace::default();
         let end = closed_loop::run(&scenario, &mut trace);
-        match run::run_scenario(&scenario, &options) {
-            Ok(outcome) if outcome.interrupted => return Ok(ExitCode::from(130)),
-            Ok(outcome) => say!(
+        let outcome = run::run_scenario(&scenario, &options)?;
+        if let Some(signal) = outcome.interrupted {
+            return Ok(runtime::signals::exit_code(signal));
+        }
+        match outcome.failed {
+            None => say!(
                 "sweep: cell {k} {} through the rig in {:.2} s -> {}",
                 law.as_str(),
                 outcome.wall.as_secs_f64(),
@@ -304,13 +308,13 @@ fn cell(
             ),
             // rig-plant ends a run whose state became non-finite with an error, after the
             // recording is complete: the cell said it would.
-            Err(e) if matches!(end, End::Fault { .. }) && output.exists() => say!(
-                "sweep: cell {k} {}: the plant became non-finite at tick {}, as in the cell ({e:#}) -> {}",
+            Some(e) if matches!(end, End::Fault { .. }) && output.exists() => say!(
+                "sweep: cell {k} {}: the plant became non-finite at tick {}, as in the cell ({e}) -> {}",
                 law.as_str(),
                 end.last_tick(),
                 output.display()
             ),
-            Err(e) => return Err(e),
+            Some(e) => anyhow::bail!("cell {k} {}: {e}", law.as_str()),
         }
         let comparisons = against_recording(&scenario, &trace, &output)?;
         for c in &comparisons {

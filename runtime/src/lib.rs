@@ -10,6 +10,7 @@
 //! This crate never computes physics or control and never writes recordings; it depends on
 //! `bus` and `scenario` only, never on the plant, the controller or the recorder.
 
+pub mod cli;
 pub mod clock;
 pub mod memory;
 pub mod peers;
@@ -21,5 +22,5 @@ pub mod transport;
 
 pub use clock::{Backoff, Clock, MonotonicClock, Pause, SimulatedClock, TickSchedule};
 pub use peers::{Alone, LostPeer, PeerEvent, Peers, Watch};
-pub use process::{Process, ProcessArgs, StartError, exit, exit_code};
+pub use process::{BadInput, Process, ProcessArgs, StartError, exit, exit_code, is_bad_input};
 pub use transport::{Inbox, Outbox, Publish, Subscribe};

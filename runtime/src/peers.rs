@@ -476,7 +476,16 @@ impl Peers {
 impl Watch for Peers {
     fn poll(&mut self, now_ns: u64, tick: u64) -> Result<Option<PeerEvent>, BusError> {
         self.beat(now_ns, tick)?;
-        for i in 0..2 {
+        // The peer silent the longest first: when two are lost at once (one froze and held
+        // the other back), the first named is the cause.
+        let order = if self.peers[1].last.is_some()
+            && (self.peers[0].last.is_none() || self.peers[1].last_ns < self.peers[0].last_ns)
+        {
+            [1, 0]
+        } else {
+            [0, 1]
+        };
+        for i in order {
             if let Some(e) = self.receive(i, now_ns)? {
                 return Ok(Some(e));
             }

@@ -24,12 +24,13 @@ pub struct ProcessArgs {
     pub namespace: String,
     /// Give up if the peers have not appeared after this many seconds
     /// (default: wait until interrupted).
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", value_parser = crate::cli::seconds, allow_negative_numbers = true)]
     pub start_timeout: Option<f64>,
-    /// A peer that died or stopped responding ends the run after this many seconds: its
-    /// heartbeat is this overdue, or (realtime) no replacement controller joined within it.
-    #[arg(long, value_name = "SECONDS", default_value_t = DEFAULT_PEER_TIMEOUT)]
-    pub peer_timeout: f64,
+    /// A peer that died or stopped responding ends the run after this many seconds (default
+    /// 3): its heartbeat is this overdue, or (realtime) no replacement controller joined within
+    /// it. Given, it also bounds the wait for peers to appear unless `--start-timeout` is given.
+    #[arg(long, value_name = "SECONDS", value_parser = crate::cli::seconds, allow_negative_numbers = true)]
+    pub peer_timeout: Option<f64>,
 }
 
 /// Why a process could not start or find its peers.
@@ -103,9 +104,13 @@ impl ProcessArgs {
     pub fn start(&self, role: Role) -> Result<Process, StartError> {
         let scenario = Scenario::load(&self.config)?;
         let namespace = Namespace::new(&self.namespace)?;
-        let peer_timeout = seconds("peer-timeout", self.peer_timeout)?;
+        let peer_timeout = seconds(
+            "peer-timeout",
+            self.peer_timeout.unwrap_or(DEFAULT_PEER_TIMEOUT),
+        )?;
         let start_timeout = self
             .start_timeout
+            .or(self.peer_timeout)
             .map(|t| seconds("start-timeout", t))
             .transpose()?;
         let stop = crate::signals::stop_flag();
@@ -241,10 +246,16 @@ impl Process {
     }
 }
 
-/// Exit code for an error that ends a binary: 2 for bad input (a scenario or argument that
-/// does not validate), 1 for everything else.
-pub fn exit_code(e: &anyhow::Error) -> ExitCode {
-    let bad_input = e.chain().any(|err| {
+/// An error in what the user gave (a file, a flag, a key), not in the run: exit code 2. Tools
+/// wrap their own refusals in it; scenario and namespace errors count as bad input already.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadInput(pub String);
+
+/// Whether `e` is bad input: a scenario, namespace, flag or file the user gave that cannot be
+/// used.
+pub fn is_bad_input(e: &anyhow::Error) -> bool {
+    e.chain().any(|err| {
         matches!(
             err.downcast_ref::<StartError>(),
             Some(
@@ -258,26 +269,33 @@ pub fn exit_code(e: &anyhow::Error) -> ExitCode {
             Some(StartError::PeerLost(l)) if l.loss == crate::peers::Loss::Refused
         ) || err.is::<ConfigError>()
             || err.is::<NamespaceError>()
-    });
-    if bad_input {
+            || err.is::<BadInput>()
+    })
+}
+
+/// Exit code for an error that ends a binary: 2 for bad input (a scenario or argument that
+/// does not validate), 1 for everything else.
+pub fn exit_code(e: &anyhow::Error) -> ExitCode {
+    if is_bad_input(e) {
         ExitCode::from(2)
     } else {
         ExitCode::FAILURE
     }
 }
 
-/// Ends a process: prints the error and its causes on one line and picks the exit code
-/// (2 for bad input, 1 otherwise); a clean end after this process's own Ctrl-C or SIGTERM is
-/// 130 or 143 (128 + the signal).
+/// Ends a process: prints the error and its causes on one line and picks the exit code: 2 for
+/// bad input, 1 for another error, and 128 + the signal's number when a stop signal ended the
+/// run (130 for SIGINT, 143 for SIGTERM), whether the run then ended cleanly or not.
 pub fn exit(name: &str, result: anyhow::Result<()>) -> ExitCode {
+    let signal = crate::signals::received();
     match result {
-        Ok(()) => match crate::signals::received() {
-            Some(signal) => ExitCode::from(crate::signals::exit_code(signal)),
-            None => ExitCode::SUCCESS,
-        },
+        Ok(()) => signal.map_or(ExitCode::SUCCESS, crate::signals::exit_code),
         Err(e) => {
             eprintln!("{name}: {e:#}");
-            exit_code(&e)
+            match signal {
+                Some(s) if !is_bad_input(&e) => crate::signals::exit_code(s),
+                _ => exit_code(&e),
+            }
         }
     }
 }

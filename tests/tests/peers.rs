@@ -241,7 +241,15 @@ fn a_killed_controller_without_a_replacement_aborts_the_run() {
         if mode == "realtime" {
             let states = rec.states().unwrap();
             let last = states.last().unwrap();
-            assert_ne!(last.status & status::ABORTED, 0);
+            assert_ne!(
+                last.status & status::ABORTED,
+                0,
+                "the last of {} states, tick {}, status {:#x}; events {:?}",
+                states.len(),
+                last.tick,
+                last.status,
+                rec.events().unwrap()
+            );
             assert_eq!(
                 DriveState::from_name(&last.drive_state[0]),
                 Some(DriveState::Fault)

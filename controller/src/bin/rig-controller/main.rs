@@ -6,14 +6,13 @@ use std::process::ExitCode;
 use anyhow::bail;
 use bus::Role;
 use bus::wire::heartbeat;
-use clap::Parser;
 use controller::Controller;
 use controller::process::{self, BusPorts, Outcome};
 use runtime::{MonotonicClock, ProcessArgs, Watch};
 
 /// The controller of the rig: runs one of the paper's control laws on the plant's states and
 /// the CiA 402 enable sequence of its drives. `[controller]` of the scenario picks the law.
-#[derive(Debug, Parser)]
+#[derive(Debug, clap::Parser)]
 #[command(version, about, long_about = None)]
 struct Args {
     #[command(flatten)]
@@ -25,7 +24,9 @@ fn main() -> ExitCode {
 }
 
 fn run() -> anyhow::Result<()> {
-    let mut p = Args::parse().process.start(Role::Controller)?;
+    let mut p = runtime::cli::parse::<Args>("rig-controller")
+        .process
+        .start(Role::Controller)?;
     if !p.wait_for_peers("rig-plant and rig-recorder", |_| true)? {
         return Ok(());
     }

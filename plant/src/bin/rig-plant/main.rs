@@ -6,13 +6,12 @@ use std::process::ExitCode;
 use anyhow::bail;
 use bus::Role;
 use bus::wire::{heartbeat, status};
-use clap::Parser;
 use plant::emulator::{self, BusPorts};
 use runtime::{MonotonicClock, ProcessArgs, Watch};
 
 /// The plant emulator of the rig: a wheel with a spring-held mass on a spoke, driven by one
 /// CiA 402 drive per axis.
-#[derive(Debug, Parser)]
+#[derive(Debug, clap::Parser)]
 #[command(version, about, long_about = None)]
 struct Args {
     #[command(flatten)]
@@ -24,7 +23,9 @@ fn main() -> ExitCode {
 }
 
 fn run() -> anyhow::Result<()> {
-    let mut p = Args::parse().process.start(Role::Plant)?;
+    let mut p = runtime::cli::parse::<Args>("rig-plant")
+        .process
+        .start(Role::Plant)?;
     let mut ports = BusPorts::open(&p.node, &p.scenario, p.stop.clone(), p.peer_timeout)?;
     p.peers.raise(heartbeat::READY);
     if !p.wait_for_peers("rig-controller and rig-recorder", |peers| {
