@@ -8,8 +8,9 @@
 //! events. Every record is made from one sample as it arrives: nothing waits for another
 //! topic's sample of the same tick, so nothing is ever written half assembled.
 
-use bus::{BusError, RigNode, Topic};
-use runtime::{Backoff, Clock};
+use bus::wire::heartbeat;
+use bus::{BusError, RigNode, Role, Topic};
+use runtime::{Backoff, Clock, PeerEvent, Watch};
 
 use crate::assemble::{Assembler, Sink};
 use crate::channels::{self, OpenTopic, SampleSource};
@@ -30,6 +31,8 @@ pub enum Outcome {
     NoPeers,
     /// The peers went away before the final tick.
     PeersGone,
+    /// The plant died or stopped responding: no more states will come.
+    PlantLost,
 }
 
 impl Outcome {
@@ -40,6 +43,7 @@ impl Outcome {
             Outcome::Interrupted => "interrupted",
             Outcome::NoPeers => "no state arrived from rig-plant within the peer timeout",
             Outcome::PeersGone => "the plant and controller went away before the final tick",
+            Outcome::PlantLost => "rig-plant was lost before the final tick",
         }
     }
 }
@@ -98,10 +102,17 @@ pub struct Options {
 
 /// Records until the run ends; the `stop` event is the caller's to write (with
 /// [`Assembler::finish`]) once it knows what else to say.
+///
+/// The peers are read every few milliseconds: what happens to them becomes a `peer` event; a
+/// lost plant ends the recording (nothing more will come); a lost controller does not (the
+/// plant decides: a replacement may take over, or the plant ends the run). A stop request here
+/// is passed on to the plant, which ends the run at its next tick.
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     sources: &mut [Box<dyn SampleSource>],
     assembler: &mut Assembler,
     sink: &mut impl Sink,
+    peers: &mut impl Watch,
     clock: &mut impl Clock,
     options: Options,
     stop: &dyn Fn() -> bool,
@@ -111,14 +122,46 @@ pub fn run(
     let mut idle_since = clock.now_ns();
     let mut next_progress = options.progress_every_ns.map(|e| clock.now_ns() + e);
     let mut polls = 0u64;
+    let mut next_look = 0u64;
+    let mut stop_passed = false;
+    let mut plant_left = false;
+    let mut plant_stopped = false;
     loop {
-        let mut got = false;
-        for source in sources.iter_mut() {
-            while let Some(sample) = source.take()? {
-                assembler.sample(&sample, sink)?;
-                got = true;
+        let now = clock.now_ns();
+        if now >= next_look {
+            next_look = now + 5_000_000;
+            if stop() && !stop_passed {
+                stop_passed = true;
+                peers.raise(heartbeat::STOP);
+            }
+            let tick = assembler.last_state().map_or(0, |s| s.tick);
+            while let Some(event) = peers.poll(now, tick)? {
+                match &event {
+                    PeerEvent::Finished { role: Role::Plant } => plant_left = true,
+                    PeerEvent::Stop { role: Role::Plant } => plant_stopped = true,
+                    _ => {}
+                }
+                let detail = match &event {
+                    PeerEvent::Lost(l) => l.to_string(),
+                    PeerEvent::Joined { role, pid } if tick > 0 => {
+                        format!("{role} (pid {pid}) joined")
+                    }
+                    PeerEvent::Stop { role } => format!("{role} asked to stop the run"),
+                    _ => continue,
+                };
+                eprintln!("rig-recorder: {detail} (at tick {tick})");
+                sink.event(tick, "peer", detail)?;
+                if matches!(&event, PeerEvent::Lost(l) if l.role == Role::Plant) {
+                    // Name every peer that is gone, not only the plant.
+                    peers.settle(now);
+                    // What the plant sent before it went (its final, aborted state among it)
+                    // is still queued: a recorder that fell behind must not drop it.
+                    drain(sources, assembler, sink)?;
+                    return Ok(Outcome::PlantLost);
+                }
             }
         }
+        let got = drain(sources, assembler, sink)?;
         if assembler.complete() {
             return Ok(Outcome::Completed);
         }
@@ -137,8 +180,11 @@ pub fn run(
         polls += 1;
         let idle = now.saturating_sub(idle_since);
         if polls.is_multiple_of(64) && idle > LINGER_NS {
-            if stop() {
+            if stop() || (plant_left && plant_stopped) {
                 return Ok(Outcome::Interrupted);
+            }
+            if plant_left {
+                return Ok(Outcome::PeersGone);
             }
             let seen_any = assembler.last_state().is_some();
             if !seen_any && options.peer_timeout_ns.is_some_and(|t| idle > t) {
@@ -150,6 +196,22 @@ pub fn run(
         }
         backoff.snooze(clock);
     }
+}
+
+/// Takes every queued sample of every source into the assembler; true when there was any.
+fn drain(
+    sources: &mut [Box<dyn SampleSource>],
+    assembler: &mut Assembler,
+    sink: &mut impl Sink,
+) -> Result<bool, RecorderError> {
+    let mut got = false;
+    for source in sources.iter_mut() {
+        while let Some(sample) = source.take()? {
+            assembler.sample(&sample, sink)?;
+            got = true;
+        }
+    }
+    Ok(got)
 }
 
 #[cfg(test)]
@@ -221,6 +283,7 @@ mod tests {
             &mut rig.sources,
             &mut assembler,
             &mut kept,
+            &mut runtime::Alone,
             &mut clock,
             options,
             &|| stop,
@@ -282,6 +345,7 @@ mod tests {
             &mut sources,
             &mut Assembler::new(),
             &mut kept,
+            &mut runtime::Alone,
             &mut clock,
             Options::default(),
             &|| false,
@@ -306,5 +370,59 @@ mod tests {
         let (outcome, kept, _) = record(&mut r, Options::default(), true);
         assert_eq!(outcome, Outcome::Interrupted);
         assert_eq!(kept.events.last().unwrap().1, "stop");
+    }
+
+    /// A plant that gives up announces it after its last samples: the recorder, however far
+    /// behind, records every one of them before it ends the recording.
+    #[test]
+    fn samples_queued_when_the_plant_is_lost_are_recorded() {
+        struct GaveUp(bool);
+        impl Watch for GaveUp {
+            fn poll(&mut self, now_ns: u64, _: u64) -> Result<Option<PeerEvent>, BusError> {
+                if std::mem::replace(&mut self.0, true) {
+                    return Ok(None);
+                }
+                Ok(Some(PeerEvent::Lost(runtime::LostPeer {
+                    role: Role::Plant,
+                    pid: Some(7),
+                    tick: Some(9),
+                    loss: runtime::peers::Loss::Aborted {
+                        cause: Some(Role::Controller),
+                    },
+                    noticed_ns: now_ns,
+                })))
+            }
+            fn raise(&mut self, _: u32) {}
+            fn is_lost(&self, role: Role) -> bool {
+                self.0 && role == Role::Plant
+            }
+            fn is_ready(&self, _: Role) -> bool {
+                true
+            }
+            fn losses(&self) -> Vec<runtime::LostPeer> {
+                Vec::new()
+            }
+            fn timeout_ns(&self) -> u64 {
+                1_000_000_000
+            }
+        }
+        let mut r = rig(64);
+        for k in 0..10 {
+            tick(&mut r, k, 100);
+        }
+        let mut kept = Kept::default();
+        let outcome = run(
+            &mut r.sources,
+            &mut Assembler::new(),
+            &mut kept,
+            &mut GaveUp(false),
+            &mut SimulatedClock::default(),
+            Options::default(),
+            &|| false,
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(outcome, Outcome::PlantLost);
+        assert_eq!(kept.samples.len(), 10 * TOPICS);
     }
 }

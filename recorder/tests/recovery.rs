@@ -14,7 +14,7 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
 
-use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1, status};
+use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, status};
 use recorder::assemble::Assembler;
 use recorder::channels::{self, Sample};
 use recorder::process::{self, Options, RecorderError};
@@ -162,7 +162,7 @@ impl channels::SampleSource for Lockstep {
         let x = k as f64 * 1e-3;
         let wave = |f: f64| (x * f).sin() * (1.0 + x);
         Ok(Some(match part {
-            0 => Sample::State(PlantStateV1 {
+            0 => Sample::State(PlantStateV2 {
                 tick: k,
                 q: [wave(1.0), 1.0 + 0.2 * wave(2.0)],
                 qd: [wave(3.0), wave(5.0)],
@@ -171,9 +171,9 @@ impl channels::SampleSource for Lockstep {
                 disturbance: [100.0 * (2.0 * x).sin(), 30.0 * (3.0 * x).cos()],
                 applied_command: k.checked_sub(1).unwrap_or(bus::wire::NO_COMMAND),
                 status: if k == self.ticks { status::FINAL } else { 0 },
-                ..PlantStateV1::ZERO
+                ..PlantStateV2::ZERO
             }),
-            1 => Sample::Command(CommandV2::at(k, [100.0 * wave(19.0), 30.0 * wave(23.0)])),
+            1 => Sample::Command(CommandV3::at(k, [100.0 * wave(19.0), 30.0 * wave(23.0)])),
             _ => Sample::Diagnostics(DiagnosticsV2 {
                 tick: k,
                 law: 1,
@@ -215,6 +215,7 @@ fn a_full_disk_stops_the_recording_in_plain_words_and_leaves_a_recoverable_file(
         &mut sources,
         &mut assembler,
         &mut writer,
+        &mut runtime::Alone,
         &mut SimulatedClock::default(),
         Options::default(),
         &|| false,

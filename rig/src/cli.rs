@@ -36,6 +36,8 @@ pub enum Command {
     Sweep(SweepArgs),
     /// Rewrite a damaged recording (recorder killed, disk full) from its intact chunks.
     Recover(RecoverArgs),
+    /// Measure realtime runs per wait strategy, with cyclictest beside them.
+    Bench(BenchArgs),
 }
 
 impl Command {
@@ -43,8 +45,47 @@ impl Command {
     pub fn stops_cleanly(&self) -> bool {
         matches!(
             self,
-            Command::Run(_) | Command::Paper(_) | Command::Replay(_)
+            Command::Run(_) | Command::Paper(_) | Command::Replay(_) | Command::Bench(_)
         )
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Length of each run [s].
+    #[arg(long, default_value_t = 60.0)]
+    pub duration: f64,
+    /// Wait strategies to measure, in order.
+    #[arg(long, value_enum, num_args = 1.., value_delimiter = ',', default_values_t = [WaitArg::Spin, WaitArg::Event, WaitArg::Hybrid])]
+    pub wait: Vec<WaitArg>,
+    /// Folder for the recordings.
+    #[arg(long, default_value = "bench-out")]
+    pub out: PathBuf,
+    /// Do not run cyclictest even if it is installed.
+    #[arg(long)]
+    pub no_cyclictest: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum WaitArg {
+    Spin,
+    Event,
+    Hybrid,
+}
+
+impl WaitArg {
+    pub fn as_str(self) -> &'static str {
+        scenario::WaitStrategy::from(self).as_str()
+    }
+}
+
+impl From<WaitArg> for scenario::WaitStrategy {
+    fn from(w: WaitArg) -> Self {
+        match w {
+            WaitArg::Spin => scenario::WaitStrategy::Spin,
+            WaitArg::Event => scenario::WaitStrategy::Event,
+            WaitArg::Hybrid => scenario::WaitStrategy::Hybrid,
+        }
     }
 }
 
@@ -73,6 +114,9 @@ pub struct RunArgs {
     /// Print only the summary.
     #[arg(long, short)]
     pub quiet: bool,
+    /// A process whose peer died or stopped responding ends the run after this many seconds.
+    #[arg(long, value_name = "SECONDS", default_value_t = runtime::peers::DEFAULT_PEER_TIMEOUT)]
+    pub peer_timeout: f64,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]

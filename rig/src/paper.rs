@@ -50,6 +50,7 @@ pub fn run(args: PaperArgs) -> anyhow::Result<ExitCode> {
             namespace,
             output: args.out.join(format!("{stem}.mcap")),
             quiet: true,
+            peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,
             force: args.force,
         };
         let outcome = run::run_scenario(&scenario, &options)?;

@@ -45,6 +45,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         namespace,
         output,
         quiet: args.quiet,
+        peer_timeout: args.peer_timeout,
         force: args.force,
     };
     if !options.quiet {
@@ -108,6 +109,8 @@ pub struct RunOptions {
     pub namespace: Namespace,
     pub output: PathBuf,
     pub quiet: bool,
+    /// `--peer-timeout` of the three processes [s].
+    pub peer_timeout: f64,
     /// Replace an existing output once the run has started.
     pub force: bool,
 }
@@ -181,7 +184,9 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
             .arg(format!("--namespace={}", options.namespace))
             .stdin(Stdio::null());
         // A peer that never appears must not hang the run.
-        cmd.arg("--peer-timeout").arg("30");
+        cmd.arg("--start-timeout").arg("30");
+        cmd.arg("--peer-timeout")
+            .arg(options.peer_timeout.to_string());
         if name == "rig-recorder" {
             cmd.arg("--output").arg(&options.output);
             cmd.arg("--summary").arg(&summary.0);
@@ -197,29 +202,41 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
         spawned.with_context(|| format!("starting {name}"))?;
     }
     let mut failed: Option<String> = None;
+    let mut give_up: Option<Instant> = None;
     let mut interrupted = None;
     while !children.all_ended() {
         if stop.load(Ordering::Relaxed) && interrupted.is_none() {
             // The terminal sent SIGINT to the whole group already; forwarding covers `kill`.
+            // One stop request reaches all three: the plant ends the run at its next tick.
             let signal = runtime::signals::received().unwrap_or(Signal::SIGINT);
             interrupted = Some(signal);
             children.signal(signal);
         }
         for (name, status) in children.poll()? {
             let by_request = interrupted.is_some() && runtime::signals::is_stop_status(status);
-            if !status.success() && !by_request && failed.is_none() {
+            if !status.success() && !by_request {
                 let said = match children.last_line(&name) {
                     Some(line) => format!(": {line}"),
                     None if options.quiet => String::new(),
                     None => " (its error is above)".to_string(),
                 };
-                failed = Some(format!("{name} failed ({status}){said}"));
+                let line = format!("{name} failed ({status}){said}");
+                failed = Some(match failed.take() {
+                    Some(f) => format!("{f}; {line}"),
+                    None => line,
+                });
+                // The others notice a lost peer by themselves (its heartbeat) and end the run
+                // within the peer timeout, naming it; one still running after that (frozen)
+                // is killed.
+                give_up.get_or_insert(
+                    Instant::now()
+                        + Duration::from_secs_f64(options.peer_timeout)
+                        + Duration::from_secs(5),
+                );
             }
         }
-        if failed.is_some() {
-            // Stop the plant first so the recorder still gets a final state if it can.
-            children.signal(Signal::SIGINT);
-            children.reap_or_kill(Duration::from_secs(3));
+        if give_up.is_some_and(|t| Instant::now() > t) {
+            children.reap_or_kill(Duration::ZERO);
             break;
         }
         std::thread::sleep(Duration::from_millis(5));

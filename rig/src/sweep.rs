@@ -290,6 +290,7 @@ fn cell(
             namespace,
             output: output.clone(),
             quiet: true,
+            peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,
             force: false,
         };
         let mut trace = Trace::default();

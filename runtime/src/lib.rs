@@ -13,6 +13,7 @@
 pub mod cli;
 pub mod clock;
 pub mod memory;
+pub mod peers;
 pub mod process;
 pub mod sched;
 pub mod signals;
@@ -20,5 +21,6 @@ pub mod supervise;
 pub mod transport;
 
 pub use clock::{Backoff, Clock, MonotonicClock, Pause, SimulatedClock, TickSchedule};
+pub use peers::{Alone, LostPeer, PeerEvent, Peers, Watch};
 pub use process::{BadInput, Process, ProcessArgs, StartError, exit, exit_code, is_bad_input};
 pub use transport::{Inbox, Outbox, Publish, Subscribe};

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use bus::wire::PlantStateV1;
+use bus::wire::PlantStateV2;
 use bus::{Namespace, Qos, RigNode, Topic};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
@@ -131,8 +131,8 @@ fn lockstep_recording_is_identical_when_the_recorder_is_paused_again_and_again()
     );
 }
 
-/// Past the stall limit (10 s), the lockstep run stops, with an error that names the
-/// recorder, instead of waiting forever.
+/// Past the liveness timeout (`--peer-timeout`, 10 s here), the lockstep run stops, with an
+/// error that names the recorder, instead of waiting forever.
 #[test]
 fn a_recorder_stopped_past_the_stall_limit_ends_the_run_naming_it() {
     let dir = tempfile::tempdir().unwrap();
@@ -146,6 +146,8 @@ fn a_recorder_stopped_past_the_stall_limit_ends_the_run_naming_it() {
             "--duration",
             "600",
             "--quiet",
+            "--peer-timeout",
+            "10",
             "--namespace",
             &ns,
             "--output",
@@ -179,7 +181,7 @@ fn a_recorder_stopped_past_the_stall_limit_ends_the_run_naming_it() {
     eprintln!("{}", stderr.trim());
     assert_eq!(out.status.code(), Some(1), "{stdout}{stderr}");
     assert!(
-        stderr.contains("rig-recorder took no") && stderr.contains("for 10 s"),
+        stderr.contains("rig-recorder (pid ") && stderr.contains("stopped responding"),
         "{stderr}"
     );
     assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
@@ -215,7 +217,7 @@ fn a_killed_recorder_loses_at_most_the_last_second() {
     }
     let node = RigNode::new(&Namespace::new(&ns).unwrap(), "observer", Qos::Lockstep).unwrap();
     let states = node
-        .topic::<PlantStateV1>(Topic::PlantState)
+        .topic::<PlantStateV2>(Topic::PlantState)
         .unwrap()
         .subscriber(4096)
         .unwrap();
@@ -305,7 +307,9 @@ fn a_recorder_out_of_space_stops_cleanly_and_leaves_a_recoverable_file() {
     // SIGXFSZ ignored, as a process that handles a full disk would: the write fails instead.
     let recorder = Command::new("sh")
         .arg("-c")
-        .arg("trap '' XFSZ; exec prlimit --fsize=800000 -- \"$@\"")
+        // 4 MB: above the recorder's own shared-memory segments (created as files in /dev/shm,
+        // which the limit also covers), below what the run writes.
+        .arg("trap '' XFSZ; exec prlimit --fsize=4000000 -- \"$@\"")
         .arg("sh")
         .arg(bin("rig-recorder"))
         .args(common)
@@ -332,7 +336,7 @@ fn a_recorder_out_of_space_stops_cleanly_and_leaves_a_recoverable_file() {
         .and_then(|s| s.split('.').next())
         .and_then(|s| s.parse().ok())
         .unwrap();
-    assert_eq!(std::fs::metadata(&full).unwrap().len(), 800_000);
+    assert_eq!(std::fs::metadata(&full).unwrap().len(), 4_000_000);
     let fixed = dir.path().join("fixed.mcap");
     let out = rig(&[
         "recover",
@@ -676,6 +680,9 @@ fn realtime_loss_is_counted_and_fails_a_lossless_run() {
             "--quiet",
             "--namespace",
             &ns,
+            // Past the 6 s pause: a frozen recorder must stay a lossy one, not a lost peer.
+            "--peer-timeout",
+            "30",
             "-o",
         ])
         .arg(&out_path)

@@ -4,6 +4,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use bus::Role;
 use recorder::session::{self, Request};
 use runtime::ProcessArgs;
 
@@ -31,7 +32,7 @@ fn main() -> ExitCode {
 
 fn run() -> anyhow::Result<()> {
     let args: Args = runtime::cli::parse("rig-recorder");
-    let p = args.process.start("rig-recorder")?;
+    let mut p = args.process.start(Role::Recorder)?;
     let request = Request {
         output: args.output,
         force: args.force,
@@ -39,7 +40,7 @@ fn run() -> anyhow::Result<()> {
         // Status on a terminal only: logs and tests get just the final line.
         progress: std::io::stderr().is_terminal(),
     };
-    let recorded = session::record(&p, &request).map_err(session::SessionError::into_error)?;
+    let recorded = session::record(&mut p, &request).map_err(session::SessionError::into_error)?;
     eprintln!("rig-recorder: {}", recorded.line());
     recorded.verdict()?;
     Ok(())
