@@ -5,10 +5,10 @@ use std::hint::black_box;
 use std::io::Cursor;
 use std::path::Path;
 
-use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1};
+use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2};
 use controller::Controller;
 use criterion::{Criterion, criterion_group, criterion_main};
-use plant::Plant;
+use plant::Machine;
 use recorder::channels::{CHANNELS, Context, Sample, Source};
 use recorder::records::{CommandRecord, DiagnosticsRecord, StateRecord};
 use recorder::{Recording, RecordingWriter};
@@ -49,14 +49,14 @@ fn laws(c: &mut Criterion) {
 
 fn plant_step(c: &mut Criterion) {
     let t = trace(LawName::Rfpt);
-    let mut plant = Plant::new(&scenario(LawName::Rfpt));
+    let mut machine = Machine::new(&scenario(LawName::Rfpt));
+    black_box(machine.initial_state());
     let mut k = 0;
-    c.bench_function("plant step + state", |b| {
+    c.bench_function("plant cycle (drives, mechanics, sensors)", |b| {
         b.iter(|| {
-            let force = t.commands[k % t.commands.len()].force;
+            let command = &t.commands[k % t.commands.len()];
             k += 1;
-            let step = plant.step(black_box(force));
-            black_box(plant.state_after(&step, k as u64))
+            black_box(machine.cycle(Some(black_box(command)), None))
         })
     });
 }
@@ -183,7 +183,8 @@ fn write(c: &mut Criterion) {
             for k in 0..t.states.len() {
                 w.write_sample(&Sample::State(t.states[k])).unwrap();
                 w.write_sample(&Sample::Command(t.commands[k])).unwrap();
-                w.write_sample(&Sample::Diagnostics(t.diagnostics[k])).unwrap();
+                w.write_sample(&Sample::Diagnostics(t.diagnostics[k]))
+                    .unwrap();
             }
             black_box(w.finish().unwrap())
         })
@@ -192,7 +193,7 @@ fn write(c: &mut Criterion) {
 }
 
 // Keep the wire types named here, so a change of them shows in this file.
-const _: fn(PlantStateV1, CommandV2, DiagnosticsV2) = |_, _, _| {};
+const _: fn(PlantStateV2, CommandV3, DiagnosticsV2) = |_, _, _| {};
 
 criterion_group!(benches, laws, plant_step, encode, decode, write);
 criterion_main!(benches);

@@ -36,8 +36,8 @@ use scenario::{Mode, Scenario};
 pub use report::Report;
 
 /// The wire types of a round trip.
-pub type State = bus::wire::PlantStateV1;
-pub type Command = bus::wire::CommandV2;
+pub type State = bus::wire::PlantStateV2;
+pub type Command = bus::wire::CommandV3;
 
 /// The hidden subcommand of `rig` that runs [`helper`].
 pub const HELPER: &str = "bench-helper";
@@ -102,6 +102,31 @@ pub struct BenchArgs {
     /// Do not run cyclictest, even where it is installed.
     #[arg(long)]
     pub no_cyclictest: bool,
+    /// Length of each realtime run (one per wait strategy) [s]; default 10, 2 with --quick.
+    /// The README's realtime figures use 60.
+    #[arg(long, value_name = "SECONDS")]
+    pub realtime_duration: Option<f64>,
+    /// Wait strategies of the realtime runs, in order.
+    #[arg(long, value_enum, num_args = 1.., value_delimiter = ',', default_values_t = [WaitArg::Spin, WaitArg::Event, WaitArg::Hybrid])]
+    pub wait: Vec<WaitArg>,
+}
+
+/// A wait strategy of the realtime loops (`realtime.wait` of a scenario).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum WaitArg {
+    Spin,
+    Event,
+    Hybrid,
+}
+
+impl From<WaitArg> for scenario::WaitStrategy {
+    fn from(w: WaitArg) -> Self {
+        match w {
+            WaitArg::Spin => scenario::WaitStrategy::Spin,
+            WaitArg::Event => scenario::WaitStrategy::Event,
+            WaitArg::Hybrid => scenario::WaitStrategy::Hybrid,
+        }
+    }
 }
 
 /// `rig bench-helper`: what the bench starts in processes of its own.
@@ -143,6 +168,7 @@ pub struct Plan {
     pub round_trips: roundtrip::Counts,
     /// Lockstep runs [s of logical time].
     pub lockstep_s: f64,
+    /// Each realtime run [s].
     pub realtime_s: f64,
     pub alloc_s: f64,
     /// Repetitions of the no-bus limit.
@@ -150,7 +176,15 @@ pub struct Plan {
 }
 
 impl Plan {
-    pub fn new(quick: bool) -> Self {
+    pub fn new(args: &BenchArgs) -> Self {
+        let mut plan = Self::default_for(args.quick);
+        if let Some(s) = args.realtime_duration {
+            plan.realtime_s = s;
+        }
+        plan
+    }
+
+    fn default_for(quick: bool) -> Self {
         if quick {
             Self {
                 round_trips: roundtrip::Counts {
@@ -169,7 +203,7 @@ impl Plan {
                     warmup: 5_000,
                 },
                 lockstep_s: 30.0,
-                realtime_s: 20.0,
+                realtime_s: 10.0,
                 alloc_s: 10.0,
                 limit_repeat: 10,
             }
@@ -180,7 +214,13 @@ impl Plan {
 /// Runs every part; `progress` hears what is being measured.
 pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, BenchError> {
     let started = Instant::now();
-    let plan = Plan::new(args.quick);
+    let plan = Plan::new(args);
+    if !(plan.realtime_s >= 0.0 && plan.realtime_s.is_finite()) {
+        return Err(BenchError::Failed(format!(
+            "--realtime-duration {}: give a number of seconds",
+            plan.realtime_s
+        )));
+    }
     let machine = machine::Machine::describe();
     let mut base = Scenario::from_toml(SCENARIO, "<embedded rfpt-disturbed.toml>")?;
     base.mode = Mode::Lockstep;
@@ -258,16 +298,30 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
         ),
     ];
 
-    let realtime = if plan.realtime_s > 0.0 {
-        progress("realtime: the 1 kHz loop");
+    let mut realtime = Vec::new();
+    if plan.realtime_s > 0.0 {
         let with_ct = !args.no_cyclictest && realtime::cyclictest_path().is_some();
-        if with_ct {
-            progress("realtime: cyclictest after it");
+        for wait in &args.wait {
+            let wait = scenario::WaitStrategy::from(*wait);
+            progress(&format!(
+                "realtime: {} s at 1 kHz, wait = {}{}",
+                plan.realtime_s,
+                wait.as_str(),
+                if with_ct {
+                    ", cyclictest beside it"
+                } else {
+                    ""
+                }
+            ));
+            realtime.push(realtime::measure(
+                &base,
+                wait,
+                plan.realtime_s,
+                &dir,
+                with_ct,
+            )?);
         }
-        Some(realtime::measure(&base, plan.realtime_s, &dir, with_ct)?)
-    } else {
-        None
-    };
+    }
 
     progress("allocations: the process loops in threads over iceoryx2");
     let mut alloc_run = base.clone();

@@ -27,19 +27,19 @@ pub fn from_bytes<T: Sample>(bytes: &[u8]) -> Option<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use bus::wire::{CommandV2, PlantStateV1};
+    use bus::wire::{CommandV3, PlantStateV2};
 
     #[test]
     fn samples_survive_their_bytes() {
-        let s = PlantStateV1 {
+        let s = PlantStateV2 {
             tick: 7,
             q: [1.5, -2.0],
             status: 3,
-            ..PlantStateV1::ZERO
+            ..PlantStateV2::ZERO
         };
-        assert_eq!(from_bytes::<PlantStateV1>(bytes_of(&s)), Some(s));
-        let c = CommandV2::at(9, [0.1, 0.2]);
-        assert_eq!(from_bytes::<CommandV2>(bytes_of(&c)), Some(c));
-        assert_eq!(from_bytes::<CommandV2>(&[0u8; 3]), None);
+        assert_eq!(from_bytes::<PlantStateV2>(bytes_of(&s)), Some(s));
+        let c = CommandV3::enabled(9, [0.1, 0.2]);
+        assert_eq!(from_bytes::<CommandV3>(bytes_of(&c)), Some(c));
+        assert_eq!(from_bytes::<CommandV3>(&[0u8; 3]), None);
     }
 }

@@ -1,47 +1,88 @@
-//! The 1 kHz realtime loop through the three processes, read back from its recording, and
-//! `cyclictest` (rt-tests) for comparison when it is installed: the machine's own wake-up
-//! latency at the same period and priority.
+//! The 1 kHz realtime loop through the three processes, once per wait strategy, read back from
+//! its recording, with `cyclictest` (rt-tests) running beside it in the same seconds when it is
+//! installed: the machine's own wake-up latency at the same period and priority, under the
+//! same load. The issue-10 targets compare the two:
+//!
+//! * deadline misses: the fraction of ticks whose command missed, at most the fraction of
+//!   cyclictest's wake-ups later than half a period;
+//! * period error (state publication minus its deadline) p99 at most 1.5 x cyclictest's p99;
+//! * state-to-command latency p50 at most 10 µs.
 
 use std::path::PathBuf;
-use std::process::{Command, Stdio};
+use std::process::{Child, Command, Stdio};
 
-use scenario::{Mode, Scenario};
+use scenario::{Mode, Scenario, WaitStrategy};
 use serde::Serialize;
 
 use crate::BenchError;
 use crate::roundtrip::TempDir;
 use crate::stats::Percentiles;
 
-/// What the realtime run measured.
+/// What one strategy's realtime run measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct Realtime {
+    pub wait: &'static str,
     pub duration_s: f64,
     pub ticks: u64,
     /// Commands that missed their deadline (the plant held the last one).
     pub misses: u64,
+    /// `misses` over the ticks that had a deadline (all but tick 0).
+    pub miss_fraction: f64,
     /// Commands that came after their deadline.
     pub late: u64,
     /// State publication minus its deadline.
     pub period_error: Percentiles,
     /// State publication to command publication.
     pub state_to_command: Percentiles,
-    pub load: f64,
+    /// Load average (1, 5, 15 min) when the run started.
+    pub load: [f64; 3],
     pub peak_rss_kb: std::collections::BTreeMap<&'static str, u64>,
     pub cyclictest: Option<Cyclictest>,
 }
 
-/// cyclictest's wake-up latency.
+/// cyclictest's wake-up latency over the same seconds.
 #[derive(Debug, Clone, Serialize)]
 pub struct Cyclictest {
     pub command: String,
     pub latency: Percentiles,
-    /// Wake-ups later than half a period.
+    /// Wake-ups later than half a period, and their fraction.
     pub late_half_period: u64,
-    pub load: f64,
+    pub late_fraction: f64,
 }
 
+/// One of the issue-10 targets of one strategy.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Verdicts {
+    /// Miss fraction over cyclictest's late fraction (target <= 1).
+    pub misses_of_target: f64,
+    /// Period error p99 over cyclictest's p99 (target <= 1.5).
+    pub period_p99_of_cyclictest: f64,
+    /// State-to-command p50 [µs] (target <= 10).
+    pub latency_p50_us: f64,
+}
+
+impl Realtime {
+    /// The issue-10 ratios, when cyclictest ran.
+    pub fn verdicts(&self) -> Option<Verdicts> {
+        let c = self.cyclictest.as_ref()?;
+        Some(Verdicts {
+            misses_of_target: if c.late_fraction > 0.0 {
+                self.miss_fraction / c.late_fraction
+            } else if self.misses == 0 {
+                0.0
+            } else {
+                f64::INFINITY
+            },
+            period_p99_of_cyclictest: self.period_error.p99_us / c.latency.p99_us.max(1.0),
+            latency_p50_us: self.state_to_command.p50_us,
+        })
+    }
+}
+
+/// Runs `base` in realtime for `duration` seconds with `wait`, cyclictest beside it if asked.
 pub fn measure(
     base: &Scenario,
+    wait: WaitStrategy,
     duration: f64,
     dir: &TempDir,
     cyclictest: bool,
@@ -49,8 +90,20 @@ pub fn measure(
     let mut scenario = base.clone();
     scenario.mode = Mode::Realtime;
     scenario.duration = duration;
-    let load = crate::machine::load()[0];
-    let ran = crate::rigrun::run(&scenario, dir, true)?;
+    scenario.realtime.wait = wait;
+    let load = crate::machine::load();
+    let period_us = (scenario.period * 1e6).round() as u64;
+    let ct = if cyclictest {
+        start_cyclictest(duration, period_us, scenario.realtime.priority)?
+    } else {
+        None
+    };
+    let ran = crate::rigrun::run(&scenario, dir, true);
+    let ct = match ct {
+        Some((child, command)) => finish_cyclictest(child, command, period_us)?,
+        None => None,
+    };
+    let ran = ran?;
     let path = ran
         .recording
         .ok_or_else(|| BenchError::Failed("no recording".into()))?;
@@ -64,16 +117,13 @@ pub fn measure(
     let mut period: Vec<i64> = timing.iter().map(|t| t.period_error_ns).collect();
     let mut latency: Vec<i64> = timing.iter().map(|t| t.state_to_command_ns).collect();
     let last = states.last();
-    let period_us = (scenario.period * 1e6).round() as u64;
-    let ct = if cyclictest {
-        run_cyclictest(duration, period_us, scenario.realtime.priority)?
-    } else {
-        None
-    };
+    let misses = last.map_or(0, |s| s.missed_commands);
     Ok(Realtime {
+        wait: wait.as_str(),
         duration_s: duration,
         ticks: states.len() as u64,
-        misses: last.map_or(0, |s| s.missed_commands),
+        misses,
+        miss_fraction: misses as f64 / states.len().saturating_sub(1).max(1) as f64,
         late: last.map_or(0, |s| s.late_commands),
         period_error: Percentiles::of_ns(&mut period),
         state_to_command: Percentiles::of_ns(&mut latency),
@@ -93,13 +143,15 @@ pub fn cyclictest_path() -> Option<PathBuf> {
 }
 
 /// Histogram buckets [µs]: wake-ups past the last count as overflows.
-const HISTOGRAM_US: u64 = 10_000;
+const HISTOGRAM_US: u64 = 4_000;
 
-fn run_cyclictest(
+/// Starts cyclictest for `duration` at the loop's period and priority: the same command as
+/// the issue-10 figures (`cyclictest -m -q -t1 -h 4000 -pPRIO -iPERIOD -DSECONDS`).
+fn start_cyclictest(
     duration: f64,
     period_us: u64,
     priority: u8,
-) -> Result<Option<Cyclictest>, BenchError> {
+) -> Result<Option<(Child, String)>, BenchError> {
     let Some(path) = cyclictest_path() else {
         return Ok(None);
     };
@@ -107,25 +159,36 @@ fn run_cyclictest(
         "-m".to_string(),
         "-q".into(),
         "-t1".into(),
+        format!("-h{HISTOGRAM_US}"),
         format!("-p{}", priority.max(1)),
         format!("-i{period_us}"),
         format!("-D{}", duration.ceil() as u64),
-        format!("-h{HISTOGRAM_US}"),
     ];
-    let load = crate::machine::load()[0];
-    let out = Command::new(&path)
+    let child = Command::new(&path)
         .args(&args)
         .stdin(Stdio::null())
+        .stdout(Stdio::piped())
         .stderr(Stdio::null())
-        .output()
-        .map_err(|e| BenchError::io("running cyclictest", e))?;
+        .spawn()
+        .map_err(|e| BenchError::io("starting cyclictest", e))?;
+    Ok(Some((child, format!("cyclictest {}", args.join(" ")))))
+}
+
+fn finish_cyclictest(
+    child: Child,
+    command: String,
+    period_us: u64,
+) -> Result<Option<Cyclictest>, BenchError> {
+    let out = child
+        .wait_with_output()
+        .map_err(|e| BenchError::io("waiting for cyclictest", e))?;
     let text = String::from_utf8_lossy(&out.stdout);
     Ok(
         parse_histogram(&text, period_us).map(|(latency, late)| Cyclictest {
-            command: format!("cyclictest {}", args.join(" ")),
+            command,
+            late_fraction: late as f64 / latency.samples.max(1) as f64,
             latency,
             late_half_period: late,
-            load,
         }),
     )
 }

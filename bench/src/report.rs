@@ -19,7 +19,8 @@ pub struct Report {
     pub scenario: String,
     pub round_trips: Vec<RoundTrip>,
     pub throughput: Vec<Throughput>,
-    pub realtime: Option<Realtime>,
+    /// One realtime run per wait strategy.
+    pub realtime: Vec<Realtime>,
     pub allocations: Vec<LoopAllocations>,
     /// Peak RSS per process of the full lockstep run with recording [kB].
     pub peak_rss_kb: BTreeMap<&'static str, u64>,
@@ -31,10 +32,14 @@ pub struct Report {
     pub load_at_end: [f64; 3],
 }
 
+fn realtime_what(wait: &str, what: &str) -> String {
+    format!("realtime `{wait}`: {what}")
+}
+
 /// One of the targets and what was measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct Target {
-    pub what: &'static str,
+    pub what: String,
     pub target: &'static str,
     pub measured: String,
     pub met: bool,
@@ -54,7 +59,7 @@ impl Report {
         let mut out = Vec::new();
         if let Some(t) = self.throughput_of("full rig") {
             out.push(Target {
-                what: "full rig, lockstep, recording on",
+                what: "full rig, lockstep, recording on".to_string(),
                 target: ">= 100 000 ticks/s",
                 measured: format!("{:.0} ticks/s", t.ticks_per_s),
                 met: t.ticks_per_s >= 100_000.0,
@@ -62,7 +67,7 @@ impl Report {
         }
         if let Some(t) = self.throughput_of("rig replay --in-process") {
             out.push(Target {
-                what: "rig replay --in-process, end to end",
+                what: "rig replay --in-process, end to end".to_string(),
                 target: ">= 1 000 000 ticks/s",
                 measured: format!("{:.0} ticks/s", t.ticks_per_s),
                 met: t.ticks_per_s >= 1_000_000.0,
@@ -70,35 +75,64 @@ impl Report {
         }
         for a in &self.allocations {
             let total = a.rig_per_tick
+                + a.writer_per_tick
                 + a.iceoryx2_per_publish * a.publishes as f64 / a.ticks.max(1) as f64;
             out.push(Target {
-                what: a.process,
+                what: a.process.to_string(),
                 target: "0 heap allocations per tick",
                 measured: format!(
-                    "{total:.3} per tick: rig {:.3}, iceoryx2 {:.3} per publish",
-                    a.rig_per_tick, a.iceoryx2_per_publish
+                    "{total:.3} per tick: rig {:.3}, iceoryx2 {:.3} per publish, MCAP writer {:.3}",
+                    a.rig_per_tick, a.iceoryx2_per_publish, a.writer_per_tick
                 ),
                 met: total == 0.0,
             });
         }
         for (process, kb) in &self.peak_rss_kb {
             out.push(Target {
-                what: process,
+                what: process.to_string(),
                 target: "RSS < 20 MB",
                 measured: format!("{:.1} MB", *kb as f64 / 1024.0),
                 met: (*kb as f64) < 20.0 * 1024.0,
             });
         }
         out.push(Target {
-            what: "recording size",
+            what: "recording size".to_string(),
             target: "<= 250 KB per simulated second",
             measured: format!("{:.0} KB", self.recording_bytes_per_simulated_s / 1000.0),
             met: self.recording_bytes_per_simulated_s <= 250_000.0,
         });
+        for r in &self.realtime {
+            let Some(v) = r.verdicts() else { continue };
+            let c = r.cyclictest.as_ref().map_or(0.0, |c| c.late_fraction);
+            out.push(Target {
+                what: realtime_what(r.wait, "deadline misses"),
+                target: "miss fraction <= cyclictest's wake-ups later than T/2",
+                measured: format!(
+                    "{:.2e} vs {c:.2e} ({:.2}x the target)",
+                    r.miss_fraction, v.misses_of_target
+                ),
+                met: v.misses_of_target <= 1.0,
+            });
+            out.push(Target {
+                what: realtime_what(r.wait, "period error p99"),
+                target: "<= 1.5x cyclictest's p99",
+                measured: format!(
+                    "{:.1} µs, {:.2}x cyclictest's",
+                    r.period_error.p99_us, v.period_p99_of_cyclictest
+                ),
+                met: v.period_p99_of_cyclictest <= 1.5,
+            });
+            out.push(Target {
+                what: realtime_what(r.wait, "state-to-command p50"),
+                target: "<= 10 µs",
+                measured: format!("{:.1} µs", v.latency_p50_us),
+                met: v.latency_p50_us <= 10.0,
+            });
+        }
         let spin = self.round_trip(Transport::Iceoryx(Wait::Spin));
         if let Some(s) = spin {
             out.push(Target {
-                what: "iceoryx2 spin round trip",
+                what: "iceoryx2 spin round trip".to_string(),
                 target: "p50 <= 2 µs",
                 measured: format!("{:.2} µs", s.latency.p50_us),
                 met: s.latency.p50_us <= 2.0,
@@ -111,7 +145,7 @@ impl Report {
                     let p50 = u.latency.p50_us / s.latency.p50_us;
                     let p99 = u.latency.p99_us / s.latency.p99_us;
                     out.push(Target {
-                        what: name,
+                        what: name.to_string(),
                         target: ">= 3x iceoryx2 spin at p50, >= 10x at p99",
                         measured: format!("{p50:.1}x at p50, {p99:.1}x at p99"),
                         met: p50 >= 3.0 && p99 >= 10.0,
@@ -173,49 +207,52 @@ impl Report {
                 t.what, t.ticks, t.ticks_per_s, t.ratio_to_limit, t.wall_s, t.measured
             );
         }
-        if let Some(rt) = &self.realtime {
+        if let Some(first) = self.realtime.first() {
             let _ = writeln!(
                 s,
-                "\nRealtime, 1 kHz, {} s (load {:.2})\n",
-                rt.duration_s, rt.load
+                "\nRealtime, 1 kHz, {} s per wait strategy, cyclictest beside each run{}\n",
+                first.duration_s,
+                first
+                    .cyclictest
+                    .as_ref()
+                    .map_or(" (not run: not installed or --no-cyclictest)".into(), |c| {
+                        format!(" (`{}`)", c.command)
+                    })
             );
-            s += "| what | samples | p50 µs | p99 µs | p99.9 µs | max µs | misses |\n|---|---:|---:|---:|---:|---:|---|\n";
-            let row = |s: &mut String, what: &str, p: &crate::stats::Percentiles, misses: &str| {
+            s += "| wait | load (1/5/15 min) | ticks | missed | miss fraction | cyclictest late > T/2 | period error p50 / p99 / max [µs] | cyclictest p50 / p99 / max [µs] | state-to-command p50 / p99 [µs] |\n|---|---|---:|---:|---:|---:|---:|---:|---:|\n";
+            for r in &self.realtime {
+                let [a, b, c] = r.load;
+                let (ct_late, ct_p) = match &r.cyclictest {
+                    Some(c) => (
+                        format!("{:.2e} ({} wake-ups)", c.late_fraction, c.latency.samples),
+                        format!(
+                            "{:.0} / {:.0} / {:.0}",
+                            c.latency.p50_us, c.latency.p99_us, c.latency.max_us
+                        ),
+                    ),
+                    None => ("-".into(), "-".into()),
+                };
                 let _ = writeln!(
                     s,
-                    "| {what} | {} | {:.1} | {:.1} | {:.1} | {:.0} | {misses} |",
-                    p.samples, p.p50_us, p.p99_us, p.p999_us, p.max_us
+                    "| `{}` | {a:.2} / {b:.2} / {c:.2} | {} | {} | {:.2e} | {ct_late} | {:.1} / {:.1} / {:.0} | {ct_p} | {:.1} / {:.1} |",
+                    r.wait,
+                    r.ticks,
+                    r.misses,
+                    r.miss_fraction,
+                    r.period_error.p50_us,
+                    r.period_error.p99_us,
+                    r.period_error.max_us,
+                    r.state_to_command.p50_us,
+                    r.state_to_command.p99_us,
                 );
-            };
-            let misses = format!(
-                "{} missed, {} late of {} ticks",
-                rt.misses, rt.late, rt.ticks
-            );
-            row(
-                &mut s,
-                "rig period error (state published - deadline)",
-                &rt.period_error,
-                &misses,
-            );
-            row(&mut s, "rig state -> command", &rt.state_to_command, "");
-            match &rt.cyclictest {
-                Some(c) => row(
-                    &mut s,
-                    &format!("`{}` wake-up latency (load {:.2})", c.command, c.load),
-                    &c.latency,
-                    &format!("{} later than half a period", c.late_half_period),
-                ),
-                None => {
-                    s += "| cyclictest | not run (not installed or --no-cyclictest) | | | | | |\n"
-                }
             }
         }
         s += "\nHeap allocations in the steady state of each process loop (in threads over iceoryx2)\n\n";
-        s += "| loop | ticks | rig's own code per tick | publishes | iceoryx2 per publish | bytes per publish |\n|---|---:|---:|---:|---:|---:|\n";
+        s += "| loop | ticks | rig's own code per tick | publishes | iceoryx2 per publish | bytes per publish | MCAP writer per tick | heartbeats per s |\n|---|---:|---:|---:|---:|---:|---:|---:|\n";
         for a in &self.allocations {
             let _ = writeln!(
                 s,
-                "| {} | {} | {:.3} ({}) | {} | {:.3} ({}) | {:.0} |",
+                "| {} | {} | {:.3} ({}) | {} | {:.3} ({}) | {:.0} | {:.3} ({}) | {:.1} ({}) |",
                 a.process,
                 a.ticks,
                 a.rig_per_tick,
@@ -223,7 +260,11 @@ impl Report {
                 a.publishes,
                 a.iceoryx2_per_publish,
                 a.iceoryx2,
-                a.iceoryx2_bytes_per_publish
+                a.iceoryx2_bytes_per_publish,
+                a.writer_per_tick,
+                a.writer,
+                a.heartbeat_per_s,
+                a.heartbeat
             );
         }
         s += "\nMemory and recording size (the full lockstep run with recording)\n\n";

@@ -7,10 +7,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use bus::{Namespace, RigNode};
+use bus::wire::heartbeat;
+use bus::{Namespace, RigNode, Role};
 use recorder::channels::Sample;
+use runtime::peers::{Peers, Watch};
 use runtime::supervise::{Children, sibling_binary};
-use runtime::{Backoff, MonotonicClock};
+use runtime::{Backoff, Clock, MonotonicClock};
 use scenario::Scenario;
 
 use crate::BenchError;
@@ -152,9 +154,18 @@ fn drain(
         "bench-recorder",
         runtime::process::qos(scenario.mode),
     )?;
+    // The plant starts once the recorder's heartbeat says it is ready.
+    let mut peers = Peers::join(
+        &node,
+        Role::Recorder,
+        scenario,
+        (runtime::peers::DEFAULT_PEER_TIMEOUT * 1e9) as u64,
+    )?;
+    let mut clock = MonotonicClock;
     let topics = recorder::process::open(&node)?;
     let started = Instant::now();
     while !recorder::process::publishers_ready(&topics) {
+        while peers.poll(clock.now_ns(), bus::wire::NO_COMMAND)?.is_some() {}
         let _ = children.poll();
         if children.all_ended() || started.elapsed() > Duration::from_secs(30) {
             return Err(BenchError::Failed(
@@ -164,13 +175,14 @@ fn drain(
         std::thread::sleep(Duration::from_millis(1));
     }
     let mut sources = recorder::process::subscribe(topics, node.qos().recorder_buffer())?;
+    peers.raise(heartbeat::READY);
     let mut backoff = Backoff::with_max_sleep(Duration::from_micros(500));
-    let mut clock = MonotonicClock;
     let (mut first, mut last, mut states) = (None, 0u64, 0u64);
     let mut final_tick = None;
     let mut answered = [0u64; 2];
     loop {
         let mut got = false;
+        while peers.poll(clock.now_ns(), bus::wire::NO_COMMAND)?.is_some() {}
         for source in sources.iter_mut() {
             while let Some(sample) = source.take()? {
                 got = true;
@@ -200,6 +212,8 @@ fn drain(
             backoff.snooze(&mut clock);
         }
     }
+    peers.raise(heartbeat::FINISHED);
+    let _ = peers.poll(clock.now_ns(), bus::wire::NO_COMMAND);
     Ok((states, last - first.unwrap_or(last)))
 }
 

@@ -5,7 +5,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Instant;
 
-use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1};
+use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2};
 use scenario::Scenario;
 use serde::Serialize;
 use sweep::closed_loop::{self, Flow, Observer};
@@ -31,7 +31,7 @@ pub struct Throughput {
 struct Checksum(f64);
 
 impl Observer for Checksum {
-    fn observe(&mut self, s: &PlantStateV1, c: &CommandV2, _: &DiagnosticsV2) -> Flow {
+    fn observe(&mut self, s: &PlantStateV2, c: &CommandV3, _: &DiagnosticsV2) -> Flow {
         self.0 += s.q[0] + c.force[1];
         Flow::Continue
     }
@@ -142,8 +142,10 @@ mod tests {
 
     #[test]
     fn the_limit_runs_every_tick() {
-        let mut s = Scenario::default();
-        s.duration = 0.1;
+        let s = Scenario {
+            duration: 0.1,
+            ..Scenario::default()
+        };
         let (ticks, rate, _) = no_bus(&s, 2);
         assert_eq!(ticks, 101);
         assert!(rate > 0.0);

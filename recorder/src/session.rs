@@ -12,7 +12,8 @@ use std::io::{BufWriter, Seek, Write};
 use std::path::PathBuf;
 
 use bus::BusError;
-use runtime::{MonotonicClock, Process, StartError};
+use bus::wire::heartbeat;
+use runtime::{LostPeer, MonotonicClock, Process, StartError, Watch};
 
 use crate::assemble::{Assembler, Sink};
 use crate::channels::{COMMAND, DIAGNOSTICS, STATE, Sample};
@@ -51,6 +52,8 @@ pub enum SessionError {
         "the recording is incomplete: it ends at tick {last_tick}, the plant and controller went away before the final tick"
     )]
     Incomplete { last_tick: u64 },
+    #[error("the recording ends at tick {last_tick}: {lost}")]
+    PeersLost { last_tick: u64, lost: String },
     #[error(
         "{path}: {lost} samples were lost in {gaps} gaps, and this run must record every sample ({why})"
     )]
@@ -92,6 +95,10 @@ pub struct Recorded {
     namespace: String,
     lockstep: bool,
     last_tick: u64,
+    /// Peers lost during the run, as this recorder saw them.
+    lost: Vec<LostPeer>,
+    /// The plant ended the run because a peer was lost (its final state says ABORTED).
+    aborted: bool,
 }
 
 impl Recorded {
@@ -126,11 +133,19 @@ impl Recorded {
                 },
             });
         }
+        // A controller lost and replaced is no error: the run went on.
+        if !self.lost.is_empty() && (self.aborted || self.outcome == Outcome::PlantLost) {
+            let lost: Vec<String> = self.lost.iter().map(|l| l.to_string()).collect();
+            return Err(SessionError::PeersLost {
+                last_tick: self.last_tick,
+                lost: lost.join("; "),
+            });
+        }
         match self.outcome {
             Outcome::NoPeers => Err(SessionError::NoPeers {
                 namespace: self.namespace.clone(),
             }),
-            Outcome::PeersGone => Err(SessionError::Incomplete {
+            Outcome::PeersGone | Outcome::PlantLost => Err(SessionError::Incomplete {
                 last_tick: self.last_tick,
             }),
             Outcome::Completed | Outcome::Interrupted => Ok(()),
@@ -175,10 +190,17 @@ fn abandoned(output: &mut Output) {
 }
 
 /// Records one run of `p`'s scenario on its namespace.
-pub fn record(p: &Process, request: &Request) -> Result<Recorded, SessionError> {
+pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionError> {
     let topics = process::open(&p.node)?;
     let (mut output, file) = Output::create(&request.output, request.force)?;
-    let extra = BTreeMap::from([("namespace".to_string(), p.namespace.to_string())]);
+    // The wall clock only as metadata: schedules and timestamps are CLOCK_MONOTONIC.
+    let extra = BTreeMap::from([
+        ("namespace".to_string(), p.namespace.to_string()),
+        (
+            "wall-clock-start".to_string(),
+            runtime::clock::wall_clock_utc(),
+        ),
+    ]);
     let mut writer =
         RecordingWriter::new(BufWriter::new(file), output.path(), &p.scenario, &extra)?;
     let lossless = p.scenario.lossless_recording();
@@ -190,7 +212,7 @@ pub fn record(p: &Process, request: &Request) -> Result<Recorded, SessionError> 
     };
     // Interrupted while waiting, the recording says so and holds no sample (a file it was to
     // replace is kept). Peers that never came: no recording at all.
-    let ready = match p.wait_for_peers("rig-plant and rig-controller", || {
+    let ready = match p.wait_for_peers("rig-plant and rig-controller", |_| {
         process::publishers_ready(&topics)
     }) {
         Ok(ready) => ready,
@@ -202,8 +224,9 @@ pub fn record(p: &Process, request: &Request) -> Result<Recorded, SessionError> 
     let mut started = false;
     let outcome = if ready {
         let mut sources = process::subscribe(topics, p.node.qos().recorder_buffer())?;
+        p.peers.raise(heartbeat::READY);
         let options = Options {
-            peer_timeout_ns: p.peer_timeout.map(|t| t.as_nanos() as u64),
+            peer_timeout_ns: p.start_timeout.map(|t| t.as_nanos() as u64),
             progress_every_ns: request.progress.then_some(2_000_000_000),
         };
         let ticks = p.scenario.ticks();
@@ -212,13 +235,15 @@ pub fn record(p: &Process, request: &Request) -> Result<Recorded, SessionError> 
             output: &mut output,
             started: false,
         };
+        let stop = p.stop.clone();
         let result = process::run(
             &mut sources,
             &mut assembler,
             &mut sink,
+            &mut p.peers,
             &mut MonotonicClock,
             options,
-            &|| p.stopping(),
+            &|| stop.load(std::sync::atomic::Ordering::Relaxed),
             &mut |a| {
                 if let Some(s) = a.last_state() {
                     eprintln!(
@@ -255,11 +280,22 @@ pub fn record(p: &Process, request: &Request) -> Result<Recorded, SessionError> 
     if let Some(path) = &request.summary {
         summary.write(path)?;
     }
+    let lost = p.peers.losses();
+    let aborted = assembler
+        .last_state()
+        .is_some_and(|s| s.status & bus::wire::status::ABORTED != 0);
+    p.leave(if lost.is_empty() {
+        heartbeat::FINISHED
+    } else {
+        heartbeat::ABORTED
+    });
     Ok(Recorded {
         outcome,
         summary,
         namespace: p.namespace.to_string(),
         lockstep: p.scenario.mode == scenario::Mode::Lockstep,
         last_tick: assembler.last_state().map_or(0, |s| s.tick),
+        lost,
+        aborted,
     })
 }

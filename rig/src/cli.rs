@@ -37,7 +37,8 @@ pub enum Command {
     /// Rewrite a damaged recording (recorder killed, disk full) from its intact chunks.
     Recover(RecoverArgs),
     /// Measure the rig near its limits on this machine: round trips against UDP and Unix
-    /// sockets, throughput, the realtime loop, allocations, memory and recording size.
+    /// sockets, throughput, the realtime loop per wait strategy with cyclictest beside it,
+    /// allocations, memory and recording size.
     Bench(bench::BenchArgs),
     /// What `rig bench` runs in processes of its own.
     #[command(name = "bench-helper", hide = true)]
@@ -79,6 +80,9 @@ pub struct RunArgs {
     /// Print only the summary.
     #[arg(long, short)]
     pub quiet: bool,
+    /// A process whose peer died or stopped responding ends the run after this many seconds.
+    #[arg(long, value_name = "SECONDS", default_value_t = runtime::peers::DEFAULT_PEER_TIMEOUT)]
+    pub peer_timeout: f64,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]

@@ -1,7 +1,7 @@
 //! One cell of a sweep for one law: its scenario, its closed-loop run, and what the run says
 //! about convergence ([`Row`]).
 
-use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1, status};
+use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, status};
 use controller::laws::{self, FieldKind};
 use scenario::{LawName, Scenario};
 
@@ -227,7 +227,7 @@ fn finite(xs: &[f64; 2]) -> bool {
 }
 
 impl Observer for Judge {
-    fn observe(&mut self, s: &PlantStateV1, c: &CommandV2, d: &DiagnosticsV2) -> Flow {
+    fn observe(&mut self, s: &PlantStateV2, c: &CommandV3, d: &DiagnosticsV2) -> Flow {
         let k = s.tick;
         if !(finite(&s.q) && finite(&s.qd) && finite(&c.force) && finite(&d.error)) {
             self.diverged = Some((k, Divergence::NonFinite));

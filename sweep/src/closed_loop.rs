@@ -1,4 +1,4 @@
-//! The rig's closed loop in one thread: [`plant::Plant`] and [`controller::Controller`] called
+//! The rig's closed loop in one thread: [`plant::Machine`] and [`controller::Controller`] called
 //! in the order the three processes run them in lockstep, without the bus.
 //!
 //! `plant::emulator::run` publishes state k (FINAL when k is the last tick or the state is not
@@ -12,9 +12,9 @@
 //! Pure: no I/O, no clock, and no allocation per tick (the plant and controller allocate once,
 //! when they are built).
 
-use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1, status};
+use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, status};
 use controller::Controller;
-use plant::Plant;
+use plant::Machine;
 use scenario::Scenario;
 
 /// Whether the loop goes on after a tick.
@@ -30,8 +30,8 @@ pub trait Observer {
     /// State k as the plant publishes it, and the controller's answer to it.
     fn observe(
         &mut self,
-        state: &PlantStateV1,
-        command: &CommandV2,
+        state: &PlantStateV2,
+        command: &CommandV3,
         diagnostics: &DiagnosticsV2,
     ) -> Flow;
 }
@@ -60,7 +60,7 @@ impl End {
 
 /// Runs a validated scenario's closed loop, calling `observer` once per tick.
 pub fn run(scenario: &Scenario, observer: &mut impl Observer) -> End {
-    let mut plant = Plant::new(scenario);
+    let mut plant = Machine::new(scenario);
     let mut controller = Controller::new(scenario);
     let last_tick = scenario.ticks();
     let mut state = plant.initial_state();
@@ -83,21 +83,20 @@ pub fn run(scenario: &Scenario, observer: &mut impl Observer) -> End {
         if flow == Flow::Stop {
             return End::Stopped { last_tick: k };
         }
-        let step = plant.step(command.force);
-        state = plant.state_after(&step, command.tick);
+        state = plant.cycle(Some(&command), None);
     }
 }
 
 /// An observer that keeps every sample: for comparisons with a recording, never for sweeps.
 #[derive(Debug, Default, Clone)]
 pub struct Trace {
-    pub states: Vec<PlantStateV1>,
-    pub commands: Vec<CommandV2>,
+    pub states: Vec<PlantStateV2>,
+    pub commands: Vec<CommandV3>,
     pub diagnostics: Vec<DiagnosticsV2>,
 }
 
 impl Observer for Trace {
-    fn observe(&mut self, s: &PlantStateV1, c: &CommandV2, d: &DiagnosticsV2) -> Flow {
+    fn observe(&mut self, s: &PlantStateV2, c: &CommandV3, d: &DiagnosticsV2) -> Flow {
         self.states.push(*s);
         self.commands.push(*c);
         self.diagnostics.push(*d);
@@ -127,12 +126,12 @@ mod tests {
         assert_eq!(trace.states.len(), 51);
         assert!(trace.states[..50].iter().all(|s| !s.is_final()));
         assert!(trace.states[50].is_final());
-        let mut plant = Plant::new(&s);
+        let mut plant = Machine::new(&s);
+        plant.initial_state();
         for k in 0..50 {
             assert_eq!(trace.states[k].tick, k as u64);
             assert_eq!(trace.commands[k].tick, k as u64);
-            let step = plant.step(trace.commands[k].force);
-            let next = plant.state_after(&step, k as u64);
+            let next = plant.cycle(Some(&trace.commands[k]), None);
             assert_eq!(next.q, trace.states[k + 1].q, "tick {}", k + 1);
             assert_eq!(next.applied_command, k as u64);
         }
@@ -160,7 +159,7 @@ mod tests {
     fn an_observer_can_stop_the_run() {
         struct StopAt(u64);
         impl Observer for StopAt {
-            fn observe(&mut self, s: &PlantStateV1, _: &CommandV2, _: &DiagnosticsV2) -> Flow {
+            fn observe(&mut self, s: &PlantStateV2, _: &CommandV3, _: &DiagnosticsV2) -> Flow {
                 if s.tick == self.0 {
                     Flow::Stop
                 } else {
