@@ -396,6 +396,17 @@ pub fn undeclared_channels<'r>(a: &'r Recording, b: &'r Recording) -> Vec<(&'r s
 
 /// The tick of a recorded message.
 fn tick_in(data: &[u8]) -> Result<u64, serde_json::Error> {
+    // The recorder writes `tick` first: read its digits without scanning the rest.
+    if let Some(rest) = data.strip_prefix(b"{\"tick\":") {
+        let digits = rest.iter().take_while(|b| b.is_ascii_digit()).count();
+        if (1..=19).contains(&digits)
+            && matches!(rest.get(digits), Some(b',' | b'}'))
+            && (digits == 1 || rest[0] != b'0')
+            && let Ok(tick) = std::str::from_utf8(&rest[..digits]).unwrap_or("x").parse()
+        {
+            return Ok(tick);
+        }
+    }
     #[derive(serde::Deserialize)]
     struct Tick {
         tick: u64,

@@ -73,6 +73,9 @@ pub struct Message {
     pub data: Vec<u8>,
 }
 
+/// Channels with at least this many messages are decoded on every core.
+const PARALLEL_FROM: usize = 4096;
+
 /// A recording's scenario, metadata and channels, with the messages of the channels kept.
 #[derive(Debug, Clone)]
 pub struct Recording {
@@ -262,19 +265,46 @@ impl Recording {
     }
 
     /// Decodes every message of a channel.
-    pub fn decode<T: DeserializeOwned>(&self, channel: &str) -> Result<Vec<T>, ReadError> {
-        self.messages(channel)
-            .iter()
-            .enumerate()
-            .map(|(index, m)| {
-                serde_json::from_slice(&m.data).map_err(|e| ReadError::BadMessage {
-                    path: self.path.clone(),
-                    channel: channel.to_string(),
-                    index,
-                    detail: e.to_string(),
+    ///
+    /// Long channels are decoded in parallel, one contiguous share of the messages per core;
+    /// the result is in message order and the first bad message (by index) is the error.
+    pub fn decode<T: DeserializeOwned + Send>(&self, channel: &str) -> Result<Vec<T>, ReadError> {
+        let messages = self.messages(channel);
+        let decode = |offset: usize, share: &[Message]| -> Result<Vec<T>, ReadError> {
+            share
+                .iter()
+                .enumerate()
+                .map(|(i, m)| {
+                    serde_json::from_slice(&m.data).map_err(|e| ReadError::BadMessage {
+                        path: self.path.clone(),
+                        channel: channel.to_string(),
+                        index: offset + i,
+                        detail: e.to_string(),
+                    })
                 })
-            })
-            .collect()
+                .collect()
+        };
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        if threads < 2 || messages.len() < PARALLEL_FROM {
+            return decode(0, messages);
+        }
+        let share = messages.len().div_ceil(threads);
+        let parts: Vec<Result<Vec<T>, ReadError>> = std::thread::scope(|scope| {
+            let handles: Vec<_> = messages
+                .chunks(share)
+                .enumerate()
+                .map(|(k, part)| scope.spawn(move || decode(k * share, part)))
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+                .collect()
+        });
+        let mut out = Vec::with_capacity(messages.len());
+        for part in parts {
+            out.extend(part?);
+        }
+        Ok(out)
     }
 
     pub fn states(&self) -> Result<Vec<StateRecord>, ReadError> {

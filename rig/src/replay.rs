@@ -127,19 +127,7 @@ fn replay(args: &ReplayArgs) -> anyhow::Result<bool> {
     };
 
     // Records exactly as the recorder makes them; a value it would refuse is not recorded.
-    let mut commands = Vec::with_capacity(answers.len());
-    let mut diagnostics = Vec::with_capacity(answers.len());
-    let mut refused: Vec<NonFinite> = Vec::new();
-    for (command, diag) in &answers {
-        match CommandRecord::from_wire(command, period) {
-            Ok(r) => commands.push(serde_json::to_vec(&r)?),
-            Err(e) => refused.push(e),
-        }
-        match DiagnosticsJson::new(diag, period) {
-            Ok(r) => diagnostics.push(serde_json::to_vec(&r)?),
-            Err(e) => refused.push(e),
-        }
-    }
+    let (commands, diagnostics, refused) = encode_answers(&answers, period)?;
     let results = [
         compare_channel(&input.recording, channels::COMMAND, &commands, tolerance)?,
         compare_channel(
@@ -158,6 +146,58 @@ fn replay(args: &ReplayArgs) -> anyhow::Result<bool> {
         speed.end_to_end(wire.len(), started.elapsed());
     }
     Ok(report(&results, &speed))
+}
+
+/// Encoded commands, encoded diagnostics and the values the recorder would refuse.
+type Encoded = (Vec<Vec<u8>>, Vec<Vec<u8>>, Vec<NonFinite>);
+
+/// The answers as the recorder writes them, in tick order: one contiguous share of the ticks
+/// per core.
+fn encode_answers(answers: &[(CommandV3, DiagnosticsV2)], period: f64) -> anyhow::Result<Encoded> {
+    let encode = |share: &[(CommandV3, DiagnosticsV2)]| -> Result<Encoded, serde_json::Error> {
+        let mut out: Encoded = (
+            Vec::with_capacity(share.len()),
+            Vec::with_capacity(share.len()),
+            Vec::new(),
+        );
+        for (command, diag) in share {
+            match CommandRecord::from_wire(command, period) {
+                Ok(r) => out.0.push(serde_json::to_vec(&r)?),
+                Err(e) => out.2.push(e),
+            }
+            match DiagnosticsJson::new(diag, period) {
+                Ok(r) => out.1.push(serde_json::to_vec(&r)?),
+                Err(e) => out.2.push(e),
+            }
+        }
+        Ok(out)
+    };
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if threads < 2 || answers.len() < 4096 {
+        return Ok(encode(answers)?);
+    }
+    let parts: Vec<Result<Encoded, serde_json::Error>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = answers
+            .chunks(answers.len().div_ceil(threads))
+            .map(|share| scope.spawn(move || encode(share)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect()
+    });
+    let mut all: Encoded = (
+        Vec::with_capacity(answers.len()),
+        Vec::with_capacity(answers.len()),
+        Vec::new(),
+    );
+    for part in parts {
+        let (c, d, r) = part?;
+        all.0.extend(c);
+        all.1.extend(d);
+        all.2.extend(r);
+    }
+    Ok(all)
 }
 
 fn compare_channel(
