@@ -2,6 +2,8 @@
 //! recording's public contract: `tick`, `t` [s], and two-element arrays `[axis1, axis2]` for
 //! every per-axis quantity.
 
+use std::borrow::Cow;
+
 use bus::cia402::DriveState;
 use bus::wire::{CommandV3, DiagnosticsV2, NO_COMMAND, PlantStateV2};
 use controller::laws::{self, FieldKind, LawSpec};
@@ -81,7 +83,7 @@ pub struct StateRecord {
     /// CiA 402 drive state per axis (`switch-on-disabled`, `ready-to-switch-on`,
     /// `switched-on`, `operation-enabled`, `quick-stop-active`, `fault-reaction-active`,
     /// `fault`).
-    pub drive_state: [String; 2],
+    pub drive_state: [Cow<'static, str>; 2],
 }
 
 impl StateRecord {
@@ -102,7 +104,8 @@ impl StateRecord {
                 ("qdd_measured", &s.qdd_measured),
             ],
         )?;
-        let state_name = |i: usize| s.drive(i).map_or("unknown", DriveState::as_str).to_string();
+        // Borrowed: a state is written every tick, and the names are the drive states' own.
+        let state_name = |i: usize| Cow::Borrowed(s.drive(i).map_or("unknown", DriveState::as_str));
         Ok(Self {
             tick: s.tick,
             t: s.tick as f64 * period,

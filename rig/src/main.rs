@@ -24,6 +24,10 @@ mod sweep;
 
 use std::process::ExitCode;
 
+/// Counts allocations per thread for `rig bench` (a thread-local add per allocation).
+#[global_allocator]
+static ALLOCATOR: ::bench::alloc::Counting = ::bench::alloc::Counting;
+
 fn main() -> ExitCode {
     let cli: cli::Cli = runtime::cli::parse("rig");
     if cli.command.stops_cleanly() {
@@ -46,8 +50,9 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Paper(args) => paper::run(args),
         cli::Command::Replay(args) => replay::run(args),
         cli::Command::Compare(args) => compare::run(args),
-        cli::Command::Bench(args) => bench::run(args),
         cli::Command::Sweep(args) => sweep::run(args),
         cli::Command::Recover(args) => recover::run(args),
+        cli::Command::Bench(args) => bench::run(args),
+        cli::Command::BenchHelper(args) => bench::helper(args),
     }
 }

@@ -146,3 +146,45 @@ fn the_plant_loop_allocates_nothing_per_tick() {
         );
     }
 }
+
+/// The recorder's JSON encoding of every channel into its reused buffer allocates nothing
+/// (what the MCAP library allocates per chunk, for its message indexes, is its own).
+#[test]
+fn encoding_every_channel_allocates_nothing() {
+    use recorder::channels::{CHANNELS, Context, Sample};
+    for law in LawName::ALL {
+        let mut s = Scenario::default();
+        s.controller.law = law;
+        s.duration = 0.5;
+        sensors_on(&mut s);
+        let mut t = sweep::closed_loop::Trace::default();
+        sweep::closed_loop::run(&s, &mut t);
+        let cx = Context { period: s.period };
+        let mut buffer = Vec::with_capacity(4096);
+        let samples: Vec<Sample> = (0..t.states.len())
+            .flat_map(|k| {
+                [
+                    Sample::State(t.states[k]),
+                    Sample::Command(t.commands[k]),
+                    Sample::Diagnostics(t.diagnostics[k]),
+                ]
+            })
+            .collect();
+        for c in &CHANNELS {
+            let before = allocations();
+            let mut written = 0;
+            for sample in &samples {
+                if (c.encode)(sample, &cx, &mut buffer).unwrap() {
+                    written += 1;
+                }
+            }
+            assert_eq!(
+                allocations() - before,
+                0,
+                "{} on {}: {written} messages",
+                law.as_str(),
+                c.name
+            );
+        }
+    }
+}
