@@ -407,6 +407,37 @@ impl Default for RealtimeConfig {
     }
 }
 
+/// What the rig sends to viewers (Foxglove, Lichtblick): the 3D scene channels of every
+/// recording and the live view.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct ViewerConfig {
+    /// Rate of the 3D scene channels (`/tf`, `/scene`, `/scene/nominal`) and of every channel
+    /// the live view serves [Hz]: a message every round(1 / (rate · period)) ticks, on logical
+    /// time, so recordings stay deterministic; at most one per tick.
+    #[serde(default = "default_viewer_rate")]
+    pub rate: f64,
+}
+
+fn default_viewer_rate() -> f64 {
+    50.0
+}
+
+impl Default for ViewerConfig {
+    fn default() -> Self {
+        Self {
+            rate: default_viewer_rate(),
+        }
+    }
+}
+
+impl ViewerConfig {
+    /// Ticks between two viewer messages for a run with this `period` [s]: at least 1.
+    pub fn every(&self, period: f64) -> u64 {
+        ((1.0 / (self.rate * period)).round() as u64).max(1)
+    }
+}
+
 /// A whole run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
@@ -436,6 +467,8 @@ pub struct Scenario {
     pub controller: ControllerConfig,
     #[serde(default)]
     pub realtime: RealtimeConfig,
+    #[serde(default)]
+    pub viewer: ViewerConfig,
 }
 
 fn default_period() -> f64 {
@@ -458,6 +491,7 @@ impl Default for Scenario {
             disturbance: Disturbance::default(),
             controller: ControllerConfig::default(),
             realtime: RealtimeConfig::default(),
+            viewer: ViewerConfig::default(),
         }
     }
 }
@@ -597,6 +631,8 @@ impl Scenario {
             self.period,
             "seconds from 0 to one period",
         );
+        v.positive("viewer.rate", self.viewer.rate);
+        v.rule("viewer.rate", "above 1 / period: one message per tick");
         v.rule("realtime.priority", "0 (normal scheduling) to 99");
         if self.realtime.priority > 99 {
             v.fail(
@@ -824,6 +860,20 @@ mod tests {
     fn realtime_priority_is_a_posix_priority() {
         let e = err("[realtime]\npriority = 120\n");
         assert!(e.contains("realtime.priority") && e.contains("99"), "{e}");
+    }
+
+    #[test]
+    fn viewer_rate_is_whole_ticks_of_logical_time() {
+        let s = Scenario::default();
+        assert_eq!(s.viewer.every(s.period), 20, "50 Hz at 1 ms");
+        let s = Scenario::from_toml("period = 0.003\n[viewer]\nrate = 50.0\n", "x").unwrap();
+        assert_eq!(s.viewer.every(s.period), 7, "round(6.67)");
+        let s = Scenario::from_toml("period = 0.01\n[viewer]\nrate = 100.0\n", "x").unwrap();
+        assert_eq!(s.viewer.every(s.period), 1);
+        let s = Scenario::from_toml("period = 0.01\n[viewer]\nrate = 500.0\n", "x").unwrap();
+        assert_eq!(s.viewer.every(s.period), 1, "at most one per tick");
+        let e = err("[viewer]\nrate = 0.0\n");
+        assert!(e.contains("viewer.rate"), "{e}");
     }
 
     #[test]
