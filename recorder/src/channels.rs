@@ -1,10 +1,12 @@
 //! The recording's channels: one table, from which the writer, the reader, the comparison, the
-//! validator and the documentation all take their channels.
+//! live view, the validator and the documentation all take their channels.
 //!
-//! Each channel's messages come from one topic's samples, one message per sample, or from the
-//! recorder itself (`/rig/events`). A new channel fed by a new topic is a wire type and a topic
-//! in `bus`, its producer, a [`Sample`] variant with its `subscribe` arm below, and its row and
-//! record here.
+//! Each channel's messages come from one topic's samples or from the recorder's events
+//! (`/rig/events`, and the same events as `/rig/log`). A channel has one message per sample or
+//! per event ([`Rate::Every`]), or one every [`Context::viewer_every`] ticks of its topic
+//! ([`Rate::Viewer`]: the 3D scene, at the scenario's `viewer.rate`). A new channel fed by a new
+//! topic is a wire type and a topic in `bus`, its producer, a [`Sample`] variant with its
+//! `subscribe` arm below, and its row and record here.
 
 use bus::ports::RigTopic;
 use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1, Sample as _};
@@ -15,12 +17,17 @@ use serde::Serialize;
 use crate::records::{
     self, CommandRecord, DiagnosticsJson, EventRecord, NonFinite, StateRecord, TimingRecord,
 };
+use crate::scene;
 
 pub const STATE: &str = StateRecord::CHANNEL;
 pub const COMMAND: &str = CommandRecord::CHANNEL;
 pub const DIAGNOSTICS: &str = DiagnosticsJson::CHANNEL;
 pub const TIMING: &str = TimingRecord::CHANNEL;
 pub const EVENTS: &str = EventRecord::CHANNEL;
+pub const LOG: &str = "/rig/log";
+pub const TRANSFORMS: &str = "/tf";
+pub const SCENE: &str = "/scene";
+pub const SCENE_NOMINAL: &str = "/scene/nominal";
 
 /// Whether a channel's messages are a pure function of the scenario.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -34,10 +41,20 @@ pub enum TimeBase {
 /// Where a channel's messages come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Source {
-    /// One message per sample of this topic.
+    /// This topic's samples.
     Topic(Topic),
-    /// Written by the recorder.
+    /// The recorder's events (start, stop, misses, gaps, faults).
     Recorder,
+}
+
+/// How many of its source's samples a channel records.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rate {
+    /// One message per sample (or event).
+    Every,
+    /// One message for the ticks that are multiples of [`Context::viewer_every`]: a viewer's rate
+    /// on logical time.
+    Viewer,
 }
 
 /// One channel of a recording.
@@ -46,14 +63,22 @@ pub struct Channel {
     pub name: &'static str,
     pub schema_name: &'static str,
     pub source: Source,
+    pub rate: Rate,
     pub time_base: TimeBase,
     /// What its messages hold, for the documentation.
     pub description: &'static str,
     /// The channel's JSON schema for a run of `scenario`.
     pub schema: fn(&scenario::Scenario) -> Vec<u8>,
-    /// The message of this channel for `sample`, into `out`; `Ok(false)` if the sample feeds
+    /// The message of this channel for `input`, into `out`; `Ok(false)` if the input feeds
     /// another channel.
-    pub encode: fn(&Sample, &Context, &mut Vec<u8>) -> Result<bool, NonFinite>,
+    pub encode: fn(Input<'_>, &Context, &mut Vec<u8>) -> Result<bool, NonFinite>,
+}
+
+/// What a channel's message is made of.
+#[derive(Debug, Clone, Copy)]
+pub enum Input<'a> {
+    Sample(&'a Sample),
+    Event(&'a EventRecord),
 }
 
 /// What encoding needs beyond the sample.
@@ -61,19 +86,61 @@ pub struct Channel {
 pub struct Context {
     /// Tick period [s], for the logical time `t`.
     pub period: f64,
+    /// Ticks between two messages of a [`Rate::Viewer`] channel (and of the live view).
+    pub viewer_every: u64,
+    /// Publication time of the first state the recorder received, from which `/rig/timing`
+    /// counts [ns, monotonic clock]; set by [`Context::observe`].
+    pub origin_ns: Option<u64>,
 }
 
+impl Context {
+    pub fn new(scenario: &scenario::Scenario) -> Self {
+        Self {
+            period: scenario.period,
+            viewer_every: scenario.viewer.every(scenario.period),
+            origin_ns: None,
+        }
+    }
+
+    /// Takes the timing origin from the first sample that carries a state's publication time.
+    pub fn observe(&mut self, sample: &Sample) {
+        if self.origin_ns.is_none() {
+            self.origin_ns = match sample {
+                Sample::State(s) => Some(s.published_ns),
+                Sample::Command(c) => Some(c.state_published_ns),
+                Sample::Diagnostics(_) => None,
+            };
+        }
+    }
+
+    /// Logical time of `tick` [ns]: every channel's log time.
+    pub fn log_time(&self, tick: u64) -> u64 {
+        (tick as f64 * self.period * 1e9).round() as u64
+    }
+
+    /// Whether a channel at `rate` has a message for `tick`.
+    pub fn takes(&self, rate: Rate, tick: u64) -> bool {
+        rate == Rate::Every || tick.is_multiple_of(self.viewer_every)
+    }
+}
+
+/// The schemas of Foxglove's well-known messages, as vendored from `@foxglove/schemas`.
+const FRAME_TRANSFORMS_SCHEMA: &[u8] = include_bytes!("../schemas/foxglove/FrameTransforms.json");
+const SCENE_UPDATE_SCHEMA: &[u8] = include_bytes!("../schemas/foxglove/SceneUpdate.json");
+const LOG_SCHEMA: &[u8] = include_bytes!("../schemas/foxglove/Log.json");
+
 /// Every channel, in the order they are declared in a recording.
-pub const CHANNELS: [Channel; 5] = [
+pub const CHANNELS: [Channel; 9] = [
     Channel {
         name: StateRecord::CHANNEL,
         schema_name: "hilrig.PlantState",
         source: Source::Topic(Topic::PlantState),
+        rate: Rate::Every,
         time_base: TimeBase::Logical,
-        description: "`tick`, `t` [s], `q`, `qd`, `qdd`, `force`, `disturbance` as `[axis1, axis2]`, applied command, miss counters, status bits",
+        description: "`tick`, `t` [s], `q`, `qd`, `qdd`, `force`, `disturbance` as `[axis1, axis2]`, `applied_command` (-1 before the first), miss counters, status bits",
         schema: |_| records::json_schema::<StateRecord>(),
-        encode: |s, cx, out| match s {
-            Sample::State(s) => json(&StateRecord::from_wire(s, cx.period)?, out),
+        encode: |i, cx, out| match i {
+            Input::Sample(Sample::State(s)) => json(&StateRecord::from_wire(s, cx.period)?, out),
             _ => Ok(false),
         },
     },
@@ -81,11 +148,14 @@ pub const CHANNELS: [Channel; 5] = [
         name: CommandRecord::CHANNEL,
         schema_name: "hilrig.Command",
         source: Source::Topic(Topic::Command),
+        rate: Rate::Every,
         time_base: TimeBase::Logical,
         description: "`tick`, `t`, `force`",
         schema: |_| records::json_schema::<CommandRecord>(),
-        encode: |s, cx, out| match s {
-            Sample::Command(c) => json(&CommandRecord::from_wire(c, cx.period)?, out),
+        encode: |i, cx, out| match i {
+            Input::Sample(Sample::Command(c)) => {
+                json(&CommandRecord::from_wire(c, cx.period)?, out)
+            }
             _ => Ok(false),
         },
     },
@@ -93,11 +163,14 @@ pub const CHANNELS: [Channel; 5] = [
         name: DiagnosticsJson::CHANNEL,
         schema_name: "hilrig.Diagnostics",
         source: Source::Topic(Topic::Diagnostics),
+        rate: Rate::Every,
         time_base: TimeBase::Logical,
         description: "nominal `q`, `qd`, `qdd`, the PD-type `qdd_desired`, `error`, and the fields the law declares (`sliding_surface`; RFPT `qdd_deformed`, `response`, `contraction`, `basin_left`, `startup`; Slotine-Li `parameter_estimate`, `lyapunov`)",
         schema: |s| records::diagnostics_schema(Some(controller::laws::spec(s.controller.law))),
-        encode: |s, cx, out| match s {
-            Sample::Diagnostics(d) => json(&DiagnosticsJson::new(d, cx.period)?, out),
+        encode: |i, cx, out| match i {
+            Input::Sample(Sample::Diagnostics(d)) => {
+                json(&DiagnosticsJson::new(d, cx.period)?, out)
+            }
             _ => Ok(false),
         },
     },
@@ -105,11 +178,15 @@ pub const CHANNELS: [Channel; 5] = [
         name: TimingRecord::CHANNEL,
         schema_name: "hilrig.Timing",
         source: Source::Topic(Topic::Command),
+        rate: Rate::Every,
         time_base: TimeBase::WallClock,
-        description: "the clock's facts of each exchange: publish times, period error, state-to-command latency, controller time",
+        description: "the clock's facts of each exchange: publish times (from the first state's), period error, state-to-command latency, controller time [ns]",
         schema: |_| records::json_schema::<TimingRecord>(),
-        encode: |s, cx, out| match s {
-            Sample::Command(c) => json(&TimingRecord::from_wire(c, cx.period), out),
+        encode: |i, cx, out| match i {
+            Input::Sample(Sample::Command(c)) => {
+                let origin = cx.origin_ns.unwrap_or(c.state_published_ns);
+                json(&TimingRecord::from_wire(c, cx.period, origin), out)
+            }
             _ => Ok(false),
         },
     },
@@ -117,10 +194,68 @@ pub const CHANNELS: [Channel; 5] = [
         name: EventRecord::CHANNEL,
         schema_name: "hilrig.Event",
         source: Source::Recorder,
+        rate: Rate::Every,
         time_base: TimeBase::Logical,
         description: "`start`, `stop`, `deadline-miss`, `late-command`, `gap`, `fault`",
         schema: |_| records::json_schema::<EventRecord>(),
-        encode: |_, _, _| Ok(false),
+        encode: |i, _, out| match i {
+            Input::Event(e) => json(e, out),
+            _ => Ok(false),
+        },
+    },
+    Channel {
+        name: LOG,
+        schema_name: "foxglove.Log",
+        source: Source::Recorder,
+        rate: Rate::Every,
+        time_base: TimeBase::Logical,
+        description: "the events of `/rig/events` for Foxglove's Log panel (`foxglove.Log`)",
+        schema: |_| LOG_SCHEMA.to_vec(),
+        encode: |i, cx, out| match i {
+            Input::Event(e) => json(&scene::log(e, cx.log_time(e.tick)), out),
+            _ => Ok(false),
+        },
+    },
+    Channel {
+        name: TRANSFORMS,
+        schema_name: "foxglove.FrameTransforms",
+        source: Source::Topic(Topic::PlantState),
+        rate: Rate::Viewer,
+        time_base: TimeBase::Logical,
+        description: "frames `world` → `wheel` (rotated by q1) → `mass` (q2 along the spoke) for the 3D panel, at `viewer.rate`",
+        schema: |_| FRAME_TRANSFORMS_SCHEMA.to_vec(),
+        encode: |i, cx, out| match i {
+            Input::Sample(Sample::State(s)) => json(&scene::frames(s, cx.log_time(s.tick)), out),
+            _ => Ok(false),
+        },
+    },
+    Channel {
+        name: SCENE,
+        schema_name: "foxglove.SceneUpdate",
+        source: Source::Topic(Topic::PlantState),
+        rate: Rate::Viewer,
+        time_base: TimeBase::Logical,
+        description: "the wheel with its mark, the spoke, the spring and the mass in those frames, at `viewer.rate`",
+        schema: |_| SCENE_UPDATE_SCHEMA.to_vec(),
+        encode: |i, cx, out| match i {
+            Input::Sample(Sample::State(s)) => json(&scene::rig(s, cx.log_time(s.tick)), out),
+            _ => Ok(false),
+        },
+    },
+    Channel {
+        name: SCENE_NOMINAL,
+        schema_name: "foxglove.SceneUpdate",
+        source: Source::Topic(Topic::Diagnostics),
+        rate: Rate::Viewer,
+        time_base: TimeBase::Logical,
+        description: "a translucent ghost of the nominal position `q_nominal`, at `viewer.rate`",
+        schema: |_| SCENE_UPDATE_SCHEMA.to_vec(),
+        encode: |i, cx, out| match i {
+            Input::Sample(Sample::Diagnostics(d)) => {
+                json(&scene::nominal(d, cx.log_time(d.tick)), out)
+            }
+            _ => Ok(false),
+        },
     },
 ];
 
@@ -153,7 +288,11 @@ pub fn wall_clock() -> impl Iterator<Item = &'static str> {
 pub fn cyclic() -> impl Iterator<Item = &'static str> {
     CHANNELS
         .iter()
-        .filter(|c| matches!(c.source, Source::Topic(_)) && c.time_base == TimeBase::Logical)
+        .filter(|c| {
+            matches!(c.source, Source::Topic(_))
+                && c.rate == Rate::Every
+                && c.time_base == TimeBase::Logical
+        })
         .map(|c| c.name)
 }
 
@@ -277,5 +416,105 @@ mod tests {
         names.dedup();
         assert_eq!(names.len(), CHANNELS.len());
         assert_eq!(wall_clock().collect::<Vec<_>>(), ["/rig/timing"]);
+        assert_eq!(cyclic().collect::<Vec<_>>(), [STATE, COMMAND, DIAGNOSTICS]);
+    }
+
+    /// What Foxglove's and Lichtblick's `parseJsonSchema` accept, or they drop the channel: one
+    /// string `type` per field, nested through `properties` and `items`, no `null`, no type list,
+    /// no `$ref`/`anyOf`/`allOf`, and `oneOf` only as a numeric enum (as in `foxglove.Log`).
+    /// Numbers and arrays of numbers of the rig's own schemas name their unit in brackets.
+    fn check_field(path: &str, field: &serde_json::Value, ours: bool, problems: &mut Vec<String>) {
+        for key in ["$ref", "anyOf", "allOf"] {
+            if field.get(key).is_some() {
+                problems.push(format!("{path}: `{key}`"));
+            }
+        }
+        if let Some(cases) = field.get("oneOf") {
+            let numeric = cases.as_array().is_some_and(|cs| {
+                cs.iter()
+                    .all(|c| c.get("const").is_some_and(|v| v.is_u64()))
+            });
+            if !numeric {
+                problems.push(format!("{path}: `oneOf` that is not a numeric enum"));
+            }
+            return;
+        }
+        let description = field["description"].as_str().unwrap_or_default();
+        match field.get("type").and_then(|t| t.as_str()) {
+            Some("object") => {
+                for (k, v) in field["properties"].as_object().into_iter().flatten() {
+                    check_field(&format!("{path}.{k}"), v, ours, problems);
+                }
+            }
+            Some("array") => {
+                let items = &field["items"];
+                if items.get("type").and_then(|t| t.as_str()) == Some("array") {
+                    problems.push(format!("{path}: an array of arrays"));
+                }
+                if ours && items["type"] == "number" && !description.contains('[') {
+                    problems.push(format!("{path}: no unit in `{description}`"));
+                }
+                check_field(&format!("{path}[]"), items, false, problems);
+            }
+            Some("number" | "integer") if ours && !description.contains('[') => {
+                problems.push(format!("{path}: no unit in `{description}`"));
+            }
+            Some("number" | "integer" | "boolean" | "string") => {}
+            other => problems.push(format!("{path}: type {other:?}")),
+        }
+        if ours && description.is_empty() && !path.ends_with("[]") {
+            problems.push(format!("{path}: no description"));
+        }
+    }
+
+    #[test]
+    fn every_schema_is_one_a_viewer_accepts_with_units() {
+        let mut problems = Vec::new();
+        for law in scenario::LawName::ALL {
+            let mut s = scenario::Scenario::default();
+            s.controller.law = law;
+            for c in &CHANNELS {
+                let schema: serde_json::Value = serde_json::from_slice(&(c.schema)(&s)).unwrap();
+                assert_eq!(schema["type"], "object", "{}", c.name);
+                assert_eq!(schema["title"], c.schema_name, "{}", c.name);
+                let ours = c.schema_name.starts_with("hilrig.");
+                for (k, v) in schema["properties"].as_object().unwrap() {
+                    check_field(&format!("{} {}", c.name, k), v, ours, &mut problems);
+                }
+            }
+        }
+        problems.dedup();
+        assert!(problems.is_empty(), "{problems:#?}");
+    }
+
+    /// The checks above find what they are for.
+    #[test]
+    fn the_schema_check_finds_type_lists_refs_and_missing_units() {
+        let mut problems = Vec::new();
+        let bad = serde_json::json!({
+            "a": {"type": ["integer", "null"], "description": "x [1]"},
+            "b": {"$ref": "#/$defs/B"},
+            "c": {"type": "number", "description": "no unit"},
+        });
+        for (k, v) in bad.as_object().unwrap() {
+            check_field(k, v, true, &mut problems);
+        }
+        for field in ["a: type None", "b: `$ref`", "c: no unit"] {
+            assert!(
+                problems.iter().any(|p| p == field || p.starts_with(field)),
+                "{field}: {problems:#?}"
+            );
+        }
+    }
+
+    /// The 3D channels are a viewer's rate on logical time: every `viewer_every`-th tick.
+    #[test]
+    fn viewer_channels_take_whole_ticks() {
+        let cx = Context::new(&scenario::Scenario::default());
+        assert_eq!(cx.viewer_every, 20);
+        let taken: Vec<u64> = (0..=100).filter(|&k| cx.takes(Rate::Viewer, k)).collect();
+        assert_eq!(taken, [0, 20, 40, 60, 80, 100]);
+        assert!((0..=100).all(|k| cx.takes(Rate::Every, k)));
+        assert_eq!(cx.log_time(1500), 1_500_000_000);
     }
 }

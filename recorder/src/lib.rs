@@ -8,6 +8,10 @@
 //! `float_roundtrip`, so every recorded `f64` comes back bit for bit; non-finite values are
 //! refused, never written.
 //!
+//! Every schema is one that Foxglove-compatible viewers accept (one JSON type per field, units in
+//! the descriptions, no integer beyond 2^53), and [`scene`] adds the 3D scene and the log on
+//! Foxglove's well-known schemas, at the scenario's `viewer.rate` on logical time.
+//!
 //! [`compare`] decides whether two message streams are the same, for replay and for comparing
 //! recordings. The recorder's loop ([`process`]) gets its clock and its sources from its
 //! caller; this crate never publishes on the bus.
@@ -18,6 +22,7 @@ pub mod compare;
 pub mod process;
 pub mod reader;
 pub mod records;
+pub mod scene;
 pub mod writer;
 
 pub use compare::{ChannelComparison, CompareError, Tolerance};
@@ -26,9 +31,15 @@ pub use records::{CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, Ti
 pub use writer::{RecordingWriter, WriteError};
 
 /// Format of the recordings this build writes, in the `rig` metadata record.
-pub const FORMAT: &str = "hilrig-recording/1";
+///
+/// `/2`: every field has one JSON type (`applied_command` is -1 before the first command, no
+/// `null`), `/rig/timing` holds offsets from the first state instead of clock readings beyond
+/// 2^53, and the 3D scene and log channels on Foxglove's well-known schemas.
+pub const FORMAT: &str = "hilrig-recording/2";
 /// Formats this build can read.
 pub const READABLE_FORMATS: [&str; 1] = [FORMAT];
+/// Formats of earlier builds: refused with the advice to record again.
+pub const OLD_FORMATS: [&str; 1] = ["hilrig-recording/1"];
 
 /// Name of the attachment holding the scenario as run.
 pub const CONFIG_ATTACHMENT: &str = "config.toml";

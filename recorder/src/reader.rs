@@ -10,7 +10,7 @@ use scenario::Scenario;
 use serde::de::DeserializeOwned;
 
 use crate::records::{CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, TimingRecord};
-use crate::{CONFIG_ATTACHMENT, METADATA_NAME, READABLE_FORMATS, channels};
+use crate::{CONFIG_ATTACHMENT, METADATA_NAME, OLD_FORMATS, READABLE_FORMATS, channels};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
@@ -29,6 +29,14 @@ pub enum ReadError {
     MissingConfig { path: PathBuf },
     #[error("{path}: no `{METADATA_NAME}` metadata record: not a recording of this rig")]
     MissingMetadata { path: PathBuf },
+    #[error(
+        "{path}: recording format `{found}` is too old for this build (it reads {known}): record it again from its scenario (its `{CONFIG_ATTACHMENT}` attachment) with `rig run`"
+    )]
+    OldFormat {
+        path: PathBuf,
+        found: String,
+        known: String,
+    },
     #[error("{path}: recording format `{found}` is not one this build reads ({known})")]
     UnknownFormat {
         path: PathBuf,
@@ -210,6 +218,13 @@ impl Recording {
         }
         let metadata = metadata.ok_or_else(|| ReadError::MissingMetadata { path: path.clone() })?;
         let format = metadata.get("format").cloned().unwrap_or_default();
+        if OLD_FORMATS.contains(&format.as_str()) {
+            return Err(ReadError::OldFormat {
+                path,
+                found: format,
+                known: READABLE_FORMATS.join(", "),
+            });
+        }
         if !READABLE_FORMATS.contains(&format.as_str()) {
             return Err(ReadError::UnknownFormat {
                 path,

@@ -38,16 +38,20 @@ fn check(
 }
 
 /// `/plant/state`: the plant's state at tick k and what led to it over `[t_(k-1), t_k)`.
+///
+/// Every field has one JSON type, as Foxglove-compatible viewers require (no `Option`): the
+/// absence of an applied command is the sentinel [`StateRecord::NO_COMMAND`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 #[schemars(title = "hilrig.PlantState")]
 pub struct StateRecord {
+    /// Tick k, from 0 [ticks].
     pub tick: u64,
-    /// Logical time [s].
+    /// Logical time k × period [s].
     pub t: f64,
-    /// [wheel angle rad, radial position m]
+    /// Generalised coordinates [wheel angle rad, radial position of the mass m].
     pub q: [f64; 2],
-    /// [rad/s, m/s]
+    /// Their rates [rad/s, m/s].
     pub qd: [f64; 2],
     /// Acceleration realised over the previous tick [rad/s², m/s²].
     pub qdd: [f64; 2],
@@ -55,18 +59,21 @@ pub struct StateRecord {
     pub force: [f64; 2],
     /// Disturbance applied over the previous tick [N m, N].
     pub disturbance: [f64; 2],
-    /// Tick of the command applied over the previous tick; null before the first.
-    pub applied_command: Option<u64>,
-    /// Commands that missed their deadline so far (the previous command was held).
+    /// Tick of the command applied over the previous tick; -1 before the first command [ticks].
+    #[schemars(range(min = -1))]
+    pub applied_command: i64,
+    /// Commands that missed their deadline so far (the previous command was held) [commands].
     pub missed_commands: u64,
-    /// Commands that arrived after their deadline so far (discarded).
+    /// Commands that arrived after their deadline so far (discarded) [commands].
     pub late_commands: u64,
-    /// Status bits: 1 final, 2 stopped, 4 held, 8 fault, 16 saturated.
+    /// Status bits: 1 final, 2 stopped, 4 held, 8 fault, 16 saturated [bit set].
     pub status: u32,
 }
 
 impl StateRecord {
     pub const CHANNEL: &'static str = "/plant/state";
+    /// `applied_command` before the first command.
+    pub const NO_COMMAND: i64 = -1;
 
     pub fn from_wire(s: &PlantStateV1, period: f64) -> Result<Self, NonFinite> {
         check(
@@ -88,11 +95,17 @@ impl StateRecord {
             qdd: s.qdd,
             force: s.force,
             disturbance: s.disturbance,
-            applied_command: (s.applied_command != NO_COMMAND).then_some(s.applied_command),
+            // Ticks stay below `scenario::MAX_TICKS`, far inside i64.
+            applied_command: i64::try_from(s.applied_command).unwrap_or(Self::NO_COMMAND),
             missed_commands: s.missed_commands,
             late_commands: s.late_commands,
             status: s.status,
         })
+    }
+
+    /// The tick of the command applied over the previous tick, if any.
+    pub fn applied(&self) -> Option<u64> {
+        u64::try_from(self.applied_command).ok()
     }
 
     /// The wire sample this record was made from (timestamps zero).
@@ -104,7 +117,7 @@ impl StateRecord {
             qdd: self.qdd,
             force: self.force,
             disturbance: self.disturbance,
-            applied_command: self.applied_command.unwrap_or(NO_COMMAND),
+            applied_command: self.applied().unwrap_or(NO_COMMAND),
             missed_commands: self.missed_commands,
             late_commands: self.late_commands,
             status: self.status,
@@ -118,8 +131,9 @@ impl StateRecord {
 #[serde(deny_unknown_fields)]
 #[schemars(title = "hilrig.Command")]
 pub struct CommandRecord {
+    /// Tick k of the state it answers [ticks].
     pub tick: u64,
-    /// Logical time [s].
+    /// Logical time k × period [s].
     pub t: f64,
     /// Generalised force to apply over `[t_k, t_(k+1))` [N m, N].
     pub force: [f64; 2],
@@ -140,20 +154,26 @@ impl CommandRecord {
 
 /// `/rig/timing`: the clock's facts of the exchange of tick k, from its command. Differs
 /// between runs by nature.
+///
+/// Times are offsets from the publication of the first state the recorder received (state 0
+/// unless the recording starts with a gap), so they stay far below 2^53 and survive a
+/// JavaScript viewer's `JSON.parse` exactly; clock readings themselves are not recorded.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 #[schemars(title = "hilrig.Timing")]
 pub struct TimingRecord {
+    /// Tick k [ticks].
     pub tick: u64,
-    /// Logical time [s].
+    /// Logical time k × period [s].
     pub t: f64,
-    /// When the plant published state k [ns, monotonic clock].
-    pub state_published_ns: u64,
-    /// Publication minus its scheduled deadline [ns]; 0 in lockstep.
+    /// When the plant published state k, after the first recorded state [ns, monotonic clock].
+    pub state_published_ns: i64,
+    /// Publication of state k minus its scheduled deadline [ns]; 0 in lockstep.
     pub period_error_ns: i64,
-    /// When the controller published command k [ns, monotonic clock].
-    pub command_published_ns: u64,
-    /// Command publication minus state publication [ns].
+    /// When the controller published command k, after the first recorded state [ns, monotonic
+    /// clock].
+    pub command_published_ns: i64,
+    /// Command publication minus state publication: the loop's latency [ns].
     pub state_to_command_ns: i64,
     /// Time the controller spent between receiving state k and publishing command k [ns].
     pub controller_ns: i64,
@@ -162,14 +182,15 @@ pub struct TimingRecord {
 impl TimingRecord {
     pub const CHANNEL: &'static str = "/rig/timing";
 
-    pub fn from_wire(c: &CommandV2, period: f64) -> Self {
-        let diff = |a: u64, b: u64| a as i64 - b as i64;
+    /// The record of command `c`; `origin_ns` is the first recorded state's publication time.
+    pub fn from_wire(c: &CommandV2, period: f64, origin_ns: u64) -> Self {
+        let diff = |a: u64, b: u64| (i128::from(a) - i128::from(b)) as i64;
         Self {
             tick: c.tick,
             t: c.tick as f64 * period,
-            state_published_ns: c.state_published_ns,
+            state_published_ns: diff(c.state_published_ns, origin_ns),
             period_error_ns: diff(c.state_published_ns, c.state_scheduled_ns),
-            command_published_ns: c.published_ns,
+            command_published_ns: diff(c.published_ns, origin_ns),
             state_to_command_ns: diff(c.published_ns, c.state_published_ns),
             controller_ns: diff(c.published_ns, c.state_received_ns),
         }
@@ -181,12 +202,13 @@ impl TimingRecord {
 #[serde(deny_unknown_fields)]
 #[schemars(title = "hilrig.Event")]
 pub struct EventRecord {
+    /// Tick k the event belongs to [ticks].
     pub tick: u64,
-    /// Logical time [s].
+    /// Logical time k × period [s].
     pub t: f64,
-    /// `start`, `stop`, `deadline-miss`, `late-command`, `gap` or `fault`.
+    /// `start`, `stop`, `deadline-miss`, `late-command`, `gap` or `fault` (no unit).
     pub kind: String,
-    /// Human-readable detail.
+    /// Human-readable detail (no unit).
     pub detail: String,
 }
 
@@ -312,15 +334,15 @@ pub fn diagnostics_schema(spec: Option<&LawSpec>) -> Vec<u8> {
     let mut properties = Map::new();
     properties.insert(
         "tick".into(),
-        json!({"description": "Tick k.", "type": "integer", "minimum": 0}),
+        json!({"description": "Tick k [ticks].", "type": "integer", "minimum": 0}),
     );
     properties.insert(
         "t".into(),
-        json!({"description": "Logical time [s].", "type": "number"}),
+        json!({"description": "Logical time k × period [s].", "type": "number"}),
     );
     properties.insert(
         "law".into(),
-        json!({"description": "The law that wrote this.", "type": "string"}),
+        json!({"description": "The law that wrote this (no unit).", "type": "string"}),
     );
     for (name, description) in [
         ("q_nominal", "Nominal trajectory [rad, m]."),

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use mcap::records::{MessageHeader, Metadata};
 use scenario::Scenario;
 
-use crate::channels::{CHANNELS, Context, Sample, Source};
+use crate::channels::{CHANNELS, Context, Input, Sample, Source};
 use crate::records::{EventRecord, NonFinite};
 use crate::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME};
 
@@ -127,15 +127,13 @@ impl<W: Write + Seek> RecordingWriter<W> {
             path,
             sequences: vec![0; channel_ids.len()],
             channel_ids,
-            context: Context {
-                period: scenario.period,
-            },
-            buffer: Vec::with_capacity(1024),
+            context: Context::new(scenario),
+            buffer: Vec::with_capacity(4096),
         })
     }
 
     fn write(&mut self, channel: usize, tick: u64) -> Result<(), WriteError> {
-        let log_time = (tick as f64 * self.context.period * 1e9).round() as u64;
+        let log_time = self.context.log_time(tick);
         let header = MessageHeader {
             channel_id: self.channel_ids[channel],
             sequence: self.sequences[channel],
@@ -155,13 +153,15 @@ impl<W: Write + Seek> RecordingWriter<W> {
     /// that channel's message out; the others are written, and the first such value is the
     /// error.
     pub fn write_sample(&mut self, sample: &Sample) -> Result<(), WriteError> {
+        self.context.observe(sample);
+        let tick = sample.tick();
         let mut refused = None;
         for (i, c) in CHANNELS.iter().enumerate() {
-            if c.source != Source::Topic(sample.topic()) {
+            if c.source != Source::Topic(sample.topic()) || !self.context.takes(c.rate, tick) {
                 continue;
             }
-            match (c.encode)(sample, &self.context, &mut self.buffer) {
-                Ok(true) => self.write(i, sample.tick())?,
+            match (c.encode)(Input::Sample(sample), &self.context, &mut self.buffer) {
+                Ok(true) => self.write(i, tick)?,
                 Ok(false) => {}
                 Err(e) => refused = refused.or(Some(e)),
             }
@@ -175,16 +175,20 @@ impl<W: Write + Seek> RecordingWriter<W> {
         kind: &str,
         detail: impl Into<String>,
     ) -> Result<(), WriteError> {
-        let r = EventRecord {
+        let event = EventRecord {
             tick,
             t: tick as f64 * self.context.period,
             kind: kind.to_string(),
             detail: detail.into(),
         };
-        self.buffer.clear();
-        serde_json::to_writer(&mut self.buffer, &r).unwrap_or_default();
-        let channel = crate::channels::index(EventRecord::CHANNEL).unwrap_or_default();
-        self.write(channel, tick)
+        for (i, c) in CHANNELS.iter().enumerate() {
+            if c.source == Source::Recorder
+                && (c.encode)(Input::Event(&event), &self.context, &mut self.buffer)?
+            {
+                self.write(i, tick)?;
+            }
+        }
+        Ok(())
     }
 
     /// Messages written to the channel called `name` so far.
@@ -199,5 +203,72 @@ impl<W: Write + Seek> RecordingWriter<W> {
             cause,
         })?;
         Ok(self.writer.into_inner())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1};
+    use std::io::Cursor;
+
+    /// Messages per chunk of an MCAP file, in file order.
+    fn messages_per_chunk(bytes: &[u8]) -> Vec<usize> {
+        let mut counts = Vec::new();
+        for record in mcap::read::LinearReader::new(bytes).unwrap() {
+            if let mcap::records::Record::Chunk { header, data } = record.unwrap() {
+                let plain =
+                    zstd::bulk::decompress(&data, header.uncompressed_size as usize).unwrap();
+                let n = mcap::read::LinearReader::sans_magic(&plain)
+                    .filter(|r| matches!(r, Ok(mcap::records::Record::Message { .. })))
+                    .count();
+                counts.push(n);
+            }
+        }
+        counts
+    }
+
+    fn recording(ticks: u64) -> Vec<u8> {
+        let scenario = Scenario::default();
+        let mut w = RecordingWriter::new(
+            Cursor::new(Vec::new()),
+            Path::new("mem.mcap"),
+            &scenario,
+            &BTreeMap::new(),
+        )
+        .unwrap();
+        for tick in 0..ticks {
+            let state = PlantStateV1 {
+                tick,
+                ..PlantStateV1::ZERO
+            };
+            w.write_sample(&Sample::State(state)).unwrap();
+            w.write_sample(&Sample::Command(CommandV2::at(tick, [1.0, 2.0])))
+                .unwrap();
+            w.write_sample(&Sample::Diagnostics(DiagnosticsV2 {
+                tick,
+                law: scenario.controller.law as u32,
+                ..DiagnosticsV2::ZERO
+            }))
+            .unwrap();
+        }
+        w.write_event(ticks.saturating_sub(1), "stop", "interrupted")
+            .unwrap();
+        w.finish().unwrap().into_inner()
+    }
+
+    /// `@mcap/core` before 2.1.7 (Lichtblick 1.10, older Foxglove) refuses a chunk without
+    /// messages: the schemas and channels share the first chunk with the first messages, even
+    /// in a recording interrupted before its first state (its only message is the `stop` event).
+    #[test]
+    fn no_chunk_is_without_messages() {
+        assert_eq!(
+            messages_per_chunk(&recording(0)),
+            [2],
+            "stop in /rig/events and /rig/log"
+        );
+        let chunks = messages_per_chunk(&recording(3000));
+        assert!(chunks.len() > 2, "{chunks:?}");
+        assert!(chunks.iter().all(|&n| n > 0), "{chunks:?}");
     }
 }

@@ -201,7 +201,7 @@ fn replay_plant(args: &ReplayArgs, tolerance: Tolerance) -> anyhow::Result<bool>
     carry_bus_facts(&mut state, &input.states[0]);
     produced.push(state);
     for next in &input.states[1..] {
-        let force = match next.applied_command {
+        let force = match next.applied() {
             None => [0.0; 2],
             Some(j) => match commands.get(&j) {
                 Some(force) => *force,
@@ -214,7 +214,7 @@ fn replay_plant(args: &ReplayArgs, tolerance: Tolerance) -> anyhow::Result<bool>
             },
         };
         let step = plant.step_with(force, next.disturbance);
-        let mut state = plant.state_after(&step, next.applied_command.unwrap_or(NO_COMMAND));
+        let mut state = plant.state_after(&step, next.applied().unwrap_or(NO_COMMAND));
         carry_bus_facts(&mut state, next);
         produced.push(state);
     }
@@ -240,7 +240,7 @@ fn replay_plant(args: &ReplayArgs, tolerance: Tolerance) -> anyhow::Result<bool>
 /// Copies what the bus decided (not the physics) from the recorded state.
 fn carry_bus_facts(state: &mut PlantStateV1, recorded: &StateRecord) {
     const BUS_BITS: u32 = status::HELD | status::FINAL | status::STOPPED;
-    state.applied_command = recorded.applied_command.unwrap_or(NO_COMMAND);
+    state.applied_command = recorded.applied().unwrap_or(NO_COMMAND);
     state.missed_commands = recorded.missed_commands;
     state.late_commands = recorded.late_commands;
     state.status = (state.status & !BUS_BITS) | (recorded.status & BUS_BITS);

@@ -25,10 +25,33 @@ fn lockstep_run_records_every_tick_on_every_channel() {
     assert_eq!(rec.timing().unwrap().len(), 2001);
     // The contract of the tick protocol: state k+1 reports the force of command k.
     for (s, c) in states.iter().skip(1).zip(&commands) {
-        assert_eq!(s.applied_command, Some(c.tick));
+        assert_eq!(s.applied(), Some(c.tick));
         assert_eq!(s.force, c.force, "tick {}", s.tick);
     }
     assert_eq!(states[0].force, [0.0, 0.0]);
+    assert_eq!(
+        states[0].applied_command, -1,
+        "the sentinel before the first command"
+    );
+    // The 3D channels at the default 50 Hz on logical time: ticks 0, 20, ..., 2000.
+    for ch in [
+        channels::TRANSFORMS,
+        channels::SCENE,
+        channels::SCENE_NOMINAL,
+    ] {
+        let logs: Vec<u64> = rec.messages(ch).iter().map(|m| m.log_time).collect();
+        assert_eq!(logs.len(), 101, "{ch}");
+        assert!(
+            logs.iter()
+                .enumerate()
+                .all(|(i, t)| *t == i as u64 * 20_000_000),
+            "{ch}"
+        );
+    }
+    assert_eq!(
+        rec.messages(channels::LOG).len(),
+        rec.messages(channels::EVENTS).len()
+    );
     // log_time is logical: tick x period.
     let logs: Vec<u64> = rec
         .messages(channels::STATE)

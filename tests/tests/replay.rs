@@ -105,31 +105,26 @@ fn check_rerun(name: &str) {
         golden(name).to_str().unwrap(),
         fresh.to_str().unwrap(),
     ]);
-    let channels = [
-        channels::COMMAND,
-        channels::DIAGNOSTICS,
-        channels::STATE,
-        channels::EVENTS,
-    ];
-    let events = Recording::open(&fresh)
-        .unwrap()
-        .messages(channels::EVENTS)
-        .len();
+    // Every channel but the wall clock's, in the order `rig compare` prints them (by name): the
+    // 3D scene and the log too, which are as deterministic as the rest.
+    let mut compared: Vec<&str> = CHANNELS
+        .iter()
+        .map(|c| c.name)
+        .filter(|c| !channels::wall_clock().any(|w| w == *c))
+        .collect();
+    compared.sort();
+    let rec = Recording::open(&fresh).unwrap();
     let (stdout, _) = text(&out);
     assert!(!stdout.contains("scenarios differ"), "{stdout}");
-    // Events are few; the other channels carry one message per tick.
     let lines = channel_lines(&stdout);
     assert!(
         out.status.success(),
         "closed-loop rerun of {name} differs from its golden:\n{stdout}"
     );
-    assert_eq!(lines.len(), channels.len(), "{stdout}");
-    for (line, channel) in lines.iter().zip(channels) {
-        let n = if channel == channels::EVENTS {
-            events
-        } else {
-            states_in(&fresh)
-        };
+    assert_eq!(lines.len(), compared.len(), "{stdout}");
+    for (line, channel) in lines.iter().zip(compared) {
+        let n = rec.messages(channel).len();
+        assert!(n > 0, "{channel} is empty");
         assert_eq!(
             *line,
             format!("{channel}: identical ({n} messages)"),
@@ -560,6 +555,19 @@ fn a_recording_of_an_unknown_format_is_refused() {
     assert_refused(
         &path,
         "recording format `hilrig-recording/99` is not one this build reads",
+    );
+}
+
+/// A recording of the first format (`Option` fields as type lists, clock readings beyond 2^53 on
+/// `/rig/timing`) is refused with the advice to record it again, not misread.
+#[test]
+fn a_recording_of_the_old_format_is_refused_with_advice() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("old.mcap");
+    rewrite(&golden("pd-disturbed"), &path, true, "hilrig-recording/1");
+    assert_refused(
+        &path,
+        "recording format `hilrig-recording/1` is too old for this build (it reads hilrig-recording/2): record it again",
     );
 }
 
