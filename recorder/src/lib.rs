@@ -10,7 +10,8 @@
 //!
 //! Every schema is one that Foxglove-compatible viewers accept (one JSON type per field, units in
 //! the descriptions, no integer beyond 2^53), and [`scene`] adds the 3D scene and the log on
-//! Foxglove's well-known schemas, at the scenario's `viewer.rate` on logical time.
+//! Foxglove's well-known schemas, at the scenario's `viewer.rate` on logical time. [`live`]
+//! serves the same messages over the Foxglove WebSocket protocol while the rig runs.
 //!
 //! [`compare`] decides whether two message streams are the same, for replay and for comparing
 //! recordings. The recorder's loop ([`process`]) gets its clock and its sources from its
@@ -19,6 +20,7 @@
 pub mod assemble;
 pub mod channels;
 pub mod compare;
+pub mod live;
 pub mod process;
 pub mod reader;
 pub mod records;

@@ -1,15 +1,21 @@
 //! The recorder's loop: drain every topic, assemble, write, until the run is complete, the
-//! peers are gone, or a stop request has drained for a while.
+//! peers are gone, or a stop request has drained for a while; and [`record`], the whole
+//! `rig-recorder` process around it (the file, the live view, the summary).
 //!
 //! Lossless in lockstep (the bus applies backpressure to the plant); in realtime a recorder
 //! that falls behind loses the oldest samples, which [`Assembler`] records as `gap` events.
 
-use bus::{BusError, RigNode, Topic};
-use runtime::{Backoff, Clock};
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use bus::{BusError, Namespace, RigNode, Topic};
+use runtime::{Backoff, Clock, MonotonicClock, Pause, Process, StartError};
 
 use crate::assemble::{Assembler, Sink};
-use crate::channels::{self, OpenTopic, SampleSource};
-use crate::writer::WriteError;
+use crate::channels::{self, COMMAND, DIAGNOSTICS, OpenTopic, STATE, SampleSource};
+use crate::live::{LiveError, LiveView};
+use crate::writer::{RecordingWriter, WriteError};
 
 /// After a stop request, or once the peers are gone, the recorder drains this long, then
 /// finishes [ns].
@@ -46,6 +52,14 @@ pub enum RecorderError {
     Bus(#[from] BusError),
     #[error(transparent)]
     Write(#[from] WriteError),
+    #[error(transparent)]
+    Start(#[from] StartError),
+    #[error(transparent)]
+    Live(#[from] LiveError),
+    #[error("{} on namespace `{namespace}`", Outcome::NoPeers.reason())]
+    NoPeers { namespace: Namespace },
+    #[error("the recording is incomplete: it ends at tick {last_tick}, {}", Outcome::PeersGone.reason())]
+    Incomplete { last_tick: u64 },
 }
 
 /// Every topic the recorder reads, opened on the bus, in [`Topic::ALL`] order.
@@ -141,6 +155,146 @@ pub fn run(
     }
 }
 
+/// What `rig-recorder` is asked to do beyond its process arguments.
+#[derive(Debug, Clone)]
+pub struct RecordOptions {
+    /// The recording to write (replaced if it exists).
+    pub output: PathBuf,
+    /// Serve the live view here.
+    pub live: Option<SocketAddr>,
+    /// Once the recording is finished, keep serving the live view this long, or until a stop
+    /// request [ns].
+    pub live_linger_ns: u64,
+}
+
+/// A finished recording.
+#[derive(Debug, Clone)]
+pub struct Recorded {
+    pub outcome: Outcome,
+    /// Messages of `/plant/state`, `/controller/command`, `/controller/diagnostics`.
+    pub counts: [u32; 3],
+    pub gaps: u64,
+    pub faults: u64,
+    pub last_tick: u64,
+    pub namespace: Namespace,
+    pub output: PathBuf,
+}
+
+impl Recorded {
+    /// The recorder's last line.
+    pub fn summary(&self) -> String {
+        let [states, commands, diagnostics] = self.counts;
+        format!(
+            "{}: {states} states, {commands} commands, {diagnostics} diagnostics, {} gaps, {} faults -> {}",
+            self.outcome.reason(),
+            self.gaps,
+            self.faults,
+            self.output.display()
+        )
+    }
+
+    /// A run without peers, or one they left early, is an error once its file is finished.
+    pub fn check(&self) -> Result<(), RecorderError> {
+        match self.outcome {
+            Outcome::NoPeers => Err(RecorderError::NoPeers {
+                namespace: self.namespace.clone(),
+            }),
+            Outcome::PeersGone => Err(RecorderError::Incomplete {
+                last_tick: self.last_tick,
+            }),
+            Outcome::Completed | Outcome::Interrupted => Ok(()),
+        }
+    }
+}
+
+/// The whole recorder process: opens the topics, creates the file, starts the live view, waits
+/// for the peers, records until the run ends, finishes the file and lingers for live viewers.
+/// `say` gets the lines for the user (progress only when `progress_every_ns` is given).
+pub fn record(
+    p: &Process,
+    options: &RecordOptions,
+    progress_every_ns: Option<u64>,
+    say: &mut dyn FnMut(&str),
+) -> Result<Recorded, RecorderError> {
+    let topics = open(&p.node)?;
+    let extra = BTreeMap::from([("namespace".to_string(), p.namespace.to_string())]);
+    let mut writer = RecordingWriter::create(&options.output, &p.scenario, &extra)?;
+    let live = match options.live {
+        Some(addr) => {
+            let name = format!("hilrig {} ({})", p.scenario.name, p.namespace);
+            let view = LiveView::start(addr, &p.scenario, &name)?;
+            say(&format!("live view on {} (foxglove.sdk.v1)", view.url()));
+            writer.mirror(view.mirror());
+            Some(view)
+        }
+        None => None,
+    };
+    // Interrupted while waiting, the loop below ends the recording cleanly.
+    p.wait_for_peers("rig-plant and rig-controller", || publishers_ready(&topics))?;
+    let mut sources = subscribe(topics)?;
+    let options_loop = Options {
+        peer_timeout_ns: p.peer_timeout.map(|t| t.as_nanos() as u64),
+        progress_every_ns,
+    };
+    let ticks = p.scenario.ticks();
+    let mut assembler = Assembler::new();
+    let outcome = run(
+        &mut sources,
+        &mut assembler,
+        &mut writer,
+        &mut MonotonicClock,
+        options_loop,
+        &|| p.stopping(),
+        &mut |a| {
+            if let Some(s) = a.last_state() {
+                say(&format!(
+                    "tick {}/{ticks}, deadline misses {}, gaps {}",
+                    s.tick,
+                    s.missed_commands,
+                    a.gaps()
+                ));
+            }
+        },
+    )?;
+    assembler.finish(outcome.reason(), &mut writer)?;
+    let counts = [STATE, COMMAND, DIAGNOSTICS].map(|c| writer.count(c));
+    writer.finish()?;
+    if let Some(view) = live {
+        if options.live_linger_ns > 0 && !p.stopping() {
+            say(&format!(
+                "recording finished; the live view stays on {} for {} s (Ctrl-C ends it)",
+                view.url(),
+                options.live_linger_ns as f64 / 1e9
+            ));
+            linger(&mut MonotonicClock, options.live_linger_ns, &|| {
+                p.stopping()
+            });
+        }
+        view.stop();
+    }
+    Ok(Recorded {
+        outcome,
+        counts,
+        gaps: assembler.gaps(),
+        faults: assembler.faults(),
+        last_tick: assembler.last_state().map_or(0, |s| s.tick),
+        namespace: p.namespace.clone(),
+        output: options.output.clone(),
+    })
+}
+
+/// Waits `ns`, or until `stop` holds, looking at it every 50 ms at most.
+pub fn linger(clock: &mut impl Clock, ns: u64, stop: &dyn Fn() -> bool) {
+    let until = clock.now_ns().saturating_add(ns);
+    while !stop() {
+        let now = clock.now_ns();
+        if now >= until {
+            return;
+        }
+        clock.pause(Pause::Sleep((until - now).min(50_000_000)));
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -223,6 +377,16 @@ mod tests {
         .unwrap();
         assembler.finish(outcome.reason(), &mut kept).unwrap();
         (outcome, kept, clock)
+    }
+
+    #[test]
+    fn linger_waits_its_time_or_until_stopped() {
+        let mut clock = SimulatedClock::default();
+        linger(&mut clock, 2_000_000_000, &|| false);
+        assert!(clock.now_ns() >= 2_000_000_000 && clock.now_ns() < 2_050_000_000);
+        let at = clock.now_ns();
+        linger(&mut clock, 2_000_000_000, &|| true);
+        assert_eq!(clock.now_ns(), at);
     }
 
     #[test]

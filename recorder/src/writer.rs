@@ -1,4 +1,5 @@
-//! Writing a recording: one JSON channel per row of [`CHANNELS`], the scenario attached.
+//! Writing a recording: one JSON channel per row of [`CHANNELS`], the scenario attached, and
+//! optionally the same messages to a [`Mirror`] (the live view) at the viewer's rate.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -8,7 +9,7 @@ use std::path::{Path, PathBuf};
 use mcap::records::{MessageHeader, Metadata};
 use scenario::Scenario;
 
-use crate::channels::{CHANNELS, Context, Input, Sample, Source};
+use crate::channels::{CHANNELS, Context, Input, Rate, Sample, Source};
 use crate::records::{EventRecord, NonFinite};
 use crate::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME};
 
@@ -28,6 +29,12 @@ pub enum WriteError {
     NonFinite(#[from] NonFinite),
 }
 
+/// Where the recorded messages go besides the file: the live view.
+pub trait Mirror {
+    /// A message of the channel `CHANNELS[channel]` with its log time [ns].
+    fn message(&mut self, channel: usize, log_time: u64, data: &[u8]);
+}
+
 /// An MCAP file being written.
 pub struct RecordingWriter<W: Write + Seek> {
     writer: mcap::Writer<W>,
@@ -37,6 +44,8 @@ pub struct RecordingWriter<W: Write + Seek> {
     sequences: Vec<u32>,
     context: Context,
     buffer: Vec<u8>,
+    /// Gets every event and, of the other channels, the ticks a viewer channel takes.
+    mirror: Option<Box<dyn Mirror>>,
 }
 
 impl<W: Write + Seek> core::fmt::Debug for RecordingWriter<W> {
@@ -129,10 +138,17 @@ impl<W: Write + Seek> RecordingWriter<W> {
             channel_ids,
             context: Context::new(scenario),
             buffer: Vec::with_capacity(4096),
+            mirror: None,
         })
     }
 
-    fn write(&mut self, channel: usize, tick: u64) -> Result<(), WriteError> {
+    /// Sends the messages to `mirror` too: every event, and of the other channels those of the
+    /// ticks a [`Rate::Viewer`] channel takes (`viewer.rate`).
+    pub fn mirror(&mut self, mirror: Box<dyn Mirror>) {
+        self.mirror = Some(mirror);
+    }
+
+    fn write(&mut self, channel: usize, tick: u64, live: bool) -> Result<(), WriteError> {
         let log_time = self.context.log_time(tick);
         let header = MessageHeader {
             channel_id: self.channel_ids[channel],
@@ -146,7 +162,11 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .map_err(|cause| WriteError::Mcap {
                 path: self.path.clone(),
                 cause,
-            })
+            })?;
+        if live && let Some(mirror) = &mut self.mirror {
+            mirror.message(channel, log_time, &self.buffer);
+        }
+        Ok(())
     }
 
     /// Writes the message of every channel `sample` feeds. A value JSON cannot hold leaves
@@ -155,13 +175,14 @@ impl<W: Write + Seek> RecordingWriter<W> {
     pub fn write_sample(&mut self, sample: &Sample) -> Result<(), WriteError> {
         self.context.observe(sample);
         let tick = sample.tick();
+        let live = self.context.takes(Rate::Viewer, tick);
         let mut refused = None;
         for (i, c) in CHANNELS.iter().enumerate() {
             if c.source != Source::Topic(sample.topic()) || !self.context.takes(c.rate, tick) {
                 continue;
             }
             match (c.encode)(Input::Sample(sample), &self.context, &mut self.buffer) {
-                Ok(true) => self.write(i, tick)?,
+                Ok(true) => self.write(i, tick, live)?,
                 Ok(false) => {}
                 Err(e) => refused = refused.or(Some(e)),
             }
@@ -185,7 +206,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             if c.source == Source::Recorder
                 && (c.encode)(Input::Event(&event), &self.context, &mut self.buffer)?
             {
-                self.write(i, tick)?;
+                self.write(i, tick, true)?;
             }
         }
         Ok(())
@@ -270,5 +291,56 @@ mod tests {
         let chunks = messages_per_chunk(&recording(3000));
         assert!(chunks.len() > 2, "{chunks:?}");
         assert!(chunks.iter().all(|&n| n > 0), "{chunks:?}");
+    }
+
+    /// Every event goes to the mirror, samples only on the viewer's ticks: the 1 kHz channels
+    /// thinned to the 3D channels' rate.
+    #[test]
+    fn the_mirror_gets_the_viewer_ticks_and_every_event() {
+        #[derive(Clone, Default)]
+        struct Seen(std::rc::Rc<std::cell::RefCell<Vec<(usize, u64)>>>);
+        impl Mirror for Seen {
+            fn message(&mut self, channel: usize, log_time: u64, _: &[u8]) {
+                self.0.borrow_mut().push((channel, log_time));
+            }
+        }
+        let scenario = Scenario::default();
+        let mut w = RecordingWriter::new(
+            Cursor::new(Vec::new()),
+            Path::new("mem.mcap"),
+            &scenario,
+            &BTreeMap::new(),
+        )
+        .unwrap();
+        let seen = Seen::default();
+        w.mirror(Box::new(seen.clone()));
+        w.write_event(0, "start", "first state received").unwrap();
+        for tick in 0..=40 {
+            let state = PlantStateV1 {
+                tick,
+                ..PlantStateV1::ZERO
+            };
+            w.write_sample(&Sample::State(state)).unwrap();
+        }
+        let seen = seen.0.borrow();
+        let index = |name| crate::channels::index(name).unwrap();
+        let of = |name| -> Vec<u64> {
+            seen.iter()
+                .filter(|(c, _)| *c == index(name))
+                .map(|(_, t)| *t)
+                .collect()
+        };
+        let viewer_ticks = [0, 20_000_000, 40_000_000];
+        assert_eq!(of(crate::channels::STATE), viewer_ticks);
+        assert_eq!(of(crate::channels::TRANSFORMS), viewer_ticks);
+        assert_eq!(of(crate::channels::SCENE), viewer_ticks);
+        assert_eq!(of(crate::channels::EVENTS), [0]);
+        assert_eq!(of(crate::channels::LOG), [0]);
+        assert_eq!(
+            w.count(crate::channels::STATE),
+            41,
+            "the file gets every state"
+        );
+        assert_eq!(w.count(crate::channels::SCENE), 3);
     }
 }

@@ -1,5 +1,6 @@
 //! Command-line interface of `rig`.
 
+use std::net::SocketAddr;
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
@@ -55,6 +56,22 @@ pub struct RunArgs {
     /// Print only the summary.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Serve the run live to Foxglove or Lichtblick over the Foxglove WebSocket protocol
+    /// (subprotocol `foxglove.sdk.v1`) from the recorder, on IP:PORT (default 127.0.0.1:8765;
+    /// port 0: any free port). The 1 kHz channels go out at the scenario's `viewer.rate`.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = recorder::live::DEFAULT_ADDR)]
+    pub live: Option<SocketAddr>,
+    /// With --live: keep serving the last messages this long after the run, or until Ctrl-C [s].
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.0, value_parser = seconds, requires = "live")]
+    pub live_linger: f64,
+}
+
+/// A number of seconds from 0 to 1e6.
+fn seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && (0.0..=1e6).contains(&x) => Ok(x),
+        _ => Err(format!("`{s}` is not a number of seconds from 0 to 1e6")),
+    }
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]

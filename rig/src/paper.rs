@@ -36,6 +36,7 @@ pub fn run(args: PaperArgs) -> anyhow::Result<ExitCode> {
             namespace,
             output: args.out.join(format!("{stem}.mcap")),
             quiet: true,
+            live: None,
         };
         let outcome = run::run_scenario(&scenario, &options)?;
         if outcome.interrupted {

@@ -1,6 +1,7 @@
 //! `rig run`: spawns plant, controller and recorder on one namespace, waits for them, reaps
 //! them, forwards Ctrl-C so the recording is finished cleanly, and summarises the recording.
 
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode, Stdio};
 use std::sync::atomic::Ordering;
@@ -44,6 +45,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         namespace,
         output,
         quiet: args.quiet,
+        live: args.live.map(|addr| Live {
+            addr,
+            linger: args.live_linger,
+        }),
     };
     if !options.quiet {
         say!(
@@ -60,7 +65,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let outcome = run_scenario(&scenario, &options)?;
     let summary = Summary::of(&Recording::open(&options.output)?)?;
     summary.print(&options.output, outcome.wall);
-    Ok(if outcome.interrupted {
+    // Ctrl-C after a completed run (the live view lingering) interrupted nothing.
+    Ok(if outcome.interrupted && summary.stop != "completed" {
         ExitCode::from(130)
     } else {
         ExitCode::SUCCESS
@@ -73,6 +79,15 @@ pub struct RunOptions {
     pub namespace: Namespace,
     pub output: PathBuf,
     pub quiet: bool,
+    /// Serve the live view from the recorder.
+    pub live: Option<Live>,
+}
+
+/// The live view of a run: where, and how long it outlives the run [s].
+#[derive(Debug, Clone, Copy)]
+pub struct Live {
+    pub addr: SocketAddr,
+    pub linger: f64,
 }
 
 /// How the three processes ended.
@@ -141,6 +156,10 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
         cmd.arg("--peer-timeout").arg("30");
         if name == "rig-recorder" {
             cmd.arg("--output").arg(&options.output);
+            if let Some(live) = options.live {
+                cmd.arg(format!("--live={}", live.addr))
+                    .arg(format!("--live-linger={}", live.linger));
+            }
         }
         if options.quiet {
             cmd.stderr(Stdio::null());

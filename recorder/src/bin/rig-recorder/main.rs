@@ -1,17 +1,15 @@
-//! `rig-recorder`: writes every sample of a rig to MCAP ([`recorder::process`]).
+//! `rig-recorder`: writes every sample of a rig to MCAP, and serves the live view
+//! ([`recorder::process::record`]).
 
-use std::collections::BTreeMap;
 use std::io::IsTerminal;
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, bail};
 use clap::Parser;
-use recorder::RecordingWriter;
-use recorder::assemble::Assembler;
-use recorder::channels::{COMMAND, DIAGNOSTICS, STATE};
-use recorder::process::{self, Options, Outcome};
-use runtime::{MonotonicClock, ProcessArgs};
+use recorder::live::DEFAULT_ADDR;
+use recorder::process::{self, RecordOptions};
+use runtime::ProcessArgs;
 
 /// The recorder of the rig: writes every state, command and diagnostics sample to MCAP,
 /// with the scenario embedded.
@@ -23,6 +21,21 @@ struct Args {
     /// Recording to write (replaced if it exists).
     #[arg(long, short)]
     output: PathBuf,
+    /// Serve the channels live over the Foxglove WebSocket protocol on IP:PORT (port 0: any
+    /// free port), the 1 kHz ones at the scenario's `viewer.rate`.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = DEFAULT_ADDR)]
+    live: Option<SocketAddr>,
+    /// With --live: keep serving the last messages this long after the recording is finished,
+    /// or until Ctrl-C [s].
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.0, value_parser = seconds)]
+    live_linger: f64,
+}
+
+fn seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && (0.0..=1e6).contains(&x) => Ok(x),
+        _ => Err(format!("`{s}` is not a number of seconds from 0 to 1e6")),
+    }
 }
 
 fn main() -> ExitCode {
@@ -32,61 +45,16 @@ fn main() -> ExitCode {
 fn run() -> anyhow::Result<()> {
     let args = Args::parse();
     let p = args.process.start("rig-recorder")?;
-    let topics = process::open(&p.node)?;
-    let extra = BTreeMap::from([("namespace".to_string(), p.namespace.to_string())]);
-    let mut writer = RecordingWriter::create(&args.output, &p.scenario, &extra)?;
-    // Interrupted while waiting, the loop below ends the recording cleanly.
-    p.wait_for_peers("rig-plant and rig-controller", || {
-        process::publishers_ready(&topics)
-    })?;
-    let mut sources = process::subscribe(topics)?;
-    let options = Options {
-        peer_timeout_ns: p.peer_timeout.map(|t| t.as_nanos() as u64),
-        // Status on a terminal only: logs and tests get just the final line.
-        progress_every_ns: std::io::stderr().is_terminal().then_some(2_000_000_000),
+    let options = RecordOptions {
+        output: args.output,
+        live: args.live,
+        live_linger_ns: (args.live_linger * 1e9) as u64,
     };
-    let ticks = p.scenario.ticks();
-    let mut assembler = Assembler::new();
-    let outcome = process::run(
-        &mut sources,
-        &mut assembler,
-        &mut writer,
-        &mut MonotonicClock,
-        options,
-        &|| p.stopping(),
-        &mut |a| {
-            if let Some(s) = a.last_state() {
-                eprintln!(
-                    "rig-recorder: tick {}/{ticks}, deadline misses {}, gaps {}",
-                    s.tick,
-                    s.missed_commands,
-                    a.gaps()
-                );
-            }
-        },
-    )?;
-    assembler.finish(outcome.reason(), &mut writer)?;
-    let counts = [STATE, COMMAND, DIAGNOSTICS].map(|c| writer.count(c));
-    writer
-        .finish()
-        .with_context(|| format!("finishing {}", args.output.display()))?;
-    eprintln!(
-        "rig-recorder: {}: {} states, {} commands, {} diagnostics, {} gaps, {} faults -> {}",
-        outcome.reason(),
-        counts[0],
-        counts[1],
-        counts[2],
-        assembler.gaps(),
-        assembler.faults(),
-        args.output.display()
-    );
-    let last_tick = assembler.last_state().map_or(0, |s| s.tick);
-    match outcome {
-        Outcome::NoPeers => bail!("{} on namespace `{}`", outcome.reason(), p.namespace),
-        Outcome::PeersGone => bail!(
-            "the recording is incomplete: it ends at tick {last_tick}, {}",
-            outcome.reason()
-        ),
-        Outcome::Completed | Outcome::Interrupted => Ok(()),
-    }
+    // Status on a terminal only: logs and tests get just the final line.
+    let progress = std::io::stderr().is_terminal().then_some(2_000_000_000);
+    let recorded = process::record(&p, &options, progress, &mut |line| {
+        eprintln!("rig-recorder: {line}")
+    })?;
+    eprintln!("rig-recorder: {}", recorded.summary());
+    Ok(recorded.check()?)
 }
