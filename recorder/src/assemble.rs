@@ -6,7 +6,8 @@
 //! the bus, tests from a list.
 
 use bus::Topic;
-use bus::wire::{NO_COMMAND, PlantStateV1, status};
+use bus::cia402::{DriveState, error_code};
+use bus::wire::{NO_COMMAND, PlantStateV2, status};
 
 use crate::channels::Sample;
 use crate::records::NonFinite;
@@ -37,8 +38,14 @@ pub struct Assembler {
     /// Newest tick answered per topic.
     newest: [Option<u64>; Topic::ALL.len()],
     gaps: u64,
+    /// Samples lost in all gaps.
+    lost: u64,
     faults: u64,
-    last_state: Option<PlantStateV1>,
+    /// Per axis: the sum of the squared tracking errors of the recorded diagnostics, and how
+    /// many there are, for the run's RMS error.
+    error_squares: [f64; 2],
+    errors: u64,
+    last_state: Option<PlantStateV2>,
     final_tick: Option<u64>,
 }
 
@@ -60,6 +67,7 @@ impl Assembler {
         let i = slot(topic);
         if tick > self.expected[i] {
             self.gaps += 1;
+            self.lost += tick - self.expected[i];
             let detail = format!(
                 "{}: ticks {}..{} were lost before recording",
                 topic.suffix(),
@@ -76,7 +84,15 @@ impl Assembler {
         match out.sample(sample) {
             // Non-finite values are refused by the writer; they become a `fault` event.
             Err(WriteError::NonFinite(e)) => self.fault(tick, &e, out)?,
-            other => other?,
+            Err(e) => return Err(e),
+            Ok(()) => {
+                if let Sample::Diagnostics(d) = sample {
+                    for (sum, e) in self.error_squares.iter_mut().zip(d.error) {
+                        *sum += e * e;
+                    }
+                    self.errors += 1;
+                }
+            }
         }
         if let Sample::State(s) = sample {
             if s.is_final() {
@@ -92,7 +108,7 @@ impl Assembler {
         out.event(tick, "fault", e.to_string())
     }
 
-    fn state_events(&mut self, s: &PlantStateV1, out: &mut impl Sink) -> Result<(), WriteError> {
+    fn state_events(&mut self, s: &PlantStateV2, out: &mut impl Sink) -> Result<(), WriteError> {
         if s.tick == 0 {
             out.event(0, "start", "first state received".into())?;
         }
@@ -115,6 +131,9 @@ impl Assembler {
                     format!("{n} command(s) arrived after their deadline and were discarded");
                 out.event(s.tick, "late-command", detail)?;
             }
+            for axis in 0..2 {
+                drive_events(axis, &prev, s, out)?;
+            }
         }
         if s.status & status::FAULT != 0 {
             self.faults += 1;
@@ -127,33 +146,55 @@ impl Assembler {
         Ok(())
     }
 
-    /// The final state is recorded and every other topic has answered it.
+    /// The final state is recorded and every other topic has answered it (or the plant ended
+    /// the run because a peer was lost: then nobody answers it).
     pub fn complete(&self) -> bool {
         let Some(last) = self.final_tick else {
             return false;
         };
+        if self
+            .last_state
+            .is_some_and(|s| s.status & status::ABORTED != 0)
+        {
+            return true;
+        }
         Topic::ALL
             .iter()
             .filter(|t| **t != Topic::PlantState)
             .all(|t| self.newest[slot(*t)].is_some_and(|n| n >= last))
     }
 
-    /// Writes the `stop` event: why the recording ends.
-    pub fn finish(&self, reason: &str, out: &mut impl Sink) -> Result<(), WriteError> {
+    /// Writes the `stop` event: why the recording ends, which it returns.
+    pub fn finish(&self, reason: &str, out: &mut impl Sink) -> Result<String, WriteError> {
         let last = self.last_state.map_or(0, |s| s.tick);
         let detail = match self.last_state {
             Some(s) if s.status & status::STOPPED != 0 => "stopped early by request".to_string(),
             _ => reason.to_string(),
         };
-        out.event(last, "stop", detail)
+        out.event(last, "stop", detail.clone())?;
+        Ok(detail)
     }
 
-    pub fn last_state(&self) -> Option<&PlantStateV1> {
+    pub fn last_state(&self) -> Option<&PlantStateV2> {
         self.last_state.as_ref()
     }
 
+    /// Runs of lost ticks, over all topics (one `gap` event each).
     pub fn gaps(&self) -> u64 {
         self.gaps
+    }
+
+    /// Samples lost, over all topics.
+    pub fn lost_samples(&self) -> u64 {
+        self.lost
+    }
+
+    /// RMS of the tracking error `e` per axis over the recorded diagnostics [rad, m].
+    pub fn rms_error(&self) -> [f64; 2] {
+        if self.errors == 0 {
+            return [0.0; 2];
+        }
+        self.error_squares.map(|s| (s / self.errors as f64).sqrt())
     }
 
     pub fn faults(&self) -> u64 {
@@ -161,10 +202,43 @@ impl Assembler {
     }
 }
 
+/// The drive of `axis` changed state between `prev` and `s`: a `drive` event, and a
+/// `drive-fault` with the error code and its reason when it faulted.
+fn drive_events(
+    axis: usize,
+    prev: &PlantStateV2,
+    s: &PlantStateV2,
+    out: &mut impl Sink,
+) -> Result<(), WriteError> {
+    let (was, now) = (prev.drive(axis), s.drive(axis));
+    if was == now {
+        return Ok(());
+    }
+    let name = |d: Option<DriveState>| d.map_or("unknown", DriveState::as_str);
+    out.event(
+        s.tick,
+        "drive",
+        format!("axis {}: {} -> {}", axis + 1, name(was), name(now)),
+    )?;
+    let code = s.error_code[axis];
+    if now == Some(DriveState::FaultReactionActive) && code != 0 {
+        let mut reason = error_code::describe(code).to_string();
+        if code == error_code::WATCHDOG {
+            reason = format!("{reason} ({} cycles)", s.watchdog);
+        }
+        out.event(
+            s.tick,
+            "drive-fault",
+            format!("axis {}: error {code:#06x}, {reason}", axis + 1),
+        )?;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use bus::wire::{CommandV2, DiagnosticsV2};
+    use bus::wire::CommandV3;
 
     /// A sink that keeps what it is given, as lines, and refuses non-finite forces.
     #[derive(Default)]
@@ -192,24 +266,23 @@ mod tests {
     }
 
     fn state(tick: u64, missed: u64, late: u64, status: u32) -> Sample {
-        Sample::State(PlantStateV1 {
+        Sample::State(PlantStateV2 {
             tick,
             missed_commands: missed,
             late_commands: late,
             applied_command: tick.checked_sub(2).unwrap_or(NO_COMMAND),
             status,
-            ..PlantStateV1::ZERO
+            ..PlantStateV2::ZERO
         })
     }
 
-    fn answers(tick: u64) -> [Sample; 2] {
-        [
-            Sample::Command(CommandV2::at(tick, [1.0, 2.0])),
-            Sample::Diagnostics(DiagnosticsV2 {
-                tick,
-                ..DiagnosticsV2::ZERO
-            }),
-        ]
+    /// What every topic but the plant's sends for `tick`.
+    fn answers(tick: u64) -> Vec<Sample> {
+        Topic::ALL
+            .iter()
+            .filter(|t| **t != Topic::PlantState)
+            .map(|t| Sample::zero(*t, tick))
+            .collect()
     }
 
     fn feed(samples: &[Sample]) -> (Assembler, Vec<String>) {
@@ -225,21 +298,30 @@ mod tests {
     /// are recorded all the same, and the run completes once the final tick is answered.
     #[test]
     fn answers_before_their_state_are_recorded_and_complete_the_run() {
-        let [c0, d0] = answers(0);
-        let [c1, d1] = answers(1);
-        let (a, lines) = feed(&[c0, state(0, 0, 0, 0), d0, c1, d1]);
+        let (a0, a1) = (answers(0), answers(1));
+        let with = |parts: &[&[Sample]]| parts.concat();
+        let (a, lines) = feed(&with(&[&a0[..1], &[state(0, 0, 0, 0)], &a0[1..], &a1]));
         assert!(!a.complete(), "no final state yet");
-        assert_eq!(lines.iter().filter(|l| !l.starts_with("event")).count(), 5);
-        let (a, _) = feed(&[c0, state(0, 0, 0, 0), d0, state(1, 0, 0, status::FINAL), c1]);
-        assert!(!a.complete(), "the final diagnostics are missing");
-        let (a, lines) = feed(&[
-            c0,
-            state(0, 0, 0, 0),
-            d0,
-            state(1, 0, 0, status::FINAL),
-            c1,
-            d1,
+        assert_eq!(
+            lines.iter().filter(|l| !l.starts_with("event")).count(),
+            1 + 2 * a0.len()
+        );
+        let last = a1.len() - 1;
+        let partial = with(&[
+            &a0,
+            &[state(0, 0, 0, 0), state(1, 0, 0, status::FINAL)],
+            &a1[..last],
         ]);
+        let (a, _) = feed(&partial);
+        assert!(!a.complete(), "an answer to the final state is missing");
+        let full = with(&[
+            &a0[..1],
+            &[state(0, 0, 0, 0)],
+            &a0[1..],
+            &[state(1, 0, 0, status::FINAL)],
+            &a1,
+        ]);
+        let (a, lines) = feed(&full);
         assert!(a.complete());
         assert_eq!(a.gaps(), 0);
         assert_eq!(lines[1], "event start 0: first state received");
@@ -248,8 +330,8 @@ mod tests {
     /// Lost samples: a `gap` event names the topic and the ticks, once per run of lost ticks.
     #[test]
     fn lost_samples_are_a_gap_per_topic() {
-        let [c0, _] = answers(0);
-        let [c3, _] = answers(3);
+        let c0 = Sample::zero(Topic::Command, 0);
+        let c3 = Sample::zero(Topic::Command, 3);
         let (a, lines) = feed(&[
             state(0, 0, 0, 0),
             state(4, 0, 0, 0),
@@ -258,6 +340,7 @@ mod tests {
             state(5, 0, 0, 0),
         ]);
         assert_eq!(a.gaps(), 2);
+        assert_eq!(a.lost_samples(), 3 + 2);
         assert!(
             lines.contains(
                 &"event gap 4: plant/state: ticks 1..3 were lost before recording".to_string()
@@ -275,7 +358,7 @@ mod tests {
 
     #[test]
     fn misses_late_commands_and_faults_become_events() {
-        let bad = Sample::Command(CommandV2::at(2, [f64::NAN, 0.0]));
+        let bad = Sample::Command(CommandV3::at(2, [f64::NAN, 0.0]));
         let (a, lines) = feed(&[
             state(0, 0, 0, 0),
             state(1, 0, 0, 0),
@@ -297,6 +380,60 @@ mod tests {
             ]
         );
         assert_eq!(a.faults(), 2);
+        let mut out = Lines::default();
+        a.finish("completed", &mut out).unwrap();
+        assert_eq!(out.0, ["event stop 4: completed"]);
+    }
+
+    /// Drive state changes are events; a fault is one more, with its error code and reason.
+    #[test]
+    fn drive_transitions_and_faults_become_events() {
+        let with = |tick, states: [DriveState; 2], code: [u16; 2], watchdog| {
+            Sample::State(PlantStateV2 {
+                tick,
+                drive_state: states.map(|s| s as u8),
+                error_code: code,
+                watchdog,
+                ..PlantStateV2::ZERO
+            })
+        };
+        use DriveState::*;
+        let (_, lines) = feed(&[
+            with(0, [OperationEnabled; 2], [0; 2], 0),
+            with(1, [OperationEnabled; 2], [0; 2], 9),
+            with(2, [FaultReactionActive; 2], [error_code::WATCHDOG; 2], 10),
+            with(
+                3,
+                [Fault, FaultReactionActive],
+                [error_code::WATCHDOG; 2],
+                11,
+            ),
+        ]);
+        let events: Vec<&String> = lines.iter().filter(|l| l.starts_with("event")).collect();
+        assert_eq!(
+            events[1..],
+            [
+                "event drive 2: axis 1: operation-enabled -> fault-reaction-active",
+                "event drive-fault 2: axis 1: error 0x8130, watchdog: consecutive cycles without a command (10 cycles)",
+                "event drive 2: axis 2: operation-enabled -> fault-reaction-active",
+                "event drive-fault 2: axis 2: error 0x8130, watchdog: consecutive cycles without a command (10 cycles)",
+                "event drive 3: axis 1: fault-reaction-active -> fault",
+            ]
+        );
+    }
+
+    #[test]
+    fn an_aborted_final_state_completes_without_answers() {
+        let (a, _) = feed(&[
+            state(0, 0, 0, 0),
+            state(1, 0, 0, status::FINAL | status::ABORTED),
+        ]);
+        assert!(a.complete());
+    }
+
+    #[test]
+    fn finish_says_why() {
+        let (a, _) = feed(&[state(0, 0, 0, 0), state(4, 0, 0, status::FINAL)]);
         let mut out = Lines::default();
         a.finish("completed", &mut out).unwrap();
         assert_eq!(out.0, ["event stop 4: completed"]);

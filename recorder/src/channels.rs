@@ -9,7 +9,7 @@
 //! `subscribe` arm below, and its row and record here.
 
 use bus::ports::RigTopic;
-use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1, Sample as _};
+use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, Sample as _};
 use bus::{BusError, RigNode, Topic};
 use runtime::{Inbox, Subscribe};
 use serde::Serialize;
@@ -124,7 +124,8 @@ impl Context {
     }
 }
 
-/// The schemas of Foxglove's well-known messages, as vendored from `@foxglove/schemas`.
+/// The schemas of Foxglove's well-known messages, as vendored from `@foxglove/schemas`
+/// (recorded through [`records::compact_json`]).
 const FRAME_TRANSFORMS_SCHEMA: &[u8] = include_bytes!("../schemas/foxglove/FrameTransforms.json");
 const SCENE_UPDATE_SCHEMA: &[u8] = include_bytes!("../schemas/foxglove/SceneUpdate.json");
 const LOG_SCHEMA: &[u8] = include_bytes!("../schemas/foxglove/Log.json");
@@ -137,7 +138,7 @@ pub const CHANNELS: [Channel; 9] = [
         source: Source::Topic(Topic::PlantState),
         rate: Rate::Every,
         time_base: TimeBase::Logical,
-        description: "`tick`, `t` [s], `q`, `qd`, `qdd`, `force`, `disturbance` as `[axis1, axis2]`, `applied_command` (-1 before the first), miss counters, status bits",
+        description: "`tick` (the cycle counter), `t` [s], the true `q`, `qd`, `qdd`, `force`, `disturbance` as `[axis1, axis2]`, `applied_command` (-1 before the first), miss counters, status bits, what the controller saw (`q_measured`, `qd_measured`, `qdd_measured`), the watchdog count, and per axis the CiA 402 `statusword`, `error_code` and `drive_state`",
         schema: |_| records::json_schema::<StateRecord>(),
         encode: |i, cx, out| match i {
             Input::Sample(Sample::State(s)) => json(&StateRecord::from_wire(s, cx.period)?, out),
@@ -150,7 +151,7 @@ pub const CHANNELS: [Channel; 9] = [
         source: Source::Topic(Topic::Command),
         rate: Rate::Every,
         time_base: TimeBase::Logical,
-        description: "`tick`, `t`, `force`",
+        description: "`tick`, `t`, `force`, the CiA 402 `controlword` per axis",
         schema: |_| records::json_schema::<CommandRecord>(),
         encode: |i, cx, out| match i {
             Input::Sample(Sample::Command(c)) => {
@@ -165,7 +166,7 @@ pub const CHANNELS: [Channel; 9] = [
         source: Source::Topic(Topic::Diagnostics),
         rate: Rate::Every,
         time_base: TimeBase::Logical,
-        description: "nominal `q`, `qd`, `qdd`, the PD-type `qdd_desired`, `error`, and the fields the law declares (`sliding_surface`; RFPT `qdd_deformed`, `response`, `contraction`, `basin_left`, `startup`; Slotine-Li `parameter_estimate`, `lyapunov`)",
+        description: "nominal `q`, `qd`, `qdd`, the PD-type `qdd_desired`, `error`, and the fields the run's law declares (below)",
         schema: |s| records::diagnostics_schema(Some(controller::laws::spec(s.controller.law))),
         encode: |i, cx, out| match i {
             Input::Sample(Sample::Diagnostics(d)) => {
@@ -196,7 +197,7 @@ pub const CHANNELS: [Channel; 9] = [
         source: Source::Recorder,
         rate: Rate::Every,
         time_base: TimeBase::Logical,
-        description: "`start`, `stop`, `deadline-miss`, `late-command`, `gap`, `fault`",
+        description: "`start`, `stop`, `deadline-miss`, `late-command`, `gap`, `fault`, `drive` (state changes), `drive-fault` (error code and reason), `peer` (died, froze, joined, left)",
         schema: |_| records::json_schema::<EventRecord>(),
         encode: |i, _, out| match i {
             Input::Event(e) => json(e, out),
@@ -210,7 +211,7 @@ pub const CHANNELS: [Channel; 9] = [
         rate: Rate::Every,
         time_base: TimeBase::Logical,
         description: "the events of `/rig/events` for Foxglove's Log panel (`foxglove.Log`)",
-        schema: |_| LOG_SCHEMA.to_vec(),
+        schema: |_| records::compact_json(LOG_SCHEMA),
         encode: |i, cx, out| match i {
             Input::Event(e) => json(&scene::log(e, cx.log_time(e.tick)), out),
             _ => Ok(false),
@@ -223,7 +224,7 @@ pub const CHANNELS: [Channel; 9] = [
         rate: Rate::Viewer,
         time_base: TimeBase::Logical,
         description: "frames `world` → `wheel` (rotated by q1) → `mass` (q2 along the spoke) for the 3D panel, at `viewer.rate`",
-        schema: |_| FRAME_TRANSFORMS_SCHEMA.to_vec(),
+        schema: |_| records::compact_json(FRAME_TRANSFORMS_SCHEMA),
         encode: |i, cx, out| match i {
             Input::Sample(Sample::State(s)) => json(&scene::frames(s, cx.log_time(s.tick)), out),
             _ => Ok(false),
@@ -236,7 +237,7 @@ pub const CHANNELS: [Channel; 9] = [
         rate: Rate::Viewer,
         time_base: TimeBase::Logical,
         description: "the wheel with its mark, the spoke, the spring and the mass in those frames, at `viewer.rate`",
-        schema: |_| SCENE_UPDATE_SCHEMA.to_vec(),
+        schema: |_| records::compact_json(SCENE_UPDATE_SCHEMA),
         encode: |i, cx, out| match i {
             Input::Sample(Sample::State(s)) => json(&scene::rig(s, cx.log_time(s.tick)), out),
             _ => Ok(false),
@@ -249,7 +250,7 @@ pub const CHANNELS: [Channel; 9] = [
         rate: Rate::Viewer,
         time_base: TimeBase::Logical,
         description: "a translucent ghost of the nominal position `q_nominal`, at `viewer.rate`",
-        schema: |_| SCENE_UPDATE_SCHEMA.to_vec(),
+        schema: |_| records::compact_json(SCENE_UPDATE_SCHEMA),
         encode: |i, cx, out| match i {
             Input::Sample(Sample::Diagnostics(d)) => {
                 json(&scene::nominal(d, cx.log_time(d.tick)), out)
@@ -296,11 +297,48 @@ pub fn cyclic() -> impl Iterator<Item = &'static str> {
         .map(|c| c.name)
 }
 
+/// The channels as a markdown table, for the README.
+pub fn markdown() -> String {
+    let mut out =
+        String::from("| channel | schema | from | time | what |\n|---|---|---|---|---|\n");
+    for c in &CHANNELS {
+        let source = match c.source {
+            Source::Topic(t) => format!("`rig/<namespace>/{}`", t.suffix()),
+            Source::Recorder => "the recorder".to_string(),
+        };
+        let time = match c.time_base {
+            TimeBase::Logical => "logical",
+            TimeBase::WallClock => "clock (not compared)",
+        };
+        out += &format!(
+            "| `{}` | `{}` | {source} | {time} | {} |\n",
+            c.name, c.schema_name, c.description
+        );
+    }
+    out +=
+        "\nThe fields each law adds to `/controller/diagnostics` (`controller::laws::LAWS`):\n\n";
+    out += "| law | field | what |\n|---|---|---|\n";
+    for spec in controller::laws::LAWS {
+        if spec.diagnostics.is_empty() {
+            out += &format!("| `{}` | | none |\n", spec.name.as_str());
+        }
+        for f in spec.diagnostics {
+            out += &format!(
+                "| `{}` | `{}` | {} |\n",
+                spec.name.as_str(),
+                f.name,
+                f.description.replace('|', "\\|")
+            );
+        }
+    }
+    out
+}
+
 /// One sample of any topic the recorder subscribes to.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Sample {
-    State(PlantStateV1),
-    Command(CommandV2),
+    State(PlantStateV2),
+    Command(CommandV3),
     Diagnostics(DiagnosticsV2),
 }
 
@@ -322,13 +360,31 @@ impl Sample {
     }
 }
 
-impl From<PlantStateV1> for Sample {
-    fn from(s: PlantStateV1) -> Self {
+impl Sample {
+    /// A sample of `topic` for `tick` with every other field zero (the plant's with no
+    /// command applied yet): what tests feed the recorder, one per topic.
+    pub fn zero(topic: Topic, tick: u64) -> Sample {
+        match topic {
+            Topic::PlantState => Sample::State(PlantStateV2 {
+                tick,
+                ..PlantStateV2::ZERO
+            }),
+            Topic::Command => Sample::Command(CommandV3::at(tick, [0.0; 2])),
+            Topic::Diagnostics => Sample::Diagnostics(DiagnosticsV2 {
+                tick,
+                ..DiagnosticsV2::ZERO
+            }),
+        }
+    }
+}
+
+impl From<PlantStateV2> for Sample {
+    fn from(s: PlantStateV2) -> Self {
         Sample::State(s)
     }
 }
-impl From<CommandV2> for Sample {
-    fn from(c: CommandV2) -> Self {
+impl From<CommandV3> for Sample {
+    fn from(c: CommandV3) -> Self {
         Sample::Command(c)
     }
 }
@@ -383,18 +439,18 @@ impl<T: bus::wire::Sample + Into<Sample>> OpenTopic for RigTopic<T> {
     }
 
     fn subscribe(self: Box<Self>, buffer: usize) -> Result<Box<dyn SampleSource>, BusError> {
-        Ok(Box::new(Typed::new(Inbox {
-            subscriber: self.subscriber(buffer)?,
-            topic: *self,
-        })))
+        Ok(Box::new(Typed::new(Inbox::new(
+            self.subscriber(buffer)?,
+            *self,
+        ))))
     }
 }
 
 /// Opens `topic` on the bus with its wire type.
 pub fn open(node: &RigNode, topic: Topic) -> Result<Box<dyn OpenTopic>, BusError> {
     Ok(match topic {
-        Topic::PlantState => Box::new(node.topic::<PlantStateV1>(topic)?),
-        Topic::Command => Box::new(node.topic::<CommandV2>(topic)?),
+        Topic::PlantState => Box::new(node.topic::<PlantStateV2>(topic)?),
+        Topic::Command => Box::new(node.topic::<CommandV3>(topic)?),
         Topic::Diagnostics => Box::new(node.topic::<DiagnosticsV2>(topic)?),
     })
 }
@@ -451,7 +507,10 @@ mod tests {
                 if items.get("type").and_then(|t| t.as_str()) == Some("array") {
                     problems.push(format!("{path}: an array of arrays"));
                 }
-                if ours && items["type"] == "number" && !description.contains('[') {
+                if ours
+                    && (items["type"] == "number" || items["type"] == "integer")
+                    && !description.contains('[')
+                {
                     problems.push(format!("{path}: no unit in `{description}`"));
                 }
                 check_field(&format!("{path}[]"), items, false, problems);
@@ -459,12 +518,48 @@ mod tests {
             Some("number" | "integer") if ours && !description.contains('[') => {
                 problems.push(format!("{path}: no unit in `{description}`"));
             }
+            Some("integer") if ours && !exact_in_javascript(path, field) => {
+                problems.push(format!(
+                    "{path}: an integer that may exceed 2^53 (format {:?})",
+                    field.get("format")
+                ));
+            }
             Some("number" | "integer" | "boolean" | "string") => {}
             other => problems.push(format!("{path}: type {other:?}")),
         }
         if ours && description.is_empty() && !path.ends_with("[]") {
             problems.push(format!("{path}: no description"));
         }
+    }
+
+    /// The 64-bit integers of the rig's records, each bounded far below 2^53, beyond which a
+    /// JavaScript viewer rounds: ticks and tick counts stay below `scenario::MAX_TICKS`, and
+    /// `/rig/timing` holds offsets from the run's first state, not clock readings.
+    const BOUNDED_64_BIT: [&str; 10] = [
+        " tick",
+        " applied_command",
+        " missed_commands",
+        " late_commands",
+        " state_published_ns",
+        " period_error_ns",
+        " command_published_ns",
+        " state_to_command_ns",
+        " controller_ns",
+        ".tick",
+    ];
+
+    /// Whether every value of an integer field is exact as a JavaScript number: 8 to 32 bits
+    /// wide, or a maximum at most 2^53, or one of [`BOUNDED_64_BIT`].
+    fn exact_in_javascript(path: &str, field: &serde_json::Value) -> bool {
+        let narrow = matches!(
+            field.get("format").and_then(|f| f.as_str()),
+            Some("uint8" | "int8" | "uint16" | "int16" | "uint32" | "int32")
+        );
+        let bounded = field
+            .get("maximum")
+            .and_then(|m| m.as_f64())
+            .is_some_and(|m| m <= 9_007_199_254_740_992.0);
+        narrow || bounded || BOUNDED_64_BIT.iter().any(|f| path.ends_with(f))
     }
 
     #[test]
@@ -495,15 +590,33 @@ mod tests {
             "a": {"type": ["integer", "null"], "description": "x [1]"},
             "b": {"$ref": "#/$defs/B"},
             "c": {"type": "number", "description": "no unit"},
+            "d": {"type": "integer", "format": "uint64", "description": "since 1970 [ns]"},
         });
         for (k, v) in bad.as_object().unwrap() {
             check_field(k, v, true, &mut problems);
         }
-        for field in ["a: type None", "b: `$ref`", "c: no unit"] {
+        for field in [
+            "a: type None",
+            "b: `$ref`",
+            "c: no unit",
+            "d: an integer that may exceed 2^53",
+        ] {
             assert!(
                 problems.iter().any(|p| p == field || p.starts_with(field)),
                 "{field}: {problems:#?}"
             );
+        }
+    }
+
+    /// The Foxglove schemas go into recordings compact, as the same JSON as vendored.
+    #[test]
+    fn foxglove_schemas_are_recorded_as_vendored() {
+        for vendored in [LOG_SCHEMA, FRAME_TRANSFORMS_SCHEMA, SCENE_UPDATE_SCHEMA] {
+            let recorded = records::compact_json(vendored);
+            assert!(recorded.len() * 2 < vendored.len() + 1024);
+            let a: serde_json::Value = serde_json::from_slice(vendored).unwrap();
+            let b: serde_json::Value = serde_json::from_slice(&recorded).unwrap();
+            assert_eq!(a, b);
         }
     }
 

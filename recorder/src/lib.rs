@@ -13,23 +13,33 @@
 //! Foxglove's well-known schemas, at the scenario's `viewer.rate` on logical time. [`live`]
 //! serves the same messages over the Foxglove WebSocket protocol while the rig runs.
 //!
-//! [`compare`] decides whether two message streams are the same, for replay and for comparing
-//! recordings. The recorder's loop ([`process`]) gets its clock and its sources from its
-//! caller; this crate never publishes on the bus.
+//! Recordings are read only through [`stream`], a checked, bounded, streaming reader on mcap's
+//! `sans_io::LinearReader`: checksums verified, allocations bounded, never the whole file in
+//! memory. [`recover`] rewrites a file whose writer stopped early (killed, disk full) from its
+//! intact chunks. [`compare`] decides whether two message streams are the same, for replay and
+//! for comparing recordings. The recorder's loop ([`process`]) gets its clock and its sources
+//! from its caller; this crate never publishes on the bus and never links the plant. It links
+//! the controller only for the laws' declarations of their diagnostic fields.
 
 pub mod assemble;
 pub mod channels;
 pub mod compare;
 pub mod live;
+pub mod output;
 pub mod process;
 pub mod reader;
 pub mod records;
+pub mod recover;
 pub mod scene;
+pub mod session;
+pub mod stream;
+pub mod summary;
 pub mod writer;
 
 pub use compare::{ChannelComparison, CompareError, Tolerance};
-pub use reader::{ReadError, Recording};
+pub use reader::{ChannelMessages, ReadError, Recording};
 pub use records::{CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, TimingRecord};
+pub use stream::StreamError;
 pub use writer::{RecordingWriter, WriteError};
 
 /// Format of the recordings this build writes, in the `rig` metadata record.

@@ -1,21 +1,21 @@
 //! The recorder's loop: drain every topic, assemble, write, until the run is complete, the
-//! peers are gone, or a stop request has drained for a while; and [`record`], the whole
-//! `rig-recorder` process around it (the file, the live view, the summary).
+//! peers are gone, or a stop request has drained for a while; and [`linger`], which keeps the
+//! live view up after the recording ([`crate::session`] is the process around the loop).
 //!
-//! Lossless in lockstep (the bus applies backpressure to the plant); in realtime a recorder
-//! that falls behind loses the oldest samples, which [`Assembler`] records as `gap` events.
+//! Lossless in lockstep: the bus holds the plant (and the controller) back while the recorder's
+//! buffer is full, however long the recorder is descheduled, up to the bus's stall limit, past
+//! which the plant stops the run with an error naming the recorder. In realtime a recorder that
+//! falls behind loses the oldest samples, which [`Assembler`] counts and records as `gap`
+//! events. Every record is made from one sample as it arrives: nothing waits for another
+//! topic's sample of the same tick, so nothing is ever written half assembled.
 
-use std::collections::BTreeMap;
-use std::net::SocketAddr;
-use std::path::PathBuf;
-
-use bus::{BusError, Namespace, RigNode, Topic};
-use runtime::{Backoff, Clock, MonotonicClock, Pause, Process, StartError};
+use bus::wire::heartbeat;
+use bus::{BusError, RigNode, Role, Topic};
+use runtime::{Backoff, Clock, Pause, PeerEvent, Watch};
 
 use crate::assemble::{Assembler, Sink};
-use crate::channels::{self, COMMAND, DIAGNOSTICS, OpenTopic, STATE, SampleSource};
-use crate::live::{LiveError, LiveView};
-use crate::writer::{RecordingWriter, WriteError};
+use crate::channels::{self, OpenTopic, SampleSource};
+use crate::writer::WriteError;
 
 /// After a stop request, or once the peers are gone, the recorder drains this long, then
 /// finishes [ns].
@@ -32,6 +32,8 @@ pub enum Outcome {
     NoPeers,
     /// The peers went away before the final tick.
     PeersGone,
+    /// The plant died or stopped responding: no more states will come.
+    PlantLost,
 }
 
 impl Outcome {
@@ -42,6 +44,7 @@ impl Outcome {
             Outcome::Interrupted => "interrupted",
             Outcome::NoPeers => "no state arrived from rig-plant within the peer timeout",
             Outcome::PeersGone => "the plant and controller went away before the final tick",
+            Outcome::PlantLost => "rig-plant was lost before the final tick",
         }
     }
 }
@@ -52,14 +55,6 @@ pub enum RecorderError {
     Bus(#[from] BusError),
     #[error(transparent)]
     Write(#[from] WriteError),
-    #[error(transparent)]
-    Start(#[from] StartError),
-    #[error(transparent)]
-    Live(#[from] LiveError),
-    #[error("{} on namespace `{namespace}`", Outcome::NoPeers.reason())]
-    NoPeers { namespace: Namespace },
-    #[error("the recording is incomplete: it ends at tick {last_tick}, {}", Outcome::PeersGone.reason())]
-    Incomplete { last_tick: u64 },
 }
 
 /// Every topic the recorder reads, opened on the bus, in [`Topic::ALL`] order.
@@ -81,10 +76,17 @@ pub fn publishers_ready(topics: &[Box<dyn OpenTopic>]) -> bool {
 /// Subscribe only once every publisher exists: a subscriber made earlier connects to a
 /// publisher only on a receive after it appeared, and nothing waits for the recorder, so a
 /// short lockstep run could end before the recorder first looked.
-pub fn subscribe(topics: Vec<Box<dyn OpenTopic>>) -> Result<Vec<Box<dyn SampleSource>>, BusError> {
+///
+/// `buffer` is [`bus::Qos::recorder_buffer`]: in lockstep it bounds how far the plant runs
+/// ahead of what is recorded, in realtime how long the recorder may stall before it loses
+/// samples.
+pub fn subscribe(
+    topics: Vec<Box<dyn OpenTopic>>,
+    buffer: usize,
+) -> Result<Vec<Box<dyn SampleSource>>, BusError> {
     let mut sources: Vec<Box<dyn SampleSource>> = Vec::with_capacity(topics.len());
     for topic in topics.into_iter().rev() {
-        sources.push(topic.subscribe(bus::ports::MAX_BUFFER)?);
+        sources.push(topic.subscribe(buffer)?);
     }
     sources.reverse();
     Ok(sources)
@@ -101,10 +103,17 @@ pub struct Options {
 
 /// Records until the run ends; the `stop` event is the caller's to write (with
 /// [`Assembler::finish`]) once it knows what else to say.
+///
+/// The peers are read every few milliseconds: what happens to them becomes a `peer` event; a
+/// lost plant ends the recording (nothing more will come); a lost controller does not (the
+/// plant decides: a replacement may take over, or the plant ends the run). A stop request here
+/// is passed on to the plant, which ends the run at its next tick.
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     sources: &mut [Box<dyn SampleSource>],
     assembler: &mut Assembler,
     sink: &mut impl Sink,
+    peers: &mut impl Watch,
     clock: &mut impl Clock,
     options: Options,
     stop: &dyn Fn() -> bool,
@@ -114,14 +123,46 @@ pub fn run(
     let mut idle_since = clock.now_ns();
     let mut next_progress = options.progress_every_ns.map(|e| clock.now_ns() + e);
     let mut polls = 0u64;
+    let mut next_look = 0u64;
+    let mut stop_passed = false;
+    let mut plant_left = false;
+    let mut plant_stopped = false;
     loop {
-        let mut got = false;
-        for source in sources.iter_mut() {
-            while let Some(sample) = source.take()? {
-                assembler.sample(&sample, sink)?;
-                got = true;
+        let now = clock.now_ns();
+        if now >= next_look {
+            next_look = now + 5_000_000;
+            if stop() && !stop_passed {
+                stop_passed = true;
+                peers.raise(heartbeat::STOP);
+            }
+            let tick = assembler.last_state().map_or(0, |s| s.tick);
+            while let Some(event) = peers.poll(now, tick)? {
+                match &event {
+                    PeerEvent::Finished { role: Role::Plant } => plant_left = true,
+                    PeerEvent::Stop { role: Role::Plant } => plant_stopped = true,
+                    _ => {}
+                }
+                let detail = match &event {
+                    PeerEvent::Lost(l) => l.to_string(),
+                    PeerEvent::Joined { role, pid } if tick > 0 => {
+                        format!("{role} (pid {pid}) joined")
+                    }
+                    PeerEvent::Stop { role } => format!("{role} asked to stop the run"),
+                    _ => continue,
+                };
+                eprintln!("rig-recorder: {detail} (at tick {tick})");
+                sink.event(tick, "peer", detail)?;
+                if matches!(&event, PeerEvent::Lost(l) if l.role == Role::Plant) {
+                    // Name every peer that is gone, not only the plant.
+                    peers.settle(now);
+                    // What the plant sent before it went (its final, aborted state among it)
+                    // is still queued: a recorder that fell behind must not drop it.
+                    drain(sources, assembler, sink)?;
+                    return Ok(Outcome::PlantLost);
+                }
             }
         }
+        let got = drain(sources, assembler, sink)?;
         if assembler.complete() {
             return Ok(Outcome::Completed);
         }
@@ -140,8 +181,11 @@ pub fn run(
         polls += 1;
         let idle = now.saturating_sub(idle_since);
         if polls.is_multiple_of(64) && idle > LINGER_NS {
-            if stop() {
+            if stop() || (plant_left && plant_stopped) {
                 return Ok(Outcome::Interrupted);
+            }
+            if plant_left {
+                return Ok(Outcome::PeersGone);
             }
             let seen_any = assembler.last_state().is_some();
             if !seen_any && options.peer_timeout_ns.is_some_and(|t| idle > t) {
@@ -153,134 +197,6 @@ pub fn run(
         }
         backoff.snooze(clock);
     }
-}
-
-/// What `rig-recorder` is asked to do beyond its process arguments.
-#[derive(Debug, Clone)]
-pub struct RecordOptions {
-    /// The recording to write (replaced if it exists).
-    pub output: PathBuf,
-    /// Serve the live view here.
-    pub live: Option<SocketAddr>,
-    /// Once the recording is finished, keep serving the live view this long, or until a stop
-    /// request [ns].
-    pub live_linger_ns: u64,
-}
-
-/// A finished recording.
-#[derive(Debug, Clone)]
-pub struct Recorded {
-    pub outcome: Outcome,
-    /// Messages of `/plant/state`, `/controller/command`, `/controller/diagnostics`.
-    pub counts: [u32; 3],
-    pub gaps: u64,
-    pub faults: u64,
-    pub last_tick: u64,
-    pub namespace: Namespace,
-    pub output: PathBuf,
-}
-
-impl Recorded {
-    /// The recorder's last line.
-    pub fn summary(&self) -> String {
-        let [states, commands, diagnostics] = self.counts;
-        format!(
-            "{}: {states} states, {commands} commands, {diagnostics} diagnostics, {} gaps, {} faults -> {}",
-            self.outcome.reason(),
-            self.gaps,
-            self.faults,
-            self.output.display()
-        )
-    }
-
-    /// A run without peers, or one they left early, is an error once its file is finished.
-    pub fn check(&self) -> Result<(), RecorderError> {
-        match self.outcome {
-            Outcome::NoPeers => Err(RecorderError::NoPeers {
-                namespace: self.namespace.clone(),
-            }),
-            Outcome::PeersGone => Err(RecorderError::Incomplete {
-                last_tick: self.last_tick,
-            }),
-            Outcome::Completed | Outcome::Interrupted => Ok(()),
-        }
-    }
-}
-
-/// The whole recorder process: opens the topics, creates the file, starts the live view, waits
-/// for the peers, records until the run ends, finishes the file and lingers for live viewers.
-/// `say` gets the lines for the user (progress only when `progress_every_ns` is given).
-pub fn record(
-    p: &Process,
-    options: &RecordOptions,
-    progress_every_ns: Option<u64>,
-    say: &mut dyn FnMut(&str),
-) -> Result<Recorded, RecorderError> {
-    let topics = open(&p.node)?;
-    let extra = BTreeMap::from([("namespace".to_string(), p.namespace.to_string())]);
-    let mut writer = RecordingWriter::create(&options.output, &p.scenario, &extra)?;
-    let live = match options.live {
-        Some(addr) => {
-            let name = format!("hilrig {} ({})", p.scenario.name, p.namespace);
-            let view = LiveView::start(addr, &p.scenario, &name)?;
-            say(&format!("live view on {} (foxglove.sdk.v1)", view.url()));
-            writer.mirror(view.mirror());
-            Some(view)
-        }
-        None => None,
-    };
-    // Interrupted while waiting, the loop below ends the recording cleanly.
-    p.wait_for_peers("rig-plant and rig-controller", || publishers_ready(&topics))?;
-    let mut sources = subscribe(topics)?;
-    let options_loop = Options {
-        peer_timeout_ns: p.peer_timeout.map(|t| t.as_nanos() as u64),
-        progress_every_ns,
-    };
-    let ticks = p.scenario.ticks();
-    let mut assembler = Assembler::new();
-    let outcome = run(
-        &mut sources,
-        &mut assembler,
-        &mut writer,
-        &mut MonotonicClock,
-        options_loop,
-        &|| p.stopping(),
-        &mut |a| {
-            if let Some(s) = a.last_state() {
-                say(&format!(
-                    "tick {}/{ticks}, deadline misses {}, gaps {}",
-                    s.tick,
-                    s.missed_commands,
-                    a.gaps()
-                ));
-            }
-        },
-    )?;
-    assembler.finish(outcome.reason(), &mut writer)?;
-    let counts = [STATE, COMMAND, DIAGNOSTICS].map(|c| writer.count(c));
-    writer.finish()?;
-    if let Some(view) = live {
-        if options.live_linger_ns > 0 && !p.stopping() {
-            say(&format!(
-                "recording finished; the live view stays on {} for {} s (Ctrl-C ends it)",
-                view.url(),
-                options.live_linger_ns as f64 / 1e9
-            ));
-            linger(&mut MonotonicClock, options.live_linger_ns, &|| {
-                p.stopping()
-            });
-        }
-        view.stop();
-    }
-    Ok(Recorded {
-        outcome,
-        counts,
-        gaps: assembler.gaps(),
-        faults: assembler.faults(),
-        last_tick: assembler.last_state().map_or(0, |s| s.tick),
-        namespace: p.namespace.clone(),
-        output: options.output.clone(),
-    })
 }
 
 /// Waits `ns`, or until `stop` holds, looking at it every 50 ms at most.
@@ -295,11 +211,27 @@ pub fn linger(clock: &mut impl Clock, ns: u64, stop: &dyn Fn() -> bool) {
     }
 }
 
+/// Takes every queued sample of every source into the assembler; true when there was any.
+fn drain(
+    sources: &mut [Box<dyn SampleSource>],
+    assembler: &mut Assembler,
+    sink: &mut impl Sink,
+) -> Result<bool, RecorderError> {
+    let mut got = false;
+    for source in sources.iter_mut() {
+        while let Some(sample) = source.take()? {
+            assembler.sample(&sample, sink)?;
+            got = true;
+        }
+    }
+    Ok(got)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::channels::{Sample, Typed};
-    use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1, status};
+    use bus::wire::status;
     use runtime::memory::{Publisher, Topic as MemoryTopic};
     use runtime::{Publish, SimulatedClock};
 
@@ -320,46 +252,41 @@ mod tests {
         }
     }
 
+    /// In-memory topics, one per bus topic, with a recorder's sources on them.
     struct Rig {
-        states: Publisher<PlantStateV1>,
-        commands: Publisher<CommandV2>,
-        diagnostics: Publisher<DiagnosticsV2>,
+        publishers: Vec<(bus::Topic, Publisher<Sample>)>,
         sources: Vec<Box<dyn SampleSource>>,
     }
 
-    /// In-memory topics with a recorder's sources on them, each holding `capacity` samples.
+    /// Every source holds `capacity` samples.
     fn rig(capacity: usize) -> Rig {
-        let (s, c, d) = (MemoryTopic::new(), MemoryTopic::new(), MemoryTopic::new());
-        let sources: Vec<Box<dyn SampleSource>> = vec![
-            Box::new(Typed::new(s.subscriber(capacity))),
-            Box::new(Typed::new(c.subscriber(capacity))),
-            Box::new(Typed::new(d.subscriber(capacity))),
-        ];
-        Rig {
-            states: s.publisher(),
-            commands: c.publisher(),
-            diagnostics: d.publisher(),
-            sources,
+        let mut rig = Rig {
+            publishers: Vec::new(),
+            sources: Vec::new(),
+        };
+        for topic in bus::Topic::ALL {
+            let t = MemoryTopic::<Sample>::new();
+            rig.sources
+                .push(Box::new(Typed::new(t.subscriber(capacity))));
+            rig.publishers.push((topic, t.publisher()));
+        }
+        rig
+    }
+
+    /// Every topic's sample of tick `k`; the state is final at `last`.
+    fn tick(rig: &mut Rig, k: u64, last: u64) {
+        for (topic, publisher) in &mut rig.publishers {
+            let mut sample = Sample::zero(*topic, k);
+            if let Sample::State(s) = &mut sample
+                && k == last
+            {
+                s.status = status::FINAL;
+            }
+            publisher.publish(&sample).unwrap();
         }
     }
 
-    fn tick(rig: &mut Rig, k: u64, last: u64) {
-        let status = if k == last { status::FINAL } else { 0 };
-        rig.states
-            .publish(&PlantStateV1 {
-                tick: k,
-                status,
-                ..PlantStateV1::ZERO
-            })
-            .unwrap();
-        rig.commands.publish(&CommandV2::at(k, [0.0; 2])).unwrap();
-        rig.diagnostics
-            .publish(&DiagnosticsV2 {
-                tick: k,
-                ..DiagnosticsV2::ZERO
-            })
-            .unwrap();
-    }
+    const TOPICS: usize = bus::Topic::ALL.len();
 
     fn record(rig: &mut Rig, options: Options, stop: bool) -> (Outcome, Kept, SimulatedClock) {
         let mut kept = Kept::default();
@@ -369,6 +296,7 @@ mod tests {
             &mut rig.sources,
             &mut assembler,
             &mut kept,
+            &mut runtime::Alone,
             &mut clock,
             options,
             &|| stop,
@@ -397,7 +325,7 @@ mod tests {
         }
         let (outcome, kept, _) = record(&mut r, Options::default(), false);
         assert_eq!(outcome, Outcome::Completed);
-        assert_eq!(kept.samples.len(), 63);
+        assert_eq!(kept.samples.len(), 21 * TOPICS);
         assert_eq!(kept.events, [(0, "start".into()), (20, "stop".into())]);
     }
 
@@ -417,8 +345,8 @@ mod tests {
             .filter(|e| e.1 == "gap")
             .map(|e| e.0)
             .collect();
-        assert_eq!(gaps, [13, 13, 13], "each topic lost ticks 0..12");
-        assert_eq!(kept.samples.len(), 3 * 8);
+        assert_eq!(gaps, vec![13; TOPICS], "each topic lost ticks 0..12");
+        assert_eq!(kept.samples.len(), 8 * TOPICS);
     }
 
     /// Peers that stop before the final tick end the recording after the linger time; with
@@ -430,18 +358,17 @@ mod tests {
             tick(&mut r, k, 100);
         }
         let Rig {
-            states,
-            commands,
-            diagnostics,
+            publishers,
             mut sources,
         } = r;
-        drop((states, commands, diagnostics));
+        drop(publishers);
         let mut kept = Kept::default();
         let mut clock = SimulatedClock::default();
         let outcome = run(
             &mut sources,
             &mut Assembler::new(),
             &mut kept,
+            &mut runtime::Alone,
             &mut clock,
             Options::default(),
             &|| false,
@@ -449,7 +376,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(outcome, Outcome::PeersGone);
-        assert_eq!(kept.samples.len(), 15);
+        assert_eq!(kept.samples.len(), 5 * TOPICS);
         assert!(clock.now_ns() > LINGER_NS);
 
         let mut r = rig(64);
@@ -466,5 +393,59 @@ mod tests {
         let (outcome, kept, _) = record(&mut r, Options::default(), true);
         assert_eq!(outcome, Outcome::Interrupted);
         assert_eq!(kept.events.last().unwrap().1, "stop");
+    }
+
+    /// A plant that gives up announces it after its last samples: the recorder, however far
+    /// behind, records every one of them before it ends the recording.
+    #[test]
+    fn samples_queued_when_the_plant_is_lost_are_recorded() {
+        struct GaveUp(bool);
+        impl Watch for GaveUp {
+            fn poll(&mut self, now_ns: u64, _: u64) -> Result<Option<PeerEvent>, BusError> {
+                if std::mem::replace(&mut self.0, true) {
+                    return Ok(None);
+                }
+                Ok(Some(PeerEvent::Lost(runtime::LostPeer {
+                    role: Role::Plant,
+                    pid: Some(7),
+                    tick: Some(9),
+                    loss: runtime::peers::Loss::Aborted {
+                        cause: Some(Role::Controller),
+                    },
+                    noticed_ns: now_ns,
+                })))
+            }
+            fn raise(&mut self, _: u32) {}
+            fn is_lost(&self, role: Role) -> bool {
+                self.0 && role == Role::Plant
+            }
+            fn is_ready(&self, _: Role) -> bool {
+                true
+            }
+            fn losses(&self) -> Vec<runtime::LostPeer> {
+                Vec::new()
+            }
+            fn timeout_ns(&self) -> u64 {
+                1_000_000_000
+            }
+        }
+        let mut r = rig(64);
+        for k in 0..10 {
+            tick(&mut r, k, 100);
+        }
+        let mut kept = Kept::default();
+        let outcome = run(
+            &mut r.sources,
+            &mut Assembler::new(),
+            &mut kept,
+            &mut GaveUp(false),
+            &mut SimulatedClock::default(),
+            Options::default(),
+            &|| false,
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(outcome, Outcome::PlantLost);
+        assert_eq!(kept.samples.len(), 10 * TOPICS);
     }
 }

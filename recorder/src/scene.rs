@@ -21,7 +21,7 @@
 //! sample and the tick's logical time; angles go through `libm`, so the scene is as deterministic
 //! as the rest of a recording.
 
-use bus::wire::{DiagnosticsV2, PlantStateV1};
+use bus::wire::{DiagnosticsV2, PlantStateV2};
 use serde_json::{Value, json};
 
 use crate::records::EventRecord;
@@ -113,7 +113,7 @@ fn entity(log_time_ns: u64, frame: &str, id: &str, parts: &[(&str, Vec<Value>)])
 }
 
 /// `/tf`: world → wheel → mass for state `s`.
-pub fn frames(s: &PlantStateV1, log_time_ns: u64) -> Value {
+pub fn frames(s: &PlantStateV2, log_time_ns: u64) -> Value {
     let stamp = time(log_time_ns);
     json!({"transforms": [
         {"timestamp": stamp, "parent_frame_id": "world", "child_frame_id": "wheel",
@@ -124,7 +124,7 @@ pub fn frames(s: &PlantStateV1, log_time_ns: u64) -> Value {
 }
 
 /// `/scene`: the wheel, its mark, the spoke, the spring and the mass for state `s`.
-pub fn rig(s: &PlantStateV1, log_time_ns: u64) -> Value {
+pub fn rig(s: &PlantStateV2, log_time_ns: u64) -> Value {
     let r = WHEEL_RADIUS;
     let disk = cylinder(
         pose(xyz(0.0, 0.0, 0.0), z_onto_y()),
@@ -207,10 +207,10 @@ pub fn log(e: &EventRecord, log_time_ns: u64) -> Value {
 mod tests {
     use super::*;
 
-    fn at(q: [f64; 2]) -> PlantStateV1 {
-        PlantStateV1 {
+    fn at(q: [f64; 2]) -> PlantStateV2 {
+        PlantStateV2 {
             q,
-            ..PlantStateV1::ZERO
+            ..PlantStateV2::ZERO
         }
     }
 

@@ -4,7 +4,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
-use scenario::Mode;
+use scenario::{LawName, Mode};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -33,6 +33,61 @@ pub enum Command {
     Replay(ReplayArgs),
     /// Compare two recordings message by message.
     Compare(CompareArgs),
+    /// Map each law's basin of attraction over a grid of scenarios (configs/sweeps/README.md).
+    Sweep(SweepArgs),
+    /// Rewrite a damaged recording (recorder killed, disk full) from its intact chunks.
+    Recover(RecoverArgs),
+    /// Measure realtime runs per wait strategy, with cyclictest beside them.
+    Bench(BenchArgs),
+}
+
+impl Command {
+    /// Whether the command stops cleanly on Ctrl-C or SIGTERM (the others just end).
+    pub fn stops_cleanly(&self) -> bool {
+        matches!(
+            self,
+            Command::Run(_) | Command::Paper(_) | Command::Replay(_) | Command::Bench(_)
+        )
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Length of each run [s].
+    #[arg(long, default_value_t = 60.0)]
+    pub duration: f64,
+    /// Wait strategies to measure, in order.
+    #[arg(long, value_enum, num_args = 1.., value_delimiter = ',', default_values_t = [WaitArg::Spin, WaitArg::Event, WaitArg::Hybrid])]
+    pub wait: Vec<WaitArg>,
+    /// Folder for the recordings.
+    #[arg(long, default_value = "bench-out")]
+    pub out: PathBuf,
+    /// Do not run cyclictest even if it is installed.
+    #[arg(long)]
+    pub no_cyclictest: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum WaitArg {
+    Spin,
+    Event,
+    Hybrid,
+}
+
+impl WaitArg {
+    pub fn as_str(self) -> &'static str {
+        scenario::WaitStrategy::from(self).as_str()
+    }
+}
+
+impl From<WaitArg> for scenario::WaitStrategy {
+    fn from(w: WaitArg) -> Self {
+        match w {
+            WaitArg::Spin => scenario::WaitStrategy::Spin,
+            WaitArg::Event => scenario::WaitStrategy::Event,
+            WaitArg::Hybrid => scenario::WaitStrategy::Hybrid,
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -44,18 +99,25 @@ pub struct RunArgs {
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
     /// Override the scenario's duration [s].
-    #[arg(long)]
+    #[arg(long, value_name = "SECONDS", value_parser = runtime::cli::seconds, allow_negative_numbers = true)]
     pub duration: Option<f64>,
-    /// Recording to write. Default: `<scenario name>.mcap` in the current directory, never
-    /// overwriting an existing file (a number is appended instead).
+    /// Recording to write; it must not exist, unless `--force` is given. Default:
+    /// `<scenario name>.mcap` in the current directory, or `<name>-N.mcap` for the first N
+    /// not taken.
     #[arg(long, short)]
     pub output: Option<PathBuf>,
+    /// Replace an existing output, once the new run has started (until then it is kept).
+    #[arg(long)]
+    pub force: bool,
     /// Namespace of the rig's topics (`rig/<namespace>/...`); two rigs need two namespaces.
     #[arg(long, default_value = "default")]
     pub namespace: String,
     /// Print only the summary.
     #[arg(long, short)]
     pub quiet: bool,
+    /// A process whose peer died or stopped responding ends the run after this many seconds.
+    #[arg(long, value_name = "SECONDS", default_value_t = runtime::peers::DEFAULT_PEER_TIMEOUT)]
+    pub peer_timeout: f64,
     /// Serve the run live to Foxglove or Lichtblick over the Foxglove WebSocket protocol
     /// (subprotocol `foxglove.sdk.v1`) from the recorder, on IP:PORT (default 127.0.0.1:8765;
     /// port 0: any free port). The 1 kHz channels go out at the scenario's `viewer.rate`.
@@ -110,6 +172,9 @@ pub struct PaperArgs {
     /// Namespace prefix for the runs (each run gets its own namespace).
     #[arg(long, default_value = "paper")]
     pub namespace: String,
+    /// Replace recordings of an earlier `rig paper` in the output folder.
+    #[arg(long)]
+    pub force: bool,
 }
 
 #[derive(Debug, Args)]
@@ -123,7 +188,7 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub plant: bool,
     /// Accept relative deviations up to this size (default: bit-identical).
-    #[arg(long)]
+    #[arg(long, value_name = "REL", value_parser = runtime::cli::tolerance, allow_negative_numbers = true)]
     pub tolerance: Option<f64>,
     /// Namespace for the cross-process replay.
     #[arg(long)]
@@ -135,9 +200,84 @@ pub struct CompareArgs {
     pub a: PathBuf,
     pub b: PathBuf,
     /// Accept relative deviations up to this size (default: bit-identical).
-    #[arg(long)]
+    #[arg(long, value_name = "REL", value_parser = runtime::cli::tolerance, allow_negative_numbers = true)]
     pub tolerance: Option<f64>,
     /// Channels to compare (default: all but the wall-clock channel `/rig/timing`).
     #[arg(long, num_args = 1.., value_delimiter = ',')]
     pub channels: Option<Vec<String>>,
+}
+
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct SweepArgs {
+    #[command(subcommand)]
+    pub command: Option<SweepCommand>,
+    /// Sweep file (TOML); its keys are documented in `configs/sweeps/README.md`.
+    #[arg(required = true)]
+    pub sweep: Option<PathBuf>,
+    /// Output folder. Default: `sweep-out/<sweep name>`, for a shard
+    /// `sweep-out/<sweep name>/shard-I-of-N`.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Threads to run the cells on, 1 to 1024 (default: every core). The results do not
+    /// depend on it.
+    #[arg(long, value_parser = jobs)]
+    pub jobs: Option<usize>,
+    /// Run only the cells `c` with `c mod N = I` (0-based `I/N`, as Kubernetes'
+    /// JOB_COMPLETION_INDEX); combine the folders with `rig sweep merge`.
+    #[arg(long, conflicts_with = "cell")]
+    pub shard: Option<sweep::Shard>,
+    /// Print the rows of cell K (the `cell` column of results.csv) instead of sweeping.
+    #[arg(long, value_name = "K")]
+    pub cell: Option<usize>,
+    /// With `--cell`: only this law (default: every law of the sweep).
+    #[arg(long, requires = "cell", value_parser = law)]
+    pub law: Option<LawName>,
+    /// With `--cell`: rerun the cell through the real three-process rig in lockstep and record
+    /// it to this MCAP file (`FILE-<law>.mcap` for each law when there are several), then check
+    /// that the recording is the cell bit for bit.
+    #[arg(long, requires = "cell", value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// With `--record`: namespace of the rig's topics (default: one of its own).
+    #[arg(long, requires = "record")]
+    pub namespace: Option<String>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum SweepCommand {
+    /// Combine the folders of `rig sweep --shard I/N` runs into the whole sweep's results.
+    Merge(MergeArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The shard folders, every shard of one sweep exactly once.
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// Output folder (default: `sweep-out/<sweep name>`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+fn jobs(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if (1..=1024).contains(&n) => Ok(n),
+        _ => Err(format!("`{s}` is not a number of threads from 1 to 1024")),
+    }
+}
+
+fn law(s: &str) -> Result<LawName, String> {
+    LawName::from_name(s).ok_or_else(|| {
+        let known: Vec<&str> = LawName::ALL.iter().map(|l| l.as_str()).collect();
+        format!("`{s}` is not a law; the laws are: {}", known.join(", "))
+    })
+}
+
+#[derive(Debug, Args)]
+pub struct RecoverArgs {
+    /// The damaged recording.
+    pub damaged: PathBuf,
+    /// Where to write the recovered recording; it must not exist.
+    #[arg(long, short)]
+    pub output: PathBuf,
 }

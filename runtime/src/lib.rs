@@ -7,10 +7,13 @@
 //! ([`Publish`], [`Subscribe`]) from here, so tests drive them with a [`SimulatedClock`] and
 //! [`memory`] channels instead of iceoryx2 and the system clock.
 //!
-//! This crate never computes physics or control and never writes recordings.
+//! This crate never computes physics or control and never writes recordings; it depends on
+//! `bus` and `scenario` only, never on the plant, the controller or the recorder.
 
+pub mod cli;
 pub mod clock;
 pub mod memory;
+pub mod peers;
 pub mod process;
 pub mod sched;
 pub mod signals;
@@ -18,5 +21,6 @@ pub mod supervise;
 pub mod transport;
 
 pub use clock::{Backoff, Clock, MonotonicClock, Pause, SimulatedClock, TickSchedule};
-pub use process::{Process, ProcessArgs, StartError, exit, exit_code};
+pub use peers::{Alone, LostPeer, PeerEvent, Peers, Watch};
+pub use process::{BadInput, Process, ProcessArgs, StartError, exit, exit_code, is_bad_input};
 pub use transport::{Inbox, Outbox, Publish, Subscribe};

@@ -9,7 +9,7 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-use bus::wire::{CommandV2, DiagnosticsV2, PlantStateV1, status};
+use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, status};
 use recorder::channels::{self, CHANNELS, Sample};
 use recorder::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME, Recording, RecordingWriter};
 use rig_tests::{namespace, rig, rig_ok, run_lockstep, workspace};
@@ -163,9 +163,11 @@ macro_rules! goldens {
 // One module of four tests per `tests/golden/*.toml`, found by build.rs.
 include!(concat!(env!("OUT_DIR"), "/goldens.rs"));
 
-/// Every scenario in `tests/golden/` has its recording, every law has a golden, each recording
-/// was made from its scenario as it is now, and the goldens stay small enough to live in the
-/// repository.
+/// Every scenario in `tests/golden/` has its recording, every law has a golden with and
+/// without disturbance, the configurations users run beyond the paper's defaults have one each
+/// (RK4, a force limit that saturates, a second trajectory, other RFPT start-up cycles, the
+/// robustness set), each recording was made from its scenario as it is now, and the goldens
+/// stay small enough to live in the repository.
 #[test]
 fn goldens_are_complete_current_and_small() {
     let mut on_disk: Vec<String> = std::fs::read_dir(golden_dir())
@@ -182,6 +184,8 @@ fn goldens_are_complete_current_and_small() {
     assert_eq!(on_disk, listed, "build.rs did not find every golden");
     let mut covered = Vec::new();
     let mut total = 0;
+    let (mut rk4, mut saturated, mut trajectory, mut startup, mut robust) =
+        (false, false, false, false, false);
     for name in GOLDENS {
         let path = golden(name);
         total += std::fs::metadata(&path)
@@ -197,18 +201,50 @@ fn goldens_are_complete_current_and_small() {
         );
         assert_eq!(rec.metadata["mode"], "lockstep", "{name}");
         covered.push((embedded.controller.law, embedded.disturbance.is_none()));
-    }
-    assert!(GOLDENS.len() >= 10, "{} goldens", GOLDENS.len());
-    for law in scenario::LawName::ALL {
-        assert!(
-            covered.iter().any(|(l, _)| *l == law),
-            "no golden for {}",
-            law.as_str()
+        let rfpt = matches!(
+            embedded.controller.law,
+            scenario::LawName::Rfpt | scenario::LawName::RfptNorm
         );
+        rk4 |= embedded.plant.integrator == scenario::Integrator::Rk4;
+        saturated |= rec
+            .states()
+            .unwrap()
+            .iter()
+            .any(|s| s.status & status::SATURATED != 0);
+        trajectory |= embedded.trajectory != scenario::Trajectory::default();
+        startup |= rfpt && embedded.controller.rfpt.startup_cycles != 10;
+        let p = &embedded.controller.rfpt;
+        robust |= rfpt && (p.a, p.b, p.k) == (2e-3, 0.4, -1000.0);
     }
+    assert!(GOLDENS.len() >= 15, "{} goldens", GOLDENS.len());
+    for law in scenario::LawName::ALL {
+        for disturbed in [false, true] {
+            assert!(
+                covered.contains(&(law, !disturbed)),
+                "no golden for {} {}",
+                law.as_str(),
+                if disturbed {
+                    "disturbed"
+                } else {
+                    "undisturbed"
+                }
+            );
+        }
+    }
+    assert!(rk4, "no golden on the RK4 integrator");
+    assert!(saturated, "no golden saturates a force limit");
+    assert!(trajectory, "no golden on another trajectory");
+    assert!(startup, "no golden with other RFPT start-up cycles");
+    assert!(robust, "no golden with the RFPT robustness set");
+    // 15 goldens of 1 s at about 0.45 MB each: 6.8 MB. The limit keeps the repository from
+    // growing by accident (zstd data does not delta-compress in git); it was 5 MB for the
+    // first ten, 6.5 MB since the five configurations above were added, and is 7 MB since
+    // format hilrig-recording/2: each file repeats the Foxglove schemas uncompressed in its
+    // summary (25 KB, compact) and holds the 3D scene. A higher zstd level would fit 6.5 MB
+    // but halves the recorder's lockstep throughput.
     assert!(
-        total < 5_000_000,
-        "golden recordings take {total} bytes; keep them under 5 MB"
+        total < 7_000_000,
+        "golden recordings take {total} bytes; keep them under 7 MB"
     );
 }
 
@@ -375,15 +411,106 @@ fn a_changed_law_parameter_is_reported_at_its_first_tick() {
         "1e-3",
     ]);
     assert_eq!(out.status.code(), Some(1));
-    let g = golden("rfpt-disturbed");
-    let out = rig(&[
-        "compare",
-        g.to_str().unwrap(),
-        g.to_str().unwrap(),
-        "--tolerance",
-        "1e-9",
-    ]);
-    assert!(out.status.success());
+}
+
+/// A channel only one recording declares (a build with another channel table made the other)
+/// is noted, not compared; a declared channel with fewer messages is a difference.
+#[test]
+fn a_channel_of_another_build_is_noted_and_a_short_channel_differs() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = golden("pd-disturbed");
+    let newer = dir.path().join("newer.mcap");
+    let extra: &[&str] = &[r#"{"tick":0}"#, r#"{"tick":1}"#];
+    rewrite_filtered(
+        &g,
+        &newer,
+        true,
+        FORMAT,
+        |_, d| Some(d.to_vec()),
+        &[("/future/channel", extra)],
+    );
+    let out = rig(&["compare", g.to_str().unwrap(), newer.to_str().unwrap()]);
+    let (stdout, _) = text(&out);
+    assert!(out.status.success(), "{stdout}");
+    assert!(
+        stdout.contains("note: /future/channel is only in B (2 messages; a channel of another build), not compared"),
+        "{stdout}"
+    );
+    assert!(
+        !channel_lines(&stdout)
+            .iter()
+            .any(|l| l.starts_with("/future")),
+        "{stdout}"
+    );
+    let shorter = dir.path().join("shorter.mcap");
+    rewrite_filtered(
+        &g,
+        &shorter,
+        true,
+        FORMAT,
+        |c, d| (c != channels::EVENTS).then(|| d.to_vec()),
+        &[],
+    );
+    let out = rig(&["compare", g.to_str().unwrap(), shorter.to_str().unwrap()]);
+    let (stdout, _) = text(&out);
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    assert!(
+        stdout.contains("/rig/events: DIFFERS A has 2 messages, B has 0"),
+        "{stdout}"
+    );
+}
+
+/// A copy of a golden with every commanded force one ulp off: bit-exact comparison finds it,
+/// a relative tolerance of 1e-12 accepts it and says so, and nothing else changed.
+#[test]
+fn a_tolerance_accepts_rounding_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let nudged = dir.path().join("nudged.mcap");
+    rewrite_with(
+        &golden("rfpt-disturbed"),
+        &nudged,
+        true,
+        FORMAT,
+        |channel, data| {
+            if channel != channels::COMMAND {
+                return data.to_vec();
+            }
+            let mut v: serde_json::Value = serde_json::from_slice(data).unwrap();
+            for f in v["force"].as_array_mut().unwrap() {
+                let x = f.as_f64().unwrap();
+                *f = serde_json::json!(f64::from_bits(x.to_bits() + 1));
+            }
+            serde_json::to_vec(&v).unwrap()
+        },
+    );
+    let (g, n) = (
+        golden("rfpt-disturbed"),
+        nudged.to_str().unwrap().to_string(),
+    );
+    let exact = rig(&["compare", g.to_str().unwrap(), &n]);
+    let (stdout, _) = text(&exact);
+    assert_eq!(exact.status.code(), Some(1), "{stdout}");
+    assert!(
+        stdout.contains("/controller/command: DIFFERS from tick 0, `force[0]`"),
+        "{stdout}"
+    );
+    let tolerant = rig(&["compare", g.to_str().unwrap(), &n, "--tolerance", "1e-12"]);
+    let (stdout, _) = text(&tolerant);
+    assert!(tolerant.status.success(), "{stdout}");
+    let command = stdout
+        .lines()
+        .find(|l| l.starts_with(channels::COMMAND))
+        .unwrap();
+    assert!(
+        command.starts_with(
+            "/controller/command: within tolerance 1e-12 (1001 messages, 1001 not bit-identical)"
+        ),
+        "{command}"
+    );
+    assert!(
+        stdout.contains("/plant/state: identical (1001 messages)"),
+        "{stdout}"
+    );
 }
 
 /// With a force limit, the plant replay saturates the recorded command again: the applied force
@@ -474,13 +601,45 @@ fn a_truncated_recording_is_refused() {
     {
         let path = dir.path().join(format!("cut-{i}.mcap"));
         std::fs::write(&path, &bytes[..cut]).unwrap();
-        assert_refused(&path, "corrupt or truncated MCAP");
+        assert_refused(&path, "it was cut off");
     }
 }
 
 /// Copies a recording message for message with the mcap crate itself, optionally without the
 /// embedded scenario or with another format in the `rig` metadata: what another tool might write.
 fn rewrite(from: &Path, to: &Path, attach_config: bool, format: &str) {
+    rewrite_with(from, to, attach_config, format, |_, data| data.to_vec());
+}
+
+/// [`rewrite`], with each message's data passed through `edit(channel, data)`, which may
+/// drop it (`None`).
+fn rewrite_with(
+    from: &Path,
+    to: &Path,
+    attach_config: bool,
+    format: &str,
+    edit: impl Fn(&str, &[u8]) -> Vec<u8>,
+) {
+    rewrite_filtered(
+        from,
+        to,
+        attach_config,
+        format,
+        |c, d| Some(edit(c, d)),
+        &[],
+    );
+}
+
+/// The most general copy: `edit` may drop messages; `extra` channels are declared with their
+/// messages (one JSON message per entry).
+fn rewrite_filtered(
+    from: &Path,
+    to: &Path,
+    attach_config: bool,
+    format: &str,
+    edit: impl Fn(&str, &[u8]) -> Option<Vec<u8>>,
+    extra: &[(&str, &[&str])],
+) {
     let rec = Recording::open(from).unwrap();
     let mut w = mcap::Writer::new(BufWriter::new(File::create(to).unwrap())).unwrap();
     let scenario = rec.scenario().unwrap();
@@ -498,7 +657,26 @@ fn rewrite(from: &Path, to: &Path, attach_config: bool, format: &str) {
                 log_time: m.log_time,
                 publish_time: m.log_time,
             };
-            w.write_to_known_channel(&header, &m.data).unwrap();
+            if let Some(data) = edit(c.name, &m.data) {
+                w.write_to_known_channel(&header, &data).unwrap();
+            }
+        }
+    }
+    for (name, messages) in extra {
+        let schema = w
+            .add_schema("test.Extra", "jsonschema", br#"{"type":"object"}"#)
+            .unwrap();
+        let id = w
+            .add_channel(schema, name, "json", &BTreeMap::new())
+            .unwrap();
+        for (i, m) in messages.iter().enumerate() {
+            let header = mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: i as u32,
+                log_time: i as u64,
+                publish_time: i as u64,
+            };
+            w.write_to_known_channel(&header, m.as_bytes()).unwrap();
         }
     }
     if attach_config {
@@ -581,14 +759,14 @@ fn a_recording_with_a_gap_in_its_ticks_is_refused() {
     };
     let mut w = RecordingWriter::create(&path, &scenario, &BTreeMap::new()).unwrap();
     for tick in (0..=30).filter(|&t| t != 12) {
-        let state = PlantStateV1 {
+        let state = PlantStateV2 {
             tick,
             q: [0.01 * tick as f64, 1.0],
             applied_command: tick.saturating_sub(1),
-            ..PlantStateV1::ZERO
+            ..PlantStateV2::ZERO
         };
         w.write_sample(&Sample::State(state)).unwrap();
-        w.write_sample(&Sample::Command(CommandV2::at(tick, [1.0, 2.0])))
+        w.write_sample(&Sample::Command(CommandV3::at(tick, [1.0, 2.0])))
             .unwrap();
         let diagnostics = DiagnosticsV2 {
             tick,

@@ -19,8 +19,9 @@
 //      draft its "$schema" names, draft-07 when it names none).
 //  [big integer]   integers beyond 2^53 - 1 in JSON messages: JSON.parse in the viewer rounds them.
 //  [foxglove.NAME] channels whose schema is a Foxglove well-known schema: the embedded schema text
-//      must equal the one of the pinned @foxglove/schemas (JSON.stringify(schema, null, 2), a
-//      trailing newline allowed) and every message must validate against the package's schema.
+//      must equal the one of the pinned @foxglove/schemas, as published (JSON.stringify(schema,
+//      null, 2), a trailing newline allowed) or compact (JSON.stringify(schema), what the recorder
+//      writes), and every message must validate against the package's schema.
 import { createReadStream, readFileSync } from "node:fs";
 import { open } from "node:fs/promises";
 import { createRequire } from "node:module";
@@ -313,7 +314,7 @@ function newChannel(c, schemas) {
       const text = td.decode(schema.data);
       if (schema.encoding !== "jsonschema")
         ch.setupProblems.push([schema.name, `${label}: schema encoding ${schema.encoding}, not jsonschema; the text is not compared`]);
-      else if (text !== canonical && text !== `${canonical}\n`) {
+      else if (text !== canonical && text !== `${canonical}\n` && text !== JSON.stringify(pkg)) {
         let same = false;
         try {
           same = JSON.stringify(JSON.parse(text)) === JSON.stringify(pkg);
@@ -322,7 +323,7 @@ function newChannel(c, schemas) {
         }
         ch.setupProblems.push([
           schema.name,
-          `${label}: the embedded schema text is not ${fv}'s (JSON.stringify(schema, null, 2))${same ? " (same JSON, other formatting)" : ""}`,
+          `${label}: the embedded schema text is not ${fv}'s (JSON.stringify(schema, null, 2) or JSON.stringify(schema))${same ? " (same JSON, other formatting)" : ""}`,
         ]);
       }
       ch.wkValidate = compile(pkg, `${label}, ${fv} ${schema.name}`, ch.setupProblems);

@@ -121,7 +121,8 @@ const log = (k, ns) =>
 const good = () => [
   { topic: "/plant/state", schema: { name: "hilrig.PlantState", text: JSON.stringify(stateSchema, null, 2) }, message: state },
   { topic: "/tf", schema: { name: "foxglove.FrameTransforms", text: foxText("FrameTransforms") }, message: tf },
-  { topic: "/scene", schema: { name: "foxglove.SceneUpdate", text: foxText("SceneUpdate") }, message: scene },
+  // compact, as the recorder writes it
+  { topic: "/scene", schema: { name: "foxglove.SceneUpdate", text: JSON.stringify(fox.SceneUpdate) }, message: scene },
   { topic: "/rig/log", schema: { name: "foxglove.Log", text: foxText("Log") }, message: log },
 ];
 
@@ -150,8 +151,8 @@ const bad = {
     { topic: "/notobject", schema: { name: "hilrig.Num", text: JSON.stringify({ type: "number" }) }, message: () => 1 },
   ],
   "bad-wellknown": [
-    // the package's schema, minified: same JSON, other text
-    { topic: "/tf", schema: { name: "foxglove.FrameTransforms", text: JSON.stringify(fox.FrameTransforms) }, message: tf },
+    // the package's schema, indented by 4: same JSON, other text
+    { topic: "/tf", schema: { name: "foxglove.FrameTransforms", text: JSON.stringify(fox.FrameTransforms, null, 4) }, message: tf },
     // the embedded schema is lax (just an object), the message misses what the package requires
     { topic: "/scene", schema: { name: "foxglove.SceneUpdate", text: JSON.stringify({ type: "object" }) }, message: () => ({ entities: [] }) },
     { topic: "/x", schema: { name: "foxglove.NoSuchSchema", text: JSON.stringify({ type: "object" }) }, message: () => ({}) },

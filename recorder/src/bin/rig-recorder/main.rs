@@ -1,26 +1,32 @@
 //! `rig-recorder`: writes every sample of a rig to MCAP, and serves the live view
-//! ([`recorder::process::record`]).
+//! ([`recorder::session`]).
 
 use std::io::IsTerminal;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::Parser;
+use bus::Role;
 use recorder::live::DEFAULT_ADDR;
-use recorder::process::{self, RecordOptions};
+use recorder::session::{self, Request};
 use runtime::ProcessArgs;
 
 /// The recorder of the rig: writes every state, command and diagnostics sample to MCAP,
 /// with the scenario embedded.
-#[derive(Debug, Parser)]
+#[derive(Debug, clap::Parser)]
 #[command(version, about, long_about = None)]
 struct Args {
     #[command(flatten)]
     process: ProcessArgs,
-    /// Recording to write (replaced if it exists).
+    /// Recording to write. It must not exist, unless `--force` is given.
     #[arg(long, short)]
     output: PathBuf,
+    /// Replace an existing output, once the run has started (until then it is kept).
+    #[arg(long)]
+    force: bool,
+    /// Write the run's summary (JSON) here when the recording ends; `rig run` reads it.
+    #[arg(long, value_name = "FILE")]
+    summary: Option<PathBuf>,
     /// Serve the channels live over the Foxglove WebSocket protocol on IP:PORT (port 0: any
     /// free port), the 1 kHz ones at the scenario's `viewer.rate`.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = DEFAULT_ADDR)]
@@ -43,18 +49,19 @@ fn main() -> ExitCode {
 }
 
 fn run() -> anyhow::Result<()> {
-    let args = Args::parse();
-    let p = args.process.start("rig-recorder")?;
-    let options = RecordOptions {
+    let args: Args = runtime::cli::parse("rig-recorder");
+    let mut p = args.process.start(Role::Recorder)?;
+    let request = Request {
         output: args.output,
+        force: args.force,
+        summary: args.summary,
+        // Status on a terminal only: logs and tests get just the final line.
+        progress: std::io::stderr().is_terminal(),
         live: args.live,
         live_linger_ns: (args.live_linger * 1e9) as u64,
     };
-    // Status on a terminal only: logs and tests get just the final line.
-    let progress = std::io::stderr().is_terminal().then_some(2_000_000_000);
-    let recorded = process::record(&p, &options, progress, &mut |line| {
-        eprintln!("rig-recorder: {line}")
-    })?;
-    eprintln!("rig-recorder: {}", recorded.summary());
-    Ok(recorded.check()?)
+    let recorded = session::record(&mut p, &request).map_err(session::SessionError::into_error)?;
+    eprintln!("rig-recorder: {}", recorded.line());
+    recorded.verdict()?;
+    Ok(())
 }
