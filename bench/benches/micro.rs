@@ -9,7 +9,7 @@ use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2};
 use controller::Controller;
 use criterion::{Criterion, criterion_group, criterion_main};
 use plant::Machine;
-use recorder::channels::{CHANNELS, Context, Sample, Source};
+use recorder::channels::{CHANNELS, Context, Input, Sample, Source};
 use recorder::records::{CommandRecord, DiagnosticsRecord, StateRecord};
 use recorder::{Recording, RecordingWriter};
 use scenario::{LawName, Scenario};
@@ -76,7 +76,11 @@ fn samples(t: &Trace) -> Vec<Sample> {
 fn encode(c: &mut Criterion) {
     let t = trace(LawName::Rfpt);
     let all = samples(&t);
-    let cx = Context { period: 1e-3 };
+    let cx = Context {
+        period: 1e-3,
+        viewer_every: 20,
+        origin_ns: Some(0),
+    };
     let mut g = c.benchmark_group("encode JSON");
     for channel in CHANNELS.iter() {
         let Source::Topic(topic) = channel.source else {
@@ -89,7 +93,7 @@ fn encode(c: &mut Criterion) {
             b.iter(|| {
                 let s = mine[k % mine.len()];
                 k += 1;
-                black_box((channel.encode)(black_box(s), &cx, &mut buf).unwrap())
+                black_box((channel.encode)(Input::Sample(black_box(s)), &cx, &mut buf).unwrap())
             })
         });
     }
@@ -98,12 +102,18 @@ fn encode(c: &mut Criterion) {
 
 fn encoded(channel: &str, t: &Trace) -> Vec<Vec<u8>> {
     let c = recorder::channels::channel(channel).unwrap();
-    let cx = Context { period: 1e-3 };
+    let cx = Context {
+        period: 1e-3,
+        viewer_every: 20,
+        origin_ns: Some(0),
+    };
     samples(t)
         .iter()
         .filter_map(|s| {
             let mut buf = Vec::new();
-            (c.encode)(s, &cx, &mut buf).unwrap().then_some(buf)
+            (c.encode)(Input::Sample(s), &cx, &mut buf)
+                .unwrap()
+                .then_some(buf)
         })
         .collect()
 }

@@ -136,7 +136,10 @@ fn timing(recording: &Path) -> Result<(u64, u64), BenchError> {
     match (timing.first(), timing.last()) {
         (Some(a), Some(b)) => Ok((
             timing.len() as u64,
-            b.state_published_ns.saturating_sub(a.state_published_ns),
+            // Offsets from the run's start [ns] (format 2); never negative between these two.
+            b.state_published_ns
+                .saturating_sub(a.state_published_ns)
+                .max(0) as u64,
         )),
         _ => Err(BenchError::Failed("the recording has no timing".into())),
     }

@@ -8,6 +8,11 @@
 //! `float_roundtrip`, so every recorded `f64` comes back bit for bit; non-finite values are
 //! refused, never written.
 //!
+//! Every schema is one that Foxglove-compatible viewers accept (one JSON type per field, units in
+//! the descriptions, no integer beyond 2^53), and [`scene`] adds the 3D scene and the log on
+//! Foxglove's well-known schemas, at the scenario's `viewer.rate` on logical time. [`live`]
+//! serves the same messages over the Foxglove WebSocket protocol while the rig runs.
+//!
 //! Recordings are read only through [`stream`], a checked, bounded, streaming reader on mcap's
 //! `sans_io::LinearReader`: checksums verified, allocations bounded, never the whole file in
 //! memory. [`recover`] rewrites a file whose writer stopped early (killed, disk full) from its
@@ -19,11 +24,13 @@
 pub mod assemble;
 pub mod channels;
 pub mod compare;
+pub mod live;
 pub mod output;
 pub mod process;
 pub mod reader;
 pub mod records;
 pub mod recover;
+pub mod scene;
 pub mod session;
 pub mod stream;
 pub mod summary;
@@ -36,9 +43,15 @@ pub use stream::StreamError;
 pub use writer::{RecordingWriter, WriteError};
 
 /// Format of the recordings this build writes, in the `rig` metadata record.
-pub const FORMAT: &str = "hilrig-recording/1";
+///
+/// `/2`: every field has one JSON type (`applied_command` is -1 before the first command, no
+/// `null`), `/rig/timing` holds offsets from the first state instead of clock readings beyond
+/// 2^53, and the 3D scene and log channels on Foxglove's well-known schemas.
+pub const FORMAT: &str = "hilrig-recording/2";
 /// Formats this build can read.
 pub const READABLE_FORMATS: [&str; 1] = [FORMAT];
+/// Formats of earlier builds: refused with the advice to record again.
+pub const OLD_FORMATS: [&str; 1] = ["hilrig-recording/1"];
 
 /// Name of the attachment holding the scenario as run.
 pub const CONFIG_ATTACHMENT: &str = "config.toml";

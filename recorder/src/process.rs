@@ -1,5 +1,6 @@
 //! The recorder's loop: drain every topic, assemble, write, until the run is complete, the
-//! peers are gone, or a stop request has drained for a while.
+//! peers are gone, or a stop request has drained for a while; and [`linger`], which keeps the
+//! live view up after the recording ([`crate::session`] is the process around the loop).
 //!
 //! Lossless in lockstep: the bus holds the plant (and the controller) back while the recorder's
 //! buffer is full, however long the recorder is descheduled, up to the bus's stall limit, past
@@ -10,7 +11,7 @@
 
 use bus::wire::heartbeat;
 use bus::{BusError, RigNode, Role, Topic};
-use runtime::{Backoff, Clock, PeerEvent, Watch};
+use runtime::{Backoff, Clock, Pause, PeerEvent, Watch};
 
 use crate::assemble::{Assembler, Sink};
 use crate::channels::{self, OpenTopic, SampleSource};
@@ -198,6 +199,18 @@ pub fn run(
     }
 }
 
+/// Waits `ns`, or until `stop` holds, looking at it every 50 ms at most.
+pub fn linger(clock: &mut impl Clock, ns: u64, stop: &dyn Fn() -> bool) {
+    let until = clock.now_ns().saturating_add(ns);
+    while !stop() {
+        let now = clock.now_ns();
+        if now >= until {
+            return;
+        }
+        clock.pause(Pause::Sleep((until - now).min(50_000_000)));
+    }
+}
+
 /// Takes every queued sample of every source into the assembler; true when there was any.
 fn drain(
     sources: &mut [Box<dyn SampleSource>],
@@ -292,6 +305,16 @@ mod tests {
         .unwrap();
         assembler.finish(outcome.reason(), &mut kept).unwrap();
         (outcome, kept, clock)
+    }
+
+    #[test]
+    fn linger_waits_its_time_or_until_stopped() {
+        let mut clock = SimulatedClock::default();
+        linger(&mut clock, 2_000_000_000, &|| false);
+        assert!(clock.now_ns() >= 2_000_000_000 && clock.now_ns() < 2_050_000_000);
+        let at = clock.now_ns();
+        linger(&mut clock, 2_000_000_000, &|| true);
+        assert_eq!(clock.now_ns(), at);
     }
 
     #[test]

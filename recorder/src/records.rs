@@ -41,16 +41,20 @@ fn check(
 }
 
 /// `/plant/state`: the plant's state at tick k and what led to it over `[t_(k-1), t_k)`.
+///
+/// Every field has one JSON type, as Foxglove-compatible viewers require (no `Option`): the
+/// absence of an applied command is the sentinel [`StateRecord::NO_COMMAND`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 #[schemars(title = "hilrig.PlantState")]
 pub struct StateRecord {
+    /// Tick k, from 0 [ticks].
     pub tick: u64,
-    /// Logical time [s].
+    /// Logical time k × period [s].
     pub t: f64,
-    /// [wheel angle rad, radial position m]
+    /// Generalised coordinates [wheel angle rad, radial position of the mass m].
     pub q: [f64; 2],
-    /// [rad/s, m/s]
+    /// Their rates [rad/s, m/s].
     pub qd: [f64; 2],
     /// Acceleration realised over the previous tick [rad/s², m/s²].
     pub qdd: [f64; 2],
@@ -58,14 +62,15 @@ pub struct StateRecord {
     pub force: [f64; 2],
     /// Disturbance applied over the previous tick [N m, N].
     pub disturbance: [f64; 2],
-    /// Tick of the command applied over the previous tick; null before the first.
-    pub applied_command: Option<u64>,
-    /// Commands that missed their deadline so far (the previous command was held).
+    /// Tick of the command applied over the previous tick; -1 before the first command [ticks].
+    #[schemars(range(min = -1))]
+    pub applied_command: i64,
+    /// Commands that missed their deadline so far (the previous command was held) [commands].
     pub missed_commands: u64,
-    /// Commands that arrived after their deadline so far (discarded).
+    /// Commands that arrived after their deadline so far (discarded) [commands].
     pub late_commands: u64,
     /// Status bits: 1 final, 2 stopped, 4 held, 8 fault, 16 saturated, 32 no acceleration
-    /// reported, 64 aborted (a peer was lost).
+    /// reported, 64 aborted (a peer was lost) [bit set].
     pub status: u32,
     /// Position the drive reported, what the controller saw [rad, m].
     pub q_measured: [f64; 2],
@@ -73,21 +78,23 @@ pub struct StateRecord {
     pub qd_measured: [f64; 2],
     /// Acceleration the drive reported; 0 when it reports none [rad/s², m/s²].
     pub qdd_measured: [f64; 2],
-    /// The watchdog's count: consecutive cycles without a command up to this state.
+    /// The watchdog's count: consecutive cycles without a command up to this state [cycles].
     pub watchdog: u32,
-    /// CiA 402 statusword per axis.
+    /// CiA 402 statusword per axis [bit set].
     pub statusword: [u16; 2],
     /// CiA 402 error code per axis (0x8130 watchdog, 0x6320 non-finite command, 0x8612 over
-    /// the limit), 0 when none.
+    /// the limit), 0 when none [code].
     pub error_code: [u16; 2],
     /// CiA 402 drive state per axis (`switch-on-disabled`, `ready-to-switch-on`,
     /// `switched-on`, `operation-enabled`, `quick-stop-active`, `fault-reaction-active`,
-    /// `fault`).
+    /// `fault`; no unit).
     pub drive_state: [Cow<'static, str>; 2],
 }
 
 impl StateRecord {
     pub const CHANNEL: &'static str = "/plant/state";
+    /// `applied_command` before the first command.
+    pub const NO_COMMAND: i64 = -1;
 
     pub fn from_wire(s: &PlantStateV2, period: f64) -> Result<Self, NonFinite> {
         check(
@@ -114,7 +121,8 @@ impl StateRecord {
             qdd: s.qdd,
             force: s.force,
             disturbance: s.disturbance,
-            applied_command: (s.applied_command != NO_COMMAND).then_some(s.applied_command),
+            // Ticks stay below `scenario::MAX_TICKS`, far inside i64.
+            applied_command: i64::try_from(s.applied_command).unwrap_or(Self::NO_COMMAND),
             missed_commands: s.missed_commands,
             late_commands: s.late_commands,
             status: s.status,
@@ -128,6 +136,11 @@ impl StateRecord {
         })
     }
 
+    /// The tick of the command applied over the previous tick, if any.
+    pub fn applied(&self) -> Option<u64> {
+        u64::try_from(self.applied_command).ok()
+    }
+
     /// The wire sample this record was made from (timestamps zero).
     pub fn to_wire(&self) -> PlantStateV2 {
         PlantStateV2 {
@@ -137,7 +150,7 @@ impl StateRecord {
             qdd: self.qdd,
             force: self.force,
             disturbance: self.disturbance,
-            applied_command: self.applied_command.unwrap_or(NO_COMMAND),
+            applied_command: self.applied().unwrap_or(NO_COMMAND),
             missed_commands: self.missed_commands,
             late_commands: self.late_commands,
             status: self.status,
@@ -161,12 +174,13 @@ impl StateRecord {
 #[serde(deny_unknown_fields)]
 #[schemars(title = "hilrig.Command")]
 pub struct CommandRecord {
+    /// Tick k of the state it answers [ticks].
     pub tick: u64,
-    /// Logical time [s].
+    /// Logical time k × period [s].
     pub t: f64,
     /// Generalised force to apply over `[t_k, t_(k+1))` [N m, N].
     pub force: [f64; 2],
-    /// CiA 402 controlword per axis.
+    /// CiA 402 controlword per axis [bit set].
     pub controlword: [u16; 2],
 }
 
@@ -193,20 +207,26 @@ impl CommandRecord {
 
 /// `/rig/timing`: the clock's facts of the exchange of tick k, from its command. Differs
 /// between runs by nature.
+///
+/// Times are offsets from the publication of the first state the recorder received (state 0
+/// unless the recording starts with a gap), so they stay far below 2^53 and survive a
+/// JavaScript viewer's `JSON.parse` exactly; clock readings themselves are not recorded.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 #[schemars(title = "hilrig.Timing")]
 pub struct TimingRecord {
+    /// Tick k [ticks].
     pub tick: u64,
-    /// Logical time [s].
+    /// Logical time k × period [s].
     pub t: f64,
-    /// When the plant published state k [ns, monotonic clock].
-    pub state_published_ns: u64,
-    /// Publication minus its scheduled deadline [ns]; 0 in lockstep.
+    /// When the plant published state k, after the first recorded state [ns, monotonic clock].
+    pub state_published_ns: i64,
+    /// Publication of state k minus its scheduled deadline [ns]; 0 in lockstep.
     pub period_error_ns: i64,
-    /// When the controller published command k [ns, monotonic clock].
-    pub command_published_ns: u64,
-    /// Command publication minus state publication [ns].
+    /// When the controller published command k, after the first recorded state [ns, monotonic
+    /// clock].
+    pub command_published_ns: i64,
+    /// Command publication minus state publication: the loop's latency [ns].
     pub state_to_command_ns: i64,
     /// Time the controller spent between receiving state k and publishing command k [ns].
     pub controller_ns: i64,
@@ -215,14 +235,15 @@ pub struct TimingRecord {
 impl TimingRecord {
     pub const CHANNEL: &'static str = "/rig/timing";
 
-    pub fn from_wire(c: &CommandV3, period: f64) -> Self {
-        let diff = |a: u64, b: u64| a as i64 - b as i64;
+    /// The record of command `c`; `origin_ns` is the first recorded state's publication time.
+    pub fn from_wire(c: &CommandV3, period: f64, origin_ns: u64) -> Self {
+        let diff = |a: u64, b: u64| (i128::from(a) - i128::from(b)) as i64;
         Self {
             tick: c.tick,
             t: c.tick as f64 * period,
-            state_published_ns: c.state_published_ns,
+            state_published_ns: diff(c.state_published_ns, origin_ns),
             period_error_ns: diff(c.state_published_ns, c.state_scheduled_ns),
-            command_published_ns: c.published_ns,
+            command_published_ns: diff(c.published_ns, origin_ns),
             state_to_command_ns: diff(c.published_ns, c.state_published_ns),
             controller_ns: diff(c.published_ns, c.state_received_ns),
         }
@@ -234,14 +255,15 @@ impl TimingRecord {
 #[serde(deny_unknown_fields)]
 #[schemars(title = "hilrig.Event")]
 pub struct EventRecord {
+    /// Tick k the event belongs to [ticks].
     pub tick: u64,
-    /// Logical time [s].
+    /// Logical time k × period [s].
     pub t: f64,
     /// `start`, `stop`, `deadline-miss`, `late-command`, `gap`, `fault`, `drive` (a drive state
     /// change), `drive-fault` (with its error code and reason) or `peer` (a peer died, froze,
-    /// joined or left).
+    /// joined or left) (no unit).
     pub kind: String,
-    /// Human-readable detail.
+    /// Human-readable detail (no unit).
     pub detail: String,
 }
 
@@ -353,9 +375,35 @@ impl DiagnosticsRecord {
     }
 }
 
-/// The JSON schema of a record type, as written into the recording.
+/// The JSON schema of a record type, as written into the recording (compact: MCAP repeats
+/// every schema uncompressed in the summary of each file).
 pub fn json_schema<T: JsonSchema>() -> Vec<u8> {
-    serde_json::to_vec_pretty(&schemars::schema_for!(T)).unwrap_or_default()
+    serde_json::to_vec(&schemars::schema_for!(T)).unwrap_or_default()
+}
+
+/// `json` without the whitespace between its tokens: the same JSON, keys in the same order.
+/// The vendored Foxglove schemas are stored as published (indented) and recorded compact,
+/// which halves what MCAP repeats uncompressed in each file's summary.
+pub fn compact_json(json: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(json.len());
+    let (mut in_string, mut escaped) = (false, false);
+    for &b in json {
+        if in_string {
+            if escaped {
+                escaped = false;
+            } else if b == b'\\' {
+                escaped = true;
+            } else if b == b'"' {
+                in_string = false;
+            }
+        } else if b == b'"' {
+            in_string = true;
+        } else if b.is_ascii_whitespace() {
+            continue;
+        }
+        out.push(b);
+    }
+    out
 }
 
 /// The JSON schema of the diagnostics of `spec`'s law (of every law's common part for `None`).
@@ -367,15 +415,15 @@ pub fn diagnostics_schema(spec: Option<&LawSpec>) -> Vec<u8> {
     let mut properties = Map::new();
     properties.insert(
         "tick".into(),
-        json!({"description": "Tick k.", "type": "integer", "minimum": 0}),
+        json!({"description": "Tick k [ticks].", "type": "integer", "minimum": 0}),
     );
     properties.insert(
         "t".into(),
-        json!({"description": "Logical time [s].", "type": "number"}),
+        json!({"description": "Logical time k × period [s].", "type": "number"}),
     );
     properties.insert(
         "law".into(),
-        json!({"description": "The law that wrote this.", "type": "string"}),
+        json!({"description": "The law that wrote this (no unit).", "type": "string"}),
     );
     for (name, description) in [
         ("q_nominal", "Nominal trajectory [rad, m]."),
@@ -411,7 +459,7 @@ pub fn diagnostics_schema(spec: Option<&LawSpec>) -> Vec<u8> {
         "required": required,
         "additionalProperties": false,
     });
-    serde_json::to_vec_pretty(&schema).unwrap_or_default()
+    serde_json::to_vec(&schema).unwrap_or_default()
 }
 
 #[cfg(test)]
@@ -448,6 +496,25 @@ mod tests {
             }
             prop_assert_eq!(back.to_wire(), s.to_wire());
         }
+    }
+
+    /// Compacting keeps the JSON value and the order of its keys, strings untouched.
+    #[test]
+    fn compact_json_drops_only_whitespace_between_tokens() {
+        let pretty = br#"{
+  "b": "a \" quoted: { [ \\",
+  "a": [1, 2,
+        {"c d": "e\tf"}]
+}
+"#;
+        let compact = compact_json(pretty);
+        assert_eq!(
+            std::str::from_utf8(&compact).unwrap(),
+            r#"{"b":"a \" quoted: { [ \\","a":[1,2,{"c d":"e\tf"}]}"#
+        );
+        let a: Value = serde_json::from_slice(pretty).unwrap();
+        let b: Value = serde_json::from_slice(&compact).unwrap();
+        assert_eq!(a, b);
     }
 
     #[test]

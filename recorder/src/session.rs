@@ -1,7 +1,8 @@
 //! One recording from start to end, as `rig-recorder` makes it: create the output without
 //! destroying anything ([`crate::output`]), wait for the peers, record until the run ends
 //! ([`crate::process::run`]), finish the file and tell `rig run` how it went
-//! ([`crate::summary`]).
+//! ([`crate::summary`]); with `--live`, serve the channels to Foxglove meanwhile
+//! ([`crate::live`]) and, if asked, a while after.
 //!
 //! A write error (a full disk) stops the recording at once: the file keeps every chunk
 //! completed before it (one per second of logical time at least), which `rig recover` makes a
@@ -9,6 +10,7 @@
 
 use std::collections::BTreeMap;
 use std::io::{BufWriter, Seek, Write};
+use std::net::SocketAddr;
 use std::path::PathBuf;
 
 use bus::BusError;
@@ -17,6 +19,7 @@ use runtime::{LostPeer, MonotonicClock, Process, StartError, Watch};
 
 use crate::assemble::{Assembler, Sink};
 use crate::channels::{COMMAND, DIAGNOSTICS, STATE, Sample};
+use crate::live::{LiveError, LiveView};
 use crate::output::{Output, OutputError};
 use crate::process::{self, Options, Outcome, RecorderError};
 use crate::summary::{RunSummary, SummaryError};
@@ -32,6 +35,11 @@ pub struct Request {
     pub summary: Option<PathBuf>,
     /// Print progress every 2 s.
     pub progress: bool,
+    /// Serve the live view here.
+    pub live: Option<SocketAddr>,
+    /// Once the recording is finished, keep serving the live view this long, or until a stop
+    /// request [ns].
+    pub live_linger_ns: u64,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -46,6 +54,8 @@ pub enum SessionError {
     Write(#[from] WriteError),
     #[error(transparent)]
     Summary(#[from] SummaryError),
+    #[error(transparent)]
+    Live(#[from] LiveError),
     #[error("no state arrived from rig-plant within the peer timeout on namespace `{namespace}`")]
     NoPeers { namespace: String },
     #[error(
@@ -203,6 +213,25 @@ pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionErr
     ]);
     let mut writer =
         RecordingWriter::new(BufWriter::new(file), output.path(), &p.scenario, &extra)?;
+    let live = match request.live {
+        Some(addr) => {
+            let name = format!("hilrig {} ({})", p.scenario.name, p.namespace);
+            let view = match LiveView::start(addr, &p.scenario, &name) {
+                Ok(view) => view,
+                Err(e) => {
+                    abandoned(&mut output);
+                    return Err(e.into());
+                }
+            };
+            eprintln!(
+                "rig-recorder: live view on {} (foxglove.sdk.v1)",
+                view.url()
+            );
+            writer.mirror(view.mirror());
+            Some(view)
+        }
+        None => None,
+    };
     let lossless = p.scenario.lossless_recording();
     let period = p.scenario.period;
     let mut assembler = Assembler::new();
@@ -289,6 +318,19 @@ pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionErr
     } else {
         heartbeat::ABORTED
     });
+    if let Some(view) = live {
+        if request.live_linger_ns > 0 && !p.stopping() {
+            eprintln!(
+                "rig-recorder: recording finished; the live view stays on {} for {} s (Ctrl-C ends it)",
+                view.url(),
+                request.live_linger_ns as f64 / 1e9
+            );
+            process::linger(&mut MonotonicClock, request.live_linger_ns, &|| {
+                p.stopping()
+            });
+        }
+        view.stop();
+    }
     Ok(Recorded {
         outcome,
         summary,

@@ -1,4 +1,5 @@
-//! Writing a recording: one JSON channel per row of [`CHANNELS`], the scenario attached.
+//! Writing a recording: one JSON channel per row of [`CHANNELS`], the scenario attached, and
+//! optionally the same messages to a [`Mirror`] (the live view) at the viewer's rate.
 //!
 //! A recording survives its writer: the open chunk is closed and flushed to the file at every
 //! second of logical time (and whenever it holds 256 KiB), so a recorder that is killed, or
@@ -15,7 +16,7 @@ use mcap::McapError;
 use mcap::records::{MessageHeader, Metadata};
 use scenario::Scenario;
 
-use crate::channels::{CHANNELS, Context, Sample, Source};
+use crate::channels::{CHANNELS, Context, Input, Rate, Sample, Source};
 use crate::output::{Output, OutputError};
 use crate::records::{EventRecord, NonFinite};
 use crate::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME};
@@ -92,6 +93,12 @@ fn full(e: &io::Error) -> Option<&'static str> {
     }
 }
 
+/// Where the recorded messages go besides the file: the live view.
+pub trait Mirror {
+    /// A message of the channel `CHANNELS[channel]` with its log time [ns].
+    fn message(&mut self, channel: usize, log_time: u64, data: &[u8]);
+}
+
 /// An MCAP file being written.
 pub struct RecordingWriter<W: Write + Seek> {
     writer: mcap::Writer<W>,
@@ -101,6 +108,8 @@ pub struct RecordingWriter<W: Write + Seek> {
     sequences: Vec<u32>,
     context: Context,
     buffer: Vec<u8>,
+    /// Gets every event and, of the other channels, the ticks a viewer channel takes.
+    mirror: Option<Box<dyn Mirror>>,
     /// The open chunk is closed before the first message at or after this log time [ns].
     next_flush_ns: u64,
     /// A message went into the open chunk (a chunk without one must never be closed).
@@ -193,10 +202,9 @@ impl<W: Write + Seek> RecordingWriter<W> {
             path,
             sequences: vec![0; channel_ids.len()],
             channel_ids,
-            context: Context {
-                period: scenario.period,
-            },
-            buffer: Vec::with_capacity(1024),
+            context: Context::new(scenario),
+            buffer: Vec::with_capacity(4096),
+            mirror: None,
             next_flush_ns: FLUSH_EVERY_NS,
             chunk_has_message: false,
             last_tick: 0,
@@ -204,16 +212,22 @@ impl<W: Write + Seek> RecordingWriter<W> {
         })
     }
 
+    /// Sends the messages to `mirror` too: every event, and of the other channels those of the
+    /// ticks a [`Rate::Viewer`] channel takes (`viewer.rate`).
+    pub fn mirror(&mut self, mirror: Box<dyn Mirror>) {
+        self.mirror = Some(mirror);
+    }
+
     fn fail(&mut self, tick: u64, cause: McapError) -> WriteError {
         self.failed = true;
         WriteError::of(&self.path, tick, cause)
     }
 
-    fn write(&mut self, channel: usize, tick: u64) -> Result<(), WriteError> {
+    fn write(&mut self, channel: usize, tick: u64, live: bool) -> Result<(), WriteError> {
         if self.failed {
             return Err(self.fail(tick, McapError::AttemptedWriteAfterFailure));
         }
-        let log_time = (tick as f64 * self.context.period * 1e9).round() as u64;
+        let log_time = self.context.log_time(tick);
         if log_time >= self.next_flush_ns {
             // A second of logical time is complete: end its chunk and hand it to the file, so
             // that a killed recorder loses at most this second.
@@ -235,6 +249,9 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .map_err(|e| self.fail(tick, e))?;
         self.chunk_has_message = true;
         self.last_tick = self.last_tick.max(tick);
+        if live && let Some(mirror) = &mut self.mirror {
+            mirror.message(channel, log_time, &self.buffer);
+        }
         Ok(())
     }
 
@@ -242,13 +259,16 @@ impl<W: Write + Seek> RecordingWriter<W> {
     /// that channel's message out; the others are written, and the first such value is the
     /// error.
     pub fn write_sample(&mut self, sample: &Sample) -> Result<(), WriteError> {
+        self.context.observe(sample);
+        let tick = sample.tick();
+        let live = self.context.takes(Rate::Viewer, tick);
         let mut refused = None;
         for (i, c) in CHANNELS.iter().enumerate() {
-            if c.source != Source::Topic(sample.topic()) {
+            if c.source != Source::Topic(sample.topic()) || !self.context.takes(c.rate, tick) {
                 continue;
             }
-            match (c.encode)(sample, &self.context, &mut self.buffer) {
-                Ok(true) => self.write(i, sample.tick())?,
+            match (c.encode)(Input::Sample(sample), &self.context, &mut self.buffer) {
+                Ok(true) => self.write(i, tick, live)?,
                 Ok(false) => {}
                 Err(e) => refused = refused.or(Some(e)),
             }
@@ -262,16 +282,20 @@ impl<W: Write + Seek> RecordingWriter<W> {
         kind: &str,
         detail: impl Into<String>,
     ) -> Result<(), WriteError> {
-        let r = EventRecord {
+        let event = EventRecord {
             tick,
             t: tick as f64 * self.context.period,
             kind: kind.to_string(),
             detail: detail.into(),
         };
-        self.buffer.clear();
-        serde_json::to_writer(&mut self.buffer, &r).unwrap_or_default();
-        let channel = crate::channels::index(EventRecord::CHANNEL).unwrap_or_default();
-        self.write(channel, tick)
+        for (i, c) in CHANNELS.iter().enumerate() {
+            if c.source == Source::Recorder
+                && (c.encode)(Input::Event(&event), &self.context, &mut self.buffer)?
+            {
+                self.write(i, tick, true)?;
+            }
+        }
+        Ok(())
     }
 
     /// Messages written to the channel called `name` so far.
@@ -294,5 +318,122 @@ impl<W: Write + Seek> RecordingWriter<W> {
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2};
+    use std::io::Cursor;
+
+    /// Messages per chunk of an MCAP file, in file order.
+    fn messages_per_chunk(bytes: &[u8]) -> Vec<usize> {
+        let mut counts = Vec::new();
+        for record in mcap::read::LinearReader::new(bytes).unwrap() {
+            if let mcap::records::Record::Chunk { header, data } = record.unwrap() {
+                let n = mcap::read::ChunkReader::new(header, &data)
+                    .unwrap()
+                    .filter(|r| matches!(r, Ok(mcap::records::Record::Message { .. })))
+                    .count();
+                counts.push(n);
+            }
+        }
+        counts
+    }
+
+    fn recording(ticks: u64) -> Vec<u8> {
+        let scenario = Scenario::default();
+        let mut w = RecordingWriter::new(
+            Cursor::new(Vec::new()),
+            Path::new("mem.mcap"),
+            &scenario,
+            &BTreeMap::new(),
+        )
+        .unwrap();
+        for tick in 0..ticks {
+            let state = PlantStateV2 {
+                tick,
+                ..PlantStateV2::ZERO
+            };
+            w.write_sample(&Sample::State(state)).unwrap();
+            w.write_sample(&Sample::Command(CommandV3::at(tick, [1.0, 2.0])))
+                .unwrap();
+            w.write_sample(&Sample::Diagnostics(DiagnosticsV2 {
+                tick,
+                law: scenario.controller.law as u32,
+                ..DiagnosticsV2::ZERO
+            }))
+            .unwrap();
+        }
+        w.write_event(ticks.saturating_sub(1), "stop", "interrupted")
+            .unwrap();
+        w.finish().unwrap().into_inner()
+    }
+
+    /// `@mcap/core` before 2.1.7 (Lichtblick 1.10, older Foxglove) refuses a chunk without
+    /// messages: the schemas and channels share the first chunk with the first messages, even
+    /// in a recording interrupted before its first state (its only message is the `stop` event).
+    #[test]
+    fn no_chunk_is_without_messages() {
+        assert_eq!(
+            messages_per_chunk(&recording(0)),
+            [2],
+            "stop in /rig/events and /rig/log"
+        );
+        let chunks = messages_per_chunk(&recording(3000));
+        assert!(chunks.len() > 2, "{chunks:?}");
+        assert!(chunks.iter().all(|&n| n > 0), "{chunks:?}");
+    }
+
+    /// Every event goes to the mirror, samples only on the viewer's ticks: the 1 kHz channels
+    /// thinned to the 3D channels' rate.
+    #[test]
+    fn the_mirror_gets_the_viewer_ticks_and_every_event() {
+        #[derive(Clone, Default)]
+        struct Seen(std::rc::Rc<std::cell::RefCell<Vec<(usize, u64)>>>);
+        impl Mirror for Seen {
+            fn message(&mut self, channel: usize, log_time: u64, _: &[u8]) {
+                self.0.borrow_mut().push((channel, log_time));
+            }
+        }
+        let scenario = Scenario::default();
+        let mut w = RecordingWriter::new(
+            Cursor::new(Vec::new()),
+            Path::new("mem.mcap"),
+            &scenario,
+            &BTreeMap::new(),
+        )
+        .unwrap();
+        let seen = Seen::default();
+        w.mirror(Box::new(seen.clone()));
+        w.write_event(0, "start", "first state received").unwrap();
+        for tick in 0..=40 {
+            let state = PlantStateV2 {
+                tick,
+                ..PlantStateV2::ZERO
+            };
+            w.write_sample(&Sample::State(state)).unwrap();
+        }
+        let seen = seen.0.borrow();
+        let index = |name| crate::channels::index(name).unwrap();
+        let of = |name| -> Vec<u64> {
+            seen.iter()
+                .filter(|(c, _)| *c == index(name))
+                .map(|(_, t)| *t)
+                .collect()
+        };
+        let viewer_ticks = [0, 20_000_000, 40_000_000];
+        assert_eq!(of(crate::channels::STATE), viewer_ticks);
+        assert_eq!(of(crate::channels::TRANSFORMS), viewer_ticks);
+        assert_eq!(of(crate::channels::SCENE), viewer_ticks);
+        assert_eq!(of(crate::channels::EVENTS), [0]);
+        assert_eq!(of(crate::channels::LOG), [0]);
+        assert_eq!(
+            w.count(crate::channels::STATE),
+            41,
+            "the file gets every state"
+        );
+        assert_eq!(w.count(crate::channels::SCENE), 3);
     }
 }

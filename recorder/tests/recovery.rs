@@ -261,9 +261,10 @@ fn a_full_disk_stops_the_recording_in_plain_words_and_leaves_a_recoverable_file(
     rec.check_contiguous(channels::STATE, states.iter().map(|s| s.tick))
         .unwrap();
     assert!(saved > 0, "nothing recovered");
-    // The open chunk is what a full disk costs: at most one second of logical time.
+    // The open chunk is what a full disk costs: at most one second of logical time (nothing
+    // when the disk fills up just as a chunk was completed). Ticks 0..=last_state were sent.
     assert!(
-        last_state - saved < 1000,
+        last_state + 1 - saved <= 1000,
         "recorded up to tick {last_state}, recovered {saved} complete ticks"
     );
     assert_eq!(rec.scenario().unwrap(), scenario);

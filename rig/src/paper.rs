@@ -52,6 +52,7 @@ pub fn run(args: PaperArgs) -> anyhow::Result<ExitCode> {
             quiet: true,
             peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,
             force: args.force,
+            live: None,
         };
         let outcome = run::run_scenario(&scenario, &options)?;
         if let Some(signal) = outcome.interrupted {

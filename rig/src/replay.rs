@@ -250,7 +250,7 @@ fn replay_plant(args: &ReplayArgs, tolerance: Tolerance) -> anyhow::Result<bool>
     carry_bus_facts(&mut state, &input.states[0]);
     produced.push(state);
     for next in &input.states[1..] {
-        let command = match next.applied_command {
+        let command = match next.applied() {
             _ if next.status & status::HELD != 0 => None,
             None => None,
             Some(j) => match commands.get(&j) {

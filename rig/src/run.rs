@@ -1,6 +1,7 @@
 //! `rig run`: spawns plant, controller and recorder on one namespace, waits for them, reaps
 //! them, forwards Ctrl-C so the recording is finished cleanly, and summarises the recording.
 
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode, Stdio};
 use std::sync::atomic::Ordering;
@@ -47,6 +48,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         quiet: args.quiet,
         peer_timeout: args.peer_timeout,
         force: args.force,
+        live: args.live.map(|addr| Live {
+            addr,
+            linger: args.live_linger,
+        }),
     };
     if !options.quiet {
         say!(
@@ -67,7 +72,14 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     if let Some(failed) = outcome.failed {
         bail!(failed);
     }
-    if let Some(signal) = outcome.interrupted {
+    // Ctrl-C after a completed run (the live view lingering) interrupted nothing.
+    let completed = outcome
+        .summary
+        .as_ref()
+        .is_some_and(|s| s.stop == recorder::process::Outcome::Completed.reason());
+    if let Some(signal) = outcome.interrupted
+        && !completed
+    {
         return Ok(runtime::signals::exit_code(signal));
     }
     Ok(ExitCode::SUCCESS)
@@ -113,6 +125,15 @@ pub struct RunOptions {
     pub peer_timeout: f64,
     /// Replace an existing output once the run has started.
     pub force: bool,
+    /// Serve the live view from the recorder.
+    pub live: Option<Live>,
+}
+
+/// The live view of a run: where, and how long it outlives the run [s].
+#[derive(Debug, Clone, Copy)]
+pub struct Live {
+    pub addr: SocketAddr,
+    pub linger: f64,
 }
 
 /// How the three processes ended.
@@ -192,6 +213,10 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
             cmd.arg("--summary").arg(&summary.0);
             if options.force {
                 cmd.arg("--force");
+            }
+            if let Some(live) = options.live {
+                cmd.arg(format!("--live={}", live.addr))
+                    .arg(format!("--live-linger={}", live.linger));
             }
         }
         let spawned = if options.quiet {

@@ -292,6 +292,7 @@ fn cell(
             quiet: true,
             peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,
             force: false,
+            live: None,
         };
         let mut trace = Trace::default();
         let end = closed_loop::run(&scenario, &mut trace);

@@ -151,7 +151,7 @@ fn the_plant_loop_allocates_nothing_per_tick() {
 /// (what the MCAP library allocates per chunk, for its message indexes, is its own).
 #[test]
 fn encoding_every_channel_allocates_nothing() {
-    use recorder::channels::{CHANNELS, Context, Sample};
+    use recorder::channels::{CHANNELS, Context, Input, Sample};
     for law in LawName::ALL {
         let mut s = Scenario::default();
         s.controller.law = law;
@@ -159,7 +159,8 @@ fn encoding_every_channel_allocates_nothing() {
         sensors_on(&mut s);
         let mut t = sweep::closed_loop::Trace::default();
         sweep::closed_loop::run(&s, &mut t);
-        let cx = Context { period: s.period };
+        let mut cx = Context::new(&s);
+        cx.origin_ns = Some(0);
         let mut buffer = Vec::with_capacity(4096);
         let samples: Vec<Sample> = (0..t.states.len())
             .flat_map(|k| {
@@ -174,7 +175,7 @@ fn encoding_every_channel_allocates_nothing() {
             let before = allocations();
             let mut written = 0;
             for sample in &samples {
-                if (c.encode)(sample, &cx, &mut buffer).unwrap() {
+                if (c.encode)(Input::Sample(sample), &cx, &mut buffer).unwrap() {
                     written += 1;
                 }
             }

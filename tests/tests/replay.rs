@@ -105,31 +105,26 @@ fn check_rerun(name: &str) {
         golden(name).to_str().unwrap(),
         fresh.to_str().unwrap(),
     ]);
-    let channels = [
-        channels::COMMAND,
-        channels::DIAGNOSTICS,
-        channels::STATE,
-        channels::EVENTS,
-    ];
-    let events = Recording::open(&fresh)
-        .unwrap()
-        .messages(channels::EVENTS)
-        .len();
+    // Every channel but the wall clock's, in the order `rig compare` prints them (by name): the
+    // 3D scene and the log too, which are as deterministic as the rest.
+    let mut compared: Vec<&str> = CHANNELS
+        .iter()
+        .map(|c| c.name)
+        .filter(|c| !channels::wall_clock().any(|w| w == *c))
+        .collect();
+    compared.sort();
+    let rec = Recording::open(&fresh).unwrap();
     let (stdout, _) = text(&out);
     assert!(!stdout.contains("scenarios differ"), "{stdout}");
-    // Events are few; the other channels carry one message per tick.
     let lines = channel_lines(&stdout);
     assert!(
         out.status.success(),
         "closed-loop rerun of {name} differs from its golden:\n{stdout}"
     );
-    assert_eq!(lines.len(), channels.len(), "{stdout}");
-    for (line, channel) in lines.iter().zip(channels) {
-        let n = if channel == channels::EVENTS {
-            events
-        } else {
-            states_in(&fresh)
-        };
+    assert_eq!(lines.len(), compared.len(), "{stdout}");
+    for (line, channel) in lines.iter().zip(compared) {
+        let n = rec.messages(channel).len();
+        assert!(n > 0, "{channel} is empty");
         assert_eq!(
             *line,
             format!("{channel}: identical ({n} messages)"),
@@ -241,12 +236,15 @@ fn goldens_are_complete_current_and_small() {
     assert!(trajectory, "no golden on another trajectory");
     assert!(startup, "no golden with other RFPT start-up cycles");
     assert!(robust, "no golden with the RFPT robustness set");
-    // 15 goldens of 1 s at about 0.38 MB each: 5.8 MB. The limit keeps the repository from
+    // 15 goldens of 1 s at about 0.45 MB each: 6.8 MB. The limit keeps the repository from
     // growing by accident (zstd data does not delta-compress in git); it was 5 MB for the
-    // first ten and is 6.5 MB since the five configurations above were added.
+    // first ten, 6.5 MB since the five configurations above were added, and is 7 MB since
+    // format hilrig-recording/2: each file repeats the Foxglove schemas uncompressed in its
+    // summary (25 KB, compact) and holds the 3D scene. A higher zstd level would fit 6.5 MB
+    // but halves the recorder's lockstep throughput.
     assert!(
-        total < 6_500_000,
-        "golden recordings take {total} bytes; keep them under 6.5 MB"
+        total < 7_000_000,
+        "golden recordings take {total} bytes; keep them under 7 MB"
     );
 }
 
@@ -735,6 +733,19 @@ fn a_recording_of_an_unknown_format_is_refused() {
     assert_refused(
         &path,
         "recording format `hilrig-recording/99` is not one this build reads",
+    );
+}
+
+/// A recording of the first format (`Option` fields as type lists, clock readings beyond 2^53 on
+/// `/rig/timing`) is refused with the advice to record it again, not misread.
+#[test]
+fn a_recording_of_the_old_format_is_refused_with_advice() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("old.mcap");
+    rewrite(&golden("pd-disturbed"), &path, true, "hilrig-recording/1");
+    assert_refused(
+        &path,
+        "recording format `hilrig-recording/1` is too old for this build (it reads hilrig-recording/2): record it again",
     );
 }
 

@@ -121,7 +121,9 @@ fn lockstep_recording_is_identical_when_the_recorder_is_paused_again_and_again()
     let (stdout, stderr) = text(&cmp);
     assert!(cmp.status.success(), "{stdout}{stderr}");
     let lines: Vec<&str> = stdout.lines().filter(|l| l.starts_with('/')).collect();
-    assert_eq!(lines.len(), 4, "{stdout}");
+    // Every channel but the wall clock's, the 3D scene and the log included.
+    let compared = channels::CHANNELS.len() - channels::wall_clock().count();
+    assert_eq!(lines.len(), compared, "{stdout}");
     for line in &lines {
         assert!(line.contains(": identical ("), "{stdout}");
     }

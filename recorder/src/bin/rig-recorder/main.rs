@@ -1,10 +1,13 @@
-//! `rig-recorder`: writes every sample of a rig to MCAP ([`recorder::session`]).
+//! `rig-recorder`: writes every sample of a rig to MCAP, and serves the live view
+//! ([`recorder::session`]).
 
 use std::io::IsTerminal;
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use bus::Role;
+use recorder::live::DEFAULT_ADDR;
 use recorder::session::{self, Request};
 use runtime::ProcessArgs;
 
@@ -24,6 +27,21 @@ struct Args {
     /// Write the run's summary (JSON) here when the recording ends; `rig run` reads it.
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
+    /// Serve the channels live over the Foxglove WebSocket protocol on IP:PORT (port 0: any
+    /// free port), the 1 kHz ones at the scenario's `viewer.rate`.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = DEFAULT_ADDR)]
+    live: Option<SocketAddr>,
+    /// With --live: keep serving the last messages this long after the recording is finished,
+    /// or until Ctrl-C [s].
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.0, value_parser = seconds)]
+    live_linger: f64,
+}
+
+fn seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && (0.0..=1e6).contains(&x) => Ok(x),
+        _ => Err(format!("`{s}` is not a number of seconds from 0 to 1e6")),
+    }
 }
 
 fn main() -> ExitCode {
@@ -39,6 +57,8 @@ fn run() -> anyhow::Result<()> {
         summary: args.summary,
         // Status on a terminal only: logs and tests get just the final line.
         progress: std::io::stderr().is_terminal(),
+        live: args.live,
+        live_linger_ns: (args.live_linger * 1e9) as u64,
     };
     let recorded = session::record(&mut p, &request).map_err(session::SessionError::into_error)?;
     eprintln!("rig-recorder: {}", recorded.line());
