@@ -87,8 +87,9 @@ pub fn run(scenario: &Scenario, dir: &TempDir, with_recorder: bool) -> Result<Ra
     } else {
         Some(drain(&namespace, scenario, &mut children)?)
     };
+    // A realtime run takes its duration in wall time: the stop request comes only well after.
     children
-        .finish(Duration::from_secs(60))
+        .finish(Duration::from_secs_f64(60.0 + scenario.duration))
         .map_err(|e| BenchError::io("waiting for the rig", e))?;
     let wall = started.elapsed();
     for name in processes(with_recorder) {
