@@ -300,9 +300,17 @@ pub fn notify(notifier: &RigNotifier) -> Result<(), BusError> {
 pub fn wait(listener: &RigListener, timeout: Duration) -> Result<bool, BusError> {
     let mut woke = false;
     listener
-        .timed_wait(|_| woke = true, timeout)
+        .timed_wait(|_| woke = true, receive_timeout(timeout))
         .map_err(|e| iceoryx("cannot wait on an event", e))?;
     Ok(woke)
+}
+
+/// The timeout handed to iceoryx2's listener: at least 1 µs. Its socket timeout is a
+/// `timeval` in whole microseconds, and a zero `timeval` means *no* timeout, so a wait of less
+/// than 1 µs (a deadline a few hundred ns away) would block until the next notification: for
+/// ever when the notifier has died (a plant waiting for a replacement controller hung so).
+fn receive_timeout(timeout: Duration) -> Duration {
+    timeout.max(Duration::from_micros(1))
 }
 
 /// An open topic: makes ports and tells who is connected.
@@ -524,6 +532,17 @@ mod tests {
         include!(concat!(env!("OUT_DIR"), "/wire_probe.rs"));
     }
     use probe::{ProbeA, ProbeB, ProbeC};
+
+    /// A wait shorter than 1 µs must still end: it reaches the socket as a whole, nonzero
+    /// number of microseconds (zero would block until a notification); longer waits are kept.
+    #[test]
+    fn a_sub_microsecond_wait_is_a_nonzero_socket_timeout() {
+        for ns in [0, 1, 500, 999] {
+            assert_eq!(receive_timeout(Duration::from_nanos(ns)).as_micros(), 1);
+        }
+        let long = Duration::from_nanos(123_456);
+        assert_eq!(receive_timeout(long), long);
+    }
 
     /// The layout is part of the type name: a peer whose type has the same name, version, size
     /// and alignment but other fields (swapped, or of another type of the same size) is
