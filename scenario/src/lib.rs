@@ -1078,15 +1078,19 @@ fn first_difference(
     }
 }
 
-struct Validator<'a> {
+/// Checks values key by key: keeps the first failure (one line naming the file and the key)
+/// and every rule checked, for the documentation. Sweep files use it too.
+#[derive(Debug)]
+pub struct Validator<'a> {
     file: &'a str,
-    first: Option<ConfigError>,
+    /// The first failure.
+    pub first: Option<ConfigError>,
     /// Every rule checked, `(key, rule)`, for the documentation.
-    rules: Vec<(String, String)>,
+    pub rules: Vec<(String, String)>,
 }
 
 impl<'a> Validator<'a> {
-    fn new(file: &'a str) -> Self {
+    pub fn new(file: &'a str) -> Self {
         Self {
             file,
             first: None,
@@ -1095,7 +1099,7 @@ impl<'a> Validator<'a> {
     }
 
     /// Notes what `key` allows; indices become `[n]` so one rule covers an array.
-    fn rule(&mut self, key: &str, rule: &str) {
+    pub fn rule(&mut self, key: &str, rule: &str) {
         let mut general = String::with_capacity(key.len());
         let mut in_index = false;
         for c in key.chars() {
@@ -1116,7 +1120,7 @@ impl<'a> Validator<'a> {
         self.rules.push((general, rule.to_string()));
     }
 
-    fn fail(&mut self, key: &str, message: String) {
+    pub fn fail(&mut self, key: &str, message: String) {
         if self.first.is_none() {
             self.first = Some(ConfigError::Invalid {
                 file: self.file.to_string(),
@@ -1126,7 +1130,7 @@ impl<'a> Validator<'a> {
         }
     }
 
-    fn finite(&mut self, key: &str, x: f64) -> bool {
+    pub fn finite(&mut self, key: &str, x: f64) -> bool {
         self.rule(key, "finite");
         self.is_finite(key, x)
     }
@@ -1139,14 +1143,21 @@ impl<'a> Validator<'a> {
         true
     }
 
-    fn positive(&mut self, key: &str, x: f64) {
+    pub fn positive(&mut self, key: &str, x: f64) {
         self.rule(key, "> 0");
         if self.is_finite(key, x) && x <= 0.0 {
             self.fail(key, format!("is {x}; must be greater than 0"));
         }
     }
 
-    fn range(&mut self, key: &str, x: f64, lo: f64, hi: f64, allowed: &str) {
+    pub fn non_negative(&mut self, key: &str, x: f64) {
+        self.rule(key, ">= 0");
+        if self.is_finite(key, x) && x < 0.0 {
+            self.fail(key, format!("is {x}; must be 0 or more"));
+        }
+    }
+
+    pub fn range(&mut self, key: &str, x: f64, lo: f64, hi: f64, allowed: &str) {
         self.rule(key, allowed);
         if self.is_finite(key, x) && !(lo..=hi).contains(&x) {
             self.fail(key, format!("is {x}; allowed: {allowed}"));

@@ -8,7 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
-use scenario::{ConfigError, LawName, Scenario};
+use scenario::{ConfigError, LawName, Scenario, Validator};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -483,81 +483,6 @@ impl Axis {
 }
 
 /// Collects the first problem and every rule checked (for the documentation).
-struct Validator<'a> {
-    file: &'a str,
-    first: Option<ConfigError>,
-    rules: Vec<(String, String)>,
-}
-
-impl<'a> Validator<'a> {
-    fn new(file: &'a str) -> Self {
-        Self {
-            file,
-            first: None,
-            rules: Vec::new(),
-        }
-    }
-
-    /// Notes what `key` allows; indices become `[n]`, and a per-axis array's own key keeps no
-    /// index (as the scenario's documentation writes them).
-    fn rule(&mut self, key: &str, rule: &str) {
-        let mut general = String::with_capacity(key.len());
-        let mut in_index = false;
-        for c in key.chars() {
-            match c {
-                '[' => {
-                    in_index = true;
-                    general.push_str("[n]");
-                }
-                ']' => in_index = false,
-                _ if !in_index => general.push(c),
-                _ => {}
-            }
-        }
-        let general = general
-            .strip_suffix("[n]")
-            .map_or(general.clone(), str::to_string);
-        self.rules.push((general, rule.to_string()));
-    }
-
-    fn fail(&mut self, key: &str, message: String) {
-        if self.first.is_none() {
-            self.first = Some(ConfigError::Invalid {
-                file: self.file.to_string(),
-                key: key.to_string(),
-                message,
-            });
-        }
-    }
-
-    fn finite(&mut self, key: &str, x: f64) -> bool {
-        self.rule(key, "finite");
-        if !x.is_finite() {
-            self.fail(key, format!("is {x}; must be a finite number"));
-            return false;
-        }
-        true
-    }
-
-    fn positive(&mut self, key: &str, x: f64) {
-        self.rule(key, "> 0");
-        if !x.is_finite() {
-            self.fail(key, format!("is {x}; must be a finite number"));
-        } else if x <= 0.0 {
-            self.fail(key, format!("is {x}; must be greater than 0"));
-        }
-    }
-
-    fn non_negative(&mut self, key: &str, x: f64) {
-        self.rule(key, ">= 0");
-        if !x.is_finite() {
-            self.fail(key, format!("is {x}; must be a finite number"));
-        } else if x < 0.0 {
-            self.fail(key, format!("is {x}; must be 0 or more"));
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
