@@ -41,9 +41,9 @@ pub struct Assembler {
     /// Samples lost in all gaps.
     lost: u64,
     faults: u64,
-    /// Per axis: the sum of the squared tracking errors of the recorded diagnostics, and how
+    /// Per axis: the recorded diagnostics' tracking errors as a scaled sum of squares, and how
     /// many there are, for the run's RMS error.
-    error_squares: [f64; 2],
+    error_squares: [SumOfSquares; 2],
     errors: u64,
     last_state: Option<PlantStateV2>,
     final_tick: Option<u64>,
@@ -88,7 +88,7 @@ impl Assembler {
             Ok(()) => {
                 if let Sample::Diagnostics(d) = sample {
                     for (sum, e) in self.error_squares.iter_mut().zip(d.error) {
-                        *sum += e * e;
+                        sum.add(e);
                     }
                     self.errors += 1;
                 }
@@ -189,16 +189,42 @@ impl Assembler {
         self.lost
     }
 
-    /// RMS of the tracking error `e` per axis over the recorded diagnostics [rad, m].
-    pub fn rms_error(&self) -> [f64; 2] {
-        if self.errors == 0 {
-            return [0.0; 2];
-        }
-        self.error_squares.map(|s| (s / self.errors as f64).sqrt())
+    /// RMS of the tracking error `e` per axis over the recorded diagnostics [rad, m]; `None`
+    /// without any (an RMS over nothing is no result, least of all a perfect one).
+    pub fn rms_error(&self) -> Option<[f64; 2]> {
+        (self.errors > 0).then(|| self.error_squares.map(|s| s.rms(self.errors)))
     }
 
     pub fn faults(&self) -> u64 {
         self.faults
+    }
+}
+
+/// `Σ x²` kept as `scale² · ssq` (LAPACK's `dnrm2` update), so that finite values as large as
+/// 1e200 give a finite RMS instead of overflowing to infinity.
+#[derive(Debug, Clone, Copy, Default)]
+struct SumOfSquares {
+    scale: f64,
+    ssq: f64,
+}
+
+impl SumOfSquares {
+    fn add(&mut self, x: f64) {
+        let a = x.abs();
+        if a == 0.0 {
+            return;
+        }
+        if a > self.scale {
+            self.ssq = 1.0 + self.ssq * (self.scale / a) * (self.scale / a);
+            self.scale = a;
+        } else {
+            self.ssq += (a / self.scale) * (a / self.scale);
+        }
+    }
+
+    /// The RMS over `n` values.
+    fn rms(&self, n: u64) -> f64 {
+        self.scale * (self.ssq / n as f64).sqrt()
     }
 }
 
@@ -262,6 +288,21 @@ mod tests {
         fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), WriteError> {
             self.0.push(format!("event {kind} {tick}: {detail}"));
             Ok(())
+        }
+    }
+
+    #[test]
+    fn the_rms_of_huge_finite_errors_is_finite() {
+        for (xs, scale) in [([3.0, -4.0, 0.0], 1.0), ([3e200, -4e200, 0.0], 1e200)] {
+            let mut sum = SumOfSquares::default();
+            for x in xs {
+                sum.add(x);
+            }
+            let rms = sum.rms(3) / scale;
+            assert!(
+                (rms - (25.0f64 / 3.0).sqrt()).abs() < 1e-12,
+                "{xs:?}: {rms}"
+            );
         }
     }
 

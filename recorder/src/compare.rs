@@ -197,6 +197,28 @@ pub fn compare_messages(
     b: impl IntoIterator<Item = impl AsRef<[u8]>>,
     tolerance: Tolerance,
 ) -> Result<ChannelComparison, CompareError> {
+    compare_timed(
+        channel,
+        sides,
+        a.into_iter().map(|m| (None, m)),
+        b.into_iter().map(|m| (None, m)),
+        tolerance,
+    )
+}
+
+/// The field a differing MCAP log time is reported as.
+pub const LOG_TIME: &str = "log_time";
+
+/// Compares two streams of `(log time, message)` of `channel`: with a log time on both sides
+/// (two recordings), the times must be equal too, exactly (they are integers of ns); a message
+/// at another time differs at [`LOG_TIME`], before any field of it.
+pub fn compare_timed(
+    channel: &str,
+    sides: (&str, &str),
+    a: impl IntoIterator<Item = (Option<u64>, impl AsRef<[u8]>)>,
+    b: impl IntoIterator<Item = (Option<u64>, impl AsRef<[u8]>)>,
+    tolerance: Tolerance,
+) -> Result<ChannelComparison, CompareError> {
     let mut out = ChannelComparison {
         channel: channel.to_string(),
         len_a: 0,
@@ -230,11 +252,12 @@ pub fn compare_messages(
             }
             (None, None) => break,
         };
+        let ((time_x, x), (time_y, y)) = (x, y);
         let (x, y) = (x.as_ref(), y.as_ref());
         let index = out.len_a;
         out.len_a += 1;
         out.len_b += 1;
-        if x == y {
+        if x == y && time_x == time_y {
             continue;
         }
         out.differing += 1;
@@ -247,6 +270,13 @@ pub fn compare_messages(
             first: None,
             out: &mut out,
         };
+        if let (Some(tx), Some(ty)) = (time_x, time_y)
+            && tx != ty
+        {
+            walk.path.push_str(LOG_TIME);
+            walk.mismatch(tx.to_string(), ty.to_string());
+            walk.path.clear();
+        }
         walk.value(&vx, &vy);
         if let Some((field, va, vb)) = walk.first {
             out.beyond_tolerance += 1;
@@ -472,9 +502,10 @@ impl Checked {
 }
 
 impl Iterator for Checked {
-    type Item = Vec<u8>;
+    /// A message's log time and bytes.
+    type Item = (Option<u64>, Vec<u8>);
 
-    fn next(&mut self) -> Option<Vec<u8>> {
+    fn next(&mut self) -> Option<Self::Item> {
         if self.error.is_some() {
             return None;
         }
@@ -510,11 +541,12 @@ impl Iterator for Checked {
             }
         }
         self.index += 1;
-        Some(m.data)
+        Some((Some(m.log_time), m.data))
     }
 }
 
-/// Compares `names` (each declared by at least one of the two) between two recordings. Each
+/// Compares `names` (each declared by at least one of the two) between two recordings, each
+/// message's bytes and its MCAP log time ([`compare_timed`]). Each
 /// channel is streamed from both files at once, so memory holds a chunk of each whatever the
 /// recordings' size; `a` and `b` need not keep any messages ([`Recording::open_only`] with
 /// `&[]`). A damaged file or a gap in a cyclic channel is an error, never a difference.
@@ -544,7 +576,7 @@ pub fn compare_recordings(
     let mut results = Vec::with_capacity(names.len());
     for name in names {
         let (mut ma, mut mb) = (Checked::open(&a.path, name)?, Checked::open(&b.path, name)?);
-        let result = compare_messages(name, (&sa, &sb), &mut ma, &mut mb, tolerance);
+        let result = compare_timed(name, (&sa, &sb), &mut ma, &mut mb, tolerance);
         ma.finish()?;
         mb.finish()?;
         results.push(result?);
@@ -679,6 +711,38 @@ mod tests {
         assert_eq!((d.field.as_str(), d.b.as_str()), ("a", MISSING));
         let c = cmp(&[r#"{"x":[1.0,2.0]}"#], &[r#"{"x":[1.0]}"#], 0.1);
         assert_eq!(c.first.unwrap().field, "x");
+    }
+
+    #[test]
+    fn a_message_at_another_log_time_differs_there_whatever_the_tolerance() {
+        let m = [r#"{"tick":0,"x":1.0}"#, r#"{"tick":1,"x":2.0}"#];
+        let timed = |times: [u64; 2]| times.map(Some).into_iter().zip(m);
+        let c = compare_timed(
+            "/x",
+            ("A", "B"),
+            timed([0, 10]),
+            timed([0, 10]),
+            Tolerance::EXACT,
+        )
+        .unwrap();
+        assert!(c.is_identical());
+        let tolerant = Tolerance::relative(0.5).unwrap();
+        let c = compare_timed(
+            "/x",
+            ("A", "B"),
+            timed([0, 10]),
+            timed([0, 7_000_000_010]),
+            tolerant,
+        )
+        .unwrap();
+        assert!(!c.passes());
+        let line = c.summary("A", "B");
+        assert!(
+            line.starts_with(
+                "/x: DIFFERS from tick 1, `log_time`: A 10 vs B 7000000010; 1 of 2 messages differ"
+            ),
+            "{line}"
+        );
     }
 
     #[test]

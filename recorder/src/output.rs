@@ -1,5 +1,7 @@
 //! Where a recording is written, so that no file is ever destroyed by accident.
 //!
+//! * Whatever exists under the output's name is replaced only if it is a regular file (never a
+//!   device, a FIFO, a socket, a directory or a dangling symbolic link, even with `force`).
 //! * Without `force`, the output must not exist. It is created exclusively (`O_CREAT|O_EXCL`),
 //!   so two rigs given the same output can never both write it: the second is refused.
 //! * With `force` and an existing output, the new recording is written beside it, under
@@ -21,6 +23,8 @@ pub enum OutputError {
     Exists { path: PathBuf },
     #[error("{path}: is a directory, not a recording")]
     Directory { path: PathBuf },
+    #[error("{path}: {cause}; a recording replaces nothing but a regular file, even with --force")]
+    NotRegular { path: PathBuf, cause: io::Error },
     #[error("{path}: cannot create: {cause}")]
     Create { path: PathBuf, cause: io::Error },
 }
@@ -59,11 +63,19 @@ impl Output {
                     file,
                 ));
             }
-            Err(e) if e.kind() == io::ErrorKind::AlreadyExists && force => {}
             Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
-                return Err(OutputError::Exists {
-                    path: path.to_path_buf(),
-                });
+                // A device, a FIFO, a socket or a link to nothing is never replaced.
+                if let Err(cause) = scenario::files::replaceable(path) {
+                    return Err(OutputError::NotRegular {
+                        path: path.to_path_buf(),
+                        cause,
+                    });
+                }
+                if !force {
+                    return Err(OutputError::Exists {
+                        path: path.to_path_buf(),
+                    });
+                }
             }
             Err(cause) => {
                 return Err(OutputError::Create {
@@ -174,5 +186,31 @@ mod tests {
         assert_eq!(out.on_disk(), path);
         assert!(!out.abandon());
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn with_force_only_a_regular_file_is_replaced() {
+        use std::os::unix::fs::FileTypeExt;
+        let dir = tempfile::tempdir().unwrap();
+        let socket = dir.path().join("s.mcap");
+        let _listener = std::os::unix::net::UnixListener::bind(&socket).unwrap();
+        let dangling = dir.path().join("d.mcap");
+        std::os::unix::fs::symlink(dir.path().join("nowhere"), &dangling).unwrap();
+        for (path, what) in [
+            (socket.as_path(), "is a socket"),
+            (
+                dangling.as_path(),
+                "symbolic link to a file that does not exist",
+            ),
+        ] {
+            for force in [false, true] {
+                let e = Output::create(path, force).unwrap_err();
+                assert!(matches!(e, OutputError::NotRegular { .. }), "{e}");
+                assert!(e.to_string().contains(what), "{e}");
+            }
+        }
+        assert!(std::fs::metadata(&socket).unwrap().file_type().is_socket());
+        assert!(std::fs::symlink_metadata(&dangling).unwrap().is_symlink());
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
     }
 }

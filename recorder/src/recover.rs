@@ -125,7 +125,7 @@ fn recover_inner(
     fixed: &Path,
     options: WriteOptions,
 ) -> Result<RecoverReport, RecoverError> {
-    let input = File::open(damaged).map_err(|cause| RecoverError::Open {
+    let input = scenario::files::open_input(damaged).map_err(|cause| RecoverError::Open {
         path: damaged.to_path_buf(),
         cause,
     })?;
@@ -201,6 +201,16 @@ fn recover_inner(
                 path: damaged.to_path_buf(),
                 read_up_to: pump.fed,
             }),
+        });
+    }
+    // A damaged file whose damage comes before its first message: a copy would hold no
+    // message, which is no recording of the run.
+    if sink.messages.is_empty()
+        && let Some(cause) = stopped_by
+    {
+        return Err(RecoverError::Nothing {
+            path: damaged.to_path_buf(),
+            cause,
         });
     }
     let channels_left_out = sink.finish_channels().map_err(write_err)?;

@@ -76,12 +76,11 @@ pub enum SessionError {
 }
 
 impl SessionError {
-    /// The error for a binary: an output that must not be written is bad input (exit code 2).
+    /// The error for a binary: an output that must not or cannot be written (it exists, is not
+    /// a regular file, its folder is missing) is bad input (exit code 2).
     pub fn into_error(self) -> anyhow::Error {
         match self {
-            SessionError::Output(
-                e @ (OutputError::Exists { .. } | OutputError::Directory { .. }),
-            ) => runtime::BadInput(e.to_string()).into(),
+            SessionError::Output(e) => runtime::BadInput(e.to_string()).into(),
             SessionError::Start(e) => e.into(),
             e => e.into(),
         }
@@ -241,9 +240,7 @@ pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionErr
     };
     // Interrupted while waiting, the recording says so and holds no sample (a file it was to
     // replace is kept). Peers that never came: no recording at all.
-    let ready = match p.wait_for_peers("rig-plant and rig-controller", |_| {
-        process::publishers_ready(&topics)
-    }) {
+    let ready = match p.wait_for_peers(|_| process::publishers_ready(&topics)) {
         Ok(ready) => ready,
         Err(e) => {
             abandoned(&mut output);

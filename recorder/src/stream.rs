@@ -34,6 +34,7 @@ use std::fs::File;
 use std::io::{self, BufReader, Read};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use mcap::McapError;
 use mcap::read::ChannelAccumulator;
@@ -45,6 +46,20 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 pub const DEFAULT_RECORD_LENGTH_LIMIT: usize = 64 * 1024 * 1024;
 /// Bytes asked of the `BufReader` per read.
 pub const DEFAULT_PIECE_SIZE: usize = 64 * 1024;
+
+/// Whether this process reads files whose writer left CRCs out (`rig --accept-missing-crc`).
+static ACCEPT_MISSING_CRCS: AtomicBool = AtomicBool::new(false);
+
+/// From now on, the process reads recordings whose writer stored a CRC as 0 (the MCAP
+/// specification's "not available", which Python's `mcap` writer leaves in the data-section
+/// CRC): [`ReadOptions::default`] no longer requires CRCs. The CRCs that are there are still
+/// checked. The tools' `--accept-missing-crc` flag calls this once, before reading anything.
+pub fn accept_missing_crcs() {
+    ACCEPT_MISSING_CRCS.store(true, Ordering::Relaxed);
+}
+
+/// The flag that reads such files anyway, as the refusal names it.
+pub const ACCEPT_MISSING_CRC_FLAG: &str = "--accept-missing-crc";
 
 /// How strictly and with how much memory a recording is read.
 #[derive(Debug, Clone)]
@@ -69,7 +84,7 @@ impl Default for ReadOptions {
         Self {
             record_length_limit: DEFAULT_RECORD_LENGTH_LIMIT,
             piece_size: DEFAULT_PIECE_SIZE,
-            require_crcs: true,
+            require_crcs: !ACCEPT_MISSING_CRCS.load(Ordering::Relaxed),
             validate_data_section_crc: true,
             check_statistics: true,
         }
@@ -192,7 +207,9 @@ pub enum StreamError {
          (the recorder was killed or the disk filled up); `rig recover` can save the chunks before it"
     )]
     Unfinished { path: PathBuf, read_up_to: u64 },
-    #[error("{path}: the writer stored no {what} CRC, so the file cannot be verified")]
+    #[error(
+        "{path}: the writer stored no {what} CRC (0, MCAP's \"not available\"), so the file cannot be verified; to read it without that CRC on purpose, pass {ACCEPT_MISSING_CRC_FLAG}"
+    )]
     MissingCrc { path: PathBuf, what: Checksum },
     #[error("{path}: corrupt MCAP within the first {read_up_to} bytes: {detail}")]
     Corrupt {
@@ -382,9 +399,10 @@ impl<R> std::fmt::Debug for Reader<R> {
 }
 
 impl Reader<BufReader<File>> {
-    /// Opens `path` for a checked read.
+    /// Opens `path` for a checked read; only a regular file is opened
+    /// ([`scenario::files::open_input`]).
     pub fn open(path: &Path, options: &ReadOptions) -> Result<Self, StreamError> {
-        let file = File::open(path).map_err(|cause| StreamError::Io {
+        let file = scenario::files::open_input(path).map_err(|cause| StreamError::Io {
             path: path.to_path_buf(),
             cause,
         })?;

@@ -23,8 +23,9 @@ pub struct RunSummary {
     pub diagnostics: u64,
     /// Logical time of the last state recorded [s].
     pub logical_duration: f64,
-    /// RMS of the tracking error over the recorded diagnostics [rad, m].
-    pub rms_error: [f64; 2],
+    /// RMS of the tracking error over the recorded diagnostics [rad, m]; `None` when none
+    /// was recorded.
+    pub rms_error: Option<[f64; 2]>,
     /// Deadline misses and late commands, from the last state's counters.
     pub missed_commands: u64,
     pub late_commands: u64,

@@ -19,6 +19,11 @@ regression test."
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    /// Read recordings whose writer stored a CRC as 0, MCAP's "not available" (Python's `mcap`
+    /// writer does so for the data section), instead of refusing them; the CRCs that are
+    /// there are still checked.
+    #[arg(long, global = true)]
+    pub accept_missing_crc: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -65,7 +70,7 @@ pub struct RunArgs {
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
     /// Override the scenario's duration [s].
-    #[arg(long, value_name = "SECONDS", value_parser = runtime::cli::seconds, allow_negative_numbers = true)]
+    #[arg(long, value_name = "SECONDS", value_parser = runtime::cli::seconds, allow_hyphen_values = true)]
     pub duration: Option<f64>,
     /// Recording to write; it must not exist, unless `--force` is given. Default:
     /// `<scenario name>.mcap` in the current directory, or `<name>-N.mcap` for the first N
@@ -82,7 +87,7 @@ pub struct RunArgs {
     #[arg(long, short)]
     pub quiet: bool,
     /// A process whose peer died or stopped responding ends the run after this many seconds.
-    #[arg(long, value_name = "SECONDS", default_value_t = runtime::peers::DEFAULT_PEER_TIMEOUT)]
+    #[arg(long, value_name = "SECONDS", default_value_t = runtime::peers::DEFAULT_PEER_TIMEOUT, value_parser = runtime::cli::seconds, allow_hyphen_values = true)]
     pub peer_timeout: f64,
     /// Serve the run live to Foxglove or Lichtblick over the Foxglove WebSocket protocol
     /// (subprotocol `foxglove.sdk.v1`) from the recorder, on IP:PORT (default 127.0.0.1:8765;
@@ -154,7 +159,7 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub plant: bool,
     /// Accept relative deviations up to this size (default: bit-identical).
-    #[arg(long, value_name = "REL", value_parser = runtime::cli::tolerance, allow_negative_numbers = true)]
+    #[arg(long, value_name = "REL", value_parser = runtime::cli::tolerance, allow_hyphen_values = true)]
     pub tolerance: Option<f64>,
     /// Namespace for the cross-process replay.
     #[arg(long)]
@@ -166,7 +171,7 @@ pub struct CompareArgs {
     pub a: PathBuf,
     pub b: PathBuf,
     /// Accept relative deviations up to this size (default: bit-identical).
-    #[arg(long, value_name = "REL", value_parser = runtime::cli::tolerance, allow_negative_numbers = true)]
+    #[arg(long, value_name = "REL", value_parser = runtime::cli::tolerance, allow_hyphen_values = true)]
     pub tolerance: Option<f64>,
     /// Channels to compare (default: all but the wall-clock channel `/rig/timing`).
     #[arg(long, num_args = 1.., value_delimiter = ',')]

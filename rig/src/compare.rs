@@ -7,6 +7,7 @@ use recorder::compare::{self, Tolerance};
 use recorder::{ChannelComparison, Recording};
 
 use crate::cli::CompareArgs;
+use crate::exit::BadInput;
 
 /// Exit codes: 0 identical (or within the tolerance), 1 different, 2 could not compare.
 pub fn run(args: CompareArgs) -> anyhow::Result<ExitCode> {
@@ -65,5 +66,35 @@ fn compare(args: &CompareArgs) -> anyhow::Result<bool> {
     for r in &results {
         say(&r.summary("A", "B"));
     }
+    say(&what_was_compared(&a, &b, &results)?);
     Ok(results.iter().all(ChannelComparison::passes))
+}
+
+/// The last line of a comparison: what was compared. Two recordings without a channel (both
+/// empty) are the same; two with channels but none in common cannot be compared.
+fn what_was_compared(
+    a: &Recording,
+    b: &Recording,
+    results: &[ChannelComparison],
+) -> anyhow::Result<String> {
+    let side = |r: &Recording| format!("{} ({} channels)", r.path.display(), r.declared.len());
+    let (sa, sb) = (side(a), side(b));
+    if results.is_empty() {
+        if a.declared.is_empty() && b.declared.is_empty() {
+            return Ok(format!(
+                "compared A = {sa} with B = {sb}: neither declares a channel, so there was nothing to compare"
+            ));
+        }
+        return Err(BadInput(format!(
+            "nothing to compare: A = {sa} and B = {sb} have no channel in common"
+        ))
+        .into());
+    }
+    let messages = |len: fn(&ChannelComparison) -> usize| results.iter().map(len).sum::<usize>();
+    Ok(format!(
+        "compared A = {sa} with B = {sb}: {} channels, {} messages in A and {} in B, each message's data and log time",
+        results.len(),
+        messages(|r| r.len_a),
+        messages(|r| r.len_b)
+    ))
 }

@@ -60,6 +60,9 @@ pub fn run(args: PaperArgs) -> anyhow::Result<ExitCode> {
             return Ok(runtime::signals::exit_code(signal));
         }
         if let Some(failed) = outcome.failed {
+            if outcome.refused {
+                return Err(BadInput(format!("{stem}: {failed}")).into());
+            }
             bail!("{stem}: {failed}");
         }
         let run = Run::load(&options.output)?;

@@ -70,6 +70,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         print_summary(summary, outcome.wall);
     }
     if let Some(failed) = outcome.failed {
+        if outcome.refused {
+            return Err(BadInput(failed).into());
+        }
         bail!(failed);
     }
     // Ctrl-C after a completed run (the live view lingering) interrupted nothing.
@@ -85,7 +88,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Refuses an output that would destroy a file: the scenario itself, or any existing file
+/// Refuses an output that would destroy a file: the scenario itself, anything but a regular
+/// file (a device, a FIFO, a socket, a directory), even with `--force`, and any existing file
 /// without `--force`.
 fn check_output(output: &Path, config: Option<&Path>, force: bool) -> anyhow::Result<()> {
     if let Some(config) = config
@@ -98,21 +102,19 @@ fn check_output(output: &Path, config: Option<&Path>, force: bool) -> anyhow::Re
         ))
         .into());
     }
-    if output.is_dir() {
-        return Err(BadInput(format!(
-            "{}: is a directory; --output names the recording file",
+    match scenario::files::replaceable(output) {
+        Err(cause) => Err(BadInput(format!(
+            "{}: {cause}; --output names the recording file, and rig run replaces nothing but a regular file, even with --force",
             output.display()
         ))
-        .into());
-    }
-    if !force && output.exists() {
-        return Err(BadInput(format!(
+        .into()),
+        Ok(true) if !force => Err(BadInput(format!(
             "{}: the file exists; rig run never replaces a file: pick another --output, or pass --force to replace it once the new run has started",
             output.display()
         ))
-        .into());
+        .into()),
+        Ok(_) => Ok(()),
     }
-    Ok(())
 }
 
 /// How one rig run is set up, beyond its scenario.
@@ -144,6 +146,8 @@ pub struct Outcome {
     pub interrupted: Option<Signal>,
     /// The first process that failed, with what it said.
     pub failed: Option<String>,
+    /// A process refused its input (exit code 2): the failure is bad input.
+    pub refused: bool,
     /// What the recorder recorded, if it finished its file.
     pub summary: Option<RunSummary>,
 }
@@ -180,6 +184,9 @@ pub fn binary(name: &str) -> anyhow::Result<PathBuf> {
 /// Runs one scenario through the three real processes and waits until all have ended. A
 /// process that fails stops the others; the outcome says which and what it said.
 pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result<Outcome> {
+    // Checked before anything starts, whoever built the options.
+    let peer_timeout = runtime::cli::seconds_in_range(options.peer_timeout)
+        .map_err(|e| BadInput(format!("--peer-timeout {}: {e}", options.peer_timeout)))?;
     let stop = runtime::signals::stop_flag();
     // Creating a node cleans up after dead rigs; a service that still exists then is live.
     let node = RigNode::new(
@@ -229,6 +236,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
     let mut failed: Option<String> = None;
     let mut give_up: Option<Instant> = None;
     let mut interrupted = None;
+    let mut refused = false;
     while !children.all_ended() {
         if stop.load(Ordering::Relaxed) && interrupted.is_none() {
             // The terminal sent SIGINT to the whole group already; forwarding covers `kill`.
@@ -238,14 +246,27 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
             children.signal(signal);
         }
         for (name, status) in children.poll()? {
-            let by_request = interrupted.is_some() && runtime::signals::is_stop_status(status);
+            let by_request =
+                (interrupted.is_some() || refused) && runtime::signals::is_stop_status(status);
             if !status.success() && !by_request {
                 let said = match children.last_line(&name) {
                     Some(line) => format!(": {line}"),
                     None if options.quiet => String::new(),
                     None => " (its error is above)".to_string(),
                 };
-                let line = format!("{name} failed ({status}){said}");
+                let bad_input = status.code() == Some(2);
+                let what = if bad_input {
+                    "refused to run"
+                } else {
+                    "failed"
+                };
+                let line = format!("{name} {what} ({status}){said}");
+                if bad_input && !refused {
+                    // Bad input (an output it must not write, another scenario on the
+                    // namespace): the run cannot go on, so the others are stopped at once.
+                    refused = true;
+                    children.signal(Signal::SIGTERM);
+                }
                 failed = Some(match failed.take() {
                     Some(f) => format!("{f}; {line}"),
                     None => line,
@@ -254,9 +275,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
                 // within the peer timeout, naming it; one still running after that (frozen)
                 // is killed.
                 give_up.get_or_insert(
-                    Instant::now()
-                        + Duration::from_secs_f64(options.peer_timeout)
-                        + Duration::from_secs(5),
+                    Instant::now() + Duration::from_secs_f64(peer_timeout) + Duration::from_secs(5),
                 );
             }
         }
@@ -272,8 +291,14 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
     } else {
         None
     };
+    // A recorder that refused its output wrote nothing: the file there is not this run's.
+    let recorder_refused = children
+        .status("rig-recorder")
+        .is_some_and(|s| s.code() == Some(2));
     if let Some(f) = &mut failed
         && summary.is_none()
+        && !recorder_refused
+        && options.output.exists()
     {
         f.push_str(&format!(
             "; the recording {} may be incomplete (`rig recover` saves its complete chunks)",
@@ -284,6 +309,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
         wall,
         interrupted,
         failed,
+        refused,
         summary,
     })
 }
@@ -320,31 +346,96 @@ impl Drop for TempFile {
 
 /// The numbers `rig run` prints after a run: the recorder's own counts.
 fn print_summary(s: &RunSummary, wall: Duration) {
-    say!(
-        "rig: {}: {} states, {} commands, {} diagnostics over {:.3} s logical in {:.2} s wall",
-        s.stop,
-        s.states,
-        s.commands,
-        s.diagnostics,
-        s.logical_duration,
-        wall.as_secs_f64()
-    );
-    say!(
-        "rig: RMS tracking error: q1 {:.3e} rad, q2 {:.3e} m",
-        s.rms_error[0],
-        s.rms_error[1]
-    );
-    say!(
-        "rig: deadline misses {}, late commands {}, recording gaps {} ({} samples lost{})",
-        s.missed_commands,
-        s.late_commands,
-        s.gaps,
-        s.lost_samples,
-        if s.lost_too_much() {
-            ", which this run must not lose"
-        } else {
-            ""
+    for line in summary_lines(s, wall) {
+        say!("{line}");
+    }
+}
+
+fn summary_lines(s: &RunSummary, wall: Duration) -> [String; 4] {
+    let rms = match s.rms_error {
+        Some(e) => format!("q1 {:.3e} rad, q2 {:.3e} m", e[0], e[1]),
+        None => "none: no diagnostics were recorded".to_string(),
+    };
+    [
+        format!(
+            "rig: {}: {} states, {} commands, {} diagnostics over {:.3} s logical in {:.2} s wall",
+            s.stop,
+            s.states,
+            s.commands,
+            s.diagnostics,
+            s.logical_duration,
+            wall.as_secs_f64()
+        ),
+        format!("rig: RMS tracking error: {rms}"),
+        format!(
+            "rig: deadline misses {}, late commands {}, faults {}, recording gaps {} ({} samples lost{})",
+            s.missed_commands,
+            s.late_commands,
+            s.faults,
+            s.gaps,
+            s.lost_samples,
+            if s.lost_too_much() {
+                ", which this run must not lose"
+            } else {
+                ""
+            }
+        ),
+        format!("rig: recording: {}", s.output.display()),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn summary(rms_error: Option<[f64; 2]>, faults: u64) -> RunSummary {
+        RunSummary {
+            output: "x.mcap".into(),
+            stop: "completed".into(),
+            states: 7,
+            commands: 6,
+            diagnostics: 0,
+            logical_duration: 0.006,
+            rms_error,
+            missed_commands: 0,
+            late_commands: 0,
+            gaps: 0,
+            lost_samples: 0,
+            faults,
+            lossless: true,
         }
-    );
-    say!("rig: recording: {}", s.output.display());
+    }
+
+    #[test]
+    fn no_diagnostics_is_no_rms_and_faults_are_always_printed() {
+        let lines = summary_lines(&summary(None, 6), Duration::ZERO);
+        assert_eq!(
+            lines[1],
+            "rig: RMS tracking error: none: no diagnostics were recorded"
+        );
+        assert!(lines[2].contains("faults 6,"), "{}", lines[2]);
+        let lines = summary_lines(&summary(Some([0.0, 2.5e-3]), 0), Duration::ZERO);
+        assert_eq!(
+            lines[1],
+            "rig: RMS tracking error: q1 0.000e0 rad, q2 2.500e-3 m"
+        );
+        assert!(lines[2].contains("faults 0,"), "{}", lines[2]);
+    }
+
+    #[test]
+    fn a_bad_peer_timeout_is_refused_before_anything_starts() {
+        for bad in [f64::NAN, -0.5, 0.0, 2e6, f64::NEG_INFINITY] {
+            let options = RunOptions {
+                namespace: Namespace::new("fix-input-never-used").unwrap(),
+                output: "/nonexistent/never.mcap".into(),
+                quiet: true,
+                peer_timeout: bad,
+                force: false,
+                live: None,
+            };
+            let e = run_scenario(&Scenario::default(), &options).unwrap_err();
+            assert!(runtime::is_bad_input(&e), "{bad}: {e}");
+            assert!(e.to_string().starts_with("--peer-timeout"), "{bad}: {e}");
+        }
+    }
 }

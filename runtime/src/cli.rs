@@ -45,6 +45,11 @@ pub fn seconds(text: &str) -> Result<f64, String> {
         .trim()
         .parse()
         .map_err(|_| format!("`{text}` is not a number of seconds"))?;
+    seconds_in_range(x)
+}
+
+/// `x` if it is a length of time [`seconds`] accepts.
+pub fn seconds_in_range(x: f64) -> Result<f64, String> {
     if !x.is_finite() || x <= 0.0 || x > MAX_SECONDS {
         return Err(format!(
             "must be a finite number of seconds greater than 0 and at most {MAX_SECONDS:e}"

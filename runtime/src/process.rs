@@ -24,12 +24,12 @@ pub struct ProcessArgs {
     pub namespace: String,
     /// Give up if the peers have not appeared after this many seconds
     /// (default: wait until interrupted).
-    #[arg(long, value_name = "SECONDS", value_parser = crate::cli::seconds, allow_negative_numbers = true)]
+    #[arg(long, value_name = "SECONDS", value_parser = crate::cli::seconds, allow_hyphen_values = true)]
     pub start_timeout: Option<f64>,
     /// A peer that died or stopped responding ends the run after this many seconds (default
     /// 3): its heartbeat is this overdue, or (realtime) no replacement controller joined within
     /// it. Given, it also bounds the wait for peers to appear unless `--start-timeout` is given.
-    #[arg(long, value_name = "SECONDS", value_parser = crate::cli::seconds, allow_negative_numbers = true)]
+    #[arg(long, value_name = "SECONDS", value_parser = crate::cli::seconds, allow_hyphen_values = true)]
     pub peer_timeout: Option<f64>,
 }
 
@@ -58,9 +58,11 @@ pub enum StartError {
     },
     #[error("{0}")]
     PeerLost(LostPeer),
-    #[error("{waiting_for} did not appear on namespace `{namespace}` within {seconds} s")]
+    #[error("{waiting_for} {what} on namespace `{namespace}` within {seconds} s")]
     PeersMissing {
         waiting_for: String,
+        /// `did not appear`, or how far the peers got.
+        what: &'static str,
         namespace: String,
         seconds: f64,
     },
@@ -131,13 +133,47 @@ impl ProcessArgs {
 }
 
 impl Process {
+    /// What the start handshake still waits for: the peers that have not appeared with this
+    /// scenario, else those that appeared but are not ready, else both peers' ports; with what
+    /// is missing of them.
+    pub fn waiting_for(&self) -> (String, &'static str) {
+        let hash = self.scenario.hash();
+        let peers = self.role.peers();
+        let missing: Vec<Role> = peers
+            .into_iter()
+            .filter(|r| {
+                self.peers.is_lost(*r)
+                    || self.peers.last(*r).is_none_or(|h| h.scenario_hash != hash)
+            })
+            .collect();
+        let names = |roles: &[Role]| {
+            roles
+                .iter()
+                .map(|r| r.name())
+                .collect::<Vec<_>>()
+                .join(" and ")
+        };
+        if !missing.is_empty() {
+            return (names(&missing), "did not appear");
+        }
+        let unready: Vec<Role> = peers
+            .into_iter()
+            .filter(|r| !self.peers.is_ready(*r))
+            .collect();
+        if unready.is_empty() {
+            (names(&peers), "appeared, but their ports did not open")
+        } else {
+            (names(&unready), "appeared, but did not get ready")
+        }
+    }
+
     /// The start handshake's first half: waits until both peers beat with this scenario and
     /// `ready(peers)` holds, sleeping between looks (never spinning). A peer with another
     /// scenario is refused (both sides say which key differs). `Ok(false)` when interrupted
-    /// first, which is a clean exit.
+    /// first, which is a clean exit. Messages name only what is still missing
+    /// ([`Process::waiting_for`]).
     pub fn wait_for_peers(
         &mut self,
-        waiting_for: &str,
         mut ready: impl FnMut(&Peers) -> bool,
     ) -> Result<bool, StartError> {
         let clock = MonotonicClock;
@@ -183,16 +219,20 @@ impl Process {
             if let Some(limit) = self.start_timeout
                 && waited > limit
             {
+                let (waiting_for, what) = self.waiting_for();
                 return Err(StartError::PeersMissing {
-                    waiting_for: waiting_for.to_string(),
+                    waiting_for,
+                    what,
                     namespace: self.namespace.to_string(),
                     seconds: limit.as_secs_f64(),
                 });
             }
             if waited > next_notice {
                 eprintln!(
-                    "{}: waiting for {waiting_for} on namespace `{}` ...",
-                    self.name, self.namespace
+                    "{}: waiting for {} on namespace `{}` ...",
+                    self.name,
+                    self.waiting_for().0,
+                    self.namespace
                 );
                 next_notice += Duration::from_secs(10);
             }

@@ -7,6 +7,11 @@
 //! needs unsafe code. The mask is inherited by the threads started later, so [`install`] must
 //! run before the process starts any thread; child processes start with no signal blocked (the
 //! standard library resets the mask before `exec`).
+//!
+//! With the signals blocked, a thread that waits on something outside the process and never
+//! looks at the stop flag would ignore Ctrl-C and SIGTERM for as long as it waits. So every wait
+//! of the rig's processes on their peers polls the flag, and inputs are only ever regular files
+//! (`scenario::files::open_input`), never a FIFO whose `open` would wait for a writer.
 
 use std::process::{ExitCode, ExitStatus};
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};

@@ -12,6 +12,7 @@
 //! and signal types).
 
 pub mod docs;
+pub mod files;
 
 use std::path::Path;
 
@@ -729,6 +730,11 @@ impl Default for Scenario {
 /// Longest run a scenario may ask for, in ticks (about 11.6 days at 1 ms).
 pub const MAX_TICKS: u64 = 1_000_000_000;
 
+/// Largest amplitude of a nominal trajectory's sine [rad, m]: a million radians or metres is
+/// far beyond any motion the rig models, and keeps every nominal value, and the controller's
+/// arithmetic on it, finite.
+pub const MAX_TRAJECTORY_AMPLITUDE: f64 = 1e6;
+
 /// Largest scenario file read [bytes]: the paper's scenarios are about 1 KiB.
 pub const MAX_SCENARIO_BYTES: u64 = 1024 * 1024;
 
@@ -756,8 +762,9 @@ fn missing_value(text: &str, line: usize) -> Option<String> {
 }
 
 impl Scenario {
-    /// Reads and validates a scenario file of at most [`MAX_SCENARIO_BYTES`]; a larger one (or
-    /// an endless one, such as `/dev/zero`) is refused after reading one byte more.
+    /// Reads and validates a scenario file of at most [`MAX_SCENARIO_BYTES`]; a larger one is
+    /// refused after reading one byte more, and anything but a regular file (a FIFO, a device)
+    /// before it is opened ([`files::open_input`]).
     pub fn load(path: &Path) -> Result<Scenario, ConfigError> {
         use std::io::Read as _;
         let file = path.display().to_string();
@@ -766,7 +773,7 @@ impl Scenario {
             cause,
         };
         let mut bytes = Vec::new();
-        std::fs::File::open(path)
+        files::open_input(path)
             .map_err(read)?
             .take(MAX_SCENARIO_BYTES + 1)
             .read_to_end(&mut bytes)
@@ -939,6 +946,7 @@ impl Scenario {
             }
         }
         v.sines("trajectory.sines", &self.trajectory.sines);
+        v.trajectory(&self.trajectory.sines, self.period);
         v.sines("disturbance.sines", &self.disturbance.sines);
         let c = &self.controller;
         v.positive("controller.lambda", c.lambda);
@@ -1185,6 +1193,35 @@ impl<'a> Validator<'a> {
         }
     }
 
+    /// A nominal trajectory the controller can track: amplitudes up to
+    /// [`MAX_TRAJECTORY_AMPLITUDE`], and frequencies up to half the tick rate (`π / period`),
+    /// above which the ticks see an alias of the sine, not the sine.
+    fn trajectory(&mut self, sines: &[Sine], period: f64) {
+        let nyquist = core::f64::consts::PI / period;
+        for (n, s) in sines.iter().enumerate() {
+            for i in 0..2 {
+                self.range(
+                    &format!("trajectory.sines[{n}].amplitude[{i}]"),
+                    s.amplitude[i],
+                    -MAX_TRAJECTORY_AMPLITUDE,
+                    MAX_TRAJECTORY_AMPLITUDE,
+                    &format!("from -{MAX_TRAJECTORY_AMPLITUDE:e} to {MAX_TRAJECTORY_AMPLITUDE:e}"),
+                );
+                let key = format!("trajectory.sines[{n}].omega[{i}]");
+                self.rule(&key, "|omega| at most π / period (half the tick rate)");
+                if s.omega[i].is_finite() && period > 0.0 && s.omega[i].abs() > nyquist {
+                    self.fail(
+                        &key,
+                        format!(
+                            "is {}; allowed: |omega| at most π / period = {nyquist} rad/s (half the tick rate)",
+                            s.omega[i]
+                        ),
+                    );
+                }
+            }
+        }
+    }
+
     /// RFPT contracts near its proper fixed point only if `-2 < K A B f' < 0`, with
     /// `f' = H⁻¹ H^` the plant's response to the deformed acceleration (control.md).
     fn rfpt(&mut self, c: &ControllerConfig, exact: &ModelParameters, q2: f64) {
@@ -1339,11 +1376,14 @@ mod tests {
     }
 
     #[test]
-    fn an_oversized_or_endless_file_is_refused_without_reading_it_whole() {
+    fn an_oversized_file_or_a_device_is_refused_without_reading_it_whole() {
         let e = Scenario::load(Path::new("/dev/zero"))
             .unwrap_err()
             .to_string();
-        assert!(e.starts_with("/dev/zero: larger than 1048576 bytes"), "{e}");
+        assert_eq!(
+            e,
+            "/dev/zero: cannot read: is a character device, not a regular file"
+        );
         let dir = std::env::temp_dir().join(format!("hilrig-scenario-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let big = dir.join("big.toml");
@@ -1351,6 +1391,31 @@ mod tests {
         let e = Scenario::load(&big).unwrap_err().to_string();
         assert!(e.contains("big.toml: larger than"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn an_absurd_trajectory_is_refused_naming_the_key() {
+        let sine = |a: &str, w: &str| {
+            format!("[trajectory]\nsines = [{{ amplitude = [0.5, {a}], omega = [1.0, {w}] }}]\n")
+        };
+        let e = err(&sine("-2.5e150", "1.0"));
+        assert!(
+            e.contains("trajectory.sines[0].amplitude[1]") && e.contains("1e6"),
+            "{e}"
+        );
+        // 1 ms ticks: up to π / 0.001 = 3141.6 rad/s.
+        let e = err(&sine("0.1", "-4000"));
+        assert!(
+            e.contains("trajectory.sines[0].omega[1]") && e.contains("half the tick rate"),
+            "{e}"
+        );
+        Scenario::from_toml(&sine("1e6", "3141"), "x.toml").unwrap();
+        // A disturbance is a force, of any finite size.
+        Scenario::from_toml(
+            "[disturbance]\nsines = [{ amplitude = [1e200, 0], omega = [1, 1] }]\n",
+            "x.toml",
+        )
+        .unwrap();
     }
 
     #[test]

@@ -330,7 +330,7 @@ impl Manifest {
     pub fn load(dir: &Path) -> Result<(Manifest, Sweep, Shard), ConfigError> {
         let path = dir.join(MANIFEST);
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(&path).map_err(|cause| ConfigError::Read {
+        let text = scenario::files::read_to_string(&path).map_err(|cause| ConfigError::Read {
             file: file.clone(),
             cause,
         })?;
@@ -481,7 +481,7 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Results, MergeError> {
     for (dir, _, _, shard) in &parts {
         let path = dir.join(RESULTS);
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(&path).map_err(|cause| ConfigError::Read {
+        let text = scenario::files::read_to_string(&path).map_err(|cause| ConfigError::Read {
             file: file.clone(),
             cause,
         })?;

@@ -132,7 +132,7 @@ impl Sweep {
     /// Reads a sweep file and its base scenario, and checks both.
     pub fn load(path: &Path) -> Result<Sweep, ConfigError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read {
+        let text = scenario::files::read_to_string(path).map_err(|cause| ConfigError::Read {
             file: file.clone(),
             cause,
         })?;

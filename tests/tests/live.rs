@@ -4,7 +4,7 @@
 //! channel and validates its messages against their schemas.
 //!
 //! Needs `node` and `tests/viewer/node_modules` (`npm ci --prefix tests/viewer`, which `.ci/run`
-//! does); without them the test says so and skips.
+//! does); without them the test says so and skips, except under CI (`CI` set), where it fails.
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
@@ -37,7 +37,10 @@ fn missing_node() -> Option<String> {
 #[test]
 fn a_foxglove_client_gets_valid_messages_on_every_channel() {
     if let Some(why) = missing_node() {
-        eprintln!("SKIPPED a_foxglove_client_gets_valid_messages_on_every_channel: {why}");
+        rig_tests::skip(
+            "a_foxglove_client_gets_valid_messages_on_every_channel",
+            &why,
+        );
         return;
     }
     let dir = tempfile::tempdir().unwrap();

@@ -584,7 +584,7 @@ fn bad_input_is_one_line_naming_what_is_wrong_with_exit_code_2() {
     ));
     cases.push((
         v(&["rig", "run", "/dev/zero", "-o", &o]),
-        "/dev/zero: larger than 1048576 bytes",
+        "/dev/zero: cannot read: is a character device, not a regular file",
     ));
     cases.push((
         v(&["rig", "run", &three, "-o", &o]),
@@ -734,8 +734,9 @@ fn validate_mcap_reports_a_damaged_file_as_invalid() {
         .output()
         .is_ok_and(|o| o.status.success());
     if !have {
-        eprintln!(
-            "python3 with mcap and jsonschema is not installed: not checked here (CI installs them)"
+        rig_tests::skip(
+            "validate_mcap_reports_a_damaged_file_as_invalid",
+            "python3 with mcap and jsonschema is not installed (CI installs them)",
         );
         return;
     }

@@ -27,12 +27,12 @@ fn run() -> anyhow::Result<()> {
     let mut p = runtime::cli::parse::<Args>("rig-controller")
         .process
         .start(Role::Controller)?;
-    if !p.wait_for_peers("rig-plant and rig-recorder", |_| true)? {
+    if !p.wait_for_peers(|_| true)? {
         return Ok(());
     }
     let mut ports = BusPorts::open(&p.node, &p.scenario, p.stop.clone(), p.peer_timeout)?;
     p.peers.raise(heartbeat::READY);
-    if !p.wait_for_peers("rig-plant and rig-recorder", |_| ports.peers_ready())? {
+    if !p.wait_for_peers(|_| ports.peers_ready())? {
         return Ok(());
     }
     p.use_realtime_scheduling(p.scenario.realtime.controller_cpu);

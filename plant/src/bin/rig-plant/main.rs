@@ -28,9 +28,7 @@ fn run() -> anyhow::Result<()> {
         .start(Role::Plant)?;
     let mut ports = BusPorts::open(&p.node, &p.scenario, p.stop.clone(), p.peer_timeout)?;
     p.peers.raise(heartbeat::READY);
-    if !p.wait_for_peers("rig-controller and rig-recorder", |peers| {
-        ports.peers_ready(peers)
-    })? {
+    if !p.wait_for_peers(|peers| ports.peers_ready(peers))? {
         return Ok(());
     }
     p.use_realtime_scheduling(p.scenario.realtime.plant_cpu);
