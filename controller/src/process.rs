@@ -441,7 +441,31 @@ mod tests {
         }
     }
 
-    /// In realtime the loop sleeps until shortly before the next state is due, on the clock.
+    /// A clock that notes every absolute wait asked of it: when, until when, and when it
+    /// returned.
+    struct Noted {
+        clock: SimulatedClock,
+        waits: Vec<(u64, u64, u64)>,
+    }
+
+    impl Clock for Noted {
+        fn now_ns(&self) -> u64 {
+            self.clock.now_ns()
+        }
+        fn pause(&mut self, pause: Pause) {
+            self.clock.pause(pause)
+        }
+        fn sleep_until(&mut self, at_ns: u64, spin_ns: u64) -> u64 {
+            let asked = self.clock.now_ns();
+            let late = self.clock.sleep_until(at_ns, spin_ns);
+            self.waits.push((asked, at_ns, self.clock.now_ns()));
+            late
+        }
+    }
+
+    /// In realtime the loop sleeps until shortly before the next state is due, on the clock:
+    /// the first wait after answering state 0 is one absolute sleep, asked before and ending
+    /// exactly at the next state's due time minus the spin window.
     #[test]
     fn realtime_sleeps_until_the_next_state_is_due() {
         let (states, commands, diagnostics, mut scenario) = setup();
@@ -454,7 +478,10 @@ mod tests {
         let mut plant = states.publisher();
         plant.publish(&state(0, 0)).unwrap();
         let mut controller = Controller::new(&scenario);
-        let mut clock = SimulatedClock::default();
+        let mut clock = Noted {
+            clock: SimulatedClock::default(),
+            waits: Vec::new(),
+        };
         let _ = run(
             &scenario,
             &mut controller,
@@ -464,7 +491,10 @@ mod tests {
             &|| true,
         );
         // State 0 was scheduled at 900 ns; the next is due 1 ms later, minus the spin.
-        let woke = 900 + 1_000_000 - (scenario.realtime.spin * 1e9) as u64;
-        assert!(clock.now_ns() >= woke, "{}", clock.now_ns());
+        let wake = 900 + 1_000_000 - (scenario.realtime.spin * 1e9) as u64;
+        let &(asked, until, woke) = clock.waits.first().expect("the loop slept until a time");
+        assert_eq!(until, wake, "{:?}", clock.waits);
+        assert!(asked < wake, "asked at {asked} ns");
+        assert_eq!(woke, wake, "{:?}", clock.waits);
     }
 }

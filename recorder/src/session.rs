@@ -201,7 +201,6 @@ fn abandoned(output: &mut Output) {
 
 /// Records one run of `p`'s scenario on its namespace.
 pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionError> {
-    let topics = process::open(&p.node)?;
     let (mut output, file) = Output::create(&request.output, request.force)?;
     // The wall clock only as metadata: schedules and timestamps are CLOCK_MONOTONIC.
     let extra = BTreeMap::from([
@@ -241,17 +240,26 @@ pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionErr
     };
     // Interrupted while waiting, the recording says so and holds no sample (a file it was to
     // replace is kept). Peers that never came: no recording at all.
-    let ready = match p.wait_for_peers("rig-plant and rig-controller", |_| {
-        process::publishers_ready(&topics)
-    }) {
-        Ok(ready) => ready,
+    // Agree on the scenario before opening the topics (their quality of service depends on
+    // its mode), then wait for every publisher. `None`: interrupted while waiting.
+    let peers = "rig-plant and rig-controller";
+    let waited = (|| -> Result<_, SessionError> {
+        if !p.wait_for_peers(peers, |_| true)? {
+            return Ok(None);
+        }
+        let topics = process::open(&p.node)?;
+        let ready = p.wait_for_peers(peers, |_| process::publishers_ready(&topics))?;
+        Ok(ready.then_some(topics))
+    })();
+    let topics = match waited {
+        Ok(topics) => topics,
         Err(e) => {
             abandoned(&mut output);
-            return Err(e.into());
+            return Err(e);
         }
     };
     let mut started = false;
-    let outcome = if ready {
+    let outcome = if let Some(topics) = topics {
         let mut sources = process::subscribe(topics, p.node.qos().recorder_buffer())?;
         p.peers.raise(heartbeat::READY);
         let options = Options {

@@ -32,7 +32,7 @@ use recorder::records::{DiagnosticsJson, NonFinite};
 use recorder::{CommandRecord, Recording, StateRecord, channels};
 use runtime::clock::monotonic_ns;
 use runtime::supervise::Children;
-use runtime::{Backoff, MonotonicClock, PeerEvent, Peers, Watch};
+use runtime::{Backoff, MonotonicClock, PeerEvent, PeerThread, Watch};
 use scenario::{Mode, Scenario};
 
 use crate::cli::ReplayArgs;
@@ -89,7 +89,22 @@ fn replay(args: &ReplayArgs) -> anyhow::Result<bool> {
     let started = Instant::now();
     let input = load(&args.recording, &[channels::COMMAND, channels::DIAGNOSTICS])?;
     let period = input.scenario.period;
-    let wire: Vec<PlantStateV2> = input.states.iter().map(StateRecord::to_wire).collect();
+    let recorded =
+        [channels::COMMAND, channels::DIAGNOSTICS].map(|c| input.recording.messages(c).len());
+    let wire = answered_states(&input.states, recorded);
+    if wire.len() < input.states.len() {
+        say(&format!(
+            "note: states {} to {} have no recorded answer (the run ended without the controller's, or the file was cut there): not replayed",
+            wire.len(),
+            input.states.len() - 1
+        ));
+    }
+    if recorded.iter().any(|n| *n > wire.len()) {
+        say(&format!(
+            "note: answers after state {} have no recorded state (the file was cut there): not compared",
+            wire.len().saturating_sub(1)
+        ));
+    }
     eprintln!(
         "rig replay: {}: {} states, {} law, through {}",
         args.recording.display(),
@@ -127,13 +142,24 @@ fn replay(args: &ReplayArgs) -> anyhow::Result<bool> {
     };
 
     // Records exactly as the recorder makes them; a value it would refuse is not recorded.
-    let (commands, diagnostics, refused) = encode_answers(&answers, period)?;
+    let (mut commands, mut diagnostics, refused) = encode_answers(&answers, period)?;
+    // Each channel over the replayed ticks it has: a file cut by `rig recover` may end a
+    // channel a tick early, or hold answers to states cut off.
+    commands.truncate(recorded[0]);
+    diagnostics.truncate(recorded[1]);
     let results = [
-        compare_channel(&input.recording, channels::COMMAND, &commands, tolerance)?,
+        compare_channel(
+            &input.recording,
+            channels::COMMAND,
+            &commands,
+            wire.len(),
+            tolerance,
+        )?,
         compare_channel(
             &input.recording,
             channels::DIAGNOSTICS,
             &diagnostics,
+            wire.len(),
             tolerance,
         )?,
     ];
@@ -146,6 +172,25 @@ fn replay(args: &ReplayArgs) -> anyhow::Result<bool> {
         speed.end_to_end(wire.len(), started.elapsed());
     }
     Ok(report(&results, &speed))
+}
+
+/// The states the controller answered in the recording, as it received them: those with a
+/// recorded command or diagnostics (each channel's ticks run 0, 1, 2, ... without a gap). A
+/// recording whose plant, controller or recorder was lost, or that `rig recover` saved, ends
+/// with states nobody answered; replaying them would compare answers that were never recorded.
+/// The ABORTED bit is the plant's news of a lost peer, which the replay's stand-in is not: it
+/// is cleared, so that the controller answers the final state as any other (the law never
+/// reads it).
+fn answered_states(states: &[StateRecord], recorded: [usize; 2]) -> Vec<PlantStateV2> {
+    let answered = recorded[0].max(recorded[1]).min(states.len());
+    states[..answered]
+        .iter()
+        .map(|s| {
+            let mut wire = s.to_wire();
+            wire.status &= !status::ABORTED;
+            wire
+        })
+        .collect()
 }
 
 /// Encoded commands, encoded diagnostics and the values the recorder would refuse.
@@ -200,10 +245,12 @@ fn encode_answers(answers: &[(CommandV3, DiagnosticsV2)], period: f64) -> anyhow
     Ok(all)
 }
 
+/// Compares the first `ticks` recorded messages of `channel` with the replayed ones.
 fn compare_channel(
     recording: &Recording,
     channel: &str,
     replayed: &[Vec<u8>],
+    ticks: usize,
     tolerance: Tolerance,
 ) -> anyhow::Result<ChannelComparison> {
     Ok(compare::compare_messages(
@@ -212,6 +259,7 @@ fn compare_channel(
         recording
             .messages(channel)
             .iter()
+            .take(ticks)
             .map(|m| m.data.as_slice()),
         replayed.iter().map(Vec::as_slice),
         tolerance,
@@ -279,7 +327,13 @@ fn replay_plant(args: &ReplayArgs, tolerance: Tolerance) -> anyhow::Result<bool>
             }
         }
     }
-    let result = compare_channel(&input.recording, channels::STATE, &json, tolerance)?;
+    let result = compare_channel(
+        &input.recording,
+        channels::STATE,
+        &json,
+        input.states.len(),
+        tolerance,
+    )?;
     Ok(report(
         &[result],
         &Speed::plant(produced.len(), elapsed, input.decode),
@@ -385,8 +439,8 @@ fn through_process(
     // This process is the plant and the recorder to the controller: it beats as both.
     let timeout = (runtime::peers::DEFAULT_PEER_TIMEOUT * 1e9) as u64;
     let mut stand = Stand {
-        plant: Peers::join(&node, Role::Plant, &scenario, timeout)?,
-        recorder: Peers::join(&node, Role::Recorder, &scenario, timeout)?,
+        plant: PeerThread::join(namespace, Role::Plant, &scenario, timeout)?,
+        recorder: PeerThread::join(namespace, Role::Recorder, &scenario, timeout)?,
     };
     let config = ConfigFile::write(&scenario, namespace)?;
     let mut process = Children::new();
@@ -445,13 +499,19 @@ fn through_process(
             .with_context(|| format!("publishing state {}", state.tick))?;
         out.push(answers.wait_for(state.tick, &mut process, &stop, &mut stand)?);
     }
-    // A recording of an interrupted run has no final state: the controller would wait for more.
-    let ended = states.last().is_some_and(PlantStateV2::is_final);
-    process.finish(if ended {
-        Duration::from_secs(3)
-    } else {
-        Duration::ZERO
-    })?;
+    // A recording that ends without a final state (the plant was lost, or the file was cut)
+    // ends here as a plant ends a run it was asked to stop and has left.
+    if !states.last().is_some_and(PlantStateV2::is_final) {
+        stand.plant.raise(heartbeat::STOP | heartbeat::FINISHED);
+    }
+    // Beat meanwhile: the controller is told the peers are alive until it has gone.
+    let started = Instant::now();
+    while process.status(CONTROLLER).is_none() && started.elapsed() < ENDING_LIMIT {
+        stand.beat()?;
+        process.poll()?;
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    process.finish(Duration::ZERO)?;
     match process.status(CONTROLLER) {
         Some(status) if !status.success() => {
             bail!("rig-controller failed ({status}) after answering every state")
@@ -460,16 +520,21 @@ fn through_process(
     }
 }
 
+/// How long the controller may take to end after its last answer: its linger after a stop
+/// request is 1 s ([`controller::process::LINGER_NS`]).
+const ENDING_LIMIT: Duration = Duration::from_secs(10);
+
 const CONTROLLER: &str = "rig-controller";
 
-/// The heartbeats of the two roles this process plays for the controller.
+/// The heartbeats of the two roles this process plays for the controller, beating from their
+/// own threads whatever this one waits for.
 struct Stand {
-    plant: Peers,
-    recorder: Peers,
+    plant: PeerThread,
+    recorder: PeerThread,
 }
 
 impl Stand {
-    /// Beats as both roles (when due) and drains what they hear.
+    /// Drains what the two roles heard; a lost controller is an error.
     fn beat(&mut self) -> anyhow::Result<()> {
         let now = monotonic_ns();
         for peers in [&mut self.plant, &mut self.recorder] {
@@ -487,10 +552,8 @@ impl Stand {
 
 impl Drop for Stand {
     fn drop(&mut self) {
-        let now = monotonic_ns();
         for peers in [&mut self.plant, &mut self.recorder] {
-            peers.raise(heartbeat::FINISHED);
-            let _ = peers.poll(now, 0);
+            peers.leave(heartbeat::FINISHED);
         }
     }
 }

@@ -13,6 +13,7 @@
 pub mod cli;
 pub mod clock;
 pub mod memory;
+pub mod peer_thread;
 pub mod peers;
 pub mod process;
 pub mod sched;
@@ -21,6 +22,7 @@ pub mod supervise;
 pub mod transport;
 
 pub use clock::{Backoff, Clock, MonotonicClock, Pause, SimulatedClock, TickSchedule};
+pub use peer_thread::PeerThread;
 pub use peers::{Alone, LostPeer, PeerEvent, Peers, Watch};
 pub use process::{BadInput, Process, ProcessArgs, StartError, exit, exit_code, is_bad_input};
 pub use transport::{Inbox, Outbox, Publish, Subscribe};

@@ -279,6 +279,11 @@ impl Peers {
         self.me
     }
 
+    /// How many peers were lost so far ([`Watch::losses`] without the copy).
+    pub fn loss_count(&self) -> usize {
+        self.losses.len()
+    }
+
     /// The peer's last heartbeat, if any.
     pub fn last(&self, role: Role) -> Option<&HeartbeatV1> {
         self.peers.iter().find(|p| p.role == role)?.last.as_ref()

@@ -11,7 +11,8 @@ use bus::{BusError, Namespace, NamespaceError, Qos, RigNode, Role};
 use scenario::{ConfigError, Mode, Scenario};
 
 use crate::clock::{Clock, MonotonicClock};
-use crate::peers::{DEFAULT_PEER_TIMEOUT, LostPeer, PeerEvent, Peers, Watch};
+use crate::peer_thread::PeerThread;
+use crate::peers::{DEFAULT_PEER_TIMEOUT, LostPeer, PeerEvent, Watch};
 
 /// The arguments every process takes.
 #[derive(Debug, Clone, clap::Args)]
@@ -82,8 +83,8 @@ pub struct Process {
     pub scenario: Scenario,
     pub namespace: Namespace,
     pub node: RigNode,
-    /// This process's heartbeat and its view of the other two.
-    pub peers: Peers,
+    /// This process's heartbeat and its view of the other two, kept by a thread of its own.
+    pub peers: PeerThread,
     /// Raised by Ctrl-C (SIGINT), SIGTERM or SIGHUP.
     pub stop: Arc<AtomicBool>,
     pub peer_timeout: Duration,
@@ -115,7 +116,7 @@ impl ProcessArgs {
             .transpose()?;
         let stop = crate::signals::stop_flag();
         let node = RigNode::new(&namespace, role.name(), qos(scenario.mode))?;
-        let peers = Peers::join(&node, role, &scenario, peer_timeout.as_nanos() as u64)?;
+        let peers = PeerThread::join(&namespace, role, &scenario, peer_timeout.as_nanos() as u64)?;
         Ok(Process {
             name: role.name(),
             role,
@@ -135,10 +136,14 @@ impl Process {
     /// `ready(peers)` holds, sleeping between looks (never spinning). A peer with another
     /// scenario is refused (both sides say which key differs). `Ok(false)` when interrupted
     /// first, which is a clean exit.
+    ///
+    /// Call it with `|_| true` before opening the run's topics: their quality of service
+    /// depends on the scenario's `mode`, and a peer of the other mode must be refused as a
+    /// scenario that differs at `mode`, not fail on the first topic it opens.
     pub fn wait_for_peers(
         &mut self,
         waiting_for: &str,
-        mut ready: impl FnMut(&Peers) -> bool,
+        mut ready: impl FnMut(&PeerThread) -> bool,
     ) -> Result<bool, StartError> {
         let clock = MonotonicClock;
         let start = clock.now_ns();
@@ -154,8 +159,8 @@ impl Process {
                         mine,
                         theirs,
                     } => {
-                        self.peers.raise(heartbeat::REFUSED);
-                        let _ = self.peers.poll(now, bus::wire::NO_COMMAND);
+                        self.peers.leave(heartbeat::REFUSED);
+                        self.until_refused_back(role);
                         return Err(StartError::Mismatch {
                             peer: role,
                             pid,
@@ -200,6 +205,27 @@ impl Process {
         }
     }
 
+    /// After refusing `peer`'s scenario: keeps beating (and publishing this scenario) until
+    /// the peer has refused this one too or is gone, at most the peer timeout, so that it can
+    /// name the key that differs instead of finding this process gone.
+    fn until_refused_back(&mut self, peer: Role) {
+        let clock = MonotonicClock;
+        let until = clock
+            .now_ns()
+            .saturating_add(self.peer_timeout.as_nanos() as u64);
+        while clock.now_ns() < until {
+            let refused = self
+                .peers
+                .last(peer)
+                .is_some_and(|h| h.flags & heartbeat::REFUSED != 0);
+            if refused || self.peers.is_lost(peer) {
+                return;
+            }
+            while let Ok(Some(_)) = self.peers.poll(clock.now_ns(), bus::wire::NO_COMMAND) {}
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
     /// In realtime mode: locks memory, pins the thread to its CPU and moves it to
     /// `SCHED_FIFO`, as the scenario asks; warns and goes on where not permitted.
     pub fn use_realtime_scheduling(&self, cpu: Option<u16>) {
@@ -239,10 +265,7 @@ impl Process {
     /// Says goodbye: the last heartbeat, `FINISHED` after a clean end, `ABORTED` after a lost
     /// peer, so that the peers know this process left on purpose.
     pub fn leave(&mut self, flags: u32) {
-        self.peers.raise(flags);
-        let _ = self
-            .peers
-            .poll(MonotonicClock.now_ns(), bus::wire::NO_COMMAND);
+        self.peers.leave(flags);
     }
 }
 

@@ -88,3 +88,148 @@ pub fn run_lockstep(config: Option<&Path>, duration: Option<f64>, output: &Path)
     }
     rig_ok(&args.iter().map(String::as_str).collect::<Vec<_>>())
 }
+
+/// A view of one process's heartbeats on a namespace, from outside the rig: which tick it has
+/// handled, whether it still beats. It only subscribes to the heartbeat (which never blocks
+/// its publisher), so it changes nothing in the run it watches.
+#[derive(Debug)]
+pub struct Heartbeats {
+    // Declared first: dropped before the node it belongs to.
+    subscriber: bus::ports::RigSubscriber<bus::HeartbeatV1>,
+    _node: bus::RigNode,
+    pub last: Option<bus::HeartbeatV1>,
+}
+
+impl Heartbeats {
+    /// Watches `role` on `namespace`; a process that starts later is seen once it beats.
+    pub fn of(namespace: &str, role: bus::Role) -> Self {
+        let ns = bus::Namespace::new(namespace).expect("a valid namespace");
+        let node =
+            bus::RigNode::new(&ns, "test-observer", bus::Qos::Realtime).expect("an iceoryx2 node");
+        let subscriber = node
+            .heartbeat(role)
+            .and_then(|t| t.subscriber(bus::ports::ROLE_BUFFER))
+            .expect("the heartbeat topic");
+        Self {
+            subscriber,
+            _node: node,
+            last: None,
+        }
+    }
+
+    /// Takes what arrived; true when a new heartbeat came.
+    pub fn update(&mut self) -> bool {
+        let mut new = false;
+        while let Some(h) = bus::ports::take(&self.subscriber).expect("a heartbeat") {
+            new = true;
+            self.last = Some(h);
+        }
+        new
+    }
+
+    /// The newest tick reported, if any.
+    pub fn tick(&self) -> Option<u64> {
+        self.last
+            .map(|h| h.tick)
+            .filter(|t| *t != bus::wire::NO_COMMAND)
+    }
+
+    /// Waits until the process reports a tick of at least `tick`: the run is under way. Fails
+    /// the test after `secs` (a generous bound, not a measurement).
+    pub fn wait_for_tick(&mut self, tick: u64, secs: u64) -> u64 {
+        let until = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+        loop {
+            self.update();
+            if let Some(t) = self.tick().filter(|t| *t >= tick) {
+                return t;
+            }
+            assert!(
+                std::time::Instant::now() < until,
+                "no heartbeat reported tick {tick} within {secs} s (last: {:?})",
+                self.last
+            );
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+    }
+
+    /// Waits for the next heartbeat after the newest seen (the process beats); fails the test
+    /// after `secs`.
+    pub fn wait_for_beat(&mut self, secs: u64) -> bus::HeartbeatV1 {
+        let until = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+        let seen = self.last.map(|h| h.sequence);
+        loop {
+            self.update();
+            if let Some(h) = self.last.filter(|h| Some(h.sequence) != seen) {
+                return h;
+            }
+            assert!(
+                std::time::Instant::now() < until,
+                "no new heartbeat within {secs} s (last: {:?})",
+                self.last
+            );
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+    }
+}
+
+/// A rig process started by hand, its stderr kept in a file; killed when dropped.
+#[derive(Debug)]
+pub struct Proc {
+    pub child: std::process::Child,
+    pub stderr: PathBuf,
+}
+
+impl Proc {
+    /// `name --config cfg --namespace ns args...`, its stderr in a file in `dir`.
+    pub fn start(name: &str, cfg: &Path, ns: &str, dir: &Path, args: &[&str]) -> Proc {
+        let stderr = dir.join(format!("{name}-{}.err", namespace("e")));
+        let child = Command::new(bin(name))
+            .args([
+                "--config",
+                cfg.to_str().expect("utf-8 path"),
+                "--namespace",
+                ns,
+            ])
+            .args(args)
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::fs::File::create(&stderr).expect("a stderr file"))
+            .spawn()
+            .expect("the process starts");
+        Proc { child, stderr }
+    }
+
+    pub fn pid(&self) -> nix::unistd::Pid {
+        nix::unistd::Pid::from_raw(self.child.id() as i32)
+    }
+
+    pub fn signal(&self, s: nix::sys::signal::Signal) {
+        nix::sys::signal::kill(self.pid(), s).expect("the process exists");
+    }
+
+    /// Waits for the process to end, failing the test after `secs`.
+    pub fn wait(&mut self, secs: u64) -> std::process::ExitStatus {
+        let until = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+        loop {
+            if let Some(status) = self.child.try_wait().expect("wait") {
+                return status;
+            }
+            if std::time::Instant::now() > until {
+                let _ = self.child.kill();
+                panic!("still running after {secs} s; stderr:\n{}", self.err());
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+    }
+
+    pub fn err(&self) -> String {
+        std::fs::read_to_string(&self.stderr).unwrap_or_default()
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}

@@ -6,82 +6,33 @@
 //! Every wait here is a generous timeout that fails the test, never a measured deadline.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
+use bus::Role;
 use bus::cia402::DriveState;
 use bus::wire::status;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use recorder::{Recording, channels};
-use rig_tests::{bin, namespace};
+use rig_tests::{Heartbeats, Proc, bin, namespace};
 
-/// A rig process started by hand, its stderr kept in a file.
-struct Proc {
-    child: Child,
-    stderr: PathBuf,
+/// A rig process by hand with `--peer-timeout 1`.
+fn start(name: &str, cfg: &Path, ns: &str, dir: &Path, extra: &[&str]) -> Proc {
+    start_with(name, cfg, ns, dir, extra, "1")
 }
 
-impl Proc {
-    /// With `--peer-timeout 1`.
-    fn start(name: &str, cfg: &Path, ns: &str, dir: &Path, extra: &[&str]) -> Proc {
-        Self::start_with(name, cfg, ns, dir, extra, "1")
-    }
-
-    fn start_with(
-        name: &str,
-        cfg: &Path,
-        ns: &str,
-        dir: &Path,
-        extra: &[&str],
-        peer_timeout: &str,
-    ) -> Proc {
-        let stderr = dir.join(format!("{name}-{}.err", rig_tests::namespace("e")));
-        let child = Command::new(bin(name))
-            .args(["--config", cfg.to_str().unwrap(), "--namespace", ns])
-            .args(["--peer-timeout", peer_timeout])
-            .args(extra)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(&stderr).unwrap())
-            .spawn()
-            .unwrap();
-        Proc { child, stderr }
-    }
-
-    fn pid(&self) -> Pid {
-        Pid::from_raw(self.child.id() as i32)
-    }
-
-    fn signal(&self, s: Signal) {
-        kill(self.pid(), s).unwrap();
-    }
-
-    /// Waits for the process to end, failing the test after `secs`.
-    fn wait(&mut self, secs: u64) -> ExitStatus {
-        let until = Instant::now() + Duration::from_secs(secs);
-        loop {
-            if let Some(status) = self.child.try_wait().unwrap() {
-                return status;
-            }
-            if Instant::now() > until {
-                let _ = self.child.kill();
-                panic!("still running after {secs} s; stderr:\n{}", self.err());
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    fn err(&self) -> String {
-        std::fs::read_to_string(&self.stderr).unwrap_or_default()
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
+fn start_with(
+    name: &str,
+    cfg: &Path,
+    ns: &str,
+    dir: &Path,
+    extra: &[&str],
+    peer_timeout: &str,
+) -> Proc {
+    let mut args = vec!["--peer-timeout", peer_timeout];
+    args.extend(extra);
+    Proc::start(name, cfg, ns, dir, &args)
 }
 
 fn scenario(dir: &Path, name: &str, text: &str) -> PathBuf {
@@ -96,22 +47,21 @@ const LOCKSTEP: &str = "mode = \"lockstep\"\nduration = 600.0\n";
 
 /// The three processes by hand on one namespace, recorder first.
 fn three(dir: &Path, cfg: &Path, ns: &str, out: &Path) -> [Proc; 3] {
-    let recorder = Proc::start(
+    let recorder = start(
         "rig-recorder",
         cfg,
         ns,
         dir,
         &["--output", out.to_str().unwrap()],
     );
-    let controller = Proc::start("rig-controller", cfg, ns, dir, &[]);
-    let plant = Proc::start("rig-plant", cfg, ns, dir, &[]);
+    let controller = start("rig-controller", cfg, ns, dir, &[]);
+    let plant = start("rig-plant", cfg, ns, dir, &[]);
     [plant, controller, recorder]
 }
 
-/// Waits until the recording in progress... is under way: the plant's heartbeat says a tick
-/// past `tick` (read from the recorder's file would need it finished), so wait on time.
-fn let_it_run(ms: u64) {
-    std::thread::sleep(Duration::from_millis(ms));
+/// Waits until the run on `ns` is under way: the plant's heartbeat reports `tick`.
+fn let_it_run(ns: &str, tick: u64) {
+    Heartbeats::of(ns, Role::Plant).wait_for_tick(tick, 120);
 }
 
 fn code(s: ExitStatus) -> Option<i32> {
@@ -144,7 +94,7 @@ fn a_stop_request_in_any_terminal_ends_the_run_cleanly_for_all_three() {
             let ns = namespace("stop");
             let out = dir.path().join(format!("{ns}.mcap"));
             let mut p = three(dir.path(), &cfg, &ns, &out);
-            let_it_run(1500);
+            let_it_run(&ns, 1000);
             p[who].signal(signal);
             let expected = 128 + signal as i32;
             for (i, proc) in p.iter_mut().enumerate() {
@@ -184,7 +134,7 @@ fn a_killed_or_frozen_plant_is_named_by_both_peers() {
             let ns = namespace("plant");
             let out = dir.path().join(format!("{ns}.mcap"));
             let mut p = three(dir.path(), &cfg, &ns, &out);
-            let_it_run(1200);
+            let_it_run(&ns, 1000);
             p[0].signal(signal);
             let words = if signal == Signal::SIGKILL {
                 "died"
@@ -225,7 +175,7 @@ fn a_killed_controller_without_a_replacement_aborts_the_run() {
         let ns = namespace("ctl");
         let out = dir.path().join(format!("{ns}.mcap"));
         let mut p = three(dir.path(), &cfg, &ns, &out);
-        let_it_run(1200);
+        let_it_run(&ns, 1000);
         let pid = p[1].child.id();
         p[1].signal(Signal::SIGKILL);
         for i in [0, 2] {
@@ -270,7 +220,7 @@ fn a_killed_recorder_ends_the_run_and_is_named() {
         let ns = namespace("rec");
         let out = dir.path().join(format!("{ns}.mcap"));
         let mut p = three(dir.path(), &cfg, &ns, &out);
-        let_it_run(1200);
+        let_it_run(&ns, 1000);
         let pid = p[2].child.id();
         p[2].signal(Signal::SIGKILL);
         for i in [0, 1] {
@@ -299,14 +249,13 @@ fn a_restarted_controller_takes_over_a_realtime_run() {
     let ns = namespace("take");
     let out = dir.path().join(format!("{ns}.mcap"));
     let out_arg = ["--output", out.to_str().unwrap()];
-    let mut recorder = Proc::start_with("rig-recorder", &cfg, &ns, dir.path(), &out_arg, "3");
-    let mut first = Proc::start_with("rig-controller", &cfg, &ns, dir.path(), &[], "3");
-    let mut plant = Proc::start_with("rig-plant", &cfg, &ns, dir.path(), &[], "3");
-    let_it_run(1000);
+    let mut recorder = start_with("rig-recorder", &cfg, &ns, dir.path(), &out_arg, "3");
+    let mut first = start_with("rig-controller", &cfg, &ns, dir.path(), &[], "3");
+    let mut plant = start_with("rig-plant", &cfg, &ns, dir.path(), &[], "3");
+    let_it_run(&ns, 1000);
     first.signal(Signal::SIGKILL);
     first.wait(5);
-    let_it_run(100);
-    let mut second = Proc::start_with("rig-controller", &cfg, &ns, dir.path(), &[], "3");
+    let mut second = start_with("rig-controller", &cfg, &ns, dir.path(), &[], "3");
     for (name, p) in [
         ("second controller", &mut second),
         ("plant", &mut plant),
@@ -373,16 +322,16 @@ fn a_second_recorder_is_refused() {
     let cfg = scenario(dir.path(), "two", LOCKSTEP);
     let ns = namespace("two");
     let out = dir.path().join("first.mcap");
-    let mut first = Proc::start(
+    let mut first = start(
         "rig-recorder",
         &cfg,
         &ns,
         dir.path(),
         &["--output", out.to_str().unwrap()],
     );
-    let_it_run(500);
+    Heartbeats::of(&ns, Role::Recorder).wait_for_beat(60);
     let second_out = dir.path().join("second.mcap");
-    let mut second = Proc::start(
+    let mut second = start(
         "rig-recorder",
         &cfg,
         &ns,
@@ -421,8 +370,8 @@ fn a_peer_with_another_scenario_is_refused_naming_the_key() {
     )
     .unwrap();
     let ns = namespace("agree");
-    let mut plant = Proc::start("rig-plant", &a, &ns, dir.path(), &[]);
-    let mut controller = Proc::start("rig-controller", &b, &ns, dir.path(), &[]);
+    let mut plant = start("rig-plant", &a, &ns, dir.path(), &[]);
+    let mut controller = start("rig-controller", &b, &ns, dir.path(), &[]);
     let status = controller.wait(10);
     let err = controller.err();
     assert_eq!(code(status), Some(2), "{err}");
@@ -470,21 +419,14 @@ fn rig_run_survives_a_killed_controller_and_a_frozen_plant() {
             .stderr(std::fs::File::create(&err_path).unwrap())
             .spawn()
             .unwrap();
-        let_it_run(1500);
-        let pids = String::from_utf8(
-            Command::new("pgrep")
-                .args(["-f", &format!("{victim}.*{ns}")])
-                .output()
-                .unwrap()
-                .stdout,
-        )
-        .unwrap();
-        let pid: i32 = pids
-            .split_whitespace()
-            .next()
-            .expect("the victim runs")
-            .parse()
-            .unwrap();
+        let role = if victim == "rig-plant" {
+            Role::Plant
+        } else {
+            Role::Controller
+        };
+        let mut beats = Heartbeats::of(&ns, role);
+        beats.wait_for_tick(1000, 120);
+        let pid = beats.last.expect("a heartbeat").pid as i32;
         kill(Pid::from_raw(pid), signal).unwrap();
         let until = Instant::now() + Duration::from_secs(30);
         let status = loop {

@@ -795,3 +795,39 @@ fn bad_arguments_are_refused() {
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
 }
+
+/// `rig report` handles any finite value: a golden whose state at one tick has `q1` at
+/// -1.2e308 and `qd2` at the largest float (its CRCs and schema still good) gets its table
+/// and its figure.
+#[test]
+fn report_draws_a_recording_with_values_near_the_largest_float() {
+    let dir = tempfile::tempdir().unwrap();
+    let huge = dir.path().join("huge.mcap");
+    rewrite_with(&golden("pd-disturbed"), &huge, true, FORMAT, |c, data| {
+        if c != channels::STATE {
+            return data.to_vec();
+        }
+        let mut v: serde_json::Value = serde_json::from_slice(data).unwrap();
+        if v["tick"] == 700 {
+            v["q"][0] = serde_json::json!(-1.2e308);
+            v["qd"][1] = serde_json::json!(f64::MAX);
+        }
+        serde_json::to_vec(&v).unwrap()
+    });
+    Recording::open(&huge).unwrap();
+    let out_dir = dir.path().join("report");
+    let out = rig(&[
+        "report",
+        huge.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stdout}{stderr}");
+    let figures: Vec<PathBuf> = std::fs::read_dir(out_dir.join("figures"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(figures.len(), 1, "{figures:?}");
+    assert!(std::fs::metadata(&figures[0]).unwrap().len() > 10_000);
+}

@@ -71,6 +71,11 @@ fn complete_ticks(rec: &Recording) -> usize {
 /// A lockstep recording holds exactly what ran, however often the recorder is descheduled:
 /// the recorder of a 20 s lockstep run is paused 20 times for 0.3 s (SIGSTOP, SIGCONT), and the
 /// recording is identical, on every deterministic channel, to an undisturbed run's.
+///
+/// The test takes the plant's states itself, as a lossless lockstep subscriber whose small
+/// buffer holds the plant back: it pauses the recorder at ticks 1000, 1500, ..., 10500 of
+/// 20000, so every pause falls inside the run whatever the machine's speed, and checks that
+/// while the recorder is stopped the plant is held within the recorder's buffer.
 #[test]
 fn lockstep_recording_is_identical_when_the_recorder_is_paused_again_and_again() {
     let dir = tempfile::tempdir().unwrap();
@@ -78,44 +83,81 @@ fn lockstep_recording_is_identical_when_the_recorder_is_paused_again_and_again()
     let (calm, paused) = (dir.path().join("calm.mcap"), dir.path().join("paused.mcap"));
     run_lockstep(Some(&cfg), Some(20.0), &calm);
 
+    let scenario = dir.path().join("paused.toml");
+    let golden_text = std::fs::read_to_string(&cfg).unwrap();
+    std::fs::write(
+        &scenario,
+        format!("{golden_text}\n").replace("\nduration = ", "\nduration = 20.0\n#"),
+    )
+    .unwrap();
     let ns = namespace("paused");
-    let mut run = Command::new(bin("rig"))
-        .args([
-            "run",
-            cfg.to_str().unwrap(),
-            "--mode",
-            "lockstep",
-            "--duration",
-            "20",
-            "--quiet",
-            "--namespace",
-            &ns,
-            "--output",
-        ])
-        .arg(&paused)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
+    // Subscribed before the plant exists: it is connected from tick 0 on.
+    let node = RigNode::new(&Namespace::new(&ns).unwrap(), "observer", Qos::Lockstep).unwrap();
+    let states = node
+        .topic::<PlantStateV2>(Topic::PlantState)
+        .unwrap()
+        .subscriber(16)
         .unwrap();
-    let recorder = child_named(&mut run, "rig-recorder");
-    let mut pauses = 0;
-    while pauses < 20 && run.try_wait().unwrap().is_none() {
-        signal(recorder, Signal::SIGSTOP);
-        std::thread::sleep(Duration::from_millis(300));
-        signal(recorder, Signal::SIGCONT);
-        if run.try_wait().unwrap().is_none() {
+    let start =
+        |name: &str, args: &[&str]| rig_tests::Proc::start(name, &scenario, &ns, dir.path(), args);
+    let mut recorder = start("rig-recorder", &["--output", paused.to_str().unwrap()]);
+    let mut controller = start("rig-controller", &[]);
+    let mut plant = start("rig-plant", &[]);
+    let mut pauses = 0u64;
+    let mut seen = 0u64;
+    let take = |seen: &mut u64| -> Option<PlantStateV2> {
+        let s = bus::ports::take(&states).unwrap()?;
+        *seen = s.tick;
+        Some(s)
+    };
+    let final_seen = loop {
+        let Some(s) = take(&mut seen) else {
+            assert!(
+                plant.child.try_wait().unwrap().is_none(),
+                "the plant ended before its final state: {}",
+                plant.err()
+            );
+            std::thread::sleep(Duration::from_micros(200));
+            continue;
+        };
+        if s.is_final() {
+            break s.tick;
+        }
+        if pauses < 20 && s.tick >= 1000 + 500 * pauses {
+            let held_at = s.tick;
+            signal(recorder.child.id(), Signal::SIGSTOP);
+            let until = Instant::now() + Duration::from_millis(300);
+            while Instant::now() < until {
+                while let Some(s) = take(&mut seen) {
+                    assert!(!s.is_final(), "the run ended during a pause");
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            // The recorder took at most the states the test took, its buffer holds 256 more.
+            let bound = held_at + bus::ports::LOCKSTEP_RECORDER_BUFFER as u64 + 32;
+            assert!(
+                seen <= bound,
+                "pause {pauses} at tick {held_at}: the plant ran on to tick {seen}"
+            );
+            signal(recorder.child.id(), Signal::SIGCONT);
             pauses += 1;
         }
-        std::thread::sleep(Duration::from_millis(50));
+    };
+    for (name, p) in [
+        ("plant", &mut plant),
+        ("controller", &mut controller),
+        ("recorder", &mut recorder),
+    ] {
+        let status = p.wait(120);
+        assert_eq!(status.code(), Some(0), "{name}: {}", p.err());
     }
-    let out = run.wait_with_output().unwrap();
-    let (stdout, stderr) = text(&out);
-    eprintln!("{pauses} pauses of 0.3 s during the run");
-    assert!(out.status.success(), "{stdout}{stderr}");
-    assert_eq!(pauses, 20, "the run ended before 20 pauses: make it longer");
+    drop(states);
+    eprintln!("{pauses} pauses of 0.3 s during the run, the last state tick {final_seen}");
+    assert_eq!(pauses, 20);
     assert!(
-        stdout.contains("recording gaps 0 (0 samples lost)"),
-        "{stdout}"
+        recorder.err().contains(" 0 gaps (0 samples lost)"),
+        "{}",
+        recorder.err()
     );
     let cmp = rig(&["compare", calm.to_str().unwrap(), paused.to_str().unwrap()]);
     let (stdout, stderr) = text(&cmp);

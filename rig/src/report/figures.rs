@@ -387,6 +387,33 @@ fn bounds(xs: impl Iterator<Item = f64>) -> (f64, f64) {
     if lo > hi { (0.0, 1.0) } else { (lo, hi) }
 }
 
+/// The largest magnitude an axis shows. A chart's range, its margins and its span must stay
+/// finite: near `f64::MAX` they overflow (a state of -1.7e308 gave an axis from -inf, on which
+/// the chart never finished). Values beyond are clipped, and the title says so.
+const PLOT_LIMIT: f64 = 1e300;
+
+/// Where a point beyond the axes is moved before clipping, so that the clipping arithmetic
+/// stays finite; a line to it leaves the chart where the line to the real point would, to a
+/// thousandth of a segment.
+const POINT_LIMIT: f64 = 1e303;
+
+/// `(lo, hi)` within [`PLOT_LIMIT`], noting on `clipped` what was cut off.
+fn within_plot_limit((lo, hi): (f64, f64), name: &str, clipped: &mut Vec<String>) -> (f64, f64) {
+    let limited = (lo.max(-PLOT_LIMIT), hi.min(PLOT_LIMIT));
+    if limited != (lo, hi) && !clipped.iter().any(|c| c.starts_with(name)) {
+        clipped.push(format!("{name} {} to {}", short(lo), short(hi)));
+    }
+    if limited.0 > limited.1 {
+        // Everything lies beyond one side.
+        return if lo > 0.0 {
+            (PLOT_LIMIT / 2.0, PLOT_LIMIT)
+        } else {
+            (-PLOT_LIMIT, -PLOT_LIMIT / 2.0)
+        };
+    }
+    limited
+}
+
 /// A plotting range around `(lo, hi)`: `below` and `above` are margins as fractions of the
 /// span; never empty.
 fn padded((lo, hi): (f64, f64), below: f64, above: f64) -> std::ops::Range<f64> {
@@ -455,21 +482,24 @@ fn draw_panel<DB: DrawingBackend>(
     let labelled = panel.series.iter().any(|s| !s.label.is_empty());
     let mut title = panel.title.clone();
     let mut clipped = Vec::new();
-    let mut axis_bounds = |coordinate: fn(&(f64, f64)) -> f64, name: &str| {
-        let full = bounds(data().map(coordinate));
-        match panel
-            .clip_peaks
-            .then(|| bulk_range(data().map(coordinate).collect()))
-        {
-            Some(Some(bulk)) => {
-                clipped.push(format!("{name} {} to {}", short(full.0), short(full.1)));
-                bulk
+    let axis_bounds =
+        |coordinate: fn(&(f64, f64)) -> f64, name: &str, clipped: &mut Vec<String>| {
+            let full = bounds(data().map(coordinate));
+            match panel
+                .clip_peaks
+                .then(|| bulk_range(data().map(coordinate).collect()))
+            {
+                Some(Some(bulk)) => {
+                    clipped.push(format!("{name} {} to {}", short(full.0), short(full.1)));
+                    bulk
+                }
+                _ => full,
             }
-            _ => full,
-        }
-    };
-    let x_bounds = axis_bounds(|p| p.0, "x");
-    let y_bounds = axis_bounds(|p| p.1, "y");
+        };
+    let x_bounds = axis_bounds(|p| p.0, "x", &mut clipped);
+    let x_bounds = within_plot_limit(x_bounds, "x", &mut clipped);
+    let y_bounds = axis_bounds(|p| p.1, "y", &mut clipped);
+    let y_bounds = within_plot_limit(y_bounds, "y", &mut clipped);
     if !clipped.is_empty() {
         title += &format!(" [clipped; {}]", clipped.join(", "));
     }
@@ -534,7 +564,17 @@ fn draw_panel<DB: DrawingBackend>(
 fn clip_polyline(points: &[(f64, f64)], rect: (f64, f64, f64, f64)) -> Vec<Vec<(f64, f64)>> {
     let mut pieces: Vec<Vec<(f64, f64)>> = Vec::new();
     let mut open = false;
+    // Only finite values: a non-finite point is not drawn at all.
+    let limit = |v: f64| {
+        if v.is_finite() {
+            v.clamp(-POINT_LIMIT, POINT_LIMIT)
+        } else {
+            v
+        }
+    };
+    let near = |(x, y): (f64, f64)| (limit(x), limit(y));
     for w in points.windows(2) {
+        let w = [near(w[0]), near(w[1])];
         let Some((a, b)) = clip_segment(w[0], w[1], rect) else {
             open = false;
             continue;
@@ -599,7 +639,10 @@ fn clip_segment(
 /// A number in about three significant digits, for a title.
 fn short(v: f64) -> String {
     let a = v.abs();
-    let s = if a >= 100.0 {
+    let s = if a >= 1e6 {
+        // Fixed notation would print every one of up to 309 digits.
+        return format!("{v:.2e}");
+    } else if a >= 100.0 {
         format!("{v:.0}")
     } else if a >= 1.0 {
         format!("{v:.2}")

@@ -26,6 +26,10 @@ fn run() -> anyhow::Result<()> {
     let mut p = runtime::cli::parse::<Args>("rig-plant")
         .process
         .start(Role::Plant)?;
+    // Agree on the scenario first: the topics' quality of service depends on its mode.
+    if !p.wait_for_peers("rig-controller and rig-recorder", |_| true)? {
+        return Ok(());
+    }
     let mut ports = BusPorts::open(&p.node, &p.scenario, p.stop.clone(), p.peer_timeout)?;
     p.peers.raise(heartbeat::READY);
     if !p.wait_for_peers("rig-controller and rig-recorder", |peers| {
