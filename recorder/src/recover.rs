@@ -91,11 +91,12 @@ pub fn is_storage_full(e: &McapError) -> bool {
     }
 }
 
-/// The writer options of a recovered file: the rig's (zstd, 256 KiB chunks).
+/// The writer options of a recovered file: the rig's (zstd, chunks of
+/// [`crate::writer::CHUNK_SIZE`]).
 pub fn default_write_options() -> WriteOptions {
     WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
-        .chunk_size(Some(256 * 1024))
+        .chunk_size(Some(crate::writer::CHUNK_SIZE))
 }
 
 /// Recovers `damaged` into `fixed` (which must not exist) with [`default_write_options`].

@@ -40,7 +40,7 @@ use mcap::read::ChannelAccumulator;
 use mcap::records::{Record, op};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
-/// The rig's chunks are 256 KiB uncompressed and its attachments a few KiB: 64 MiB leaves a wide
+/// The rig's chunks are at most 4 MiB uncompressed (recordings of older builds 256 KiB) and its attachments a few KiB: 64 MiB leaves a wide
 /// margin and still bounds what a corrupt length can make the reader buffer.
 pub const DEFAULT_RECORD_LENGTH_LIMIT: usize = 64 * 1024 * 1024;
 /// Bytes asked of the `BufReader` per read.

@@ -2,9 +2,19 @@
 //! optionally the same messages to a [`Mirror`] (the live view) at the viewer's rate.
 //!
 //! A recording survives its writer: the open chunk is closed and flushed to the file at every
-//! second of logical time (and whenever it holds 256 KiB), so a recorder that is killed, or
-//! runs out of disk, leaves a file whose complete chunks [`crate::recover`] saves, losing at
-//! most the last second. The first write error is kept and reported in plain words; the
+//! second of logical time (and whenever it holds [`CHUNK_SIZE`]), so a recorder that is killed,
+//! or runs out of disk, leaves a file whose complete chunks [`crate::recover`] saves, losing at
+//! most the last second.
+//!
+//! What a recording keeps in memory grows with its chunks, and only with them: the summary at
+//! the end of the file holds a chunk index per chunk (so that a viewer can seek without reading
+//! the whole file), and mcap's writer keeps those indexes until [`RecordingWriter::finish`]
+//! writes them. A chunk index takes about 140 bytes in the file (the offsets of the chunk's
+//! message indexes, 10 bytes per channel in it, and 80 bytes of times, offsets and sizes) and
+//! about 300 in memory (the index, its map of message-index offsets, the compression's name).
+//! [`CHUNK_SIZE`] is large enough that at the rig's rates the per-second flush is what closes a
+//! chunk: one chunk per second of logical time, about 1 MB of memory per hour of recording at
+//! any rate up to [`CHUNK_SIZE`] bytes per second (the default scenario writes 1.7 MB/s). The first write error is kept and reported in plain words; the
 //! writer refuses everything after it, as mcap's own writer does.
 
 use std::collections::BTreeMap;
@@ -23,8 +33,11 @@ use crate::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME};
 
 /// The recorder closes and flushes its chunk at least this often, in logical time [ns].
 pub const FLUSH_EVERY_NS: u64 = 1_000_000_000;
-/// The recorder closes its chunk once it holds this much (uncompressed) [bytes].
-pub const CHUNK_SIZE: u64 = 256 * 1024;
+/// The recorder closes its chunk once it holds this much (uncompressed) [bytes]: more than a
+/// second of the default scenario (1.7 MB), so that chunks, and the chunk indexes kept for the
+/// summary, come once per second of logical time; small enough that a chunk of a faster
+/// scenario (the period goes down to 1 µs) stays a few MB in memory until it is written.
+pub const CHUNK_SIZE: u64 = 4 * 1024 * 1024;
 
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
@@ -369,6 +382,64 @@ mod tests {
         w.write_event(ticks.saturating_sub(1), "stop", "interrupted")
             .unwrap();
         w.finish().unwrap().into_inner()
+    }
+
+    /// The chunk indexes that the writer keeps for the summary grow by one per second of logical
+    /// time, not with the bytes written: ten seconds of the default scenario's 1 kHz channels,
+    /// with values of full precision as a real run has them (1.7 MB a second), make at most one
+    /// chunk a second.
+    #[test]
+    fn chunks_come_once_per_second_of_logical_time() {
+        let scenario = Scenario::default();
+        let mut w = RecordingWriter::new(
+            Cursor::new(Vec::new()),
+            Path::new("mem.mcap"),
+            &scenario,
+            &BTreeMap::new(),
+        )
+        .unwrap();
+        let seconds = 10;
+        let ticks = seconds * 1000;
+        let v = |tick: u64, k: f64| libm::sin(tick as f64 * 1.0e-3 * k) * 0.123_456_789_012_345_6;
+        let mut t_ns = 1_000_000_000_000u64;
+        for tick in 0..ticks {
+            let x = [v(tick, 1.0), v(tick, 1.7)];
+            let state = PlantStateV2 {
+                tick,
+                q: x,
+                qd: [v(tick, 2.1), v(tick, 2.9)],
+                qdd: [v(tick, 3.3), v(tick, 3.7)],
+                force: [v(tick, 4.1), v(tick, 4.3)],
+                published_ns: t_ns,
+                scheduled_ns: t_ns - 13_457,
+                ..PlantStateV2::ZERO
+            };
+            w.write_sample(&Sample::State(state)).unwrap();
+            let mut command = CommandV3::at(tick, [v(tick, 5.1), v(tick, 5.3)]);
+            command.state_published_ns = t_ns;
+            command.state_scheduled_ns = t_ns - 13_457;
+            command.published_ns = t_ns + 21_311;
+            w.write_sample(&Sample::Command(command)).unwrap();
+            w.write_sample(&Sample::Diagnostics(DiagnosticsV2 {
+                tick,
+                q_nominal: [v(tick, 6.1), v(tick, 6.7)],
+                error: [v(tick, 7.1), v(tick, 7.9)],
+                law_values: core::array::from_fn(|i| v(tick, 8.0 + i as f64)),
+                law: scenario.controller.law as u32,
+                ..DiagnosticsV2::ZERO
+            }))
+            .unwrap();
+            t_ns += 1_000_000 + tick % 7 * 1_311;
+        }
+        let bytes = w.finish().unwrap().into_inner();
+        let chunks = messages_per_chunk(&bytes);
+        let messages: usize = chunks.iter().sum();
+        assert!(messages >= 4 * ticks as usize, "{messages} messages");
+        assert!(
+            chunks.len() <= seconds as usize + 1,
+            "{} chunks for {seconds} s: {chunks:?}",
+            chunks.len()
+        );
     }
 
     /// `@mcap/core` before 2.1.7 (Lichtblick 1.10, older Foxglove) refuses a chunk without
