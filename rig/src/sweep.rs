@@ -16,9 +16,11 @@ use bus::Namespace;
 use recorder::compare::{self, ChannelComparison, Tolerance};
 use recorder::{CommandRecord, Recording, StateRecord, channels};
 use scenario::{ConfigError, LawName, Mode, Scenario};
+use sha2::{Digest, Sha256};
 use sweep::closed_loop::{self, End, Trace};
 use sweep::execute::{self, Interrupted};
 use sweep::results::{self, MANIFEST, REPORT, RESULTS};
+use sweep::spec::MAX_RUNS;
 use sweep::{Grid, Manifest, Progress, Results, Shard, Sweep};
 
 use crate::cli::{MergeArgs, SweepArgs, SweepCommand};
@@ -45,6 +47,24 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
     let grid = Grid::of(&sweep);
     let cells = (0..grid.cells()).filter(|c| shard.contains(*c)).count();
     let total = cells * sweep.file.laws.len();
+    if total > MAX_RUNS {
+        let all = grid.cells() * sweep.file.laws.len();
+        return Err(ConfigError::Invalid {
+            file: "command line".into(),
+            key: "--shard".into(),
+            message: format!(
+                "{} has {total} runs (cells × laws); one process runs at most {MAX_RUNS}: run the sweep's {all} runs in shards, --shard I/N with N >= {}",
+                if shard == Shard::ALL {
+                    "the sweep".to_string()
+                } else {
+                    format!("shard {shard}")
+                },
+                all.div_ceil(MAX_RUNS)
+            ),
+        }
+        .into());
+    }
+    let build = build_id()?;
     say!(
         "sweep {}: {} cells{} x {} laws, {} s each, on {jobs} threads -> {}",
         sweep.file.name,
@@ -82,13 +102,17 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
         .sum();
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     if shard == Shard::ALL {
-        let results = Results::of(&sweep, &rows);
+        let results = Results::of(&sweep, &rows, &build);
+        write(&out.join(RESULTS), &results::csv(&sweep.file, &rows))?;
         write_whole(&results, &out)?;
         say!();
         print!("{}", results.basin_table());
         say!();
     } else {
-        write(&out.join(MANIFEST), &Manifest::new(&sweep, shard).to_toml())?;
+        write(
+            &out.join(MANIFEST),
+            &Manifest::new(&sweep, shard, &build).to_toml(),
+        )?;
         write(&out.join(RESULTS), &results::csv(&sweep.file, &rows))?;
         say!(
             "sweep: shard {shard} written; combine all {} with `rig sweep merge DIR...`",
@@ -131,14 +155,28 @@ fn write(path: &Path, text: &str) -> anyhow::Result<()> {
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
-/// Everything a whole sweep leaves in `out`: the same for a single run and a merge.
+/// This build's identity in the manifests: the version and the SHA-256 of the running binary,
+/// so a merge refuses shards that another build computed.
+fn build_id() -> anyhow::Result<String> {
+    let exe = std::env::current_exe().context("locating the rig binary")?;
+    let mut file =
+        std::fs::File::open(&exe).with_context(|| format!("reading {}", exe.display()))?;
+    let mut hash = Sha256::new();
+    std::io::copy(&mut file, &mut hash).with_context(|| format!("reading {}", exe.display()))?;
+    Ok(format!(
+        "rig {} sha256:{:x}",
+        env!("CARGO_PKG_VERSION"),
+        hash.finalize()
+    ))
+}
+
+/// What a whole sweep leaves in `out` besides `results.csv`: the same for a single run and a
+/// merge.
 fn write_whole(results: &Results, out: &Path) -> anyhow::Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     write(
         &out.join(MANIFEST),
-        &Manifest::new(&results.sweep, Shard::ALL).to_toml(),
+        &Manifest::new(&results.sweep, Shard::ALL, &results.build).to_toml(),
     )?;
-    write(&out.join(RESULTS), &results.csv())?;
     let mut figures = Vec::new();
     for law in &results.sweep.file.laws {
         let name = format!("heatmap-{}.png", law.as_str());
@@ -151,20 +189,46 @@ fn write_whole(results: &Results, out: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `rig sweep merge`: streams the shards' rows into `results.csv` (written under another name
+/// until every row is checked), then draws the figures and the report.
 fn merge(args: MergeArgs) -> anyhow::Result<ExitCode> {
-    let results = results::merge(&args.dirs).map_err(|e| match e {
-        results::MergeError::Config(c) => anyhow::Error::new(c),
-        other => anyhow::Error::new(other),
-    })?;
-    let out = args
-        .out
-        .unwrap_or_else(|| default_out(&results.sweep.file.name, Shard::ALL));
+    let out = match args.out {
+        Some(out) => out,
+        None => {
+            let first = args.dirs.first().context("no folder to merge")?;
+            default_out(&Manifest::load(first)?.0.sweep.name, Shard::ALL)
+        }
+    };
+    let created = !out.exists();
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let partial = out.join(format!("{RESULTS}.partial"));
+    let file = std::fs::File::create(&partial)
+        .with_context(|| format!("writing {}", partial.display()))?;
+    let mut csv = std::io::BufWriter::with_capacity(1 << 20, file);
+    let results = match results::merge(&args.dirs, &mut csv) {
+        Ok(results) => results,
+        Err(e) => {
+            drop(csv);
+            let _ = std::fs::remove_file(&partial);
+            if created {
+                let _ = std::fs::remove_dir(&out);
+            }
+            return Err(match e {
+                results::MergeError::Config(c) => anyhow::Error::new(c),
+                other => anyhow::Error::new(other),
+            });
+        }
+    };
+    drop(csv);
+    let whole = out.join(RESULTS);
+    std::fs::rename(&partial, &whole)
+        .with_context(|| format!("renaming {} to {}", partial.display(), whole.display()))?;
     write_whole(&results, &out)?;
     print!("{}", results.basin_table());
     say!(
         "sweep merge: {} folders, {} rows -> {}",
         args.dirs.len(),
-        results.records.len(),
+        results.runs.len(),
         out.display()
     );
     Ok(ExitCode::SUCCESS)

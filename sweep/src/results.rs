@@ -177,19 +177,47 @@ pub fn csv(sweep: &SweepFile, rows: &[Row]) -> String {
     out
 }
 
+/// The outcome column of a row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Converged,
+    NotConverged,
+    Diverged,
+    Invalid,
+}
+
+impl Kind {
+    pub const ALL: [Kind; 4] = [
+        Kind::Converged,
+        Kind::NotConverged,
+        Kind::Diverged,
+        Kind::Invalid,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Kind::Converged => "converged",
+            Kind::NotConverged => "not-converged",
+            Kind::Diverged => "diverged",
+            Kind::Invalid => "invalid",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Kind> {
+        Kind::ALL.into_iter().find(|k| k.as_str() == name)
+    }
+}
+
 /// One parsed line of `results.csv`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Record {
     pub cell: usize,
     pub law: LawName,
     pub values: Vec<f64>,
-    /// `converged`, `not-converged`, `diverged` or `invalid`.
-    pub outcome: String,
+    pub outcome: Kind,
     pub reason: String,
     /// The [`COLUMNS`], in order.
     pub numbers: Vec<Option<f64>>,
-    /// The line as written.
-    pub line: String,
 }
 
 impl Record {
@@ -201,104 +229,124 @@ impl Record {
     }
 
     pub fn converged(&self) -> bool {
-        self.outcome == "converged"
+        self.outcome == Kind::Converged
     }
 }
 
-/// Splits a CSV line into fields (quotes as [`field`] writes them).
-fn split(line: &str) -> Vec<String> {
-    let mut fields = vec![String::new()];
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match (c, quoted) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                chars.next();
-                if let Some(f) = fields.last_mut() {
-                    f.push('"');
+/// Splits a CSV line into fields (quotes as [`field`] writes them); a field without quotes is
+/// borrowed from the line.
+fn split(line: &str) -> Vec<std::borrow::Cow<'_, str>> {
+    use std::borrow::Cow;
+    let mut fields = Vec::new();
+    let mut rest = line;
+    loop {
+        if let Some(quoted) = rest.strip_prefix('"') {
+            let mut text = String::new();
+            let mut chars = quoted.char_indices().peekable();
+            let mut end = quoted.len();
+            while let Some((i, c)) = chars.next() {
+                if c == '"' {
+                    if chars.peek().is_some_and(|(_, c)| *c == '"') {
+                        chars.next();
+                        text.push('"');
+                    } else {
+                        end = i + 1;
+                        break;
+                    }
+                } else {
+                    text.push(c);
                 }
             }
-            ('"', _) => quoted = !quoted,
-            (',', false) => fields.push(String::new()),
-            (c, _) => {
-                if let Some(f) = fields.last_mut() {
-                    f.push(c);
+            // What follows the closing quote, up to the next comma, belongs to the field too.
+            let after = &quoted[end..];
+            let (tail, next) = match after.split_once(',') {
+                Some((t, n)) => (t, Some(n)),
+                None => (after, None),
+            };
+            text += tail;
+            fields.push(Cow::Owned(text));
+            match next {
+                Some(n) => rest = n,
+                None => return fields,
+            }
+        } else {
+            match rest.split_once(',') {
+                Some((f, n)) => {
+                    fields.push(Cow::Borrowed(f));
+                    rest = n;
+                }
+                None => {
+                    fields.push(Cow::Borrowed(rest));
+                    return fields;
                 }
             }
         }
     }
-    fields
 }
 
-/// Reads `results.csv` text of `sweep`; `file` names it in errors.
-pub fn parse(sweep: &SweepFile, text: &str, file: &str) -> Result<Vec<Record>, ConfigError> {
-    let bad = |line: usize, message: String| ConfigError::Parse {
+/// Reads one line of `results.csv` of `sweep`; `file` and `at` (the line number) name it in
+/// errors.
+pub fn record(sweep: &SweepFile, line: &str, file: &str, at: usize) -> Result<Record, ConfigError> {
+    let bad = |message: String| ConfigError::Parse {
         file: file.to_string(),
-        line: format!(":{line}"),
+        line: format!(":{at}"),
         message,
     };
-    let mut lines = text.lines();
-    let expected = header(sweep);
-    match lines.next() {
-        Some(h) if h == expected => {}
-        other => {
-            return Err(bad(
-                1,
-                format!(
-                    "the header is `{}`; this sweep's is `{expected}`",
-                    other.unwrap_or("")
-                ),
-            ));
-        }
-    }
     let axes = sweep.axes.len();
     let width = 4 + axes + COLUMNS.len();
-    let mut records = Vec::new();
-    for (n, line) in lines.enumerate() {
-        let at = n + 2;
-        let f = split(line);
-        if f.len() != width {
-            return Err(bad(at, format!("{} fields; expected {width}", f.len())));
-        }
-        let num = |s: &str| -> Result<Option<f64>, ConfigError> {
-            if s.is_empty() {
-                return Ok(None);
-            }
-            s.parse::<f64>()
-                .map(Some)
-                .map_err(|_| bad(at, format!("`{s}` is not a number")))
-        };
-        let cell = f[0]
-            .parse()
-            .map_err(|_| bad(at, format!("`{}` is not a cell number", f[0])))?;
-        let law =
-            LawName::from_name(&f[1]).ok_or_else(|| bad(at, format!("`{}` is not a law", f[1])))?;
-        let mut values = Vec::with_capacity(axes);
-        for s in &f[2..2 + axes] {
-            values.push(num(s)?.ok_or_else(|| bad(at, "an axis value is empty".into()))?);
-        }
-        let outcome = f[2 + axes].clone();
-        if !["converged", "not-converged", "diverged", "invalid"].contains(&outcome.as_str()) {
-            return Err(bad(at, format!("`{outcome}` is not an outcome")));
-        }
-        let numbers = f[4 + axes..]
-            .iter()
-            .map(|s| num(s))
-            .collect::<Result<Vec<_>, _>>()?;
-        records.push(Record {
-            cell,
-            law,
-            values,
-            outcome,
-            reason: f[3 + axes].clone(),
-            numbers,
-            line: line.to_string(),
-        });
+    let f = split(line);
+    if f.len() != width {
+        return Err(bad(format!("{} fields; expected {width}", f.len())));
     }
-    Ok(records)
+    let num = |s: &str| -> Result<Option<f64>, ConfigError> {
+        if s.is_empty() {
+            return Ok(None);
+        }
+        s.parse::<f64>()
+            .map(Some)
+            .map_err(|_| bad(format!("`{s}` is not a number")))
+    };
+    let cell = f[0]
+        .parse()
+        .map_err(|_| bad(format!("`{}` is not a cell number", f[0])))?;
+    let law = LawName::from_name(&f[1]).ok_or_else(|| bad(format!("`{}` is not a law", f[1])))?;
+    let mut values = Vec::with_capacity(axes);
+    for s in &f[2..2 + axes] {
+        values.push(num(s)?.ok_or_else(|| bad("an axis value is empty".into()))?);
+    }
+    let outcome = Kind::from_name(&f[2 + axes])
+        .ok_or_else(|| bad(format!("`{}` is not an outcome", f[2 + axes])))?;
+    let numbers = f[4 + axes..]
+        .iter()
+        .map(|s| num(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Record {
+        cell,
+        law,
+        values,
+        outcome,
+        reason: f[3 + axes].to_string(),
+        numbers,
+    })
 }
 
-/// The manifest of an output folder: what was run, and which shard of it.
+/// The header line of a `results.csv`, checked against the sweep's.
+fn check_header(sweep: &SweepFile, first: Option<&str>, file: &str) -> Result<(), ConfigError> {
+    let expected = header(sweep);
+    match first {
+        Some(h) if h == expected => Ok(()),
+        other => Err(ConfigError::Parse {
+            file: file.to_string(),
+            line: ":1".into(),
+            message: format!(
+                "the header is `{}`; this sweep's is `{expected}`",
+                other.unwrap_or("")
+            ),
+        }),
+    }
+}
+
+/// The manifest of an output folder: what was run, by which build, and which shard of it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct Manifest {
@@ -306,6 +354,9 @@ pub struct Manifest {
     pub shard: String,
     /// Cells of the whole sweep.
     pub cells: usize,
+    /// The build that computed the rows (the `rig` binary's version and SHA-256): shards of
+    /// other builds may differ in their last bits, so a merge takes one build only.
+    pub build: String,
     /// The base scenario as run, as TOML.
     pub base_scenario: String,
     /// The sweep file as run.
@@ -313,10 +364,11 @@ pub struct Manifest {
 }
 
 impl Manifest {
-    pub fn new(sweep: &Sweep, shard: Shard) -> Self {
+    pub fn new(sweep: &Sweep, shard: Shard, build: &str) -> Self {
         Self {
             shard: shard.to_string(),
             cells: Grid::of(sweep).cells(),
+            build: build.to_string(),
             base_scenario: sweep.base.to_toml(),
             sweep: sweep.file.clone(),
         }
@@ -366,44 +418,81 @@ impl Manifest {
     }
 }
 
-/// A sweep's rows, parsed from `results.csv`: what the report and the figures are drawn from.
+/// What the report and the heatmaps need of one run (a cell for one law): 24 bytes, so a
+/// merge of millions of rows holds little more than that per row.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Run {
+    pub outcome: Kind,
+    /// The law raised its `basin_left` flag (the row has a `basin_left_at`).
+    pub basin_left: bool,
+    /// log10 of the larger RMS error after t0 over its bound; NaN when the row has none.
+    margin: f64,
+    /// NaN when the row has none.
+    time_to_converge: f64,
+}
+
+impl Run {
+    fn of(record: &Record, bound: [f64; 2]) -> Self {
+        let margin = match (record.number("rms_e1_after"), record.number("rms_e2_after")) {
+            (Some(a), Some(b)) => (a / bound[0]).max(b / bound[1]).log10(),
+            _ => f64::NAN,
+        };
+        Self {
+            outcome: record.outcome,
+            basin_left: record.number("basin_left_at").is_some(),
+            margin,
+            time_to_converge: record.number("time_to_converge").unwrap_or(f64::NAN),
+        }
+    }
+
+    /// The heatmap's convergence margin, log10(max_i RMS e_i(t >= t0) / bound_i).
+    pub fn margin(&self) -> Option<f64> {
+        (!self.margin.is_nan()).then_some(self.margin)
+    }
+
+    pub fn time_to_converge(&self) -> Option<f64> {
+        (!self.time_to_converge.is_nan()).then_some(self.time_to_converge)
+    }
+}
+
+/// A sweep's rows as read from `results.csv`: what the report and the figures are drawn from.
 #[derive(Debug, Clone)]
 pub struct Results {
     pub sweep: Sweep,
+    /// The build that computed the rows ([`Manifest::build`]).
+    pub build: String,
     pub grid: Grid,
-    pub records: Vec<Record>,
+    /// Run `cell × laws + law`, in the order of `results.csv`.
+    pub runs: Vec<Run>,
 }
 
 impl Results {
-    /// The results of a finished whole sweep from its rows (through their CSV text).
-    pub fn of(sweep: &Sweep, rows: &[Row]) -> Self {
-        let text = csv(&sweep.file, rows);
-        let records = parse(&sweep.file, &text, RESULTS)
-            .unwrap_or_else(|e| unreachable!("the CSV just written reads back: {e}"));
+    /// The results of a finished whole sweep from its rows (through their CSV lines, as a
+    /// merge reads them).
+    pub fn of(sweep: &Sweep, rows: &[Row], build: &str) -> Self {
+        let bound = sweep.file.converged.rms_error;
+        let runs = rows
+            .iter()
+            .enumerate()
+            .map(|(n, row)| {
+                let r = record(&sweep.file, &line(row), RESULTS, n + 2)
+                    .unwrap_or_else(|e| unreachable!("a line just written reads back: {e}"));
+                Run::of(&r, bound)
+            })
+            .collect();
         Self {
             sweep: sweep.clone(),
+            build: build.to_string(),
             grid: Grid::of(sweep),
-            records,
+            runs,
         }
     }
 
-    pub fn csv(&self) -> String {
-        let mut out = header(&self.sweep.file);
-        out.push('\n');
-        for r in &self.records {
-            out += &r.line;
-            out.push('\n');
-        }
-        out
-    }
-
-    /// The record of cell `cell` for `law`.
-    pub fn get(&self, cell: usize, law: LawName) -> Option<&Record> {
+    /// The run of cell `cell` for `law`.
+    pub fn get(&self, cell: usize, law: LawName) -> Option<&Run> {
         let laws = &self.sweep.file.laws;
-        let at = cell * laws.len() + laws.iter().position(|l| *l == law)?;
-        self.records
-            .get(at)
-            .filter(|r| r.cell == cell && r.law == law)
+        self.runs
+            .get(cell * laws.len() + laws.iter().position(|l| *l == law)?)
     }
 }
 
@@ -414,11 +503,49 @@ pub enum MergeError {
     Config(#[from] ConfigError),
     #[error("no folder to merge")]
     Nothing,
+    #[error("writing the merged {RESULTS}: {0}")]
+    Write(std::io::Error),
 }
 
-/// Merges shard folders into the results of the whole sweep. Every shard of one sweep must be
-/// there exactly once, and every cell's rows must be present.
-pub fn merge(dirs: &[PathBuf]) -> Result<Results, MergeError> {
+/// One shard's `results.csv`, read a line at a time.
+struct ShardRows {
+    file: String,
+    lines: std::io::Lines<std::io::BufReader<std::fs::File>>,
+    at: usize,
+}
+
+impl ShardRows {
+    fn open(dir: &Path, sweep: &SweepFile) -> Result<Self, ConfigError> {
+        let path = dir.join(RESULTS);
+        let file = path.display().to_string();
+        let read = |cause| ConfigError::Read {
+            file: file.clone(),
+            cause,
+        };
+        let f = std::fs::File::open(&path).map_err(read)?;
+        let mut lines = std::io::BufRead::lines(std::io::BufReader::with_capacity(1 << 16, f));
+        let first = lines.next().transpose().map_err(read)?;
+        check_header(sweep, first.as_deref(), &file)?;
+        Ok(Self { file, lines, at: 1 })
+    }
+
+    fn next(&mut self) -> Result<Option<String>, ConfigError> {
+        self.at += 1;
+        self.lines
+            .next()
+            .transpose()
+            .map_err(|cause| ConfigError::Read {
+                file: self.file.clone(),
+                cause,
+            })
+    }
+}
+
+/// Merges shard folders into the results of the whole sweep, writing its `results.csv` to
+/// `csv` as it goes. Every shard of one sweep, computed by one build, must be there exactly
+/// once, and every cell's rows must be present. Streams: the shards' rows are read in cell
+/// order, one line at a time from each shard's file, and only a [`Run`] per row is kept.
+pub fn merge(dirs: &[PathBuf], csv: &mut dyn std::io::Write) -> Result<Results, MergeError> {
     let mut parts: Vec<(PathBuf, Manifest, Sweep, Shard)> = Vec::new();
     for dir in dirs {
         let (manifest, sweep, shard) = Manifest::load(dir)?;
@@ -446,6 +573,19 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Results, MergeError> {
             )
             .into());
         }
+        if manifest.build != first.build {
+            return Err(invalid(
+                dir,
+                "build",
+                format!(
+                    "is `{}`, but {} is `{}`: rerun the shards of other builds with one `rig`",
+                    manifest.build,
+                    first_dir.display(),
+                    first.build
+                ),
+            )
+            .into());
+        }
         if shard.count != count {
             return Err(invalid(
                 dir,
@@ -467,78 +607,90 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Results, MergeError> {
         }
         seen[shard.index] = Some(dir.clone());
     }
-    if let Some(missing) = seen.iter().position(Option::is_none) {
-        return Err(invalid(
-            &first_dir,
-            "shard",
-            format!("shard {missing}/{count} of this sweep is not among the folders to merge"),
-        )
-        .into());
+    let mut readers = Vec::with_capacity(count);
+    for (index, dir) in seen.iter().enumerate() {
+        let Some(dir) = dir else {
+            return Err(invalid(
+                &first_dir,
+                "shard",
+                format!("shard {index}/{count} of this sweep is not among the folders to merge"),
+            )
+            .into());
+        };
+        readers.push(ShardRows::open(dir, &sweep.file)?);
     }
     let grid = Grid::of(&sweep);
     let laws = sweep.file.laws.clone();
-    let mut slots: Vec<Option<Record>> = vec![None; grid.cells() * laws.len()];
-    for (dir, _, _, shard) in &parts {
-        let path = dir.join(RESULTS);
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(&path).map_err(|cause| ConfigError::Read {
-            file: file.clone(),
-            cause,
-        })?;
-        for record in parse(&sweep.file, &text, &file)? {
-            let bad = |message: String| ConfigError::Invalid {
-                file: file.clone(),
-                key: format!("cell {}", record.cell),
-                message,
-            };
-            if record.cell >= grid.cells() || !shard.contains(record.cell) {
-                return Err(bad(format!("does not belong to shard {shard}")).into());
-            }
-            if grid.values(record.cell) != record.values {
-                return Err(bad("has other axis values than the sweep's cell".into()).into());
-            }
-            let Some(law) = laws.iter().position(|l| *l == record.law) else {
-                return Err(bad(format!(
-                    "has law `{}`, not in the sweep",
-                    record.law.as_str()
-                ))
-                .into());
-            };
-            let slot = &mut slots[record.cell * laws.len() + law];
-            if slot.is_some() {
-                return Err(bad(format!("appears twice for law `{}`", record.law.as_str())).into());
-            }
-            *slot = Some(record);
-        }
-    }
-    let mut records = Vec::with_capacity(slots.len());
-    for (n, slot) in slots.into_iter().enumerate() {
-        match slot {
-            Some(r) => records.push(r),
-            None => {
-                let (cell, law) = (n / laws.len(), laws[n % laws.len()]);
-                let shard = Shard {
-                    index: cell % count,
-                    count,
-                };
-                let dir = seen[shard.index].as_deref().unwrap_or(Path::new("?"));
+    let bound = sweep.file.converged.rms_error;
+    let write = |csv: &mut dyn std::io::Write, text: &str| {
+        csv.write_all(text.as_bytes())
+            .and_then(|()| csv.write_all(b"\n"))
+            .map_err(MergeError::Write)
+    };
+    write(csv, &header(&sweep.file))?;
+    let mut runs = Vec::with_capacity(grid.cells() * laws.len());
+    for cell in 0..grid.cells() {
+        let index = cell % count;
+        let shard = Shard { index, count };
+        let values = grid.values(cell);
+        for law in &laws {
+            let rows = &mut readers[index];
+            let Some(text) = rows.next()? else {
                 return Err(invalid(
-                    dir,
+                    seen[index].as_deref().unwrap_or(Path::new("?")),
                     "results",
                     format!(
                         "cell {cell} law `{}` is missing from {}: was shard {shard} interrupted?",
                         law.as_str(),
-                        dir.join(RESULTS).display()
+                        rows.file
                     ),
                 )
                 .into());
+            };
+            let r = record(&sweep.file, &text, &rows.file, rows.at)?;
+            let bad = |message: String| ConfigError::Invalid {
+                file: format!("{}:{}", rows.file, rows.at),
+                key: format!("cell {}", r.cell),
+                message,
+            };
+            if r.cell != cell || r.law != *law {
+                let message = if r.cell >= grid.cells() || !shard.contains(r.cell) {
+                    format!("does not belong to shard {shard}")
+                } else {
+                    format!(
+                        "law `{}` comes where cell {cell} law `{}` should: the rows of a shard are in cell order, then the sweep's order of laws, each once",
+                        r.law.as_str(),
+                        law.as_str()
+                    )
+                };
+                return Err(bad(message).into());
             }
+            if r.values != values {
+                return Err(bad("has other axis values than the sweep's cell".into()).into());
+            }
+            write(csv, &text)?;
+            runs.push(Run::of(&r, bound));
         }
     }
+    for (index, rows) in readers.iter_mut().enumerate() {
+        if rows.next()?.is_some() {
+            return Err(ConfigError::Invalid {
+                file: format!("{}:{}", rows.file, rows.at),
+                key: "results".into(),
+                message: format!(
+                    "has rows beyond the cells of shard {}",
+                    Shard { index, count }
+                ),
+            }
+            .into());
+        }
+    }
+    csv.flush().map_err(MergeError::Write)?;
     Ok(Results {
         sweep,
+        build: first.build,
         grid,
-        records,
+        runs,
     })
 }
 
@@ -572,20 +724,24 @@ impl Results {
             .iter()
             .any(|f| f.name == "basin_left");
         let mut left = 0;
-        for r in self.records.iter().filter(|r| r.law == law) {
+        let laws = &self.sweep.file.laws;
+        let Some(at) = laws.iter().position(|l| *l == law) else {
+            return b;
+        };
+        for r in self.runs.iter().skip(at).step_by(laws.len()) {
             b.cells += 1;
-            match r.outcome.as_str() {
-                "converged" => b.converged += 1,
-                "not-converged" => b.not_converged += 1,
-                "diverged" => b.diverged += 1,
-                _ => b.invalid += 1,
+            match r.outcome {
+                Kind::Converged => b.converged += 1,
+                Kind::NotConverged => b.not_converged += 1,
+                Kind::Diverged => b.diverged += 1,
+                Kind::Invalid => b.invalid += 1,
             }
-            if r.converged()
-                && let Some(t) = r.number("time_to_converge")
+            if r.outcome == Kind::Converged
+                && let Some(t) = r.time_to_converge()
             {
                 times.push(t);
             }
-            if r.number("basin_left_at").is_some() {
+            if r.basin_left {
                 left += 1;
             }
         }

@@ -18,9 +18,11 @@ use crate::keys::axis_key;
 pub const MAX_AXES: usize = 2;
 /// Most values one axis may have.
 pub const MAX_STEPS: usize = 10_000;
-/// Most runs (cells × laws) one sweep may ask for: their rows stay in memory (about 250 bytes
-/// each) until the results are written.
+/// Most runs (cells × laws) one process runs: their rows stay in memory (about 250 bytes each)
+/// until the results are written. A bigger sweep runs in shards (`--shard I/N`).
 pub const MAX_RUNS: usize = 1_000_000;
+/// Most runs (cells × laws) one sweep may ask for: a merge keeps 24 bytes of each.
+pub const MAX_SWEEP_RUNS: usize = 100_000_000;
 
 /// A map of where each law converges: every combination of the axes' values is a cell, and
 /// every cell runs each law.
@@ -296,11 +298,16 @@ impl SweepFile {
             }
             runs = runs.saturating_mul(axis.len().max(1));
         }
-        v.rule("axes", &format!("at most {MAX_RUNS} runs (cells × laws)"));
-        if runs > MAX_RUNS {
+        v.rule(
+            "axes",
+            &format!(
+                "at most {MAX_SWEEP_RUNS} runs (cells × laws); over {MAX_RUNS}, only in shards (`--shard`)"
+            ),
+        );
+        if runs > MAX_SWEEP_RUNS {
             v.fail(
                 "axes",
-                format!("asks for {runs} runs (cells × laws); at most {MAX_RUNS}"),
+                format!("asks for {runs} runs (cells × laws); at most {MAX_SWEEP_RUNS}"),
             );
         }
         v.non_negative("converged.after", self.converged.after);

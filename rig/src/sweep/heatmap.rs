@@ -16,6 +16,7 @@ use plotters::prelude::*;
 use scenario::LawName;
 use sweep::Results;
 use sweep::keys::axis_key;
+use sweep::results::Kind;
 
 use crate::report::figures::{FONT, register_fonts};
 
@@ -40,20 +41,16 @@ fn shades(results: &Results, law: LawName) -> Vec<Vec<Shade>> {
     let grid = &results.grid;
     let nx = grid.axes[0].len();
     let ny = grid.axes.get(1).map_or(1, Vec::len);
-    let bound = results.sweep.file.converged.rms_error;
     let mut out = vec![vec![Shade::Invalid; nx]; ny];
     for c in 0..grid.cells() {
         let Some(r) = results.get(c, law) else {
             continue;
         };
         let (i, j) = (c % nx, c / nx);
-        out[j][i] = match r.outcome.as_str() {
-            "diverged" => Shade::Diverged,
-            "invalid" => Shade::Invalid,
-            _ => match (r.number("rms_e1_after"), r.number("rms_e2_after")) {
-                (Some(a), Some(b)) => Shade::Margin((a / bound[0]).max(b / bound[1]).log10()),
-                _ => Shade::Invalid,
-            },
+        out[j][i] = match r.outcome {
+            Kind::Diverged => Shade::Diverged,
+            Kind::Invalid => Shade::Invalid,
+            _ => r.margin().map_or(Shade::Invalid, Shade::Margin),
         };
     }
     out
