@@ -881,6 +881,96 @@ mod tests {
         }
     }
 
+    /// A sweep of three cells and two laws, 50 ticks each.
+    fn tiny(duration: f64) -> Sweep {
+        let text = format!(
+            r#"
+base = "base.toml"
+laws = ["pd", "sliding-mode"]
+duration = {duration}
+[[axes]]
+key = "initial-error[0]"
+values = [-0.1, 0.0, 0.1]
+[converged]
+after = 0.01
+rms-error = [1e-1, 1e-1]
+"#
+        );
+        let file = SweepFile::from_toml(&text, "tiny.toml").unwrap();
+        Sweep::new(file, Scenario::default(), Path::new("tiny.toml")).unwrap()
+    }
+
+    fn rows(sweep: &Sweep, shard: Shard) -> Vec<Row> {
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        crate::execute::run(sweep, shard, 1, &crate::Progress::default(), &stop).unwrap()
+    }
+
+    /// A shard's folder as `rig sweep --shard` writes it.
+    fn shard_dir(root: &Path, name: &str, sweep: &Sweep, shard: Shard, build: &str) -> PathBuf {
+        let dir = root.join(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        let manifest = Manifest::new(sweep, shard, build).to_toml();
+        std::fs::write(dir.join(MANIFEST), manifest).unwrap();
+        std::fs::write(dir.join(RESULTS), csv(&sweep.file, &rows(sweep, shard))).unwrap();
+        dir
+    }
+
+    fn merged(dirs: &[PathBuf]) -> Result<(Results, String), String> {
+        let mut out = Vec::new();
+        let results = merge(dirs, &mut out).map_err(|e| e.to_string())?;
+        Ok((results, String::from_utf8(out).unwrap()))
+    }
+
+    #[test]
+    fn shards_merge_into_the_whole_sweeps_rows() {
+        let root = tempfile::tempdir().unwrap();
+        let sweep = tiny(0.05);
+        let dirs: Vec<PathBuf> = (0..2)
+            .map(|index| {
+                let shard = Shard { index, count: 2 };
+                shard_dir(root.path(), &format!("s{index}"), &sweep, shard, "b1")
+            })
+            .collect();
+        let whole = rows(&sweep, Shard::ALL);
+        let (results, text) = merged(&[dirs[1].clone(), dirs[0].clone()]).unwrap();
+        assert_eq!(text, csv(&sweep.file, &whole));
+        assert_eq!(results.runs, Results::of(&sweep, &whole, "b1").runs);
+        assert_eq!(results.build, "b1");
+        // A shard cut short (its last row lost) is named.
+        let cut = std::fs::read_to_string(dirs[1].join(RESULTS)).unwrap();
+        let cut = &cut[..cut.trim_end().rfind('\n').unwrap() + 1];
+        std::fs::write(dirs[1].join(RESULTS), cut).unwrap();
+        let e = merged(&dirs).unwrap_err();
+        assert!(e.contains("was shard 1/2 interrupted?"), "{e}");
+    }
+
+    #[test]
+    fn shards_of_another_build_or_sweep_file_are_refused() {
+        let root = tempfile::tempdir().unwrap();
+        let sweep = tiny(0.05);
+        let zero = shard_dir(
+            root.path(),
+            "zero",
+            &sweep,
+            Shard { index: 0, count: 2 },
+            "b1",
+        );
+        let one = Shard { index: 1, count: 2 };
+        let build = shard_dir(root.path(), "build", &sweep, one, "b2");
+        let e = merged(&[zero.clone(), build]).unwrap_err();
+        assert!(
+            e.contains("build") && e.contains("`b2`") && e.contains("`b1`"),
+            "{e}"
+        );
+        assert!(!e.contains('\n'), "{e}");
+        let other = shard_dir(root.path(), "other", &tiny(0.04), one, "b1");
+        let e = merged(&[zero, other]).unwrap_err();
+        assert!(
+            e.contains("other") && e.contains("is not the sweep of"),
+            "{e}"
+        );
+    }
+
     #[test]
     fn fields_with_commas_and_quotes_split_back() {
         let text = "a, \"b\", c";
