@@ -7,14 +7,20 @@
 # instead of 5000. Every column of every row is filled as in a real sweep; only the numbers
 # are those of 4 ms runs. Takes minutes (the shards' runs); not run in CI. The README's
 # "Past one machine: shards" quotes what it prints.
-# Usage: tests/cluster/merge-scale.sh [SHARDS]   (default 8; needs target/release/rig)
+# Usage: tests/cluster/merge-scale.sh [SHARDS [KEEP_DIR]]   (default 8 shards in a temporary
+# folder; needs target/release/rig). With KEEP_DIR the shards and the merge stay there.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 repo=$PWD
 rig=$repo/target/release/rig
 shards=${1:-8}
-work=$(mktemp -d /tmp/hilrig-merge.XXXXXX)
-trap 'rm -rf "$work"' EXIT
+if [[ -n ${2:-} ]]; then
+  work=$2
+  mkdir -p "$work"
+else
+  work=$(mktemp -d /tmp/hilrig-merge.XXXXXX)
+  trap 'rm -rf "$work"' EXIT
+fi
 cat >"$work/merge-scale.toml" <<TOML
 name = "merge-scale"
 description = "A million rows to merge: cluster-start-disturbance's grid in x, 200 disturbances, 4 ms runs."
