@@ -202,7 +202,7 @@ fn a_recorder_stopped_past_the_stall_limit_ends_the_run_naming_it() {
         .spawn()
         .unwrap();
     let recorder = child_named(&mut run, "rig-recorder");
-    std::thread::sleep(Duration::from_millis(500));
+    rig_tests::Heartbeats::of(&ns, bus::Role::Plant).wait_for_tick(1000, 120);
     signal(recorder, Signal::SIGSTOP);
     let stopped = Instant::now();
     // The run must still be going after a long pause shorter than the limit...
