@@ -1,4 +1,5 @@
-//! The `rig-recorder` binary reports an unwritable output before recording anything.
+//! The `rig-recorder` binary reports an unwritable output before recording anything (exit
+//! code 2).
 
 use std::process::Command;
 
@@ -21,7 +22,8 @@ fn unwritable_output_is_named() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
+    // An output that cannot be created is bad input, like one that exists.
+    assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
         err.contains("no-such-dir/out.mcap") && err.contains("cannot create"),
         "{err}"
