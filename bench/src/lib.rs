@@ -10,6 +10,8 @@
 //! 4. [`loops`]: heap allocations per tick in each process loop, counted by [`alloc::Counting`];
 //! 5. peak RSS of each process ([`rigrun`]) and MCAP bytes per simulated second.
 //!
+//! [`soak`] is `rig soak`: one long realtime run of `rig run`, watched minute by minute.
+//!
 //! Speed is measured and reported, never asserted: the machines are shared and their timing
 //! varies. The binary that runs this (`rig`) installs [`alloc::Counting`] as its allocator and
 //! hands `rig bench-helper` to [`helper`] (the round-trip peer and the RSS wrapper).
@@ -24,6 +26,7 @@ pub mod realtime;
 pub mod report;
 pub mod rigrun;
 pub mod roundtrip;
+pub mod soak;
 pub mod stats;
 pub mod throughput;
 

@@ -41,6 +41,10 @@ pub enum Command {
     /// sockets, throughput, the realtime loop per wait strategy with cyclictest beside it,
     /// allocations, memory and recording size.
     Bench(bench::BenchArgs),
+    /// A long realtime run through the three processes, one row a minute (RSS of each
+    /// process, misses, period error, latency, deadline drift, recording size) and a verdict:
+    /// no growth in memory, no drift of the deadlines, misses that do not grow.
+    Soak(bench::soak::SoakArgs),
     /// What `rig bench` runs in processes of its own.
     #[command(name = "bench-helper", hide = true)]
     BenchHelper(bench::HelperArgs),

@@ -20,6 +20,7 @@ mod recover;
 mod replay;
 mod report;
 mod run;
+mod soak;
 mod sweep;
 
 use std::process::ExitCode;
@@ -54,5 +55,6 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Recover(args) => recover::run(args),
         cli::Command::Bench(args) => bench::run(args),
         cli::Command::BenchHelper(args) => bench::helper(args),
+        cli::Command::Soak(args) => soak::run(args),
     }
 }
