@@ -20,6 +20,7 @@ mod recover;
 mod replay;
 mod report;
 mod run;
+mod soak;
 mod sweep;
 
 use std::process::ExitCode;
@@ -57,5 +58,6 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Recover(args) => recover::run(args),
         cli::Command::Bench(args) => bench::run(args),
         cli::Command::BenchHelper(args) => bench::helper(args),
+        cli::Command::Soak(args) => soak::run(args),
     }
 }
