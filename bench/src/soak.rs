@@ -53,6 +53,19 @@ pub struct SoakArgs {
     /// Also write the rows and the verdict as JSON to FILE (replaced if it exists).
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// How much the second half's miss fraction may exceed twice the first half's [% of
+    /// ticks]. One long wake-up (this machine has seen 160 ms) is 160 misses at once: in a
+    /// short run that is a large fraction, so a short check wants a wider margin.
+    #[arg(long, value_name = "PERCENT", value_parser = percent, default_value_t = 100.0 * MISS_FRACTION_SLACK)]
+    pub miss_slack: f64,
+}
+
+/// A percentage from 0 to 100.
+fn percent(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(p) if (0.0..=100.0).contains(&p) => Ok(p),
+        _ => Err(format!("`{text}` is not a percentage from 0 to 100")),
+    }
 }
 
 /// The processes of the rig, in the order of a row's RSS columns.
@@ -370,6 +383,8 @@ pub struct Verdict {
     pub deadline_drift_ns: (i64, i64),
     /// Misses and ticks in the first and the second half of the rows.
     pub misses_halves: [(u64, u64); 2],
+    /// The margin of the misses' criterion (a fraction of the ticks).
+    pub miss_slack: f64,
     pub holds: bool,
 }
 
@@ -381,11 +396,12 @@ pub const GROWTH_SLACK_KB: i64 = 1024;
 pub const GROWTH_PER_HOUR_KB: i64 = 2048;
 /// Deadlines are `start + k × period` in whole ns: no drift at all is allowed.
 pub const DRIFT_ALLOWED_NS: i64 = 0;
-/// The second half's miss fraction may be at most twice the first half's plus this.
+/// The second half's miss fraction may be at most twice the first half's plus this, by
+/// default (`--miss-slack`).
 pub const MISS_FRACTION_SLACK: f64 = 1e-3;
 
 impl Verdict {
-    pub fn of(rows: &[Row]) -> Self {
+    pub fn of(rows: &[Row], miss_slack: f64) -> Self {
         let (first, last) = match (rows.first(), rows.last()) {
             (Some(a), Some(b)) => (a, b),
             _ => {
@@ -393,6 +409,7 @@ impl Verdict {
                     memory: Vec::new(),
                     deadline_drift_ns: (0, DRIFT_ALLOWED_NS),
                     misses_halves: [(0, 0); 2],
+                    miss_slack,
                     holds: false,
                 };
             }
@@ -421,13 +438,14 @@ impl Verdict {
         let halves = [sum(&rows[..half]), sum(&rows[half..])];
         let fraction = |(m, t): (u64, u64)| m as f64 / t.max(1) as f64;
         let misses_hold = rows.len() < 2
-            || fraction(halves[1]) <= 2.0 * fraction(halves[0]) + MISS_FRACTION_SLACK;
+            || fraction(halves[1]) <= 2.0 * fraction(halves[0]) + miss_slack;
         let holds =
             memory.iter().all(|(_, g, a)| g <= a) && drift <= DRIFT_ALLOWED_NS && misses_hold;
         Self {
             memory,
             deadline_drift_ns: (drift, DRIFT_ALLOWED_NS),
             misses_halves: halves,
+            miss_slack,
             holds,
         }
     }
@@ -453,10 +471,10 @@ impl Verdict {
         let f = |m: u64, t: u64| 100.0 * m as f64 / t.max(1) as f64;
         out.push(format!(
             "{} misses: {m0} in the first half ({:.3} % of {t0} ticks), {m1} in the second ({:.3} % of {t1}; allowed 2 x the first + {:.1} %)",
-            ok(t1 == 0 || f(m1, t1) <= 2.0 * f(m0, t0) + 100.0 * MISS_FRACTION_SLACK),
+            ok(t1 == 0 || f(m1, t1) <= 2.0 * f(m0, t0) + 100.0 * self.miss_slack),
             f(m0, t0),
             f(m1, t1),
-            100.0 * MISS_FRACTION_SLACK,
+            100.0 * self.miss_slack,
         ));
         out.push(format!(
             "verdict: {}",
@@ -525,6 +543,7 @@ pub fn run(args: &SoakArgs, rig: &Path, say: &mut dyn FnMut(&str)) -> Result<Soa
     scenario.mode = Mode::Realtime;
     scenario.duration = args.duration;
     scenario.validate("rig soak")?;
+
     let temp;
     let dir = match &args.dir {
         Some(d) => {
@@ -652,7 +671,7 @@ pub fn run(args: &SoakArgs, rig: &Path, say: &mut dyn FnMut(&str)) -> Result<Soa
         )));
     }
     watched?;
-    let verdict = Verdict::of(&rows);
+    let verdict = Verdict::of(&rows, args.miss_slack / 100.0);
     Ok(Soak {
         command,
         rows,
@@ -907,8 +926,8 @@ mod tests {
                 })
                 .collect()
         };
-        assert!(Verdict::of(&hour(16_500, [60, 60])).holds);
-        let v = Verdict::of(&hour(23_000, [60, 60]));
+        assert!(Verdict::of(&hour(16_500, [60, 60]), MISS_FRACTION_SLACK).holds);
+        let v = Verdict::of(&hour(23_000, [60, 60]), MISS_FRACTION_SLACK);
         assert!(!v.holds);
         // 59 minutes between the first row and the last: 1024 + 2048 x 59 / 60 kB.
         assert_eq!(v.memory[2], ("rig-recorder", 8_000, 1024 + 2014));
@@ -917,11 +936,11 @@ mod tests {
                 .iter()
                 .any(|l| l.starts_with("FAIL memory: rig-recorder"))
         );
-        assert!(!Verdict::of(&hour(15_000, [60, 1000])).holds);
-        assert!(Verdict::of(&hour(15_000, [60, 100])).holds);
+        assert!(!Verdict::of(&hour(15_000, [60, 1000]), MISS_FRACTION_SLACK).holds);
+        assert!(Verdict::of(&hour(15_000, [60, 100]), MISS_FRACTION_SLACK).holds);
         let mut drifted = hour(15_000, [0, 0]);
         drifted[40].window.deadline_drift_ns = 1;
-        assert!(!Verdict::of(&drifted).holds);
-        assert!(!Verdict::of(&[]).holds, "no rows is no verdict");
+        assert!(!Verdict::of(&drifted, MISS_FRACTION_SLACK).holds);
+        assert!(!Verdict::of(&[], MISS_FRACTION_SLACK).holds, "no rows is no verdict");
     }
 }
