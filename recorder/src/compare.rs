@@ -197,6 +197,20 @@ pub fn compare_messages(
     b: impl IntoIterator<Item = impl AsRef<[u8]>>,
     tolerance: Tolerance,
 ) -> Result<ChannelComparison, CompareError> {
+    compare_messages_per_field(channel, sides, a, b, tolerance, &[])
+}
+
+/// [`compare_messages`] with tolerances of their own for some fields: `fields` pairs a field
+/// (`qdd`, `force[1]`, `law.theta`) with the tolerance of it and of everything inside it; the
+/// longest that matches a float's path wins, `tolerance` holds for the others.
+pub fn compare_messages_per_field(
+    channel: &str,
+    sides: (&str, &str),
+    a: impl IntoIterator<Item = impl AsRef<[u8]>>,
+    b: impl IntoIterator<Item = impl AsRef<[u8]>>,
+    tolerance: Tolerance,
+    fields: &[(String, Tolerance)],
+) -> Result<ChannelComparison, CompareError> {
     let mut out = ChannelComparison {
         channel: channel.to_string(),
         len_a: 0,
@@ -242,6 +256,7 @@ pub fn compare_messages(
         let tick = tick_of(&vx).or_else(|| tick_of(&vy));
         let mut walk = Walk {
             tolerance,
+            fields,
             tick,
             path: String::new(),
             first: None,
@@ -280,6 +295,7 @@ fn float_of(v: &Value) -> Option<f64> {
 /// Walks two JSON values together, recording deviations and the first unacceptable one.
 struct Walk<'o> {
     tolerance: Tolerance,
+    fields: &'o [(String, Tolerance)],
     tick: Option<u64>,
     path: String,
     first: Option<(String, String, String)>,
@@ -293,6 +309,20 @@ impl Walk<'_> {
         if self.first.is_none() {
             self.first = Some((self.path.clone(), a, b));
         }
+    }
+
+    /// The tolerance of the field at `path`: the longest of `fields` that is it or holds it.
+    fn tolerance_here(&self) -> Tolerance {
+        let holds = |f: &str| {
+            self.path.strip_prefix(f).is_some_and(|rest| {
+                rest.is_empty() || rest.starts_with('.') || rest.starts_with('[')
+            })
+        };
+        self.fields
+            .iter()
+            .filter(|(f, _)| holds(f))
+            .max_by_key(|(f, _)| f.len())
+            .map_or(self.tolerance, |(_, t)| *t)
     }
 
     fn enter(&mut self, key: &str) -> usize {
@@ -310,7 +340,7 @@ impl Walk<'_> {
                 return;
             }
             self.deviation(fa, fb);
-            if !self.tolerance.accepts(fa, fb) {
+            if !self.tolerance_here().accepts(fa, fb) {
                 self.mismatch(format!("{fa:?}"), format!("{fb:?}"));
             }
             return;
@@ -662,6 +692,34 @@ mod tests {
         assert!(!cmp(&[r#"{"tick":1000}"#], &[r#"{"tick":1001}"#], 0.5).passes());
         assert!(!cmp(&[r#"{"law":"pd"}"#], &[r#"{"law":"rfpt"}"#], 0.5).passes());
         assert!(!cmp(&[r#"{"b":true}"#], &[r#"{"b":false}"#], 0.5).passes());
+    }
+
+    #[test]
+    fn a_field_tolerance_holds_for_that_field_only() {
+        let a = [r#"{"tick":0,"qdd":[1.0,2.0],"force":[3.0]}"#];
+        let b = [r#"{"tick":0,"qdd":[1.001,2.0],"force":[3.001]}"#];
+        let per_field = |fields: &[(&str, f64)]| {
+            let fields: Vec<(String, Tolerance)> = fields
+                .iter()
+                .map(|(f, t)| (f.to_string(), Tolerance::relative(*t).unwrap()))
+                .collect();
+            compare_messages_per_field(
+                "/x",
+                ("A", "B"),
+                a.iter().map(|s| s.as_bytes()),
+                b.iter().map(|s| s.as_bytes()),
+                Tolerance::EXACT,
+                &fields,
+            )
+            .unwrap()
+        };
+        let c = per_field(&[("qdd", 1e-2)]);
+        assert_eq!(c.first.unwrap().field, "force[0]");
+        assert!(per_field(&[("qdd", 1e-2), ("force", 1e-2)]).passes());
+        // The longest match wins; `q` does not hold `qdd`.
+        let c = per_field(&[("qdd", 1e-2), ("qdd[0]", 0.0), ("force", 1e-2)]);
+        assert_eq!(c.first.unwrap().field, "qdd[0]");
+        assert!(!per_field(&[("q", 1e-2), ("force", 1e-2)]).passes());
     }
 
     #[test]

@@ -24,6 +24,7 @@
 pub mod assemble;
 pub mod channels;
 pub mod compare;
+pub mod diff;
 pub mod live;
 pub mod output;
 pub mod process;

@@ -33,6 +33,9 @@ pub enum Command {
     Replay(ReplayArgs),
     /// Compare two recordings message by message.
     Compare(CompareArgs),
+    /// Replay every recording of folders or files on every core: a table, a JUnit report and
+    /// diff recordings for CI.
+    Regress(RegressArgs),
     /// Map each law's basin of attraction over a grid of scenarios (configs/sweeps/README.md).
     Sweep(SweepArgs),
     /// Rewrite a damaged recording (recorder killed, disk full) from its intact chunks.
@@ -51,7 +54,7 @@ impl Command {
     pub fn stops_cleanly(&self) -> bool {
         matches!(
             self,
-            Command::Run(_) | Command::Paper(_) | Command::Replay(_)
+            Command::Run(_) | Command::Paper(_) | Command::Replay(_) | Command::Regress(_)
         )
     }
 }
@@ -171,6 +174,41 @@ pub struct CompareArgs {
     /// Channels to compare (default: all but the wall-clock channel `/rig/timing`).
     #[arg(long, num_args = 1.., value_delimiter = ',')]
     pub channels: Option<Vec<String>>,
+    /// Write a diff recording of the compared state, command and diagnostics channels: A under
+    /// `/recorded/...`, B under `/replayed/...`, their field-wise difference under `/diff/...`
+    /// and an event at the first differing tick. It must not exist.
+    #[arg(long, short, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct RegressArgs {
+    /// Recordings, and folders whose `*.mcap` files are recordings.
+    #[arg(required = true, value_name = "DIR|FILE")]
+    pub paths: Vec<PathBuf>,
+    /// Rerun and replay in this process instead of through the rig's processes over the bus.
+    #[arg(long)]
+    pub in_process: bool,
+    /// Suite file (TOML): tolerances per channel or field, and files to skip with a reason.
+    #[arg(long, value_name = "FILE")]
+    pub suite: Option<PathBuf>,
+    /// Accept relative deviations up to this size where the suite file gives none (default:
+    /// bit-identical).
+    #[arg(long, value_name = "REL", value_parser = runtime::cli::tolerance, allow_negative_numbers = true)]
+    pub tolerance: Option<f64>,
+    /// Write a JUnit XML report here: one testcase per recording.
+    #[arg(long, value_name = "FILE")]
+    pub junit: Option<PathBuf>,
+    /// Write a diff recording `<name>.diff.mcap` into this folder for each recording that
+    /// differs (replacing one of an earlier run).
+    #[arg(long, value_name = "DIR")]
+    pub diff_out: Option<PathBuf>,
+    /// Recordings replayed at once, 1 to 1024 (default: every core).
+    #[arg(long, value_parser = jobs)]
+    pub jobs: Option<usize>,
+    /// Prefix of the namespaces of the runs through the bus (each gets its own).
+    #[arg(long, default_value = "regress")]
+    pub namespace: String,
 }
 
 #[derive(Debug, Args)]

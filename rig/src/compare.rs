@@ -65,5 +65,9 @@ fn compare(args: &CompareArgs) -> anyhow::Result<bool> {
     for r in &results {
         say(&r.summary("A", "B"));
     }
+    if let Some(output) = &args.output {
+        crate::regress::diff_of_recordings(&a, &b, &names, &results, output)?;
+        say(&format!("diff recording: {}", output.display()));
+    }
     Ok(results.iter().all(ChannelComparison::passes))
 }

@@ -17,6 +17,7 @@ mod compare;
 mod exit;
 mod paper;
 mod recover;
+mod regress;
 mod replay;
 mod report;
 mod run;
@@ -50,6 +51,7 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Paper(args) => paper::run(args),
         cli::Command::Replay(args) => replay::run(args),
         cli::Command::Compare(args) => compare::run(args),
+        cli::Command::Regress(args) => regress::run(args),
         cli::Command::Sweep(args) => sweep::run(args),
         cli::Command::Recover(args) => recover::run(args),
         cli::Command::Bench(args) => bench::run(args),

@@ -45,15 +45,15 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
 }
 
 /// The recording, its scenario and its states, decoded and checked.
-struct Input {
-    recording: Recording,
-    scenario: Scenario,
-    states: Vec<StateRecord>,
+pub(crate) struct Input {
+    pub(crate) recording: Recording,
+    pub(crate) scenario: Scenario,
+    pub(crate) states: Vec<StateRecord>,
     /// Reading the file, decompressing and parsing `/plant/state`.
     decode: Duration,
 }
 
-fn load(path: &Path, answers_needed: &[&str]) -> anyhow::Result<Input> {
+pub(crate) fn load(path: &Path, answers_needed: &[&str]) -> anyhow::Result<Input> {
     let started = Instant::now();
     // The states to feed and the recorded answers to compare with; nothing else is kept.
     let recording = Recording::open_only(
@@ -149,11 +149,14 @@ fn replay(args: &ReplayArgs) -> anyhow::Result<bool> {
 }
 
 /// Encoded commands, encoded diagnostics and the values the recorder would refuse.
-type Encoded = (Vec<Vec<u8>>, Vec<Vec<u8>>, Vec<NonFinite>);
+pub(crate) type Encoded = (Vec<Vec<u8>>, Vec<Vec<u8>>, Vec<NonFinite>);
 
 /// The answers as the recorder writes them, in tick order: one contiguous share of the ticks
 /// per core.
-fn encode_answers(answers: &[(CommandV3, DiagnosticsV2)], period: f64) -> anyhow::Result<Encoded> {
+pub(crate) fn encode_answers(
+    answers: &[(CommandV3, DiagnosticsV2)],
+    period: f64,
+) -> anyhow::Result<Encoded> {
     let encode = |share: &[(CommandV3, DiagnosticsV2)]| -> Result<Encoded, serde_json::Error> {
         let mut out: Encoded = (
             Vec::with_capacity(share.len()),
@@ -364,7 +367,7 @@ impl Speed {
 
 /// Stands in for the plant and the recorder: publishes each recorded state, and publishes the
 /// next only after command and diagnostics for this one came back.
-fn through_process(
+pub(crate) fn through_process(
     scenario: &Scenario,
     namespace: &Namespace,
     states: &[PlantStateV2],

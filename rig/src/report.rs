@@ -338,8 +338,13 @@ fn row(m: &Metrics) -> [String; 10] {
 /// The table as aligned markdown: a header, the separator, one row per recording.
 pub fn table(metrics: &[Metrics]) -> String {
     let rows: Vec<[String; 10]> = metrics.iter().map(row).collect();
-    let mut width = COLUMNS.map(|c| c.chars().count());
-    for r in &rows {
+    aligned(COLUMNS, &rows)
+}
+
+/// A table as aligned markdown: the header `columns`, the separator, then `rows`.
+pub fn aligned<const N: usize>(columns: [&str; N], rows: &[[String; N]]) -> String {
+    let mut width = columns.map(|c| c.chars().count());
+    for r in rows {
         for (w, cell) in width.iter_mut().zip(r) {
             *w = (*w).max(cell.chars().count());
         }
@@ -352,9 +357,9 @@ pub fn table(metrics: &[Metrics]) -> String {
         s.push('\n');
         s
     };
-    let mut out = line(&COLUMNS.map(String::from));
+    let mut out = line(&columns.map(String::from));
     out += &line(&width.map(|w| "-".repeat(w)));
-    for r in &rows {
+    for r in rows {
         out += &line(r);
     }
     out

@@ -1,0 +1,803 @@
+//! `rig regress`: replays a folder of recordings (goldens, or any the rig wrote) on every core,
+//! prints a table, and writes a JUnit report and diff recordings for CI.
+//!
+//! A complete lockstep recording is a pure function of its scenario, so it is run again, closed
+//! loop, from its embedded scenario: in this process ([`sweep::closed_loop`], `--in-process`)
+//! or through the rig's three processes over the bus, as `rig run` would. `/plant/state`,
+//! `/controller/command` and `/controller/diagnostics` are then compared with the recorded
+//! ones, so a law change shows in the commands from the first tick it moves and in the states
+//! from the next. Any other recording (realtime, or interrupted) is replayed through the
+//! controller on its recorded states, as `rig replay` does, and its commands and diagnostics
+//! are compared. Every comparison is [`recorder::compare`]'s, as for `rig replay` and
+//! `rig compare`.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use bus::Namespace;
+use bus::wire::{PlantStateV2, status};
+use controller::Controller;
+use recorder::compare::{self, ChannelComparison, Tolerance};
+use recorder::diff::{self, DiffChannel, FirstDifference};
+use recorder::{Recording, StateRecord, channels};
+use scenario::{Mode, Scenario};
+use serde::Deserialize;
+use sweep::closed_loop::{self, Trace};
+
+use crate::cli::RegressArgs;
+use crate::exit::BadInput;
+use crate::replay;
+use crate::run::{self, RunOptions};
+
+/// The channels a closed-loop rerun is compared on; a controller replay has the last two.
+const CHANNELS: [&str; 3] = [channels::STATE, channels::COMMAND, channels::DIAGNOSTICS];
+
+pub fn run(args: RegressArgs) -> anyhow::Result<ExitCode> {
+    let started = Instant::now();
+    let suite = match &args.suite {
+        Some(path) => Suite::load(path, args.tolerance)?,
+        None => Suite::plain(args.tolerance)?,
+    };
+    let files = recordings(&args.paths)?;
+    if let Some(dir) = &args.diff_out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let threads = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .min(files.len().max(1));
+    let options = Options {
+        in_process: args.in_process,
+        namespace: args.namespace.clone(),
+        diff_out: args.diff_out.clone(),
+    };
+    let outcomes = run_all(&files, &suite, &options, threads);
+    if let Some(signal) = runtime::signals::received() {
+        return Ok(runtime::signals::exit_code(signal));
+    }
+    let wall = started.elapsed();
+    print!("{}", table(&outcomes));
+    let count = |f: fn(&Verdict) -> bool| outcomes.iter().filter(|o| f(&o.verdict)).count();
+    let (passed, differs, errors, skipped) = (
+        count(|v| matches!(v, Verdict::Pass { .. })),
+        count(|v| matches!(v, Verdict::Differs)),
+        count(|v| matches!(v, Verdict::Error(_))),
+        count(|v| matches!(v, Verdict::Skipped(_))),
+    );
+    say!(
+        "rig regress: {} recordings: {passed} passed, {differs} differ, {errors} could not be replayed, {skipped} skipped in {:.2} s ({} on {threads} threads)",
+        outcomes.len(),
+        wall.as_secs_f64(),
+        if args.in_process {
+            "in-process"
+        } else {
+            "through the bus"
+        }
+    );
+    for o in &outcomes {
+        if let Some(d) = &o.diff {
+            say!("rig regress: diff recording {}", d.display());
+        }
+    }
+    if let Some(path) = &args.junit {
+        std::fs::write(path, junit(&outcomes, wall)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+        say!("rig regress: JUnit report {}", path.display());
+    }
+    Ok(if errors > 0 {
+        ExitCode::from(2)
+    } else if differs > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// The recordings named: files as given, folders by their `*.mcap` files in name order.
+fn recordings(paths: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
+                .with_context(|| format!("reading the folder {}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.extension().is_some_and(|x| x == "mcap") && f.is_file())
+                .collect();
+            if found.is_empty() {
+                return Err(BadInput(format!(
+                    "{}: no *.mcap recordings in this folder",
+                    p.display()
+                ))
+                .into());
+            }
+            found.sort();
+            out.extend(found);
+        } else {
+            // A missing or unreadable file is reported in its row, with the others.
+            out.push(p.clone());
+        }
+    }
+    Ok(out)
+}
+
+/// The suite file: tolerances per channel or field, files to skip.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SuiteFile {
+    /// `default`, `/channel` or `/channel.field` = relative tolerance.
+    #[serde(default)]
+    tolerance: BTreeMap<String, f64>,
+    #[serde(default)]
+    skip: Vec<Skip>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Skip {
+    /// Relative to the suite file's folder.
+    file: PathBuf,
+    reason: String,
+}
+
+/// A channel's tolerance, if the suite gives one, and those of its fields.
+type ChannelTolerance = (Option<Tolerance>, Vec<(String, Tolerance)>);
+
+/// Records per channel, in tick order.
+type Channels = Vec<(&'static str, Vec<Vec<u8>>)>;
+
+#[derive(Debug)]
+struct Suite {
+    default: Tolerance,
+    /// Per channel: its tolerance, if it has one, and those of its fields.
+    channels: BTreeMap<String, ChannelTolerance>,
+    /// Files to skip (as canonical paths) and why.
+    skip: Vec<(PathBuf, String)>,
+}
+
+impl Suite {
+    fn plain(tolerance: Option<f64>) -> anyhow::Result<Self> {
+        Ok(Self {
+            default: crate::compare::tolerance(tolerance)?,
+            channels: BTreeMap::new(),
+            skip: Vec::new(),
+        })
+    }
+
+    fn load(path: &Path, tolerance: Option<f64>) -> anyhow::Result<Self> {
+        let bad = |m: String| BadInput(format!("{}: {m}", path.display()));
+        let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
+        let file: SuiteFile = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        let tol = |key: &str, x: f64| {
+            Tolerance::relative(x).map_err(|e| bad(format!("tolerance `{key}`: {e}")))
+        };
+        let mut suite = Self::plain(tolerance)?;
+        for (key, x) in &file.tolerance {
+            let t = tol(key, *x)?;
+            if key == "default" {
+                if tolerance.is_none() {
+                    suite.default = t;
+                }
+                continue;
+            }
+            let (channel, field) = key.split_once('.').unwrap_or((key, ""));
+            if !CHANNELS.contains(&channel) {
+                return Err(bad(format!(
+                    "tolerance `{key}`: not `default`, a channel ({}) or `channel.field`",
+                    CHANNELS.join(", ")
+                ))
+                .into());
+            }
+            let entry = suite.channels.entry(channel.to_string()).or_default();
+            if field.is_empty() {
+                entry.0 = Some(t);
+            } else {
+                entry.1.push((field.to_string(), t));
+            }
+        }
+        let folder = path.parent().unwrap_or(Path::new("."));
+        for s in file.skip {
+            let named = folder.join(&s.file);
+            let canonical = named.canonicalize().map_err(|e| {
+                bad(format!(
+                    "skip `{}`: {}: {e}",
+                    s.file.display(),
+                    named.display()
+                ))
+            })?;
+            if s.reason.trim().is_empty() {
+                return Err(bad(format!("skip `{}`: give a reason", s.file.display())).into());
+            }
+            suite.skip.push((canonical, s.reason));
+        }
+        Ok(suite)
+    }
+
+    fn tolerance(&self, channel: &str) -> (Tolerance, &[(String, Tolerance)]) {
+        match self.channels.get(channel) {
+            Some((t, fields)) => (t.unwrap_or(self.default), fields),
+            None => (self.default, &[]),
+        }
+    }
+
+    fn skipped(&self, file: &Path) -> Option<&str> {
+        let canonical = file.canonicalize().ok()?;
+        self.skip
+            .iter()
+            .find(|(p, _)| *p == canonical)
+            .map(|(_, r)| r.as_str())
+    }
+}
+
+struct Options {
+    in_process: bool,
+    namespace: String,
+    diff_out: Option<PathBuf>,
+}
+
+#[derive(Debug)]
+enum Verdict {
+    Pass { identical: bool },
+    Differs,
+    Skipped(String),
+    Error(String),
+}
+
+#[derive(Debug)]
+struct Outcome {
+    file: PathBuf,
+    law: String,
+    ticks: usize,
+    /// How it was replayed, for the report.
+    how: &'static str,
+    verdict: Verdict,
+    comparisons: Vec<ChannelComparison>,
+    first: Option<FirstDifference>,
+    time: Duration,
+    diff: Option<PathBuf>,
+}
+
+impl Outcome {
+    fn new(file: &Path, verdict: Verdict) -> Self {
+        Self {
+            file: file.to_path_buf(),
+            law: "-".into(),
+            ticks: 0,
+            how: "-",
+            verdict,
+            comparisons: Vec::new(),
+            first: None,
+            time: Duration::ZERO,
+            diff: None,
+        }
+    }
+}
+
+/// Replays every file on `threads` threads; progress on stderr, outcomes in the files' order.
+fn run_all(files: &[PathBuf], suite: &Suite, options: &Options, threads: usize) -> Vec<Outcome> {
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let slots: Vec<Mutex<Option<Outcome>>> = files.iter().map(|_| Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(file) = files.get(i) else { return };
+                    if runtime::signals::received().is_some() {
+                        return;
+                    }
+                    let outcome = one(file, i, suite, options);
+                    let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+                    eprintln!(
+                        "rig regress: [{n}/{}] {}: {} ({:.0} ms)",
+                        files.len(),
+                        file.display(),
+                        result(&outcome.verdict),
+                        outcome.time.as_secs_f64() * 1e3
+                    );
+                    if let Ok(mut slot) = slots[i].lock() {
+                        *slot = Some(outcome);
+                    }
+                }
+            });
+        }
+    });
+    slots
+        .into_iter()
+        .zip(files)
+        .map(|(slot, file)| {
+            slot.into_inner().ok().flatten().unwrap_or_else(|| {
+                Outcome::new(file, Verdict::Error("not replayed (interrupted)".into()))
+            })
+        })
+        .collect()
+}
+
+/// What the rerun or the replay made, per compared channel, as records.
+struct Replayed {
+    how: &'static str,
+    channels: Channels,
+}
+
+fn one(file: &Path, index: usize, suite: &Suite, options: &Options) -> Outcome {
+    if let Some(reason) = suite.skipped(file) {
+        return Outcome::new(file, Verdict::Skipped(reason.to_string()));
+    }
+    let started = Instant::now();
+    let mut outcome = match replay_one(file, index, suite, options) {
+        Ok(o) => o,
+        Err(e) => {
+            let mut o = Outcome::new(file, Verdict::Error(format!("{e:#}")));
+            o.time = started.elapsed();
+            return o;
+        }
+    };
+    outcome.time = started.elapsed();
+    outcome
+}
+
+fn replay_one(
+    file: &Path,
+    index: usize,
+    suite: &Suite,
+    options: &Options,
+) -> anyhow::Result<Outcome> {
+    let input = replay::load(file, &[channels::COMMAND, channels::DIAGNOSTICS])?;
+    let scenario = &input.scenario;
+    let namespace = || {
+        Namespace::new(&format!(
+            "{}-{}-{index}",
+            options.namespace,
+            std::process::id()
+        ))
+    };
+    let replayed = if reruns_closed_loop(scenario, &input.states) {
+        if options.in_process {
+            closed_loop_in_process(scenario)?
+        } else {
+            closed_loop_through_rig(scenario, &namespace()?, index)?
+        }
+    } else {
+        let bus = if options.in_process {
+            None
+        } else {
+            Some(namespace()?)
+        };
+        controller_replay(scenario, &input.states, bus)?
+    };
+    let mut comparisons = Vec::with_capacity(replayed.channels.len());
+    for (channel, ours) in &replayed.channels {
+        let (tolerance, fields) = suite.tolerance(channel);
+        comparisons.push(compare::compare_messages_per_field(
+            channel,
+            ("recorded", "replayed"),
+            input
+                .recording
+                .messages(channel)
+                .iter()
+                .map(|m| m.data.as_slice()),
+            ours.iter().map(Vec::as_slice),
+            tolerance,
+            fields,
+        )?);
+    }
+    let passes = comparisons.iter().all(ChannelComparison::passes);
+    let first = first_difference(&comparisons);
+    let diff = match (&options.diff_out, passes) {
+        (Some(dir), false) => {
+            let stem = file
+                .file_stem()
+                .map_or("recording".into(), |s| s.to_string_lossy());
+            let path = dir.join(format!("{stem}.diff.mcap"));
+            let sides = (
+                file.display().to_string(),
+                format!("rig {} ({})", bus::RIG_VERSION, replayed.how),
+            );
+            write_diff(
+                &path,
+                true,
+                scenario,
+                (&sides.0, &sides.1),
+                &input.recording,
+                &replayed.channels,
+                first.as_ref(),
+            )?;
+            Some(path)
+        }
+        _ => None,
+    };
+    Ok(Outcome {
+        file: file.to_path_buf(),
+        law: scenario.controller.law.as_str().to_string(),
+        ticks: input.states.len(),
+        how: replayed.how,
+        verdict: if passes {
+            Verdict::Pass {
+                identical: comparisons.iter().all(ChannelComparison::is_identical),
+            }
+        } else {
+            Verdict::Differs
+        },
+        comparisons,
+        first,
+        time: Duration::ZERO,
+        diff,
+    })
+}
+
+/// A lockstep recording of a whole run (the duration, or a plant fault) is rerun closed loop;
+/// one that a signal or a lost peer cut short, or a realtime one, is not its scenario's pure
+/// function.
+fn reruns_closed_loop(scenario: &Scenario, states: &[StateRecord]) -> bool {
+    scenario.mode == Mode::Lockstep
+        && states.last().is_some_and(|s| {
+            s.status & status::FINAL != 0 && s.status & (status::STOPPED | status::ABORTED) == 0
+        })
+}
+
+/// States, commands and diagnostics as the recorder writes them; a value it would refuse is
+/// left out, as the recorder leaves it out.
+fn encode(
+    period: f64,
+    states: &[PlantStateV2],
+    answers: &[(bus::wire::CommandV3, bus::wire::DiagnosticsV2)],
+) -> anyhow::Result<Channels> {
+    let (commands, diagnostics, _refused) = replay::encode_answers(answers, period)?;
+    let mut out = Vec::with_capacity(3);
+    if !states.is_empty() {
+        let mut encoded = Vec::with_capacity(states.len());
+        for r in states
+            .iter()
+            .filter_map(|s| StateRecord::from_wire(s, period).ok())
+        {
+            encoded.push(serde_json::to_vec(&r)?);
+        }
+        out.push((channels::STATE, encoded));
+    }
+    out.push((channels::COMMAND, commands));
+    out.push((channels::DIAGNOSTICS, diagnostics));
+    Ok(out)
+}
+
+fn closed_loop_in_process(scenario: &Scenario) -> anyhow::Result<Replayed> {
+    let mut trace = Trace::default();
+    closed_loop::run(scenario, &mut trace);
+    let answers: Vec<_> = trace
+        .commands
+        .iter()
+        .copied()
+        .zip(trace.diagnostics.iter().copied())
+        .collect();
+    Ok(Replayed {
+        how: "closed loop in-process",
+        channels: encode(scenario.period, &trace.states, &answers)?,
+    })
+}
+
+/// The scenario through the rig's three processes, recorded to a temporary file.
+fn closed_loop_through_rig(
+    scenario: &Scenario,
+    namespace: &Namespace,
+    index: usize,
+) -> anyhow::Result<Replayed> {
+    let output =
+        std::env::temp_dir().join(format!("rig-regress-{}-{index}.mcap", std::process::id()));
+    struct Remove<'p>(&'p Path);
+    impl Drop for Remove<'_> {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_file(self.0);
+        }
+    }
+    let _remove = Remove(&output);
+    let options = RunOptions {
+        namespace: namespace.clone(),
+        output: output.clone(),
+        quiet: true,
+        peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,
+        force: false,
+        live: None,
+    };
+    let outcome = run::run_scenario(scenario, &options)?;
+    if outcome.interrupted.is_some() {
+        anyhow::bail!("interrupted");
+    }
+    // rig-plant ends a run whose state became non-finite with an error, after the recording
+    // is complete: the comparison tells whether the recorded run did the same.
+    if let Some(e) = outcome.failed
+        && !output.exists()
+    {
+        anyhow::bail!("the rerun through the rig failed: {e}");
+    }
+    let rerun = Recording::open_only(&output, &CHANNELS)?;
+    Ok(Replayed {
+        how: "closed loop through the bus",
+        channels: CHANNELS
+            .iter()
+            .map(|c| {
+                (
+                    *c,
+                    rerun.messages(c).iter().map(|m| m.data.clone()).collect(),
+                )
+            })
+            .collect(),
+    })
+}
+
+/// The controller on the recorded states: in this process, or through `rig-controller` on
+/// `namespace`.
+fn controller_replay(
+    scenario: &Scenario,
+    states: &[StateRecord],
+    namespace: Option<Namespace>,
+) -> anyhow::Result<Replayed> {
+    let wire: Vec<PlantStateV2> = states.iter().map(StateRecord::to_wire).collect();
+    let (answers, how) = match namespace {
+        None => {
+            let mut controller = Controller::new(scenario);
+            (
+                wire.iter().map(|s| controller.step(s)).collect::<Vec<_>>(),
+                "controller in-process",
+            )
+        }
+        Some(ns) => (
+            replay::through_process(scenario, &ns, &wire)?,
+            "rig-controller through the bus",
+        ),
+    };
+    Ok(Replayed {
+        how,
+        channels: encode(scenario.period, &[], &answers)?,
+    })
+}
+
+/// The earliest difference over the channels that do not pass: by tick, then in channel order.
+pub(crate) fn first_difference(comparisons: &[ChannelComparison]) -> Option<FirstDifference> {
+    comparisons
+        .iter()
+        .filter(|c| !c.passes())
+        .map(|c| match &c.first {
+            Some(d) => {
+                let field = if d.field.is_empty() {
+                    "the message".to_string()
+                } else {
+                    format!("`{}`", d.field)
+                };
+                FirstDifference {
+                    tick: d.tick.unwrap_or(d.index as u64),
+                    detail: format!(
+                        "{} {field} at tick {}: recorded {} vs replayed {}",
+                        c.channel,
+                        d.tick
+                            .map_or(format!("? (message {})", d.index), |t| t.to_string()),
+                        d.a,
+                        d.b
+                    ),
+                }
+            }
+            None => FirstDifference {
+                tick: c.len_a.min(c.len_b) as u64,
+                detail: format!(
+                    "{}: recorded has {} messages, replayed {}",
+                    c.channel, c.len_a, c.len_b
+                ),
+            },
+        })
+        .min_by_key(|f| f.tick)
+}
+
+/// Writes the diff recording of the cyclic channels of `replayed` against `recorded`.
+pub(crate) fn write_diff(
+    path: &Path,
+    replace: bool,
+    scenario: &Scenario,
+    sides: (&str, &str),
+    recorded: &Recording,
+    replayed: &[(&str, Vec<Vec<u8>>)],
+    first: Option<&FirstDifference>,
+) -> anyhow::Result<u64> {
+    let mut list = Vec::with_capacity(replayed.len());
+    for (name, ours) in replayed {
+        let Some(c) = channels::channel(name) else {
+            continue;
+        };
+        list.push(DiffChannel {
+            name: c.name,
+            schema: (c.schema)(scenario),
+            recorded: recorded
+                .messages(name)
+                .iter()
+                .map(|m| m.data.as_slice())
+                .collect(),
+            replayed: ours.iter().map(Vec::as_slice).collect(),
+        });
+    }
+    Ok(diff::write(path, replace, scenario, sides, &list, first)?)
+}
+
+/// `rig compare A B --output FILE`: the diff recording of the cyclic channels among `names`,
+/// A as recorded and B as replayed.
+pub(crate) fn diff_of_recordings(
+    a: &Recording,
+    b: &Recording,
+    names: &[String],
+    results: &[ChannelComparison],
+    output: &Path,
+) -> anyhow::Result<u64> {
+    let cyclic: Vec<&str> = names
+        .iter()
+        .map(String::as_str)
+        .filter(|n| channels::cyclic().any(|c| c == *n))
+        .collect();
+    let recorded = Recording::open_only(&a.path, &cyclic)?;
+    let other = Recording::open_only(&b.path, &cyclic)?;
+    let replayed: Vec<(&str, Vec<Vec<u8>>)> = cyclic
+        .iter()
+        .map(|n| {
+            (
+                *n,
+                other.messages(n).iter().map(|m| m.data.clone()).collect(),
+            )
+        })
+        .collect();
+    let compared: Vec<ChannelComparison> = results
+        .iter()
+        .filter(|r| cyclic.contains(&r.channel.as_str()))
+        .cloned()
+        .collect();
+    let sides = (a.path.display().to_string(), b.path.display().to_string());
+    write_diff(
+        output,
+        false,
+        &a.scenario()?,
+        (&sides.0, &sides.1),
+        &recorded,
+        &replayed,
+        first_difference(&compared).as_ref(),
+    )
+}
+
+fn result(v: &Verdict) -> String {
+    match v {
+        Verdict::Pass { identical: true } => "identical".into(),
+        Verdict::Pass { identical: false } => "within tolerance".into(),
+        Verdict::Differs => "DIFFERS".into(),
+        Verdict::Skipped(reason) => format!("skipped: {reason}"),
+        Verdict::Error(_) => "ERROR".into(),
+    }
+}
+
+const COLUMNS: [&str; 6] = ["file", "law", "ticks", "result", "first difference", "time"];
+
+fn table(outcomes: &[Outcome]) -> String {
+    let rows: Vec<[String; 6]> = outcomes
+        .iter()
+        .map(|o| {
+            let first = match (&o.verdict, &o.first) {
+                (Verdict::Error(e), _) => e.lines().next().unwrap_or_default().to_string(),
+                (_, Some(f)) => f.detail.clone(),
+                _ => "-".into(),
+            };
+            [
+                o.file.display().to_string(),
+                o.law.clone(),
+                o.ticks.to_string(),
+                result(&o.verdict),
+                first.replace('|', "\\|"),
+                format!("{:.3} s", o.time.as_secs_f64()),
+            ]
+        })
+        .collect();
+    crate::report::aligned(COLUMNS, &rows)
+}
+
+/// The JUnit XML report: one testsuite, one testcase per recording, in the form of Jenkins'
+/// `junit-10.xsd` (the schema GitHub's, GitLab's and Jenkins' JUnit readers accept).
+fn junit(outcomes: &[Outcome], wall: Duration) -> anyhow::Result<Vec<u8>> {
+    use quick_xml::events::{BytesDecl, BytesText, Event};
+    let count = |f: fn(&Verdict) -> bool| {
+        outcomes
+            .iter()
+            .filter(|o| f(&o.verdict))
+            .count()
+            .to_string()
+    };
+    let (tests, failures, errors, skipped) = (
+        outcomes.len().to_string(),
+        count(|v| matches!(v, Verdict::Differs)),
+        count(|v| matches!(v, Verdict::Error(_))),
+        count(|v| matches!(v, Verdict::Skipped(_))),
+    );
+    let time = format!("{:.3}", wall.as_secs_f64());
+    let mut w = quick_xml::Writer::new_with_indent(Vec::new(), b' ', 2);
+    w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
+    w.create_element("testsuites")
+        .with_attributes([
+            ("name", "rig regress"),
+            ("tests", tests.as_str()),
+            ("failures", failures.as_str()),
+            ("errors", errors.as_str()),
+            ("time", time.as_str()),
+        ])
+        .write_inner_content(|w| {
+            w.create_element("testsuite")
+                .with_attributes([
+                    ("name", "rig regress"),
+                    ("tests", tests.as_str()),
+                    ("failures", failures.as_str()),
+                    ("errors", errors.as_str()),
+                    ("skipped", skipped.as_str()),
+                    ("time", time.as_str()),
+                ])
+                .write_inner_content(|w| {
+                    for o in outcomes {
+                        let name = o.file.display().to_string();
+                        let classname = format!("rig.regress.{}", o.law);
+                        let time = format!("{:.3}", o.time.as_secs_f64());
+                        let case = w.create_element("testcase").with_attributes([
+                            ("name", name.as_str()),
+                            ("classname", classname.as_str()),
+                            ("time", time.as_str()),
+                        ]);
+                        match &o.verdict {
+                            Verdict::Pass { .. } => {
+                                case.write_empty()?;
+                            }
+                            Verdict::Skipped(reason) => {
+                                case.write_inner_content(|w| {
+                                    w.create_element("skipped")
+                                        .with_attribute(("message", reason.as_str()))
+                                        .write_empty()?;
+                                    Ok(())
+                                })?;
+                            }
+                            Verdict::Differs => {
+                                let message = o
+                                    .first
+                                    .as_ref()
+                                    .map_or("differs".to_string(), |f| f.detail.clone());
+                                let mut text = String::new();
+                                let _ = writeln!(text, "replayed: {}", o.how);
+                                for c in &o.comparisons {
+                                    let _ = writeln!(text, "{}", c.summary("recorded", "replayed"));
+                                }
+                                if let Some(d) = &o.diff {
+                                    let _ = writeln!(text, "diff recording: {}", d.display());
+                                }
+                                case.write_inner_content(|w| {
+                                    w.create_element("failure")
+                                        .with_attributes([
+                                            ("message", message.as_str()),
+                                            ("type", "differs"),
+                                        ])
+                                        .write_text_content(BytesText::new(&text))?;
+                                    Ok(())
+                                })?;
+                            }
+                            Verdict::Error(e) => {
+                                let first = e.lines().next().unwrap_or_default();
+                                case.write_inner_content(|w| {
+                                    w.create_element("error")
+                                        .with_attributes([
+                                            ("message", first),
+                                            ("type", "cannot-replay"),
+                                        ])
+                                        .write_text_content(BytesText::new(e))?;
+                                    Ok(())
+                                })?;
+                            }
+                        }
+                    }
+                    Ok(())
+                })?;
+            Ok(())
+        })?;
+    let mut out = w.into_inner();
+    out.push(b'\n');
+    Ok(out)
+}
