@@ -154,13 +154,14 @@ fn a_changed_gain_fails_one_testcase_with_a_diff_and_a_damaged_file_is_exit_2() 
     let out = rig(&args);
     let all_text = text(&out);
     assert_eq!(out.status.code(), Some(1), "{all_text}");
-    // The start-up cycles use no gain: the first 50 commands are the recorded ones.
+    // K enters the diagnostics' contraction from tick 2; the start-up cycles command without
+    // it, so the first 50 commands (and the first 51 states) are the recorded ones.
     let rows: Vec<&str> = all_text.lines().filter(|l| l.starts_with('|')).collect();
     let row = rows
         .iter()
         .find(|l| l.contains(changed))
         .unwrap_or_else(|| panic!("no row for {changed}:\n{all_text}"));
-    let expected = "/controller/command `force[0]` at tick 50: recorded ";
+    let expected = "/controller/diagnostics `contraction[0]` at tick 2: recorded ";
     assert!(row.contains("DIFFERS") && row.contains(expected), "{row}");
     assert_eq!(rows.len(), all.len() + 2, "{all_text}");
     assert_eq!(
@@ -180,14 +181,18 @@ fn a_changed_gain_fails_one_testcase_with_a_diff_and_a_damaged_file_is_exit_2() 
         report.contains(&format!("message=\"{expected}")),
         "the failure names field and tick:\n{report}"
     );
+    assert!(
+        report.contains("/controller/command: DIFFERS from tick 50, `force[0]`: recorded "),
+        "{report}"
+    );
     validate_junit(&junit, all.len(), 1, 0);
 
-    // The diff recording: nothing differs up to the tick of the first changed command, the
-    // state from the next tick on; an event at tick 50.
+    // The diff recording: the state is the recorded one up to the tick of the first changed
+    // command and differs from the next tick on; the event is at the first difference.
     let diff = diffs.join("rfpt-startup-50-disturbed.diff.mcap");
     let states = state_differences(&diff);
     assert!(!states.is_empty());
-    assert!(states.first().unwrap().0 <= 50);
+    assert_eq!(states.first().unwrap().0, 0);
     for (tick, nonzero) in &states {
         assert_eq!(*nonzero, *tick > 50, "tick {tick}");
     }
@@ -196,7 +201,8 @@ fn a_changed_gain_fails_one_testcase_with_a_diff_and_a_damaged_file_is_exit_2() 
         .map(|m| serde_json::from_slice(&m.unwrap().data).unwrap())
         .collect();
     assert_eq!(events.len(), 1);
-    assert_eq!(events[0]["tick"], 50);
+    assert_eq!(events[0]["tick"], 2);
+    assert!(events[0]["detail"].as_str().unwrap().starts_with(expected), "{events:?}");
     for side in ["/recorded", "/replayed"] {
         for c in [channels::STATE, channels::COMMAND, channels::DIAGNOSTICS] {
             let n = recorder::ChannelMessages::open(&diff, &format!("{side}{c}"))
