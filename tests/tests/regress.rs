@@ -202,7 +202,10 @@ fn a_changed_gain_fails_one_testcase_with_a_diff_and_a_damaged_file_is_exit_2() 
         .collect();
     assert_eq!(events.len(), 1);
     assert_eq!(events[0]["tick"], 2);
-    assert!(events[0]["detail"].as_str().unwrap().starts_with(expected), "{events:?}");
+    assert!(
+        events[0]["detail"].as_str().unwrap().starts_with(expected),
+        "{events:?}"
+    );
     for side in ["/recorded", "/replayed"] {
         for c in [channels::STATE, channels::COMMAND, channels::DIAGNOSTICS] {
             let n = recorder::ChannelMessages::open(&diff, &format!("{side}{c}"))
