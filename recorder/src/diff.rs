@@ -20,9 +20,9 @@ use std::path::{Path, PathBuf};
 use mcap::records::{MessageHeader, Metadata};
 use serde_json::{Map, Value};
 
+use crate::WriteError;
 use crate::output::{Output, OutputError};
 use crate::records::{EventRecord, json_schema};
-use crate::{CONFIG_ATTACHMENT, WriteError};
 
 /// Ticks of each channel before the first difference that the diff recording keeps.
 pub const LEAD: u64 = 100;
@@ -213,23 +213,9 @@ fn write_to<W: Write + Seek>(
         index,
         detail: e.to_string(),
     };
-    let options = mcap::WriteOptions::new()
-        .compression(Some(mcap::Compression::Zstd))
-        .chunk_size(Some(crate::writer::CHUNK_SIZE))
-        .library(format!("hilrig {}", bus::RIG_VERSION))
-        .profile("");
-    let mut writer = mcap::Writer::with_options(out, options).map_err(mcap_err)?;
     // Attachment and metadata before the channels: after them they would close a chunk that
     // holds no message, which older viewers refuse.
-    writer
-        .attach(&mcap::Attachment {
-            log_time: 0,
-            create_time: 0,
-            name: CONFIG_ATTACHMENT.to_string(),
-            media_type: "application/toml".to_string(),
-            data: scenario.to_toml().into_bytes().into(),
-        })
-        .map_err(mcap_err)?;
+    let mut writer = crate::writer::start(out, scenario).map_err(mcap_err)?;
     let mut metadata = BTreeMap::from([
         ("recorded".to_string(), sides.0.to_string()),
         ("replayed".to_string(), sides.1.to_string()),

@@ -140,6 +140,28 @@ impl RecordingWriter<BufWriter<File>> {
     }
 }
 
+/// An MCAP writer of the rig's options (zstd chunks of [`CHUNK_SIZE`]) on `out`, with the
+/// scenario attached: the start of a recording and of a diff recording.
+pub(crate) fn start<W: Write + Seek>(
+    out: W,
+    scenario: &Scenario,
+) -> Result<mcap::Writer<W>, McapError> {
+    let options = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .chunk_size(Some(CHUNK_SIZE))
+        .library(format!("hilrig {}", bus::RIG_VERSION))
+        .profile("");
+    let mut writer = mcap::Writer::with_options(out, options)?;
+    writer.attach(&mcap::Attachment {
+        log_time: 0,
+        create_time: 0,
+        name: CONFIG_ATTACHMENT.to_string(),
+        media_type: "application/toml".to_string(),
+        data: scenario.to_toml().into_bytes().into(),
+    })?;
+    Ok(writer)
+}
+
 impl<W: Write + Seek> RecordingWriter<W> {
     /// Starts a recording on `out`; `extra` goes into the `rig` metadata record.
     ///
@@ -153,21 +175,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
     ) -> Result<Self, WriteError> {
         let path = path.to_path_buf();
         let err = |cause| WriteError::of(&path, 0, cause);
-        let options = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .chunk_size(Some(CHUNK_SIZE))
-            .library(format!("hilrig {}", bus::RIG_VERSION))
-            .profile("");
-        let mut writer = mcap::Writer::with_options(out, options).map_err(err)?;
-        writer
-            .attach(&mcap::Attachment {
-                log_time: 0,
-                create_time: 0,
-                name: CONFIG_ATTACHMENT.to_string(),
-                media_type: "application/toml".to_string(),
-                data: scenario.to_toml().into_bytes().into(),
-            })
-            .map_err(err)?;
+        let mut writer = start(out, scenario).map_err(err)?;
         let mut metadata = BTreeMap::from([
             ("format".to_string(), FORMAT.to_string()),
             ("version".to_string(), bus::RIG_VERSION.to_string()),
