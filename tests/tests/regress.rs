@@ -35,8 +35,16 @@ fn text(out: &Output) -> String {
 /// Copies `from` to `to` message for message with the mcap crate, the embedded scenario's RFPT
 /// gain `K` set to `k`: a recording of the same run by a build whose law has another gain.
 fn copy_with_gain(from: &Path, to: &Path, k: f64) {
+    copy_with(from, to, k, None);
+}
+
+/// [`copy_with_gain`], and with the embedded scenario's `mode` set to `mode`.
+fn copy_with(from: &Path, to: &Path, k: f64, mode: Option<&str>) {
     let rec = Recording::open(from).unwrap();
     let mut config: toml::Table = toml::from_str(&rec.config).unwrap();
+    if let Some(mode) = mode {
+        config.insert("mode".into(), toml::Value::String(mode.into()));
+    }
     let rfpt = config["controller"]["rfpt"].as_table().unwrap().clone();
     let mut rfpt = rfpt;
     assert_ne!(rfpt["k"].as_float(), Some(k));
@@ -353,4 +361,34 @@ fn compare_writes_a_diff_recording() {
         diff.to_str().unwrap(),
     ]);
     assert_eq!(again.status.code(), Some(2), "{}", text(&again));
+}
+
+/// A recording that is not a lockstep run's (here: said to be realtime) is replayed through the
+/// controller on its recorded states: its commands and diagnostics are compared, not its states.
+#[test]
+fn a_realtime_recording_is_replayed_through_the_controller() {
+    let dir = tempfile::tempdir().unwrap();
+    let golden = workspace().join("tests/golden/rfpt-startup-50-disturbed.mcap");
+    let copy = dir.path().join("realtime.mcap");
+    copy_with(&golden, &copy, -2100.0, Some("realtime"));
+    let junit = dir.path().join("report.xml");
+    let out = rig(&[
+        "regress",
+        copy.to_str().unwrap(),
+        "--in-process",
+        "--junit",
+        junit.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out));
+    let report = std::fs::read_to_string(&junit).unwrap();
+    assert!(
+        report.contains("replayed: controller in-process"),
+        "{report}"
+    );
+    assert!(
+        report.contains("/controller/command: DIFFERS from tick 50, `force[0]`"),
+        "{report}"
+    );
+    assert!(!report.contains("/plant/state"), "{report}");
+    validate_junit(&junit, 1, 1, 0);
 }
