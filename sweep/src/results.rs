@@ -934,7 +934,12 @@ rms-error = [1e-1, 1e-1]
         let whole = rows(&sweep, Shard::ALL);
         let (results, text) = merged(&[dirs[1].clone(), dirs[0].clone()]).unwrap();
         assert_eq!(text, csv(&sweep.file, &whole));
-        assert_eq!(results.runs, Results::of(&sweep, &whole, "b1").runs);
+        // Debug text, so that the NaN of a run with no time to converge equals itself (f64's
+        // Debug is its shortest exact round trip: equal text is equal bits for the others).
+        assert_eq!(
+            format!("{:?}", results.runs),
+            format!("{:?}", Results::of(&sweep, &whole, "b1").runs)
+        );
         assert_eq!(results.build, "b1");
         // A shard cut short (its last row lost) is named.
         let cut = std::fs::read_to_string(dirs[1].join(RESULTS)).unwrap();
