@@ -392,7 +392,9 @@ fn a_recorder_out_of_space_stops_cleanly_and_leaves_a_recoverable_file() {
     assert!(out.status.success(), "{stdout}{err}");
     let saved = complete_ticks(&Recording::open(&fixed).unwrap());
     eprintln!("stopped at tick {stopped_at}: {saved} complete ticks recovered");
-    assert!(saved > 0 && stopped_at + 1 - saved <= 1000, "{stdout}");
+    // The recorder stopped before writing tick `stopped_at`: ticks saved..stopped_at are lost,
+    // at most the second of logical time (1000 ticks) whose chunk did not fit.
+    assert!(saved > 0 && stopped_at - saved <= 1000, "{stdout}");
 }
 
 /// Seeded positions in the message chunks of a golden: a flipped bit there is damage (exit
