@@ -51,6 +51,8 @@ pub enum ControllerError {
         tick: u64,
         cause: BusError,
     },
+    #[error("no state to answer: wait for the next state first")]
+    NoState,
     #[error(transparent)]
     Bus(#[from] BusError),
 }
@@ -139,146 +141,256 @@ where
     D: Publish<DiagnosticsV2>,
     W: Watch,
 {
-    let mut backoff = Backoff::lockstep();
-    let period_ns = (scenario.period * 1e9) as u64;
-    let spin_ns = (scenario.realtime.spin * 1e9) as u64;
-    let strategy = scenario.realtime.wait;
-    // The lockstep publishers give up after the peer timeout (`BusPorts::open`).
-    let stall_seconds = peers.timeout_ns() / 1_000_000_000;
-    let mut expected: Option<u64> = None;
-    let mut idle_since = clock.now_ns();
-    let mut next_look = 0u64;
-    let mut next_due: Option<u64> = None;
-    let mut stop_passed = false;
-    let mut plant_finished = false;
-    let mut plant_stopped = false;
+    let mut answering = Answering::new(scenario, peers, clock);
     loop {
-        if let Some(state) = ports.states.take()? {
-            let received = clock.now_ns();
-            let first_ok = scenario.mode == Mode::Realtime || state.tick == 0;
-            match expected {
-                Some(e) if state.tick != e && scenario.mode == Mode::Lockstep => {
-                    return Err(ControllerError::Lost {
-                        expected: e,
-                        received: state.tick,
-                    });
+        match answering.next(ports, peers, clock, stop, None)? {
+            Next::State(state) => {
+                let (command, diagnostics) = controller.step(&state);
+                if let Some(outcome) =
+                    answering.answer(command, diagnostics, ports, peers, clock, stop)?
+                {
+                    return Ok(outcome);
                 }
-                None if !first_ok => {
-                    return Err(ControllerError::Lost {
-                        expected: 0,
-                        received: state.tick,
-                    });
-                }
-                _ => {}
             }
-            let (mut command, diagnostics) = controller.step(&state);
-            command.state_published_ns = state.published_ns;
-            command.state_scheduled_ns = state.scheduled_ns;
-            command.state_received_ns = received;
-            command.published_ns = clock.now_ns();
-            let publish_error = |what| {
-                move |cause| match cause {
-                    // The plant takes every command at once in lockstep (it waits for it): a
-                    // subscriber that holds the controller back is the recorder.
-                    BusError::Undelivered if !stop() => ControllerError::RecorderStalled {
-                        what,
-                        tick: state.tick,
-                        seconds: stall_seconds,
-                    },
-                    cause => ControllerError::Publish {
-                        what,
-                        tick: state.tick,
-                        cause,
-                    },
-                }
-            };
-            let sent = ports
-                .commands
-                .publish(&command)
-                .map_err(publish_error("command"))
-                .and_then(|()| {
-                    ports
-                        .diagnostics
-                        .publish(&diagnostics)
-                        .map_err(publish_error("diagnostics"))
-                });
-            if let Err(e) = sent {
-                // A lockstep publish gives up on a dead or stalled subscriber: let the
-                // heartbeats tell which, so that the error names it.
-                wait_for_a_loss(peers, clock, state.tick);
-                return Err(e);
-            }
-            if state.is_final() {
-                let aborted = state.status & bus::wire::status::ABORTED != 0;
-                if aborted {
-                    // Learn which peer the plant lost, to name it.
-                    wait_for_a_loss(peers, clock, state.tick);
-                }
-                return Ok(Outcome::Completed {
-                    ticks: state.tick + 1,
-                    aborted,
-                });
-            }
-            expected = Some(state.tick + 1);
-            next_due = Some(state.scheduled_ns.saturating_add(period_ns));
-            backoff.reset();
-            idle_since = clock.now_ns();
-            continue;
+            Next::Done(outcome) => return Ok(outcome),
+            Next::Timeout => {}
         }
-        let now = clock.now_ns();
-        if now >= next_look {
-            next_look = now + 1_000_000;
-            if stop() && !stop_passed {
-                stop_passed = true;
-                peers.raise(heartbeat::STOP);
-            }
-            let tick = expected.map_or(bus::wire::NO_COMMAND, |e| e.saturating_sub(1));
-            while let Some(event) = peers.poll(now, tick)? {
-                match event {
-                    PeerEvent::Lost(l) if l.role == Role::Plant => {
-                        peers.settle(now);
-                        return Err(ControllerError::PlantLost(l));
+    }
+}
+
+/// What [`Answering::next`] found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Next {
+    /// The next state, to answer with [`Answering::answer`] before waiting again.
+    State(PlantStateV2),
+    /// The run is over without another state to answer.
+    Done(Outcome),
+    /// The deadline passed first.
+    Timeout,
+}
+
+/// The answering loop between two calls: [`run`] is `next`, the law, `answer`, in turn; a
+/// controller outside the rig (`hilrig-ffi`) makes the same calls with its own law between.
+#[derive(Debug)]
+pub struct Answering {
+    mode: Mode,
+    strategy: WaitStrategy,
+    backoff: Backoff,
+    period_ns: u64,
+    spin_ns: u64,
+    stall_seconds: u64,
+    expected: Option<u64>,
+    idle_since: u64,
+    next_look: u64,
+    next_due: Option<u64>,
+    stop_passed: bool,
+    plant_finished: bool,
+    plant_stopped: bool,
+    /// The state [`Answering::next`] returned and when it was received, until answered.
+    pending: Option<(PlantStateV2, u64)>,
+}
+
+impl Answering {
+    pub fn new(scenario: &Scenario, peers: &impl Watch, clock: &impl Clock) -> Self {
+        Self {
+            mode: scenario.mode,
+            strategy: scenario.realtime.wait,
+            backoff: Backoff::lockstep(),
+            period_ns: (scenario.period * 1e9) as u64,
+            spin_ns: (scenario.realtime.spin * 1e9) as u64,
+            // The lockstep publishers give up after the peer timeout (`BusPorts::open`).
+            stall_seconds: peers.timeout_ns() / 1_000_000_000,
+            expected: None,
+            idle_since: clock.now_ns(),
+            next_look: 0,
+            next_due: None,
+            stop_passed: false,
+            plant_finished: false,
+            plant_stopped: false,
+            pending: None,
+        }
+    }
+
+    /// The state [`Answering::next`] returned that awaits its answer.
+    pub fn pending(&self) -> Option<&PlantStateV2> {
+        self.pending.as_ref().map(|(s, _)| s)
+    }
+
+    /// Waits for the next state, as the scenario's mode and wait strategy say, until
+    /// `until_ns` on `clock` if given, reading the peers about once a millisecond.
+    pub fn next<S, C, D, W>(
+        &mut self,
+        ports: &mut Ports<S, C, D>,
+        peers: &mut W,
+        clock: &mut impl Clock,
+        stop: &dyn Fn() -> bool,
+        until_ns: Option<u64>,
+    ) -> Result<Next, ControllerError>
+    where
+        S: Subscribe<PlantStateV2>,
+        W: Watch,
+    {
+        let period_ns = self.period_ns;
+        let spin_ns = self.spin_ns;
+        loop {
+            if let Some(state) = ports.states.take()? {
+                let received = clock.now_ns();
+                let first_ok = self.mode == Mode::Realtime || state.tick == 0;
+                match self.expected {
+                    Some(e) if state.tick != e && self.mode == Mode::Lockstep => {
+                        return Err(ControllerError::Lost {
+                            expected: e,
+                            received: state.tick,
+                        });
                     }
-                    PeerEvent::Lost(l) => eprintln!("rig-controller: {l}"),
-                    PeerEvent::Finished { role: Role::Plant } => plant_finished = true,
-                    PeerEvent::Stop { role: Role::Plant } => plant_stopped = true,
+                    None if !first_ok => {
+                        return Err(ControllerError::Lost {
+                            expected: 0,
+                            received: state.tick,
+                        });
+                    }
                     _ => {}
                 }
+                self.pending = Some((state, received));
+                return Ok(Next::State(state));
             }
-            let idle = now.saturating_sub(idle_since);
-            if idle > LINGER_NS {
-                if stop() || (plant_finished && plant_stopped) {
-                    return Ok(Outcome::Interrupted {
-                        answered: expected.unwrap_or(0),
-                    });
+            let now = clock.now_ns();
+            if now >= self.next_look {
+                self.next_look = now + 1_000_000;
+                if stop() && !self.stop_passed {
+                    self.stop_passed = true;
+                    peers.raise(heartbeat::STOP);
                 }
-                if plant_finished || (ports.states.publishers() == 0 && expected.is_some()) {
-                    return Err(ControllerError::PlantGone {
-                        after: expected.unwrap_or(1).saturating_sub(1),
-                    });
+                let tick = self
+                    .expected
+                    .map_or(bus::wire::NO_COMMAND, |e| e.saturating_sub(1));
+                while let Some(event) = peers.poll(now, tick)? {
+                    match event {
+                        PeerEvent::Lost(l) if l.role == Role::Plant => {
+                            peers.settle(now);
+                            return Err(ControllerError::PlantLost(l));
+                        }
+                        PeerEvent::Lost(l) => eprintln!("rig-controller: {l}"),
+                        PeerEvent::Finished { role: Role::Plant } => self.plant_finished = true,
+                        PeerEvent::Stop { role: Role::Plant } => self.plant_stopped = true,
+                        _ => {}
+                    }
+                }
+                let idle = now.saturating_sub(self.idle_since);
+                if idle > LINGER_NS {
+                    if stop() || (self.plant_finished && self.plant_stopped) {
+                        return Ok(Next::Done(Outcome::Interrupted {
+                            answered: self.expected.unwrap_or(0),
+                        }));
+                    }
+                    if self.plant_finished
+                        || (ports.states.publishers() == 0 && self.expected.is_some())
+                    {
+                        return Err(ControllerError::PlantGone {
+                            after: self.expected.unwrap_or(1).saturating_sub(1),
+                        });
+                    }
+                }
+            }
+            if until_ns.is_some_and(|u| now >= u) {
+                return Ok(Next::Timeout);
+            }
+            let wake = |t: u64| until_ns.map_or(t, |u| t.min(u));
+            match (self.mode, self.strategy, self.next_due) {
+                (Mode::Lockstep, _, _) => self.backoff.snooze(clock),
+                (Mode::Realtime, WaitStrategy::Event, _) | (Mode::Realtime, _, None) => {
+                    ports.states.wait(clock, wake(now + 1_000_000))?
+                }
+                (Mode::Realtime, _, Some(due)) => {
+                    let window_end = match self.strategy {
+                        WaitStrategy::Spin => due.saturating_add(period_ns),
+                        _ => due.saturating_add(spin_ns),
+                    };
+                    if now + spin_ns < due {
+                        // Time-triggered: sleep until shortly before the state is due.
+                        clock.sleep_until(wake(due - spin_ns), 0);
+                    } else if now < window_end {
+                        clock.pause(Pause::Spin);
+                    } else {
+                        ports.states.wait(clock, wake(now + 1_000_000))?;
+                    }
                 }
             }
         }
-        match (scenario.mode, strategy, next_due) {
-            (Mode::Lockstep, _, _) => backoff.snooze(clock),
-            (Mode::Realtime, WaitStrategy::Event, _) | (Mode::Realtime, _, None) => {
-                ports.states.wait(clock, now + 1_000_000)?
+    }
+
+    /// Publishes the answer to the state [`Answering::next`] returned last, with the
+    /// exchange's timing; `Some` once that state was the final one.
+    pub fn answer<S, C, D, W>(
+        &mut self,
+        mut command: CommandV3,
+        diagnostics: DiagnosticsV2,
+        ports: &mut Ports<S, C, D>,
+        peers: &mut W,
+        clock: &mut impl Clock,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Option<Outcome>, ControllerError>
+    where
+        C: Publish<CommandV3>,
+        D: Publish<DiagnosticsV2>,
+        W: Watch,
+    {
+        let Some((state, received)) = self.pending.take() else {
+            return Err(ControllerError::NoState);
+        };
+        command.state_published_ns = state.published_ns;
+        command.state_scheduled_ns = state.scheduled_ns;
+        command.state_received_ns = received;
+        command.published_ns = clock.now_ns();
+        let stall_seconds = self.stall_seconds;
+        let publish_error = |what| {
+            move |cause| match cause {
+                // The plant takes every command at once in lockstep (it waits for it): a
+                // subscriber that holds the controller back is the recorder.
+                BusError::Undelivered if !stop() => ControllerError::RecorderStalled {
+                    what,
+                    tick: state.tick,
+                    seconds: stall_seconds,
+                },
+                cause => ControllerError::Publish {
+                    what,
+                    tick: state.tick,
+                    cause,
+                },
             }
-            (Mode::Realtime, _, Some(due)) => {
-                let window_end = match strategy {
-                    WaitStrategy::Spin => due.saturating_add(period_ns),
-                    _ => due.saturating_add(spin_ns),
-                };
-                if now + spin_ns < due {
-                    // Time-triggered: sleep until shortly before the state is due.
-                    clock.sleep_until(due - spin_ns, 0);
-                } else if now < window_end {
-                    clock.pause(Pause::Spin);
-                } else {
-                    ports.states.wait(clock, now + 1_000_000)?;
-                }
-            }
+        };
+        let sent = ports
+            .commands
+            .publish(&command)
+            .map_err(publish_error("command"))
+            .and_then(|()| {
+                ports
+                    .diagnostics
+                    .publish(&diagnostics)
+                    .map_err(publish_error("diagnostics"))
+            });
+        if let Err(e) = sent {
+            // A lockstep publish gives up on a dead or stalled subscriber: let the
+            // heartbeats tell which, so that the error names it.
+            wait_for_a_loss(peers, clock, state.tick);
+            return Err(e);
         }
+        if state.is_final() {
+            let aborted = state.status & bus::wire::status::ABORTED != 0;
+            if aborted {
+                // Learn which peer the plant lost, to name it.
+                wait_for_a_loss(peers, clock, state.tick);
+            }
+            return Ok(Some(Outcome::Completed {
+                ticks: state.tick + 1,
+                aborted,
+            }));
+        }
+        self.expected = Some(state.tick + 1);
+        self.next_due = Some(state.scheduled_ns.saturating_add(self.period_ns));
+        self.backoff.reset();
+        self.idle_since = clock.now_ns();
+        Ok(None)
     }
 }
 

@@ -88,6 +88,9 @@ pub struct Process {
     pub stop: Arc<AtomicBool>,
     pub peer_timeout: Duration,
     pub start_timeout: Option<Duration>,
+    /// When the current wait for peers began [ns, monotonic clock], and when the next
+    /// "waiting for" notice is due [ns after it].
+    waiting: Option<(u64, u64)>,
 }
 
 fn seconds(flag: &'static str, given: f64) -> Result<Duration, StartError> {
@@ -102,6 +105,13 @@ impl ProcessArgs {
     /// Validates the scenario, namespace and timeouts before touching shared memory, then joins
     /// the bus as `role`: claims the role on the namespace and starts beating.
     pub fn start(&self, role: Role) -> Result<Process, StartError> {
+        self.start_with(role, crate::signals::stop_flag())
+    }
+
+    /// As [`ProcessArgs::start`], with a stop flag of the caller's instead of the one the stop
+    /// signals raise: a library inside another program (the C API, Python) leaves that
+    /// program's signals alone.
+    pub fn start_with(&self, role: Role, stop: Arc<AtomicBool>) -> Result<Process, StartError> {
         let scenario = Scenario::load(&self.config)?;
         let namespace = Namespace::new(&self.namespace)?;
         let peer_timeout = seconds(
@@ -113,7 +123,6 @@ impl ProcessArgs {
             .or(self.peer_timeout)
             .map(|t| seconds("start-timeout", t))
             .transpose()?;
-        let stop = crate::signals::stop_flag();
         let node = RigNode::new(&namespace, role.name(), qos(scenario.mode))?;
         let peers = Peers::join(&node, role, &scenario, peer_timeout.as_nanos() as u64)?;
         Ok(Process {
@@ -126,6 +135,7 @@ impl ProcessArgs {
             stop,
             peer_timeout,
             start_timeout,
+            waiting: None,
         })
     }
 }
@@ -138,11 +148,23 @@ impl Process {
     pub fn wait_for_peers(
         &mut self,
         waiting_for: &str,
-        mut ready: impl FnMut(&Peers) -> bool,
+        ready: impl FnMut(&Peers) -> bool,
     ) -> Result<bool, StartError> {
+        let waited = self.wait_for_peers_until(waiting_for, ready, None)?;
+        Ok(waited.unwrap_or_else(|| unreachable!("no deadline was given")))
+    }
+
+    /// [`Process::wait_for_peers`] that also returns, with `None`, once the monotonic clock
+    /// reaches `until_ns`; the next call goes on with the same wait (the start timeout and the
+    /// notices count from the first).
+    pub fn wait_for_peers_until(
+        &mut self,
+        waiting_for: &str,
+        mut ready: impl FnMut(&Peers) -> bool,
+        until_ns: Option<u64>,
+    ) -> Result<Option<bool>, StartError> {
         let clock = MonotonicClock;
-        let start = clock.now_ns();
-        let mut next_notice = Duration::from_secs(1);
+        let (start, _) = *self.waiting.get_or_insert((clock.now_ns(), 1_000_000_000));
         loop {
             let now = clock.now_ns();
             while let Some(event) = self.peers.poll(now, bus::wire::NO_COMMAND)? {
@@ -171,13 +193,15 @@ impl Process {
                 }
             }
             if self.peers.all_present() && ready(&self.peers) {
-                return Ok(true);
+                self.waiting = None;
+                return Ok(Some(true));
             }
             if self.stopping() {
                 eprintln!("{}: interrupted before the run started", self.name);
                 // The peers take it as a stop request of the run that did not start.
                 self.leave(heartbeat::STOP | heartbeat::FINISHED);
-                return Ok(false);
+                self.waiting = None;
+                return Ok(Some(false));
             }
             let waited = Duration::from_nanos(now - start);
             if let Some(limit) = self.start_timeout
@@ -189,12 +213,17 @@ impl Process {
                     seconds: limit.as_secs_f64(),
                 });
             }
-            if waited > next_notice {
+            if let Some((_, next_notice)) = &mut self.waiting
+                && waited.as_nanos() as u64 > *next_notice
+            {
                 eprintln!(
                     "{}: waiting for {waiting_for} on namespace `{}` ...",
                     self.name, self.namespace
                 );
-                next_notice += Duration::from_secs(10);
+                *next_notice += 10_000_000_000;
+            }
+            if until_ns.is_some_and(|u| now >= u) {
+                return Ok(None);
             }
             std::thread::sleep(Duration::from_millis(2));
         }

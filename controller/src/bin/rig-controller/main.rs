@@ -3,12 +3,10 @@
 
 use std::process::ExitCode;
 
-use anyhow::bail;
-use bus::Role;
-use bus::wire::heartbeat;
 use controller::Controller;
-use controller::process::{self, BusPorts, Outcome};
-use runtime::{MonotonicClock, ProcessArgs, Watch};
+use controller::process::{Next, Outcome};
+use controller::session::{Finished, Session, SessionError};
+use runtime::ProcessArgs;
 
 /// The controller of the rig: runs one of the paper's control laws on the plant's states and
 /// the CiA 402 enable sequence of its drives. `[controller]` of the scenario picks the law.
@@ -24,51 +22,33 @@ fn main() -> ExitCode {
 }
 
 fn run() -> anyhow::Result<()> {
-    let mut p = runtime::cli::parse::<Args>("rig-controller")
-        .process
-        .start(Role::Controller)?;
-    if !p.wait_for_peers("rig-plant and rig-recorder", |_| true)? {
-        return Ok(());
-    }
-    let mut ports = BusPorts::open(&p.node, &p.scenario, p.stop.clone(), p.peer_timeout)?;
-    p.peers.raise(heartbeat::READY);
-    if !p.wait_for_peers("rig-plant and rig-recorder", |_| ports.peers_ready())? {
-        return Ok(());
-    }
-    p.use_realtime_scheduling(p.scenario.realtime.controller_cpu);
-    let mut controller = Controller::new(&p.scenario);
-    let stop = p.stop.clone();
-    let outcome = process::run(
-        &p.scenario,
-        &mut controller,
-        &mut ports,
-        &mut p.peers,
-        &mut MonotonicClock,
-        &|| stop.load(std::sync::atomic::Ordering::Relaxed),
-    );
-    let lost = p.peers.losses();
-    let aborted = matches!(outcome, Ok(Outcome::Completed { aborted: true, .. }));
-    p.leave(if outcome.is_err() || !lost.is_empty() || aborted {
-        heartbeat::ABORTED
-    } else {
-        heartbeat::FINISHED
-    });
-    let lost: Vec<String> = lost.iter().map(|l| l.to_string()).collect();
-    match outcome {
-        // Name every peer lost, earliest first: the first is the cause.
-        Err(process::ControllerError::PlantLost(_)) => {
-            bail!("{}; no more states will come", lost.join("; "))
+    let args = runtime::cli::parse::<Args>("rig-controller").process;
+    let mut session = Session::start_with_signals(&args)?;
+    let mut controller = Controller::new(session.scenario());
+    loop {
+        let next = match session.next(None) {
+            Ok(next) => next,
+            // A scenario refused or peers missing: as the user gave them (exit code 2 or 1).
+            Err(SessionError::Start(e)) => return Err(e.into()),
+            Err(SessionError::Run(_)) => break,
+        };
+        match next {
+            Next::State(state) => {
+                let (command, diagnostics) = controller.step(&state);
+                match session.answer(command, diagnostics) {
+                    Ok(None) => {}
+                    Ok(Some(_)) | Err(_) => break,
+                }
+            }
+            Next::Done(_) => break,
+            Next::Timeout => {}
         }
-        Err(e) if !lost.is_empty() => bail!("{}; {e}", lost.join("; ")),
-        Err(e) => Err(e.into()),
-        Ok(_) if !lost.is_empty() => bail!("{}", lost.join("; ")),
-        Ok(Outcome::Interrupted { answered }) => {
+    }
+    match session.finish().map_err(anyhow::Error::msg)? {
+        Finished::Run(Outcome::Interrupted { answered }) => {
             eprintln!("rig-controller: interrupted after tick {answered}");
-            Ok(())
         }
-        Ok(Outcome::Completed { aborted: true, .. }) => {
-            bail!("rig-plant ended the run early: a peer was lost")
-        }
-        Ok(Outcome::Completed { .. }) => Ok(()),
+        Finished::Run(Outcome::Completed { .. }) | Finished::BeforeStart => {}
     }
+    Ok(())
 }
