@@ -92,6 +92,18 @@ pub struct RunArgs {
     /// With --live: keep serving the last messages this long after the run, or until Ctrl-C [s].
     #[arg(long, value_name = "SECONDS", default_value_t = 0.0, value_parser = seconds, requires = "live")]
     pub live_linger: f64,
+    /// Which controller answers the plant: `builtin` starts `rig-controller` with the scenario's
+    /// law; `external` starts only the plant and the recorder and waits (until Ctrl-C) for a
+    /// controller of your own on the namespace (C, C++ or Python through libhilrig), printing
+    /// how to attach one.
+    #[arg(long, value_enum, default_value_t = ControllerArg::Builtin)]
+    pub controller: ControllerArg,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ControllerArg {
+    Builtin,
+    External,
 }
 
 /// A number of seconds from 0 to 1e6.

@@ -53,6 +53,7 @@ pub fn run(args: PaperArgs) -> anyhow::Result<ExitCode> {
             peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,
             force: args.force,
             live: None,
+            external_controller: false,
         };
         let outcome = run::run_scenario(&scenario, &options)?;
         if let Some(signal) = outcome.interrupted {

@@ -14,7 +14,7 @@ use recorder::summary::RunSummary;
 use runtime::supervise::{Children, sibling_binary};
 use scenario::Scenario;
 
-use crate::cli::RunArgs;
+use crate::cli::{ControllerArg, RunArgs};
 use crate::exit::BadInput;
 
 /// The scenario `rig run` uses without a config file.
@@ -52,6 +52,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
             addr,
             linger: args.live_linger,
         }),
+        external_controller: args.controller == ControllerArg::External,
     };
     if !options.quiet {
         say!(
@@ -127,6 +128,8 @@ pub struct RunOptions {
     pub force: bool,
     /// Serve the live view from the recorder.
     pub live: Option<Live>,
+    /// Start only the plant and the recorder; a controller of the user's attaches.
+    pub external_controller: bool,
 }
 
 /// The live view of a run: where, and how long it outlives the run [s].
@@ -199,13 +202,20 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
     let started = Instant::now();
     let mut children = Children::new();
     for name in PROCESSES {
+        if name == "rig-controller" && options.external_controller {
+            attach_notice(&config.path, &options.namespace);
+            continue;
+        }
         let mut cmd = Command::new(binary(name)?);
         cmd.arg("--config")
             .arg(&config.path)
             .arg(format!("--namespace={}", options.namespace))
             .stdin(Stdio::null());
-        // A peer that never appears must not hang the run.
-        cmd.arg("--start-timeout").arg("30");
+        // A peer that never appears must not hang the run; an outside controller is started
+        // by hand, and the run waits for it until Ctrl-C.
+        if !options.external_controller {
+            cmd.arg("--start-timeout").arg("30");
+        }
         cmd.arg("--peer-timeout")
             .arg(options.peer_timeout.to_string());
         if name == "rig-recorder" {
@@ -286,6 +296,19 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
         failed,
         summary,
     })
+}
+
+/// How to attach an outside controller to the run: the resolved scenario file (with the
+/// command line's overrides) that the plant and the recorder run, and the namespace.
+fn attach_notice(config: &Path, namespace: &Namespace) {
+    let config = config.display();
+    say!(
+        "rig: waiting for an outside controller on namespace `{namespace}` (Ctrl-C to give up); attach one with --config {config} --namespace {namespace}, e.g.:"
+    );
+    say!("rig:   python3 examples/python/pd.py --config {config} --namespace {namespace}");
+    say!(
+        "rig:   or a C program built against ffi/include/hilrig.h and target/release/libhilrig.so (examples/c/pd.c)"
+    );
 }
 
 /// The resolved scenario, written for the child processes and removed afterwards.

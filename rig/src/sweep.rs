@@ -293,6 +293,7 @@ fn cell(
             peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,
             force: false,
             live: None,
+            external_controller: false,
         };
         let mut trace = Trace::default();
         let end = closed_loop::run(&scenario, &mut trace);
