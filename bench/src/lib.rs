@@ -8,7 +8,9 @@
 //!    `--in-process`), and of the same plant and controller code in one loop without a bus;
 //! 3. [`realtime`]: the 1 kHz loop for a set time, with `cyclictest` beside it when installed;
 //! 4. [`loops`]: heap allocations per tick in each process loop, counted by [`alloc::Counting`];
-//! 5. peak RSS of each process ([`rigrun`]) and MCAP bytes per simulated second.
+//! 5. peak RSS of each process ([`rigrun`]) and MCAP bytes per simulated second;
+//! 6. [`external`]: controllers of the user's own (Python, C) through libhilrig beside the
+//!    built-in one, in lockstep and in realtime.
 //!
 //! Speed is measured and reported, never asserted: the machines are shared and their timing
 //! varies. The binary that runs this (`rig`) installs [`alloc::Counting`] as its allocator and
@@ -17,6 +19,7 @@
 //! This crate never changes what the rig does: it drives the rig's own binaries and loops.
 
 pub mod alloc;
+pub mod external;
 pub mod loops;
 pub mod machine;
 mod raw;
@@ -109,6 +112,10 @@ pub struct BenchArgs {
     /// Wait strategies of the realtime runs, in order.
     #[arg(long, value_enum, num_args = 1.., value_delimiter = ',', default_values_t = [WaitArg::Spin, WaitArg::Event, WaitArg::Hybrid])]
     pub wait: Vec<WaitArg>,
+    /// Measure only the rows of your own controllers (examples/python/pd.py and
+    /// examples/c/pd.c through libhilrig) beside the built-in one.
+    #[arg(long)]
+    pub controllers_only: bool,
 }
 
 /// A wait strategy of the realtime loops (`realtime.wait` of a scenario).
@@ -225,6 +232,32 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
     let mut base = Scenario::from_toml(SCENARIO, "<embedded rfpt-disturbed.toml>")?;
     base.mode = Mode::Lockstep;
     let dir = roundtrip::TempDir::new("run")?;
+    let candidates = external::candidates(&dir, progress);
+    let external = external::measure(
+        &candidates,
+        plan.lockstep_s,
+        plan.realtime_s,
+        &dir,
+        progress,
+    )?;
+    if args.controllers_only {
+        return Ok(Report {
+            machine,
+            quick: args.quick,
+            scenario: base.name.clone(),
+            round_trips: Vec::new(),
+            throughput: Vec::new(),
+            realtime: Vec::new(),
+            allocations: Vec::new(),
+            external,
+            peak_rss_kb: Default::default(),
+            recording_bytes: 0,
+            recording_simulated_s: 0.0,
+            recording_bytes_per_simulated_s: 0.0,
+            seconds: started.elapsed().as_secs_f64(),
+            load_at_end: machine::load(),
+        });
+    }
 
     let mut round_trips = Vec::new();
     for t in roundtrip::Transport::ALL {
@@ -338,6 +371,7 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
         throughput,
         realtime,
         allocations,
+        external,
         peak_rss_kb: full.peak_rss_kb,
         recording_bytes: bytes,
         recording_simulated_s: lockstep.duration,

@@ -87,6 +87,19 @@ pub fn measure(
     dir: &TempDir,
     cyclictest: bool,
 ) -> Result<Realtime, BenchError> {
+    measure_with(base, wait, duration, dir, cyclictest, None)
+}
+
+/// [`measure`] with a controller of the user's in place of `rig-controller`
+/// ([`crate::rigrun::run_with`]).
+pub fn measure_with(
+    base: &Scenario,
+    wait: WaitStrategy,
+    duration: f64,
+    dir: &TempDir,
+    cyclictest: bool,
+    controller: Option<&[std::ffi::OsString]>,
+) -> Result<Realtime, BenchError> {
     let mut scenario = base.clone();
     scenario.mode = Mode::Realtime;
     scenario.duration = duration;
@@ -98,7 +111,7 @@ pub fn measure(
     } else {
         None
     };
-    let ran = crate::rigrun::run(&scenario, dir, true);
+    let ran = crate::rigrun::run_with(&scenario, dir, true, controller);
     let ct = match ct {
         Some((child, command)) => finish_cyclictest(child, command, period_us)?,
         None => None,

@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
+use crate::external::ExternalRow;
 use crate::loops::LoopAllocations;
 use crate::machine::Machine;
 use crate::realtime::Realtime;
@@ -22,6 +23,8 @@ pub struct Report {
     /// One realtime run per wait strategy.
     pub realtime: Vec<Realtime>,
     pub allocations: Vec<LoopAllocations>,
+    /// Your own controllers through libhilrig beside the built-in one (the first row).
+    pub external: Vec<ExternalRow>,
     /// Peak RSS per process of the full lockstep run with recording [kB].
     pub peak_rss_kb: BTreeMap<&'static str, u64>,
     pub recording_bytes: u64,
@@ -129,6 +132,7 @@ impl Report {
                 met: v.latency_p50_us <= 10.0,
             });
         }
+        self.external_targets(&mut out);
         let spin = self.round_trip(Transport::Iceoryx(Wait::Spin));
         if let Some(s) = spin {
             out.push(Target {
@@ -156,6 +160,57 @@ impl Report {
         out
     }
 
+    fn external_row(&self, name: &str) -> Option<&ExternalRow> {
+        self.external.iter().find(|r| r.controller == name)
+    }
+
+    /// The issue-18 targets of the controllers through libhilrig.
+    fn external_targets(&self, out: &mut Vec<Target>) {
+        let builtin = self.external.first();
+        let python = self.external_row("examples/python/pd.py");
+        let c = self.external_row("examples/c/pd.c");
+        if let Some(p) = python {
+            out.push(Target {
+                what: "Python PD, lockstep, full rig".to_string(),
+                target: ">= 20 000 ticks/s",
+                measured: format!("{:.0} ticks/s", p.lockstep_ticks_per_s),
+                met: p.lockstep_ticks_per_s >= 20_000.0,
+            });
+        }
+        if let (Some(c), Some(b)) = (c, builtin) {
+            let slower = b.lockstep_ticks_per_s / c.lockstep_ticks_per_s.max(1e-9);
+            out.push(Target {
+                what: "C PD, lockstep, full rig".to_string(),
+                target: "within 1.5x of the built-in controller",
+                measured: format!(
+                    "{:.0} vs {:.0} ticks/s: {slower:.2}x slower",
+                    c.lockstep_ticks_per_s, b.lockstep_ticks_per_s
+                ),
+                met: slower <= 1.5,
+            });
+        }
+        if let (Some(p), Some(b)) = (
+            python.and_then(|p| p.realtime.as_ref()),
+            builtin.and_then(|b| b.realtime.as_ref()),
+        ) {
+            out.push(Target {
+                what: "Python PD, realtime, state-to-command".to_string(),
+                target: "p50 <= 30 µs, p99 <= 200 µs",
+                measured: format!(
+                    "p50 {:.1} µs, p99 {:.1} µs",
+                    p.state_to_command.p50_us, p.state_to_command.p99_us
+                ),
+                met: p.state_to_command.p50_us <= 30.0 && p.state_to_command.p99_us <= 200.0,
+            });
+            out.push(Target {
+                what: "Python PD, realtime, deadline misses".to_string(),
+                target: "<= 2x the built-in controller's",
+                measured: format!("{} vs {}", p.misses, b.misses),
+                met: p.misses <= 2 * b.misses,
+            });
+        }
+    }
+
     /// The tables `rig bench` prints (Markdown).
     pub fn table(&self) -> String {
         let mut s = String::new();
@@ -165,6 +220,46 @@ impl Report {
             if self.quick { " --quick" } else { "" },
             self.machine.line()
         );
+        if !self.external.is_empty() {
+            s += "\nYour controller through libhilrig, beside the built-in one (configs/paper/pd.toml; lockstep: full rig with recording; realtime: 1 kHz, the scenario's wait)\n\n";
+            s += "| controller | lockstep ticks | lockstep ticks/s | realtime ticks | missed | late | state-to-command p50 / p99 / max [µs] |\n|---|---:|---:|---:|---:|---:|---:|\n";
+            for r in &self.external {
+                let rt = match &r.realtime {
+                    Some(t) => format!(
+                        "{} | {} | {} | {:.1} / {:.1} / {:.0}",
+                        t.ticks,
+                        t.misses,
+                        t.late,
+                        t.state_to_command.p50_us,
+                        t.state_to_command.p99_us,
+                        t.state_to_command.max_us
+                    ),
+                    None => "- | - | - | -".into(),
+                };
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {:.0} | {rt} |",
+                    r.controller, r.lockstep_ticks, r.lockstep_ticks_per_s
+                );
+            }
+        }
+        if self.round_trips.is_empty() {
+            // `--controllers-only`: nothing else was measured.
+            let mut targets = Vec::new();
+            self.external_targets(&mut targets);
+            s += "\nTargets (issue 18)\n\n| what | target | measured | met |\n|---|---|---|---|\n";
+            for t in targets {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} | {} |",
+                    t.what,
+                    t.target,
+                    t.measured,
+                    if t.met { "yes" } else { "**no**" }
+                );
+            }
+            return s;
+        }
         let spin = self.round_trip(Transport::Iceoryx(Wait::Spin));
         let _ = writeln!(
             s,

@@ -54,6 +54,17 @@ fn processes(with_recorder: bool) -> &'static [&'static str] {
 
 /// Runs `scenario` through the real processes in `dir`.
 pub fn run(scenario: &Scenario, dir: &TempDir, with_recorder: bool) -> Result<Ran, BenchError> {
+    run_with(scenario, dir, with_recorder, None)
+}
+
+/// [`run`] with `controller` (a program and its first arguments; it is given `--config FILE
+/// --namespace NS`) in place of `rig-controller`: a user's controller through libhilrig.
+pub fn run_with(
+    scenario: &Scenario,
+    dir: &TempDir,
+    with_recorder: bool,
+    controller: Option<&[std::ffi::OsString]>,
+) -> Result<Ran, BenchError> {
     let namespace = crate::fresh_namespace("run")?;
     let config = dir.0.join(format!("{namespace}.toml"));
     std::fs::write(&config, scenario.to_toml())
@@ -63,8 +74,24 @@ pub fn run(scenario: &Scenario, dir: &TempDir, with_recorder: bool) -> Result<Ra
     let started = Instant::now();
     let mut children = Children::new();
     for name in processes(with_recorder) {
-        let binary = sibling_binary(name).map_err(|e| BenchError::io("locating the rig", e))?;
         let mut cmd = Command::new(&exe);
+        if let (Some(program), true) = (controller, *name == "rig-controller") {
+            cmd.args([crate::HELPER, "rusage"])
+                .arg(rss_file(dir, &namespace, name))
+                .arg("--")
+                .args(program)
+                .arg("--config")
+                .arg(&config)
+                .arg("--namespace")
+                .arg(namespace.as_str())
+                .stdin(Stdio::null())
+                .stdout(Stdio::null());
+            children
+                .spawn_quiet(name, &mut cmd)
+                .map_err(|e| BenchError::io(&format!("starting {name}"), e))?;
+            continue;
+        }
+        let binary = sibling_binary(name).map_err(|e| BenchError::io("locating the rig", e))?;
         cmd.args([crate::HELPER, "rusage"])
             .arg(rss_file(dir, &namespace, name))
             .arg("--")
