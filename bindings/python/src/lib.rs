@@ -453,7 +453,7 @@ fn run(
         peer_timeout,
     )?;
     let mut answered = 0u64;
-    let result = (|| {
+    let result = (|| -> PyResult<()> {
         while let Some(state) = controller.next_state(py)? {
             let returned = step.call1((state,))?;
             if with_diagnostics {
