@@ -35,6 +35,22 @@ pub struct Report {
     pub load_at_end: [f64; 3],
 }
 
+/// The targets as a Markdown table.
+fn targets_table(targets: &[Target]) -> String {
+    let mut s = String::from("| what | target | measured | met |\n|---|---|---|---|\n");
+    for t in targets {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} |",
+            t.what,
+            t.target,
+            t.measured,
+            if t.met { "yes" } else { "**no**" }
+        );
+    }
+    s
+}
+
 fn realtime_what(wait: &str, what: &str) -> String {
     format!("realtime `{wait}`: {what}")
 }
@@ -247,17 +263,8 @@ impl Report {
             // `--controllers-only`: nothing else was measured.
             let mut targets = Vec::new();
             self.external_targets(&mut targets);
-            s += "\nTargets (issue 18)\n\n| what | target | measured | met |\n|---|---|---|---|\n";
-            for t in targets {
-                let _ = writeln!(
-                    s,
-                    "| {} | {} | {} | {} |",
-                    t.what,
-                    t.target,
-                    t.measured,
-                    if t.met { "yes" } else { "**no**" }
-                );
-            }
+            s += "\nTargets (issue 18)\n\n";
+            s += &targets_table(&targets);
             return s;
         }
         let spin = self.round_trip(Transport::Iceoryx(Wait::Spin));
@@ -372,17 +379,8 @@ impl Report {
             "\nrecording: {} bytes for {} s simulated = {:.0} bytes per simulated second",
             self.recording_bytes, self.recording_simulated_s, self.recording_bytes_per_simulated_s
         );
-        s += "\nTargets (issue 11)\n\n| what | target | measured | met |\n|---|---|---|---|\n";
-        for t in self.targets() {
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} |",
-                t.what,
-                t.target,
-                t.measured,
-                if t.met { "yes" } else { "**no**" }
-            );
-        }
+        s += "\nTargets (issue 11)\n\n";
+        s += &targets_table(&self.targets());
         let [a, b, c] = self.load_at_end;
         let _ = write!(
             s,

@@ -110,57 +110,43 @@ pub const HILRIG_MAX_DIAGNOSTICS: usize = 16;
 // The header states the number; the wire holds exactly as many.
 const _: () = assert!(HILRIG_MAX_DIAGNOSTICS == LAW_VALUES);
 
+/// Copies every field of one state type into the other: the two have the same fields.
+macro_rules! same_fields {
+    ($from:ident as $to:ident) => {
+        $to {
+            tick: $from.tick,
+            q: $from.q,
+            qd: $from.qd,
+            qdd: $from.qdd,
+            force: $from.force,
+            disturbance: $from.disturbance,
+            q_measured: $from.q_measured,
+            qd_measured: $from.qd_measured,
+            qdd_measured: $from.qdd_measured,
+            applied_command: $from.applied_command,
+            missed_commands: $from.missed_commands,
+            late_commands: $from.late_commands,
+            published_ns: $from.published_ns,
+            scheduled_ns: $from.scheduled_ns,
+            status: $from.status,
+            watchdog: $from.watchdog,
+            statusword: $from.statusword,
+            error_code: $from.error_code,
+            drive_state: $from.drive_state,
+            reserved: $from.reserved,
+        }
+    };
+}
+
 impl From<PlantStateV2> for HilrigState {
     fn from(s: PlantStateV2) -> Self {
-        Self {
-            tick: s.tick,
-            q: s.q,
-            qd: s.qd,
-            qdd: s.qdd,
-            force: s.force,
-            disturbance: s.disturbance,
-            q_measured: s.q_measured,
-            qd_measured: s.qd_measured,
-            qdd_measured: s.qdd_measured,
-            applied_command: s.applied_command,
-            missed_commands: s.missed_commands,
-            late_commands: s.late_commands,
-            published_ns: s.published_ns,
-            scheduled_ns: s.scheduled_ns,
-            status: s.status,
-            watchdog: s.watchdog,
-            statusword: s.statusword,
-            error_code: s.error_code,
-            drive_state: s.drive_state,
-            reserved: s.reserved,
-        }
+        same_fields!(s as HilrigState)
     }
 }
 
 impl From<&HilrigState> for PlantStateV2 {
     fn from(s: &HilrigState) -> Self {
-        Self {
-            tick: s.tick,
-            q: s.q,
-            qd: s.qd,
-            qdd: s.qdd,
-            force: s.force,
-            disturbance: s.disturbance,
-            q_measured: s.q_measured,
-            qd_measured: s.qd_measured,
-            qdd_measured: s.qdd_measured,
-            applied_command: s.applied_command,
-            missed_commands: s.missed_commands,
-            late_commands: s.late_commands,
-            published_ns: s.published_ns,
-            scheduled_ns: s.scheduled_ns,
-            status: s.status,
-            watchdog: s.watchdog,
-            statusword: s.statusword,
-            error_code: s.error_code,
-            drive_state: s.drive_state,
-            reserved: s.reserved,
-        }
+        same_fields!(s as PlantStateV2)
     }
 }
 
