@@ -502,6 +502,7 @@ fn closed_loop_through_rig(
         peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,
         force: false,
         live: None,
+        external_controller: false,
     };
     let outcome = run::run_scenario(scenario, &options)?;
     if outcome.interrupted.is_some() {

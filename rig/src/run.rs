@@ -455,6 +455,7 @@ mod tests {
                 peer_timeout: bad,
                 force: false,
                 live: None,
+                external_controller: false,
             };
             let e = run_scenario(&Scenario::default(), &options).unwrap_err();
             assert!(runtime::is_bad_input(&e), "{bad}: {e}");
