@@ -437,8 +437,8 @@ impl Verdict {
         };
         let halves = [sum(&rows[..half]), sum(&rows[half..])];
         let fraction = |(m, t): (u64, u64)| m as f64 / t.max(1) as f64;
-        let misses_hold = rows.len() < 2
-            || fraction(halves[1]) <= 2.0 * fraction(halves[0]) + miss_slack;
+        let misses_hold =
+            rows.len() < 2 || fraction(halves[1]) <= 2.0 * fraction(halves[0]) + miss_slack;
         let holds =
             memory.iter().all(|(_, g, a)| g <= a) && drift <= DRIFT_ALLOWED_NS && misses_hold;
         Self {
@@ -941,6 +941,9 @@ mod tests {
         let mut drifted = hour(15_000, [0, 0]);
         drifted[40].window.deadline_drift_ns = 1;
         assert!(!Verdict::of(&drifted, MISS_FRACTION_SLACK).holds);
-        assert!(!Verdict::of(&[], MISS_FRACTION_SLACK).holds, "no rows is no verdict");
+        assert!(
+            !Verdict::of(&[], MISS_FRACTION_SLACK).holds,
+            "no rows is no verdict"
+        );
     }
 }
