@@ -25,6 +25,9 @@ pub enum SessionError {
     Run(#[from] ControllerError),
 }
 
+// One per process, changed three times in its life: the size of the ports in it costs nothing,
+// and boxing them would only add an indirection to every tick.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 enum Phase {
     /// Waiting for both peers to beat with this scenario.
