@@ -123,13 +123,15 @@ pub struct RecordingWriter<W: Write + Seek> {
     buffer: Vec<u8>,
     /// Gets every event and, of the other channels, the ticks a viewer channel takes.
     mirror: Option<Box<dyn Mirror>>,
-    /// The open chunk is closed once every per-tick channel has reached this log time [ns].
+    /// The open chunk is closed once every per-tick channel has written up to this log time
+    /// [ns].
     next_flush_ns: u64,
-    /// Per row of [`CHANNELS`]: the log time of its last message, for the channels with a
-    /// message per sample of a topic (state, command, diagnostics, timing); `None` for the
-    /// others. They arrive a few ticks apart (commands lead states), and a chunk closed on the
-    /// first of them would leave the others' last ticks of the second for the next chunk.
-    through_ns: [Option<u64>; CHANNELS.len()],
+    /// Per row of [`CHANNELS`]: the log time of the tick after its last message, for the
+    /// channels with a message per sample of a topic (state, command, diagnostics, timing);
+    /// `None` for the others. They arrive a few ticks apart (commands lead states), and a chunk
+    /// closed on the first of them would leave the others' last ticks of the second for the
+    /// next chunk.
+    next_ns: [Option<u64>; CHANNELS.len()],
     /// A message went into the open chunk (a chunk without one must never be closed).
     chunk_has_message: bool,
     last_tick: u64,
@@ -232,7 +234,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             buffer: Vec::with_capacity(4096),
             mirror: None,
             next_flush_ns: FLUSH_EVERY_NS,
-            through_ns: CHANNELS.map(|c| {
+            next_ns: CHANNELS.map(|c| {
                 (c.rate == Rate::Every && matches!(c.source, Source::Topic(_))).then_some(0)
             }),
             chunk_has_message: false,
@@ -257,24 +259,6 @@ impl<W: Write + Seek> RecordingWriter<W> {
             return Err(self.fail(tick, McapError::AttemptedWriteAfterFailure));
         }
         let log_time = self.context.log_time(tick);
-        if let Some(through) = &mut self.through_ns[channel] {
-            *through = log_time;
-        }
-        let tracked = || self.through_ns.iter().flatten().copied();
-        let (slowest, fastest) = (
-            tracked().min().unwrap_or(log_time),
-            tracked().max().unwrap_or(log_time),
-        );
-        // A channel a second behind the others (a silent controller) is not waited for.
-        if slowest >= self.next_flush_ns || fastest >= self.next_flush_ns + FLUSH_EVERY_NS {
-            // A second of logical time is complete on every channel: end its chunk and hand
-            // it to the file, so that a killed recorder loses at most this second.
-            if self.chunk_has_message {
-                self.writer.flush().map_err(|e| self.fail(tick, e))?;
-                self.chunk_has_message = false;
-            }
-            self.next_flush_ns = (log_time / FLUSH_EVERY_NS + 1) * FLUSH_EVERY_NS;
-        }
         let header = MessageHeader {
             channel_id: self.channel_ids[channel],
             sequence: self.sequences[channel],
@@ -289,6 +273,27 @@ impl<W: Write + Seek> RecordingWriter<W> {
         self.last_tick = self.last_tick.max(tick);
         if live && let Some(mirror) = &mut self.mirror {
             mirror.message(channel, log_time, &self.buffer);
+        }
+        if let Some(next) = &mut self.next_ns[channel] {
+            *next = self.context.log_time(tick + 1);
+        }
+        let tracked = || self.next_ns.iter().flatten().copied();
+        let (slowest, fastest) = (tracked().min().unwrap_or(0), tracked().max().unwrap_or(0));
+        // Once every per-tick channel has written the last tick of a second, that second is
+        // complete: end its chunk and hand it to the file, so that a killed recorder or a full
+        // disk loses at most the second after it. A channel a second behind the others (a
+        // silent controller) is not waited for.
+        let complete = slowest >= self.next_flush_ns;
+        if complete || fastest >= self.next_flush_ns + FLUSH_EVERY_NS {
+            if self.chunk_has_message {
+                self.writer.flush().map_err(|e| self.fail(tick, e))?;
+                self.chunk_has_message = false;
+            }
+            self.next_flush_ns = if complete {
+                (slowest / FLUSH_EVERY_NS + 1) * FLUSH_EVERY_NS
+            } else {
+                fastest / FLUSH_EVERY_NS * FLUSH_EVERY_NS
+            };
         }
         Ok(())
     }
