@@ -199,7 +199,7 @@ impl Report {
                 what: "C PD, lockstep, full rig".to_string(),
                 target: "within 1.5x of the built-in controller",
                 measured: format!(
-                    "{:.0} vs {:.0} ticks/s: {slower:.2}x slower",
+                    "{:.0} vs {:.0} ticks/s: {slower:.2}x the built-in's time per tick",
                     c.lockstep_ticks_per_s, b.lockstep_ticks_per_s
                 ),
                 met: slower <= 1.5,
