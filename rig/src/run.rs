@@ -449,7 +449,7 @@ mod tests {
     fn a_bad_peer_timeout_is_refused_before_anything_starts() {
         for bad in [f64::NAN, -0.5, 0.0, 2e6, f64::NEG_INFINITY] {
             let options = RunOptions {
-                namespace: Namespace::new("fix-input-never-used").unwrap(),
+                namespace: Namespace::new("peer-timeout-never-used").unwrap(),
                 output: "/nonexistent/never.mcap".into(),
                 quiet: true,
                 peer_timeout: bad,
