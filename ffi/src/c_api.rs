@@ -110,6 +110,14 @@ pub const HILRIG_MAX_DIAGNOSTICS: usize = 16;
 // The header states the number; the wire holds exactly as many.
 const _: () = assert!(HILRIG_MAX_DIAGNOSTICS == LAW_VALUES);
 
+// The same fields in the same order: the C state is the wire type byte for byte, so the offsets
+// of docs/protocol.md hold for it too (the struct literals below fail on a missing field).
+const _: () = assert!(core::mem::size_of::<HilrigState>() == core::mem::size_of::<PlantStateV2>());
+const _: () = assert!(
+    core::mem::offset_of!(HilrigState, drive_state)
+        == core::mem::offset_of!(PlantStateV2, drive_state)
+);
+
 /// Copies every field of one state type into the other: the two have the same fields.
 macro_rules! same_fields {
     ($from:ident as $to:ident) => {
