@@ -1,5 +1,22 @@
-//! `rig run`: spawns plant, controller and recorder on one namespace, waits for them, reaps
-//! them, forwards Ctrl-C so the recording is finished cleanly, and summarises the recording.
+//! hilrig-launch: `rig run`. Spawns plant, controller and recorder on one namespace, waits for
+//! them, reaps them, forwards Ctrl-C so the recording is finished cleanly, and summarises the
+//! recording. [`run`] is the command, [`run_scenario`] one run for the other tools (`rig
+//! regress`, `rig sweep --record`, `rig paper`).
+
+/// Like `println!`, but a closed stdout (`rig run | head -1`) ends the output instead of
+/// panicking; the exit code still tells the result.
+#[macro_export]
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout().lock(), $($arg)*);
+    }};
+}
+
+/// Prints a line as [`say!`] does.
+pub fn say(line: &str) {
+    say!("{line}");
+}
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -11,16 +28,35 @@ use anyhow::{Context, bail};
 use bus::{Namespace, RigNode};
 use nix::sys::signal::Signal;
 use recorder::summary::RunSummary;
+use runtime::BadInput;
 use runtime::supervise::{Children, sibling_binary};
-use scenario::Scenario;
-
-use crate::cli::{ControllerArg, RunArgs};
-use crate::exit::BadInput;
+use scenario::{Mode, Scenario};
 
 /// The scenario `rig run` uses without a config file.
 pub const DEFAULT_SCENARIO: &str = include_str!("../../configs/paper/rfpt-disturbed.toml");
 
-pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
+/// What `rig run` was asked for: the scenario file and the command line's overrides.
+#[derive(Debug, Clone)]
+pub struct Request {
+    /// Scenario file; without it, [`DEFAULT_SCENARIO`].
+    pub config: Option<PathBuf>,
+    pub mode: Option<Mode>,
+    /// The scenario's duration [s].
+    pub duration: Option<f64>,
+    /// Without it, `<scenario name>.mcap`, or `<name>-N.mcap` for the first N not taken.
+    pub output: Option<PathBuf>,
+    pub force: bool,
+    pub namespace: String,
+    pub quiet: bool,
+    /// [s]
+    pub peer_timeout: f64,
+    pub live: Option<Live>,
+    /// Start only the plant and the recorder; a controller of the user's attaches.
+    pub external_controller: bool,
+}
+
+/// `rig run`: runs the request's scenario, prints the summary; the exit code of the run.
+pub fn run(args: Request) -> anyhow::Result<ExitCode> {
     let mut scenario = match &args.config {
         Some(path) => Scenario::load(path)?,
         None => Scenario::from_toml(DEFAULT_SCENARIO, "<embedded rfpt-disturbed.toml>")?,
@@ -30,7 +66,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         .as_ref()
         .map_or("embedded default".to_string(), |p| p.display().to_string());
     if let Some(mode) = args.mode {
-        scenario.mode = mode.into();
+        scenario.mode = mode;
     }
     if let Some(d) = args.duration {
         scenario.duration = d;
@@ -48,11 +84,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         quiet: args.quiet,
         peer_timeout: args.peer_timeout,
         force: args.force,
-        live: args.live.map(|addr| Live {
-            addr,
-            linger: args.live_linger,
-        }),
-        external_controller: args.controller == ControllerArg::External,
+        live: args.live,
+        external_controller: args.external_controller,
     };
     if !options.quiet {
         say!(
@@ -338,12 +371,13 @@ fn attach_notice(config: &Path, namespace: &Namespace) {
 }
 
 /// The resolved scenario, written for the child processes and removed afterwards.
-pub(crate) struct ConfigFile {
-    pub(crate) path: PathBuf,
+#[derive(Debug)]
+pub struct ConfigFile {
+    pub path: PathBuf,
 }
 
 impl ConfigFile {
-    pub(crate) fn write(scenario: &Scenario, namespace: &Namespace) -> anyhow::Result<Self> {
+    pub fn write(scenario: &Scenario, namespace: &Namespace) -> anyhow::Result<Self> {
         let path =
             std::env::temp_dir().join(format!("hilrig-{}-{}.toml", namespace, std::process::id()));
         std::fs::write(&path, scenario.to_toml())

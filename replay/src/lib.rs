@@ -1,4 +1,4 @@
-//! `rig replay`: feeds a recording back through the controller, or through the plant, and
+//! hilrig-replay: `rig replay` and [`regress`] (`rig regress`). `rig replay` feeds a recording back through the controller, or through the plant, and
 //! compares every message that comes out with the recorded one.
 //!
 //! Controller replay takes the scenario embedded in the recording and answers the recorded
@@ -14,9 +14,11 @@
 //! saturation bit and the measurements are checked, not copied. Only what the bus alone knows
 //! is carried over: `late_commands` and the FINAL, STOPPED and ABORTED bits.
 
+pub mod regress;
+
 use std::collections::HashMap;
-use std::path::Path;
-use std::process::{Command, ExitCode, Stdio};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -35,13 +37,29 @@ use runtime::supervise::Children;
 use runtime::{Backoff, MonotonicClock, PeerEvent, PeerThread, Watch};
 use scenario::{Mode, Scenario};
 
-use crate::cli::ReplayArgs;
-use crate::compare::say;
-use crate::run::{ConfigFile, binary};
+use launch::{ConfigFile, binary, say};
 
-/// Exit codes: 0 identical (or within the tolerance), 1 different, 2 could not replay.
-pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
-    Ok(crate::compare::exit(replay(&args)))
+/// What `rig replay` was asked for.
+#[derive(Debug, Clone, Default)]
+pub struct Request {
+    /// The recording to replay.
+    pub recording: PathBuf,
+    /// The controller library in this process instead of the `rig-controller` process.
+    pub in_process: bool,
+    /// The plant instead of the controller.
+    pub plant: bool,
+    /// Relative tolerance; none: bit-identical.
+    pub tolerance: Option<f64>,
+    /// Namespace of the replay through `rig-controller`; none: one of its own.
+    pub namespace: Option<String>,
+}
+
+/// `--tolerance`: absent means bit-identical.
+pub fn tolerance(given: Option<f64>) -> anyhow::Result<Tolerance> {
+    Ok(match given {
+        None => Tolerance::EXACT,
+        Some(t) => Tolerance::relative(t)?,
+    })
 }
 
 /// The recording, its scenario and its states, decoded and checked.
@@ -81,8 +99,9 @@ pub(crate) fn load(path: &Path, answers_needed: &[&str]) -> anyhow::Result<Input
     })
 }
 
-fn replay(args: &ReplayArgs) -> anyhow::Result<bool> {
-    let tolerance = crate::compare::tolerance(args.tolerance)?;
+/// `rig replay`: whether every compared channel passes; the results are printed.
+pub fn replay(args: &Request) -> anyhow::Result<bool> {
+    let tolerance = tolerance(args.tolerance)?;
     if args.plant {
         return replay_plant(args, tolerance);
     }
@@ -277,7 +296,7 @@ fn report(results: &[ChannelComparison], speed: &Speed) -> bool {
     results.iter().all(ChannelComparison::passes)
 }
 
-fn replay_plant(args: &ReplayArgs, tolerance: Tolerance) -> anyhow::Result<bool> {
+fn replay_plant(args: &Request, tolerance: Tolerance) -> anyhow::Result<bool> {
     // Commands may have gaps (a realtime controller that lost states never answered them);
     // only the ones the plant applied are needed.
     let input = load(&args.recording, &[])?;

@@ -30,15 +30,35 @@ use scenario::{Mode, Scenario};
 use serde::Deserialize;
 use sweep::closed_loop::{self, Trace};
 
-use crate::cli::RegressArgs;
-use crate::exit::BadInput;
-use crate::replay;
-use crate::run::{self, RunOptions};
+use launch::{self as run, RunOptions, say};
+use runtime::BadInput;
+
+use crate as replay;
 
 /// The channels a closed-loop rerun is compared on; a controller replay has the last two.
 const CHANNELS: [&str; 3] = [channels::STATE, channels::COMMAND, channels::DIAGNOSTICS];
 
-pub fn run(args: RegressArgs) -> anyhow::Result<ExitCode> {
+/// What `rig regress` was asked for.
+#[derive(Debug, Clone, Default)]
+pub struct Request {
+    /// Recordings, and folders whose `*.mcap` files are recordings.
+    pub paths: Vec<PathBuf>,
+    /// Rerun and replay in this process instead of through the rig's processes.
+    pub in_process: bool,
+    /// Suite file: tolerances per channel or field, and files to skip.
+    pub suite: Option<PathBuf>,
+    /// Where the suite gives none; none: bit-identical.
+    pub tolerance: Option<f64>,
+    pub junit: Option<PathBuf>,
+    pub diff_out: Option<PathBuf>,
+    /// Recordings replayed at once; none: every core.
+    pub jobs: Option<usize>,
+    /// Prefix of the namespaces of the runs through the bus.
+    pub namespace: String,
+}
+
+/// `rig regress`: 0 every recording passes, 1 one differs, 2 one could not be replayed.
+pub fn run(args: Request) -> anyhow::Result<ExitCode> {
     let started = Instant::now();
     let suite = match &args.suite {
         Some(path) => Suite::load(path, args.tolerance)?,
@@ -163,7 +183,7 @@ struct Suite {
 impl Suite {
     fn plain(tolerance: Option<f64>) -> anyhow::Result<Self> {
         Ok(Self {
-            default: crate::compare::tolerance(tolerance)?,
+            default: replay::tolerance(tolerance)?,
             channels: BTreeMap::new(),
             skip: Vec::new(),
         })
@@ -558,7 +578,7 @@ fn controller_replay(
 }
 
 /// The earliest difference over the channels that do not pass: by tick, then in channel order.
-pub(crate) fn first_difference(comparisons: &[ChannelComparison]) -> Option<FirstDifference> {
+pub fn first_difference(comparisons: &[ChannelComparison]) -> Option<FirstDifference> {
     comparisons
         .iter()
         .filter(|c| !c.passes())
@@ -593,7 +613,7 @@ pub(crate) fn first_difference(comparisons: &[ChannelComparison]) -> Option<Firs
 }
 
 /// Writes the diff recording of the cyclic channels of `replayed` against `recorded`.
-pub(crate) fn write_diff(
+pub fn write_diff(
     path: &Path,
     replace: bool,
     scenario: &Scenario,
@@ -623,7 +643,7 @@ pub(crate) fn write_diff(
 
 /// `rig compare A B --output FILE`: the diff recording of the cyclic channels among `names`,
 /// A as recorded and B as replayed.
-pub(crate) fn diff_of_recordings(
+pub fn diff_of_recordings(
     a: &Recording,
     b: &Recording,
     names: &[String],
@@ -694,7 +714,7 @@ fn table(outcomes: &[Outcome]) -> String {
             ]
         })
         .collect();
-    crate::report::aligned(COLUMNS, &rows)
+    report::aligned(COLUMNS, &rows)
 }
 
 /// The JUnit XML report: one testsuite, one testcase per recording, in the form of Jenkins'

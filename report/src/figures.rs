@@ -19,7 +19,7 @@ use super::{LawSeries, Run};
 const WIDTH: u32 = 1400;
 const ROW_HEIGHT: u32 = 420;
 const TITLE_HEIGHT: u32 = 50;
-pub(crate) const FONT: &str = "sans-serif";
+pub const FONT: &str = "sans-serif";
 
 /// Matplotlib's "tab10" colours: axis 1, axis 2, then the parameter estimates.
 const COLORS: [RGBColor; 5] = [
@@ -127,7 +127,7 @@ pub fn draw(run: &Run, path: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-pub(crate) fn register_fonts() -> anyhow::Result<()> {
+pub fn register_fonts() -> anyhow::Result<()> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
         register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok()

@@ -1,4 +1,4 @@
-//! `rig report`: one table row per recording (tracking error, forces, deadline misses), and with
+//! hilrig-report: `rig report`. One table row per recording (tracking error, forces, deadline misses), and with
 //! `--out` a `report.md` with the same table plus one figure per recording in the spirit of the
 //! paper's Figs. 2-10.
 //!
@@ -6,40 +6,39 @@
 //! diagnostics (paired with the states by tick) and the embedded scenario. A file that is not a
 //! readable recording is one error line naming the file, never a panic.
 
-pub(crate) mod figures;
+pub mod figures;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use controller::laws::{self, Field};
 use recorder::{Recording, channels};
 use scenario::{LawName, Scenario};
 
-use crate::cli::ReportArgs;
-
 /// The start-up transient the "settled" columns leave out [s]. RFPT's whole-run RMS is
 /// dominated by its first few hundred milliseconds, so both windows are reported.
 pub const SETTLE_TIME: f64 = 2.0;
 
-pub fn run(args: ReportArgs) -> anyhow::Result<ExitCode> {
-    let runs = args
-        .recordings
+/// `rig report`: the table of `recordings`, and with `out` the report and its figures there;
+/// what `rig report` prints.
+pub fn run(recordings: &[PathBuf], out: Option<&Path>) -> anyhow::Result<String> {
+    let runs = recordings
         .iter()
         .map(|p| Run::load(p))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let metrics: Vec<Metrics> = runs.iter().map(Metrics::of).collect();
-    print!("{}", table(&metrics));
-    if let Some(out) = &args.out {
+    let mut said = table(&metrics);
+    if let Some(out) = out {
         let written = write(&runs, &metrics, out)?;
-        say!(
+        let _ = writeln!(
+            said,
             "rig: wrote {} and {} figures",
             written.report.display(),
             written.figures.len()
         );
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(said)
 }
 
 /// What [`write`] produced.

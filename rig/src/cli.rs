@@ -112,6 +112,26 @@ pub struct RunArgs {
     pub controller: ControllerArg,
 }
 
+impl From<RunArgs> for launch::Request {
+    fn from(a: RunArgs) -> Self {
+        Self {
+            config: a.config,
+            mode: a.mode.map(Mode::from),
+            duration: a.duration,
+            output: a.output,
+            force: a.force,
+            namespace: a.namespace,
+            quiet: a.quiet,
+            peer_timeout: a.peer_timeout,
+            live: a.live.map(|addr| launch::Live {
+                addr,
+                linger: a.live_linger,
+            }),
+            external_controller: a.controller == ControllerArg::External,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum ControllerArg {
     Builtin,
@@ -185,6 +205,18 @@ pub struct ReplayArgs {
     pub namespace: Option<String>,
 }
 
+impl From<ReplayArgs> for replay::Request {
+    fn from(a: ReplayArgs) -> Self {
+        Self {
+            recording: a.recording,
+            in_process: a.in_process,
+            plant: a.plant,
+            tolerance: a.tolerance,
+            namespace: a.namespace,
+        }
+    }
+}
+
 #[derive(Debug, Args)]
 pub struct CompareArgs {
     pub a: PathBuf,
@@ -230,6 +262,21 @@ pub struct RegressArgs {
     /// Prefix of the namespaces of the runs through the bus (each gets its own).
     #[arg(long, default_value = "regress")]
     pub namespace: String,
+}
+
+impl From<RegressArgs> for replay::regress::Request {
+    fn from(a: RegressArgs) -> Self {
+        Self {
+            paths: a.paths,
+            in_process: a.in_process,
+            suite: a.suite,
+            tolerance: a.tolerance,
+            junit: a.junit,
+            diff_out: a.diff_out,
+            jobs: a.jobs,
+            namespace: a.namespace,
+        }
+    }
 }
 
 #[derive(Debug, Args)]

@@ -3,8 +3,10 @@
 
 use std::process::ExitCode;
 
-use recorder::compare::{self, Tolerance};
+use launch::say;
+use recorder::compare;
 use recorder::{ChannelComparison, Recording};
+use replay::tolerance;
 
 use crate::cli::CompareArgs;
 use crate::exit::BadInput;
@@ -24,20 +26,6 @@ pub fn exit(result: anyhow::Result<bool>) -> ExitCode {
             crate::exit::cannot_compare()
         }
     }
-}
-
-/// Prints a result line. A closed pipe (`rig compare a b | head -1`) is not an error: the
-/// exit code still tells the result.
-pub fn say(line: &str) {
-    say!("{line}");
-}
-
-/// `--tolerance`: absent means bit-identical.
-pub fn tolerance(given: Option<f64>) -> anyhow::Result<Tolerance> {
-    Ok(match given {
-        None => Tolerance::EXACT,
-        Some(t) => Tolerance::relative(t)?,
-    })
 }
 
 fn compare(args: &CompareArgs) -> anyhow::Result<bool> {
@@ -67,7 +55,7 @@ fn compare(args: &CompareArgs) -> anyhow::Result<bool> {
         say(&r.summary("A", "B"));
     }
     if let Some(output) = &args.output {
-        crate::regress::diff_of_recordings(&a, &b, &names, &results, output)?;
+        replay::regress::diff_of_recordings(&a, &b, &names, &results, output)?;
         say(&format!("diff recording: {}", output.display()));
     }
     say(&what_was_compared(&a, &b, &results)?);

@@ -1,15 +1,10 @@
 //! `rig`: the launcher users run, and the tools around recordings.
 //!
-//! Thin: parses the command line and hands each subcommand to its module.
+//! Thin: parses the command line and hands each subcommand to its library (`launch`, `replay`,
+//! `report`, `sweep`, `bench`) or to its module here.
 
-/// Like `println!`, but a closed stdout (`rig run | head -1`) ends the output instead of
-/// panicking; the exit code still tells the result.
-macro_rules! say {
-    ($($arg:tt)*) => {{
-        use std::io::Write as _;
-        let _ = writeln!(std::io::stdout().lock(), $($arg)*);
-    }};
-}
+#[macro_use]
+extern crate launch;
 
 mod bench;
 mod cli;
@@ -17,10 +12,6 @@ mod compare;
 mod exit;
 mod paper;
 mod recover;
-mod regress;
-mod replay;
-mod report;
-mod run;
 mod soak;
 mod sweep;
 
@@ -50,12 +41,18 @@ fn main() -> ExitCode {
 
 fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
-        cli::Command::Run(args) => run::run(args),
-        cli::Command::Report(args) => report::run(args),
+        cli::Command::Run(args) => launch::run(args.into()),
+        cli::Command::Report(args) => {
+            say!(
+                "{}",
+                report::run(&args.recordings, args.out.as_deref())?.trim_end()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
         cli::Command::Paper(args) => paper::run(args),
-        cli::Command::Replay(args) => replay::run(args),
+        cli::Command::Replay(args) => Ok(compare::exit(replay::replay(&args.into()))),
         cli::Command::Compare(args) => compare::run(args),
-        cli::Command::Regress(args) => regress::run(args),
+        cli::Command::Regress(args) => replay::regress::run(args.into()),
         cli::Command::Sweep(args) => sweep::run(args),
         cli::Command::Recover(args) => recover::run(args),
         cli::Command::Bench(args) => bench::run(args),

@@ -12,8 +12,8 @@ use scenario::{LawName, Mode, Scenario};
 
 use crate::cli::PaperArgs;
 use crate::exit::BadInput;
-use crate::report::{self, Metrics, Run};
-use crate::run::{self, RunOptions};
+use launch::{self as run, RunOptions};
+use report::{Metrics, Run};
 
 pub fn run(args: PaperArgs) -> anyhow::Result<ExitCode> {
     let started = Instant::now();

@@ -24,7 +24,7 @@ use sweep::spec::MAX_RUNS;
 use sweep::{Grid, Manifest, Progress, Results, Shard, Sweep};
 
 use crate::cli::{MergeArgs, SweepArgs, SweepCommand};
-use crate::run::{self, RunOptions};
+use launch::{self as run, RunOptions};
 
 pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
     if let Some(SweepCommand::Merge(m)) = args.command {

@@ -1,5 +1,5 @@
 //! Heatmaps of a sweep, with the project's plotting (`plotters` and the embedded DejaVu font
-//! of [`crate::report::figures`]): one per law, and an overview with every law.
+//! of [`report::figures`]): one per law, and an overview with every law.
 //!
 //! A cell's colour is its convergence margin, `log10(max_i RMS e_i(t >= t0) / bound_i)`:
 //! blue below 0 (converged; darker is further inside), red above (not converged), black where
@@ -18,7 +18,7 @@ use sweep::Results;
 use sweep::keys::axis_key;
 use sweep::results::Kind;
 
-use crate::report::figures::{FONT, register_fonts};
+use report::figures::{FONT, register_fonts};
 
 /// The margin's colour scale [log10].
 const LOW: f64 = -3.0;
