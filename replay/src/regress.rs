@@ -11,8 +11,10 @@
 //! are compared. Every comparison is [`recorder::compare`]'s, as for `rig replay` and
 //! `rig compare`.
 
-use std::collections::BTreeMap;
-use std::fmt::Write as _;
+mod diff;
+mod suite;
+mod summary;
+
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Mutex;
@@ -23,17 +25,19 @@ use anyhow::Context as _;
 use bus::Namespace;
 use bus::wire::{PlantStateV2, status};
 use controller::Controller;
-use recorder::compare::{self, ChannelComparison, Tolerance};
-use recorder::diff::{self, DiffChannel, FirstDifference};
+use recorder::compare::{self, ChannelComparison};
+use recorder::diff::FirstDifference;
 use recorder::{Recording, StateRecord, channels};
 use scenario::{Mode, Scenario};
-use serde::Deserialize;
 use sweep::closed_loop::{self, Trace};
 
 use launch::{self as run, RunOptions, say};
 use runtime::BadInput;
 
 use crate as replay;
+pub use diff::{diff_of_recordings, first_difference, write_diff};
+use suite::Suite;
+use summary::{Counts, junit, result, table};
 
 /// The channels a closed-loop rerun is compared on; a controller replay has the last two.
 const CHANNELS: [&str; 3] = [channels::STATE, channels::COMMAND, channels::DIAGNOSTICS];
@@ -83,13 +87,12 @@ pub fn run(args: Request) -> anyhow::Result<ExitCode> {
     }
     let wall = started.elapsed();
     print!("{}", table(&outcomes));
-    let count = |f: fn(&Verdict) -> bool| outcomes.iter().filter(|o| f(&o.verdict)).count();
-    let (passed, differs, errors, skipped) = (
-        count(|v| matches!(v, Verdict::Pass { .. })),
-        count(|v| matches!(v, Verdict::Differs)),
-        count(|v| matches!(v, Verdict::Error(_))),
-        count(|v| matches!(v, Verdict::Skipped(_))),
-    );
+    let Counts {
+        passed,
+        differs,
+        errors,
+        skipped,
+    } = Counts::of(&outcomes);
     say!(
         "rig regress: {} recordings: {passed} passed, {differs} differ, {errors} could not be replayed, {skipped} skipped in {:.2} s ({} on {threads} threads)",
         outcomes.len(),
@@ -146,113 +149,8 @@ fn recordings(paths: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-/// The suite file: tolerances per channel or field, files to skip.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct SuiteFile {
-    /// `default`, `/channel` or `/channel.field` = relative tolerance.
-    #[serde(default)]
-    tolerance: BTreeMap<String, f64>,
-    #[serde(default)]
-    skip: Vec<Skip>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Skip {
-    /// Relative to the suite file's folder.
-    file: PathBuf,
-    reason: String,
-}
-
-/// A channel's tolerance, if the suite gives one, and those of its fields.
-type ChannelTolerance = (Option<Tolerance>, Vec<(String, Tolerance)>);
-
 /// Records per channel, in tick order.
 type Channels = Vec<(&'static str, Vec<Vec<u8>>)>;
-
-#[derive(Debug)]
-struct Suite {
-    default: Tolerance,
-    /// Per channel: its tolerance, if it has one, and those of its fields.
-    channels: BTreeMap<String, ChannelTolerance>,
-    /// Files to skip (as canonical paths) and why.
-    skip: Vec<(PathBuf, String)>,
-}
-
-impl Suite {
-    fn plain(tolerance: Option<f64>) -> anyhow::Result<Self> {
-        Ok(Self {
-            default: replay::tolerance(tolerance)?,
-            channels: BTreeMap::new(),
-            skip: Vec::new(),
-        })
-    }
-
-    fn load(path: &Path, tolerance: Option<f64>) -> anyhow::Result<Self> {
-        let bad = |m: String| BadInput(format!("{}: {m}", path.display()));
-        let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
-        let file: SuiteFile = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
-        let tol = |key: &str, x: f64| {
-            Tolerance::relative(x).map_err(|e| bad(format!("tolerance `{key}`: {e}")))
-        };
-        let mut suite = Self::plain(tolerance)?;
-        for (key, x) in &file.tolerance {
-            let t = tol(key, *x)?;
-            if key == "default" {
-                if tolerance.is_none() {
-                    suite.default = t;
-                }
-                continue;
-            }
-            let (channel, field) = key.split_once('.').unwrap_or((key, ""));
-            if !CHANNELS.contains(&channel) {
-                return Err(bad(format!(
-                    "tolerance `{key}`: not `default`, a channel ({}) or `channel.field`",
-                    CHANNELS.join(", ")
-                ))
-                .into());
-            }
-            let entry = suite.channels.entry(channel.to_string()).or_default();
-            if field.is_empty() {
-                entry.0 = Some(t);
-            } else {
-                entry.1.push((field.to_string(), t));
-            }
-        }
-        let folder = path.parent().unwrap_or(Path::new("."));
-        for s in file.skip {
-            let named = folder.join(&s.file);
-            let canonical = named.canonicalize().map_err(|e| {
-                bad(format!(
-                    "skip `{}`: {}: {e}",
-                    s.file.display(),
-                    named.display()
-                ))
-            })?;
-            if s.reason.trim().is_empty() {
-                return Err(bad(format!("skip `{}`: give a reason", s.file.display())).into());
-            }
-            suite.skip.push((canonical, s.reason));
-        }
-        Ok(suite)
-    }
-
-    fn tolerance(&self, channel: &str) -> (Tolerance, &[(String, Tolerance)]) {
-        match self.channels.get(channel) {
-            Some((t, fields)) => (t.unwrap_or(self.default), fields),
-            None => (self.default, &[]),
-        }
-    }
-
-    fn skipped(&self, file: &Path) -> Option<&str> {
-        let canonical = file.canonicalize().ok()?;
-        self.skip
-            .iter()
-            .find(|(p, _)| *p == canonical)
-            .map(|(_, r)| r.as_str())
-    }
-}
 
 struct Options {
     in_process: bool,
@@ -575,250 +473,4 @@ fn controller_replay(
         how,
         channels: encode(scenario.period, &[], &answers)?,
     })
-}
-
-/// The earliest difference over the channels that do not pass: by tick, then in channel order.
-pub fn first_difference(comparisons: &[ChannelComparison]) -> Option<FirstDifference> {
-    comparisons
-        .iter()
-        .filter(|c| !c.passes())
-        .map(|c| match &c.first {
-            Some(d) => {
-                let field = if d.field.is_empty() {
-                    "the message".to_string()
-                } else {
-                    format!("`{}`", d.field)
-                };
-                FirstDifference {
-                    tick: d.tick.unwrap_or(d.index as u64),
-                    detail: format!(
-                        "{} {field} at tick {}: recorded {} vs replayed {}",
-                        c.channel,
-                        d.tick
-                            .map_or(format!("? (message {})", d.index), |t| t.to_string()),
-                        d.a,
-                        d.b
-                    ),
-                }
-            }
-            None => FirstDifference {
-                tick: c.len_a.min(c.len_b) as u64,
-                detail: format!(
-                    "{}: recorded has {} messages, replayed {}",
-                    c.channel, c.len_a, c.len_b
-                ),
-            },
-        })
-        .min_by_key(|f| f.tick)
-}
-
-/// Writes the diff recording of the cyclic channels of `replayed` against `recorded`.
-pub fn write_diff(
-    path: &Path,
-    replace: bool,
-    scenario: &Scenario,
-    sides: (&str, &str),
-    recorded: &Recording,
-    replayed: &[(&str, Vec<Vec<u8>>)],
-    first: Option<&FirstDifference>,
-) -> anyhow::Result<u64> {
-    let mut list = Vec::with_capacity(replayed.len());
-    for (name, ours) in replayed {
-        let Some(c) = channels::channel(name) else {
-            continue;
-        };
-        list.push(DiffChannel {
-            name: c.name,
-            schema: (c.schema)(scenario),
-            recorded: recorded
-                .messages(name)
-                .iter()
-                .map(|m| m.data.as_slice())
-                .collect(),
-            replayed: ours.iter().map(Vec::as_slice).collect(),
-        });
-    }
-    Ok(diff::write(path, replace, scenario, sides, &list, first)?)
-}
-
-/// `rig compare A B --output FILE`: the diff recording of the cyclic channels among `names`,
-/// A as recorded and B as replayed.
-pub fn diff_of_recordings(
-    a: &Recording,
-    b: &Recording,
-    names: &[String],
-    results: &[ChannelComparison],
-    output: &Path,
-) -> anyhow::Result<u64> {
-    let cyclic: Vec<&str> = names
-        .iter()
-        .map(String::as_str)
-        .filter(|n| channels::cyclic().any(|c| c == *n))
-        .collect();
-    let recorded = Recording::open_only(&a.path, &cyclic)?;
-    let other = Recording::open_only(&b.path, &cyclic)?;
-    let replayed: Vec<(&str, Vec<Vec<u8>>)> = cyclic
-        .iter()
-        .map(|n| {
-            (
-                *n,
-                other.messages(n).iter().map(|m| m.data.clone()).collect(),
-            )
-        })
-        .collect();
-    let compared: Vec<ChannelComparison> = results
-        .iter()
-        .filter(|r| cyclic.contains(&r.channel.as_str()))
-        .cloned()
-        .collect();
-    let sides = (a.path.display().to_string(), b.path.display().to_string());
-    write_diff(
-        output,
-        false,
-        &a.scenario()?,
-        (&sides.0, &sides.1),
-        &recorded,
-        &replayed,
-        first_difference(&compared).as_ref(),
-    )
-}
-
-fn result(v: &Verdict) -> String {
-    match v {
-        Verdict::Pass { identical: true } => "identical".into(),
-        Verdict::Pass { identical: false } => "within tolerance".into(),
-        Verdict::Differs => "DIFFERS".into(),
-        Verdict::Skipped(reason) => format!("skipped: {reason}"),
-        Verdict::Error(_) => "ERROR".into(),
-    }
-}
-
-const COLUMNS: [&str; 6] = ["file", "law", "ticks", "result", "first difference", "time"];
-
-fn table(outcomes: &[Outcome]) -> String {
-    let rows: Vec<[String; 6]> = outcomes
-        .iter()
-        .map(|o| {
-            let first = match (&o.verdict, &o.first) {
-                (Verdict::Error(e), _) => e.lines().next().unwrap_or_default().to_string(),
-                (_, Some(f)) => f.detail.clone(),
-                _ => "-".into(),
-            };
-            [
-                o.file.display().to_string(),
-                o.law.clone(),
-                o.ticks.to_string(),
-                result(&o.verdict),
-                first.replace('|', "\\|"),
-                format!("{:.3} s", o.time.as_secs_f64()),
-            ]
-        })
-        .collect();
-    report::aligned(COLUMNS, &rows)
-}
-
-/// The JUnit XML report: one testsuite, one testcase per recording, in the form of Jenkins'
-/// `junit-10.xsd` (the schema GitHub's, GitLab's and Jenkins' JUnit readers accept).
-fn junit(outcomes: &[Outcome], wall: Duration) -> anyhow::Result<Vec<u8>> {
-    use quick_xml::events::{BytesDecl, BytesText, Event};
-    let count = |f: fn(&Verdict) -> bool| {
-        outcomes
-            .iter()
-            .filter(|o| f(&o.verdict))
-            .count()
-            .to_string()
-    };
-    let (tests, failures, errors, skipped) = (
-        outcomes.len().to_string(),
-        count(|v| matches!(v, Verdict::Differs)),
-        count(|v| matches!(v, Verdict::Error(_))),
-        count(|v| matches!(v, Verdict::Skipped(_))),
-    );
-    let time = format!("{:.3}", wall.as_secs_f64());
-    let mut w = quick_xml::Writer::new_with_indent(Vec::new(), b' ', 2);
-    w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
-    w.create_element("testsuites")
-        .with_attributes([
-            ("name", "rig regress"),
-            ("tests", tests.as_str()),
-            ("failures", failures.as_str()),
-            ("errors", errors.as_str()),
-            ("time", time.as_str()),
-        ])
-        .write_inner_content(|w| {
-            w.create_element("testsuite")
-                .with_attributes([
-                    ("name", "rig regress"),
-                    ("tests", tests.as_str()),
-                    ("failures", failures.as_str()),
-                    ("errors", errors.as_str()),
-                    ("skipped", skipped.as_str()),
-                    ("time", time.as_str()),
-                ])
-                .write_inner_content(|w| {
-                    for o in outcomes {
-                        let name = o.file.display().to_string();
-                        let classname = format!("rig.regress.{}", o.law);
-                        let time = format!("{:.3}", o.time.as_secs_f64());
-                        let case = w.create_element("testcase").with_attributes([
-                            ("name", name.as_str()),
-                            ("classname", classname.as_str()),
-                            ("time", time.as_str()),
-                        ]);
-                        match &o.verdict {
-                            Verdict::Pass { .. } => {
-                                case.write_empty()?;
-                            }
-                            Verdict::Skipped(reason) => {
-                                case.write_inner_content(|w| {
-                                    w.create_element("skipped")
-                                        .with_attribute(("message", reason.as_str()))
-                                        .write_empty()?;
-                                    Ok(())
-                                })?;
-                            }
-                            Verdict::Differs => {
-                                let message = o
-                                    .first
-                                    .as_ref()
-                                    .map_or("differs".to_string(), |f| f.detail.clone());
-                                let mut text = String::new();
-                                let _ = writeln!(text, "replayed: {}", o.how);
-                                for c in &o.comparisons {
-                                    let _ = writeln!(text, "{}", c.summary("recorded", "replayed"));
-                                }
-                                if let Some(d) = &o.diff {
-                                    let _ = writeln!(text, "diff recording: {}", d.display());
-                                }
-                                case.write_inner_content(|w| {
-                                    w.create_element("failure")
-                                        .with_attributes([
-                                            ("message", message.as_str()),
-                                            ("type", "differs"),
-                                        ])
-                                        .write_text_content(BytesText::new(&text))?;
-                                    Ok(())
-                                })?;
-                            }
-                            Verdict::Error(e) => {
-                                let first = e.lines().next().unwrap_or_default();
-                                case.write_inner_content(|w| {
-                                    w.create_element("error")
-                                        .with_attributes([
-                                            ("message", first),
-                                            ("type", "cannot-replay"),
-                                        ])
-                                        .write_text_content(BytesText::new(e))?;
-                                    Ok(())
-                                })?;
-                            }
-                        }
-                    }
-                    Ok(())
-                })?;
-            Ok(())
-        })?;
-    let mut out = w.into_inner();
-    out.push(b'\n');
-    Ok(out)
 }
