@@ -7,7 +7,8 @@
 //!    controller without a recorder, of `rig replay` (through the controller process and
 //!    `--in-process`), and of the same plant and controller code in one loop without a bus;
 //! 3. [`realtime`]: the 1 kHz loop for a set time, with `cyclictest` beside it when installed;
-//! 4. [`loops`]: heap allocations per tick in each process loop, counted by [`alloc::Counting`];
+//! 4. [`loops`]: heap allocations per tick in each process loop, counted by [`alloc::Counting`]
+//!    in `rig-bench-helper loops`;
 //! 5. peak RSS of each process ([`rigrun`]) and MCAP bytes per simulated second;
 //! 6. [`external`]: controllers of the user's own (Python, C) through libhilrig beside the
 //!    built-in one, in lockstep and in realtime.
@@ -15,8 +16,10 @@
 //! [`soak`] is `rig soak`: one long realtime run of `rig run`, watched minute by minute.
 //!
 //! Speed is measured and reported, never asserted: the machines are shared and their timing
-//! varies. The binary that runs this (`rig`) installs [`alloc::Counting`] as its allocator and
-//! hands `rig bench-helper` to [`helper`] (the round-trip peer and the RSS wrapper).
+//! varies. What runs in processes of the bench's own (the round-trip peer, the RSS wrapper and
+//! the loops whose allocations are counted) is [`helper`], run by this crate's binary
+//! `rig-bench-helper`: the one binary with [`alloc::Counting`] as its allocator, so that the
+//! allocations are counted where they are measured and no other command pays for counting.
 //!
 //! This crate never changes what the rig does: it drives the rig's own binaries and loops.
 
@@ -45,8 +48,14 @@ pub use report::Report;
 pub type State = bus::wire::PlantStateV2;
 pub type Command = bus::wire::CommandV3;
 
-/// The hidden subcommand of `rig` that runs [`helper`].
-pub const HELPER: &str = "bench-helper";
+/// The binary that runs [`helper`], next to `rig`.
+pub const HELPER: &str = "rig-bench-helper";
+
+/// Where [`HELPER`] is.
+pub(crate) fn helper_binary() -> Result<PathBuf, BenchError> {
+    runtime::supervise::sibling_binary(HELPER)
+        .map_err(|e| BenchError::io("locating the bench's helper", e))
+}
 
 /// The scenario every part runs: the paper's RFPT under disturbance, `rig run`'s default.
 pub const SCENARIO: &str = include_str!("../../configs/paper/rfpt-disturbed.toml");
@@ -139,8 +148,9 @@ impl From<WaitArg> for scenario::WaitStrategy {
     }
 }
 
-/// `rig bench-helper`: what the bench starts in processes of its own.
-#[derive(Debug, Clone, clap::Args)]
+/// `rig-bench-helper`: what the bench starts in processes of its own.
+#[derive(Debug, Clone, clap::Parser)]
+#[command(name = HELPER, about = "What `rig bench` runs in processes of its own.")]
 pub struct HelperArgs {
     #[command(subcommand)]
     pub helper: Helper,
@@ -159,6 +169,9 @@ pub enum Helper {
         #[arg(last = true, required = true)]
         command: Vec<std::ffi::OsString>,
     },
+    /// Counts the heap allocations per tick of the three process loops on the bench's
+    /// scenario run for SECONDS (lockstep) and prints them as JSON.
+    Loops { seconds: f64 },
 }
 
 /// Runs a helper; its exit code.
@@ -169,6 +182,14 @@ pub fn helper(args: HelperArgs) -> Result<i32, BenchError> {
             rendezvous,
         } => roundtrip::peer(&transport, &rendezvous).map(|()| 0),
         Helper::Rusage { file, command } => rigrun::rusage(&file, &command),
+        Helper::Loops { seconds } => {
+            let scenario = loops::scenario(seconds)?;
+            let counted = loops::measure(&scenario, loops::window(&scenario))?;
+            let json = serde_json::to_string(&counted)
+                .map_err(|e| BenchError::Failed(format!("the counts as JSON: {e}")))?;
+            println!("{json}");
+            Ok(0)
+        }
     }
 }
 
@@ -359,12 +380,8 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
         }
     }
 
-    progress("allocations: the process loops in threads over iceoryx2");
-    let mut alloc_run = base.clone();
-    alloc_run.duration = plan.alloc_s;
-    let ticks = alloc_run.ticks();
-    let window = (ticks / 5, ticks - 10);
-    let allocations = loops::measure(&alloc_run, window)?;
+    progress("allocations: the process loops in threads over iceoryx2, in rig-bench-helper");
+    let allocations = loops::counted_by_helper(plan.alloc_s)?;
 
     Ok(Report {
         machine,

@@ -23,7 +23,7 @@ use recorder::writer::{RecordingWriter, WriteError};
 use runtime::peers::{PeerEvent, Peers, Watch};
 use runtime::{Clock, MonotonicClock, Publish};
 use scenario::{Mode, Scenario};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::BenchError;
 use crate::alloc::{self, Allocs};
@@ -33,9 +33,9 @@ use crate::roundtrip::TempDir;
 const STALL: Duration = Duration::from_secs(10);
 
 /// One loop's steady state.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct LoopAllocations {
-    pub process: &'static str,
+    pub process: String,
     /// Ticks in the window.
     pub ticks: u64,
     /// What the rig's own code allocated in the window (everything but iceoryx2's publish of
@@ -94,7 +94,7 @@ impl Tally {
         (self.window.0..self.window.1).contains(&tick)
     }
 
-    fn result(&self, process: &'static str) -> Result<LoopAllocations, BenchError> {
+    fn result(&self, process: &str) -> Result<LoopAllocations, BenchError> {
         let (Some((start, t0)), Some((end, t1))) = (self.start, self.end) else {
             return Err(BenchError::Failed(format!(
                 "{process}: the run ended before the window closed"
@@ -107,7 +107,7 @@ impl Tally {
         let per = |x: u64, n: u64| if n == 0 { 0.0 } else { x as f64 / n as f64 };
         let seconds = (t1 - t0).as_secs_f64();
         Ok(LoopAllocations {
-            process,
+            process: process.to_string(),
             ticks,
             rig,
             rig_per_tick: per(rig, ticks),
@@ -232,6 +232,41 @@ impl<W: std::io::Write + std::io::Seek> Sink for Marked<'_, W> {
     }
 }
 
+/// The bench's scenario, run for `seconds` in lockstep.
+pub fn scenario(seconds: f64) -> Result<Scenario, BenchError> {
+    let mut s = Scenario::from_toml(crate::SCENARIO, "<embedded rfpt-disturbed.toml>")?;
+    s.mode = Mode::Lockstep;
+    s.duration = seconds;
+    s.validate("seconds")?;
+    Ok(s)
+}
+
+/// The counted ticks of a run of `scenario`: the first fifth (start-up) and the last ten ticks
+/// (the end) left out.
+pub fn window(scenario: &Scenario) -> (u64, u64) {
+    let ticks = scenario.ticks();
+    (ticks / 5, ticks.saturating_sub(10))
+}
+
+/// [`measure`] in `rig-bench-helper loops`, the binary whose allocator counts.
+pub fn counted_by_helper(seconds: f64) -> Result<Vec<LoopAllocations>, BenchError> {
+    let out = std::process::Command::new(crate::helper_binary()?)
+        .arg("loops")
+        .arg(seconds.to_string())
+        .stdin(std::process::Stdio::null())
+        .output()
+        .map_err(|e| BenchError::io("running rig-bench-helper loops", e))?;
+    if !out.status.success() {
+        return Err(BenchError::Failed(format!(
+            "rig-bench-helper loops failed ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        )));
+    }
+    serde_json::from_slice(&out.stdout)
+        .map_err(|e| BenchError::Failed(format!("rig-bench-helper loops printed no counts: {e}")))
+}
+
 /// Runs the three loops on `scenario` (lockstep) and counts ticks `window.0..window.1`.
 pub fn measure(
     scenario: &Scenario,
@@ -244,10 +279,13 @@ pub fn measure(
     }
     let mut scenario = scenario.clone();
     scenario.mode = Mode::Lockstep;
-    if scenario.ticks() <= window.1 {
-        return Err(BenchError::Failed(
-            "the run is shorter than the window".into(),
-        ));
+    if window.0 >= window.1 || scenario.ticks() <= window.1 {
+        return Err(BenchError::Failed(format!(
+            "a run of {} ticks has no window of ticks {} to {} to count",
+            scenario.ticks(),
+            window.0,
+            window.1
+        )));
     }
     let namespace = crate::fresh_namespace("alloc")?;
     let dir = TempDir::new("alloc")?;

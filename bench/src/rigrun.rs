@@ -1,4 +1,4 @@
-//! The rig's own processes, started by the bench: each through `rig bench-helper rusage`, which
+//! The rig's own processes, started by the bench: each through `rig-bench-helper rusage`, which
 //! reports the process's peak RSS, with or without the recorder (the bench drains the topics
 //! itself then, without encoding anything).
 
@@ -70,13 +70,13 @@ pub fn run_with(
     std::fs::write(&config, scenario.to_toml())
         .map_err(|e| BenchError::io("writing the scenario", e))?;
     let output = dir.0.join(format!("{namespace}.mcap"));
-    let exe = std::env::current_exe().map_err(|e| BenchError::io("locating rig", e))?;
+    let exe = crate::helper_binary()?;
     let started = Instant::now();
     let mut children = Children::new();
     for name in processes(with_recorder) {
         let mut cmd = Command::new(&exe);
         if let (Some(program), true) = (controller, *name == "rig-controller") {
-            cmd.args([crate::HELPER, "rusage"])
+            cmd.arg("rusage")
                 .arg(rss_file(dir, &namespace, name))
                 .arg("--")
                 .args(program)
@@ -92,7 +92,7 @@ pub fn run_with(
             continue;
         }
         let binary = sibling_binary(name).map_err(|e| BenchError::io("locating the rig", e))?;
-        cmd.args([crate::HELPER, "rusage"])
+        cmd.arg("rusage")
             .arg(rss_file(dir, &namespace, name))
             .arg("--")
             .arg(binary)
@@ -248,7 +248,7 @@ fn drain(
     Ok((states, last - first.unwrap_or(last)))
 }
 
-/// `rig bench-helper rusage FILE -- PROGRAM ARGS...`: runs the program, writes its peak RSS
+/// `rig-bench-helper rusage FILE -- PROGRAM ARGS...`: runs the program, writes its peak RSS
 /// [kB] to FILE, and exits as it did.
 pub fn rusage(out: &Path, command: &[std::ffi::OsString]) -> Result<i32, BenchError> {
     let (program, args) = command

@@ -3,7 +3,7 @@
 //! socket pair, what a home-made rig (or DDS) would use.
 //!
 //! The bench process plays the plant: it publishes state k and waits for command k. A peer
-//! process (`rig bench-helper peer`) plays the controller: it waits for a state and answers it
+//! process (`rig-bench-helper peer`) plays the controller: it waits for a state and answers it
 //! at once. Both sides wait the same way. The first round trip is repeated every 10 ms until it
 //! comes back (connections settle), then `warmup` round trips are left out of the statistics.
 
@@ -256,9 +256,8 @@ fn answer(mut link: impl Link<WireCommand, State>) -> Result<(), BenchError> {
 }
 
 fn spawn_peer(transport: Transport, rendezvous: &str) -> Result<Child, BenchError> {
-    let exe = std::env::current_exe().map_err(|e| BenchError::io("locating rig", e))?;
-    Command::new(exe)
-        .args([crate::HELPER, "peer", transport.key(), rendezvous])
+    Command::new(crate::helper_binary()?)
+        .args(["peer", transport.key(), rendezvous])
         .stdin(Stdio::null())
         .spawn()
         .map_err(|e| BenchError::io("starting the round-trip peer", e))

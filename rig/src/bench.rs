@@ -20,8 +20,3 @@ pub fn run(args: bench::BenchArgs) -> anyhow::Result<ExitCode> {
     }
     Ok(ExitCode::SUCCESS)
 }
-
-pub fn helper(args: bench::HelperArgs) -> anyhow::Result<ExitCode> {
-    let code = ::bench::helper(args)?;
-    Ok(ExitCode::from(u8::try_from(code).unwrap_or(1)))
-}

@@ -53,9 +53,6 @@ pub enum Command {
     /// process, misses, period error, latency, deadline drift, recording size) and a verdict:
     /// no growth in memory, no drift of the deadlines, misses that do not grow.
     Soak(bench::soak::SoakArgs),
-    /// What `rig bench` runs in processes of its own.
-    #[command(name = "bench-helper", hide = true)]
-    BenchHelper(bench::HelperArgs),
 }
 
 impl Command {

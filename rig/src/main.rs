@@ -17,10 +17,6 @@ mod sweep;
 
 use std::process::ExitCode;
 
-/// Counts allocations per thread for `rig bench` (a thread-local add per allocation).
-#[global_allocator]
-static ALLOCATOR: ::bench::alloc::Counting = ::bench::alloc::Counting;
-
 fn main() -> ExitCode {
     let cli: cli::Cli = runtime::cli::parse("rig");
     if cli.accept_missing_crc {
@@ -56,7 +52,6 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Sweep(args) => sweep::run(args),
         cli::Command::Recover(args) => recover::run(args),
         cli::Command::Bench(args) => bench::run(args),
-        cli::Command::BenchHelper(args) => bench::helper(args),
         cli::Command::Soak(args) => soak::run(args),
     }
 }
