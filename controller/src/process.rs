@@ -230,93 +230,148 @@ impl Answering {
         S: Subscribe<PlantStateV2>,
         W: Watch,
     {
-        let period_ns = self.period_ns;
-        let spin_ns = self.spin_ns;
         loop {
-            if let Some(state) = ports.states.take()? {
-                let received = clock.now_ns();
-                let first_ok = self.mode == Mode::Realtime || state.tick == 0;
-                match self.expected {
-                    Some(e) if state.tick != e && self.mode == Mode::Lockstep => {
-                        return Err(ControllerError::Lost {
-                            expected: e,
-                            received: state.tick,
-                        });
-                    }
-                    None if !first_ok => {
-                        return Err(ControllerError::Lost {
-                            expected: 0,
-                            received: state.tick,
-                        });
-                    }
-                    _ => {}
-                }
-                self.pending = Some((state, received));
+            if let Some(state) = self.receive(&mut ports.states, clock)? {
                 return Ok(Next::State(state));
             }
             let now = clock.now_ns();
             if now >= self.next_look {
                 self.next_look = now + 1_000_000;
-                if stop() && !self.stop_passed {
-                    self.stop_passed = true;
-                    peers.raise(heartbeat::STOP);
-                }
-                let tick = self
-                    .expected
-                    .map_or(bus::wire::NO_COMMAND, |e| e.saturating_sub(1));
-                while let Some(event) = peers.poll(now, tick)? {
-                    match event {
-                        PeerEvent::Lost(l) if l.role == Role::Plant => {
-                            peers.settle(now);
-                            return Err(ControllerError::PlantLost(l));
-                        }
-                        PeerEvent::Lost(l) => eprintln!("rig-controller: {l}"),
-                        PeerEvent::Finished { role: Role::Plant } => self.plant_finished = true,
-                        PeerEvent::Stop { role: Role::Plant } => self.plant_stopped = true,
-                        _ => {}
-                    }
-                }
-                let idle = now.saturating_sub(self.idle_since);
-                if idle > LINGER_NS {
-                    if stop() || (self.plant_finished && self.plant_stopped) {
-                        return Ok(Next::Done(Outcome::Interrupted {
-                            answered: self.expected.unwrap_or(0),
-                        }));
-                    }
-                    if self.plant_finished
-                        || (ports.states.publishers() == 0 && self.expected.is_some())
-                    {
-                        return Err(ControllerError::PlantGone {
-                            after: self.expected.unwrap_or(1).saturating_sub(1),
-                        });
-                    }
+                self.pass_on_stop(stop, peers);
+                self.read_peers(now, peers)?;
+                if let Some(done) = self.ended(now, stop, ports.states.publishers())? {
+                    return Ok(done);
                 }
             }
             if until_ns.is_some_and(|u| now >= u) {
                 return Ok(Next::Timeout);
             }
-            let wake = |t: u64| until_ns.map_or(t, |u| t.min(u));
-            match (self.mode, self.strategy, self.next_due) {
-                (Mode::Lockstep, _, _) => self.backoff.snooze(clock),
-                (Mode::Realtime, WaitStrategy::Event, _) | (Mode::Realtime, _, None) => {
-                    ports.states.wait(clock, wake(now + 1_000_000))?
+            self.wait(now, &mut ports.states, clock, until_ns)?;
+        }
+    }
+
+    /// The next state if one has come, checked to be the one expected: in lockstep every tick
+    /// in turn from 0, in realtime any (lost states are the plant's to count).
+    fn receive(
+        &mut self,
+        states: &mut impl Subscribe<PlantStateV2>,
+        clock: &impl Clock,
+    ) -> Result<Option<PlantStateV2>, ControllerError> {
+        let Some(state) = states.take()? else {
+            return Ok(None);
+        };
+        let received = clock.now_ns();
+        let first_ok = self.mode == Mode::Realtime || state.tick == 0;
+        match self.expected {
+            Some(e) if state.tick != e && self.mode == Mode::Lockstep => {
+                return Err(ControllerError::Lost {
+                    expected: e,
+                    received: state.tick,
+                });
+            }
+            None if !first_ok => {
+                return Err(ControllerError::Lost {
+                    expected: 0,
+                    received: state.tick,
+                });
+            }
+            _ => {}
+        }
+        self.pending = Some((state, received));
+        Ok(Some(state))
+    }
+
+    /// Tells the peers once that this controller was asked to stop.
+    fn pass_on_stop(&mut self, stop: &dyn Fn() -> bool, peers: &mut impl Watch) {
+        if stop() && !self.stop_passed {
+            self.stop_passed = true;
+            peers.raise(heartbeat::STOP);
+        }
+    }
+
+    /// Reads what the peers said: a lost plant ends the run, a lost recorder is reported, the
+    /// plant's STOP and FINISHED are noted.
+    fn read_peers(&mut self, now: u64, peers: &mut impl Watch) -> Result<(), ControllerError> {
+        let tick = self
+            .expected
+            .map_or(bus::wire::NO_COMMAND, |e| e.saturating_sub(1));
+        while let Some(event) = peers.poll(now, tick)? {
+            match event {
+                PeerEvent::Lost(l) if l.role == Role::Plant => {
+                    peers.settle(now);
+                    return Err(ControllerError::PlantLost(l));
                 }
-                (Mode::Realtime, _, Some(due)) => {
-                    let window_end = match self.strategy {
-                        WaitStrategy::Spin => due.saturating_add(period_ns),
-                        _ => due.saturating_add(spin_ns),
-                    };
-                    if now + spin_ns < due {
-                        // Time-triggered: sleep until shortly before the state is due.
-                        clock.sleep_until(wake(due - spin_ns), 0);
-                    } else if now < window_end {
-                        clock.pause(Pause::Spin);
-                    } else {
-                        ports.states.wait(clock, wake(now + 1_000_000))?;
-                    }
-                }
+                PeerEvent::Lost(l) => eprintln!("rig-controller: {l}"),
+                PeerEvent::Finished { role: Role::Plant } => self.plant_finished = true,
+                PeerEvent::Stop { role: Role::Plant } => self.plant_stopped = true,
+                _ => {}
             }
         }
+        Ok(())
+    }
+
+    /// Whether the run is over without another state, after [`LINGER_NS`] without one: asked
+    /// to stop, or the plant stopped and finished (interrupted); the plant finished or its
+    /// publisher gone without stopping (an error).
+    fn ended(
+        &self,
+        now: u64,
+        stop: &dyn Fn() -> bool,
+        state_publishers: usize,
+    ) -> Result<Option<Next>, ControllerError> {
+        if now.saturating_sub(self.idle_since) <= LINGER_NS {
+            return Ok(None);
+        }
+        if stop() || (self.plant_finished && self.plant_stopped) {
+            return Ok(Some(Next::Done(Outcome::Interrupted {
+                answered: self.expected.unwrap_or(0),
+            })));
+        }
+        if self.plant_finished || (state_publishers == 0 && self.expected.is_some()) {
+            return Err(ControllerError::PlantGone {
+                after: self.expected.unwrap_or(1).saturating_sub(1),
+            });
+        }
+        Ok(None)
+    }
+
+    /// Waits a little for the next state as the mode and the wait strategy say, never past
+    /// `until_ns`: lockstep backs off; realtime with `event` (or before the first state)
+    /// blocks on the state event for up to 1 ms; `spin` and `hybrid` sleep until shortly
+    /// before the state is due, then spin (`spin`: a whole period, `hybrid`: `realtime.spin`)
+    /// and then block on the event.
+    fn wait(
+        &mut self,
+        now: u64,
+        states: &mut impl Subscribe<PlantStateV2>,
+        clock: &mut impl Clock,
+        until_ns: Option<u64>,
+    ) -> Result<(), ControllerError> {
+        let wake = |t: u64| until_ns.map_or(t, |u| t.min(u));
+        let due = match (self.mode, self.strategy, self.next_due) {
+            (Mode::Lockstep, _, _) => {
+                self.backoff.snooze(clock);
+                return Ok(());
+            }
+            (Mode::Realtime, WaitStrategy::Event, _) | (Mode::Realtime, _, None) => {
+                return Ok(states.wait(clock, wake(now + 1_000_000))?);
+            }
+            (Mode::Realtime, _, Some(due)) => due,
+        };
+        let spin_ns = self.spin_ns;
+        let window_end = match self.strategy {
+            WaitStrategy::Spin => due.saturating_add(self.period_ns),
+            _ => due.saturating_add(spin_ns),
+        };
+        if now + spin_ns < due {
+            // Time-triggered: sleep until shortly before the state is due.
+            clock.sleep_until(wake(due - spin_ns), 0);
+        } else if now < window_end {
+            clock.pause(Pause::Spin);
+        } else {
+            states.wait(clock, wake(now + 1_000_000))?;
+        }
+        Ok(())
     }
 
     /// Publishes the answer to the state [`Answering::next`] returned last, with the
@@ -551,6 +606,29 @@ mod tests {
                 "it waited the linger time first"
             );
         }
+    }
+
+    /// Only after the linger time without a state does the run end: interrupted when the
+    /// plant said STOP and FINISHED, an error when it only finished.
+    #[test]
+    fn a_plant_that_finished_ends_the_run_after_the_linger_as_it_said() {
+        let scenario = Scenario::default();
+        let clock = SimulatedClock::default();
+        let mut answering = Answering::new(&scenario, &runtime::Alone, &clock);
+        answering.expected = Some(5);
+        answering.plant_finished = true;
+        let idle = clock.now_ns() + LINGER_NS;
+        let never = || false;
+        assert_eq!(answering.ended(idle, &never, 1).unwrap(), None);
+        assert!(matches!(
+            answering.ended(idle + 1, &never, 1),
+            Err(ControllerError::PlantGone { after: 4 })
+        ));
+        answering.plant_stopped = true;
+        assert_eq!(
+            answering.ended(idle + 1, &never, 1).unwrap(),
+            Some(Next::Done(Outcome::Interrupted { answered: 5 }))
+        );
     }
 
     /// A clock that notes every absolute wait asked of it: when, until when, and when it
