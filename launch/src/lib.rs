@@ -20,7 +20,7 @@ pub fn say(line: &str) {
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
-use std::process::{Command, ExitCode, Stdio};
+use std::process::{Command, ExitCode, ExitStatus, Stdio};
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
@@ -223,111 +223,16 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
     // Checked before anything starts, whoever built the options.
     let peer_timeout = runtime::cli::seconds_in_range(options.peer_timeout)
         .map_err(|e| BadInput(format!("--peer-timeout {}: {e}", options.peer_timeout)))?;
-    let stop = runtime::signals::stop_flag();
-    // Creating a node cleans up after dead rigs; a service that still exists then is live.
-    let node = RigNode::new(
-        &options.namespace,
-        "rig",
-        runtime::process::qos(scenario.mode),
-    )?;
-    if node.namespace_in_use()? {
-        bail!(
-            "namespace `{}` is already in use by another rig; stop it or pick another --namespace",
-            options.namespace
-        );
-    }
-    drop(node);
+    refuse_a_namespace_in_use(&options.namespace, scenario.mode)?;
     let config = ConfigFile::write(scenario, &options.namespace)?;
     let summary = TempFile(config.path.with_extension("summary.json"));
     let started = Instant::now();
-    let mut children = Children::new();
-    for name in PROCESSES {
-        if name == "rig-controller" && options.external_controller {
-            attach_notice(&config.path, &options.namespace);
-            continue;
-        }
-        let mut cmd = Command::new(binary(name)?);
-        cmd.arg("--config")
-            .arg(&config.path)
-            .arg(format!("--namespace={}", options.namespace))
-            .stdin(Stdio::null());
-        // A peer that never appears must not hang the run; an outside controller is started
-        // by hand, and the run waits for it until Ctrl-C.
-        if !options.external_controller {
-            cmd.arg("--start-timeout").arg("30");
-        }
-        cmd.arg("--peer-timeout")
-            .arg(options.peer_timeout.to_string());
-        if name == "rig-recorder" {
-            cmd.arg("--output").arg(&options.output);
-            cmd.arg("--summary").arg(&summary.0);
-            if options.force {
-                cmd.arg("--force");
-            }
-            if let Some(live) = options.live {
-                cmd.arg(format!("--live={}", live.addr))
-                    .arg(format!("--live-linger={}", live.linger));
-            }
-        }
-        let spawned = if options.quiet {
-            children.spawn_quiet(name, &mut cmd)
-        } else {
-            children.spawn(name, &mut cmd)
-        };
-        spawned.with_context(|| format!("starting {name}"))?;
-    }
-    let mut failed: Option<String> = None;
-    let mut give_up: Option<Instant> = None;
-    let mut interrupted = None;
-    let mut refused = false;
-    while !children.all_ended() {
-        if stop.load(Ordering::Relaxed) && interrupted.is_none() {
-            // The terminal sent SIGINT to the whole group already; forwarding covers `kill`.
-            // One stop request reaches all three: the plant ends the run at its next tick.
-            let signal = runtime::signals::received().unwrap_or(Signal::SIGINT);
-            interrupted = Some(signal);
-            children.signal(signal);
-        }
-        for (name, status) in children.poll()? {
-            let by_request =
-                (interrupted.is_some() || refused) && runtime::signals::is_stop_status(status);
-            if !status.success() && !by_request {
-                let said = match children.last_line(&name) {
-                    Some(line) => format!(": {line}"),
-                    None if options.quiet => String::new(),
-                    None => " (its error is above)".to_string(),
-                };
-                let bad_input = status.code() == Some(2);
-                let what = if bad_input {
-                    "refused to run"
-                } else {
-                    "failed"
-                };
-                let line = format!("{name} {what} ({status}){said}");
-                if bad_input && !refused {
-                    // Bad input (an output it must not write, another scenario on the
-                    // namespace): the run cannot go on, so the others are stopped at once.
-                    refused = true;
-                    children.signal(Signal::SIGTERM);
-                }
-                failed = Some(match failed.take() {
-                    Some(f) => format!("{f}; {line}"),
-                    None => line,
-                });
-                // The others notice a lost peer by themselves (its heartbeat) and end the run
-                // within the peer timeout, naming it; one still running after that (frozen)
-                // is killed.
-                give_up.get_or_insert(
-                    Instant::now() + Duration::from_secs_f64(peer_timeout) + Duration::from_secs(5),
-                );
-            }
-        }
-        if give_up.is_some_and(|t| Instant::now() > t) {
-            children.reap_or_kill(Duration::ZERO);
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    let mut children = start(&config.path, &summary.0, options)?;
+    let Watched {
+        mut failed,
+        interrupted,
+        refused,
+    } = watch(&mut children, options.quiet, peer_timeout)?;
     let wall = started.elapsed();
     let summary = if summary.0.exists() {
         Some(RunSummary::read(&summary.0)?)
@@ -355,6 +260,142 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
         refused,
         summary,
     })
+}
+
+/// Refuses a namespace another rig uses. Creating a node cleans up after dead rigs, so a
+/// service that still exists then is live.
+fn refuse_a_namespace_in_use(namespace: &Namespace, mode: Mode) -> anyhow::Result<()> {
+    let node = RigNode::new(namespace, "rig", runtime::process::qos(mode))?;
+    if node.namespace_in_use()? {
+        bail!(
+            "namespace `{namespace}` is already in use by another rig; stop it or pick another --namespace"
+        );
+    }
+    Ok(())
+}
+
+/// Starts the processes of the run on the resolved scenario `config`; the recorder writes its
+/// summary to `summary`.
+fn start(config: &Path, summary: &Path, options: &RunOptions) -> anyhow::Result<Children> {
+    let mut children = Children::new();
+    for name in PROCESSES {
+        if name == "rig-controller" && options.external_controller {
+            attach_notice(config, &options.namespace);
+            continue;
+        }
+        let mut cmd = command(name, config, summary, options)?;
+        let spawned = if options.quiet {
+            children.spawn_quiet(name, &mut cmd)
+        } else {
+            children.spawn(name, &mut cmd)
+        };
+        spawned.with_context(|| format!("starting {name}"))?;
+    }
+    Ok(children)
+}
+
+/// The command line of the process `name`.
+fn command(
+    name: &str,
+    config: &Path,
+    summary: &Path,
+    options: &RunOptions,
+) -> anyhow::Result<Command> {
+    let mut cmd = Command::new(binary(name)?);
+    cmd.arg("--config")
+        .arg(config)
+        .arg(format!("--namespace={}", options.namespace))
+        .stdin(Stdio::null());
+    // A peer that never appears must not hang the run; an outside controller is started by
+    // hand, and the run waits for it until Ctrl-C.
+    if !options.external_controller {
+        cmd.arg("--start-timeout").arg("30");
+    }
+    cmd.arg("--peer-timeout")
+        .arg(options.peer_timeout.to_string());
+    if name == "rig-recorder" {
+        cmd.arg("--output").arg(&options.output);
+        cmd.arg("--summary").arg(summary);
+        if options.force {
+            cmd.arg("--force");
+        }
+        if let Some(live) = options.live {
+            cmd.arg(format!("--live={}", live.addr))
+                .arg(format!("--live-linger={}", live.linger));
+        }
+    }
+    Ok(cmd)
+}
+
+/// How [`watch`] saw the processes end.
+#[derive(Debug, Default)]
+struct Watched {
+    failed: Option<String>,
+    interrupted: Option<Signal>,
+    refused: bool,
+}
+
+/// Waits until every process has ended: forwards a stop signal to them, stops the others at
+/// once when one refuses its input, and kills what still runs `peer_timeout` + 5 s after a
+/// failure.
+fn watch(children: &mut Children, quiet: bool, peer_timeout: f64) -> anyhow::Result<Watched> {
+    let stop = runtime::signals::stop_flag();
+    let mut watched = Watched::default();
+    let mut give_up: Option<Instant> = None;
+    while !children.all_ended() {
+        if stop.load(Ordering::Relaxed) && watched.interrupted.is_none() {
+            // The terminal sent SIGINT to the whole group already; forwarding covers `kill`.
+            // One stop request reaches all three: the plant ends the run at its next tick.
+            let signal = runtime::signals::received().unwrap_or(Signal::SIGINT);
+            watched.interrupted = Some(signal);
+            children.signal(signal);
+        }
+        for (name, status) in children.poll()? {
+            let by_request = (watched.interrupted.is_some() || watched.refused)
+                && runtime::signals::is_stop_status(status);
+            if status.success() || by_request {
+                continue;
+            }
+            let line = failure(children, &name, status, quiet);
+            if status.code() == Some(2) && !watched.refused {
+                // Bad input (an output it must not write, another scenario on the namespace):
+                // the run cannot go on, so the others are stopped at once.
+                watched.refused = true;
+                children.signal(Signal::SIGTERM);
+            }
+            watched.failed = Some(match watched.failed.take() {
+                Some(f) => format!("{f}; {line}"),
+                None => line,
+            });
+            // The others notice a lost peer by themselves (its heartbeat) and end the run
+            // within the peer timeout, naming it; one still running after that (frozen) is
+            // killed.
+            give_up.get_or_insert(
+                Instant::now() + Duration::from_secs_f64(peer_timeout) + Duration::from_secs(5),
+            );
+        }
+        if give_up.is_some_and(|t| Instant::now() > t) {
+            children.reap_or_kill(Duration::ZERO);
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Ok(watched)
+}
+
+/// What a failed process did, with the last line it said.
+fn failure(children: &mut Children, name: &str, status: ExitStatus, quiet: bool) -> String {
+    let said = match children.last_line(name) {
+        Some(line) => format!(": {line}"),
+        None if quiet => String::new(),
+        None => " (its error is above)".to_string(),
+    };
+    let what = if status.code() == Some(2) {
+        "refused to run"
+    } else {
+        "failed"
+    };
+    format!("{name} {what} ({status}){said}")
 }
 
 /// How to attach an outside controller to the run: the resolved scenario file (with the
@@ -477,6 +518,57 @@ mod tests {
             "rig: RMS tracking error: q1 0.000e0 rad, q2 2.500e-3 m"
         );
         assert!(lines[2].contains("faults 0,"), "{}", lines[2]);
+    }
+
+    #[test]
+    fn an_output_that_would_destroy_a_file_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let config = dir.path().join("scenario.toml");
+        std::fs::write(&config, "").unwrap();
+        let existing = dir.path().join("old.mcap");
+        std::fs::write(&existing, b"").unwrap();
+        let new = dir.path().join("new.mcap");
+        for (output, force, needle) in [
+            (&config, true, "is the scenario being run"),
+            (
+                &dir.path().to_path_buf(),
+                true,
+                "replaces nothing but a regular file",
+            ),
+            (&existing, false, "the file exists"),
+        ] {
+            let e = check_output(output, Some(&config), force).unwrap_err();
+            assert!(runtime::is_bad_input(&e), "{e}");
+            assert!(e.to_string().contains(needle), "{e}");
+        }
+        check_output(&existing, Some(&config), true).unwrap();
+        check_output(&new, Some(&config), false).unwrap();
+        check_output(&new, None, false).unwrap();
+    }
+
+    /// A process that refuses its input stops the run at once: the others are stopped, and
+    /// only the refusal is the failure, with the line it said.
+    #[test]
+    fn a_refusal_stops_the_others_and_is_the_failure_named_with_what_it_said() {
+        let mut children = Children::new();
+        let mut waits = Command::new("sleep");
+        waits.arg("30");
+        children.spawn_quiet("rig-recorder", &mut waits).unwrap();
+        let mut refuses = Command::new("sh");
+        refuses.args(["-c", "echo 'bad key `x`' >&2; exit 2"]);
+        children.spawn_quiet("rig-plant", &mut refuses).unwrap();
+        let watched = watch(&mut children, true, 60.0).unwrap();
+        assert!(watched.refused);
+        assert_eq!(watched.interrupted, None);
+        assert_eq!(
+            watched.failed.as_deref(),
+            Some("rig-plant refused to run (exit status: 2): bad key `x`")
+        );
+        assert!(
+            children
+                .status("rig-recorder")
+                .is_some_and(|s| !s.success())
+        );
     }
 
     #[test]
