@@ -465,6 +465,45 @@ pub(crate) fn through_process(
         recorder: PeerThread::join(namespace, Role::Recorder, &scenario, timeout)?,
     };
     let config = ConfigFile::write(&scenario, namespace)?;
+    let mut process = start_controller(&config, namespace)?;
+    let mut waiting = Waiting {
+        process: &mut process,
+        stand: &mut stand,
+        stop: &stop,
+    };
+    // Subscribe once the controller's publishers exist, as the recorder does: a subscriber made
+    // after its publisher is connected from the start.
+    waiting.until(&|| command_topic.publishers() >= 1 && diagnostics_topic.publishers() >= 1)?;
+    // The controller waits for two command subscribers (plant and recorder) and one for
+    // diagnostics: this process is both, and drains the second command port as the plant would.
+    let answers = Answers {
+        commands: command_topic.subscriber(64)?,
+        commands_as_plant: command_topic.subscriber(64)?,
+        diagnostics: diagnostics_topic.subscriber(64)?,
+    };
+    waiting.stand.plant.raise(heartbeat::READY);
+    waiting.stand.recorder.raise(heartbeat::READY);
+    waiting.until(&|| state_topic.subscribers() >= 1)?;
+    let mut out = Vec::with_capacity(states.len());
+    for state in states {
+        ports::publish(&publisher, *state)
+            .with_context(|| format!("publishing state {}", state.tick))?;
+        out.push(answers.wait_for(state.tick, &mut waiting)?);
+    }
+    // A recording that ends without a final state (the plant was lost, or the file was cut)
+    // ends here as a plant ends a run it was asked to stop and has left.
+    if !states.last().is_some_and(PlantStateV2::is_final) {
+        waiting
+            .stand
+            .plant
+            .raise(heartbeat::STOP | heartbeat::FINISHED);
+    }
+    waiting.until_the_controller_ends()?;
+    Ok(out)
+}
+
+/// `rig-controller` on the resolved scenario `config`.
+fn start_controller(config: &ConfigFile, namespace: &Namespace) -> anyhow::Result<Children> {
     let mut process = Children::new();
     process
         .spawn(
@@ -479,66 +518,63 @@ pub(crate) fn through_process(
                 .stdin(Stdio::null()),
         )
         .context("starting rig-controller")?;
-    // Subscribe once the controller's publishers exist, as the recorder does: a subscriber made
-    // after its publisher is connected from the start.
-    let mut connected = |ready: &dyn Fn() -> bool, stand: &mut Stand| -> anyhow::Result<()> {
+    Ok(process)
+}
+
+/// What every wait for the controller watches: the controller's process, the heartbeats of the
+/// roles this process plays, and the stop flag.
+struct Waiting<'a> {
+    process: &'a mut Children,
+    stand: &'a mut Stand,
+    stop: &'a AtomicBool,
+}
+
+impl Waiting<'_> {
+    /// An error if the controller was lost or has exited (`before` what was awaited), or a
+    /// stop was asked for (while waiting for `awaited`).
+    fn check(&mut self, before: &str, awaited: &str) -> anyhow::Result<()> {
+        self.stand.beat()?;
+        self.process.poll()?;
+        if let Some(status) = self.process.status(CONTROLLER) {
+            bail!("rig-controller exited ({status}) before {before}");
+        }
+        if self.stop.load(Ordering::Relaxed) {
+            bail!("interrupted while waiting for {awaited}");
+        }
+        Ok(())
+    }
+
+    /// Waits until `ready` (the controller connected), for up to 30 s.
+    fn until(&mut self, ready: &dyn Fn() -> bool) -> anyhow::Result<()> {
         let started = Instant::now();
         loop {
-            stand.beat()?;
-            process.poll()?;
-            if let Some(status) = process.status(CONTROLLER) {
-                bail!("rig-controller exited ({status}) before it connected");
-            }
+            self.check("it connected", "rig-controller")?;
             if ready() {
                 return Ok(());
-            }
-            if stop.load(Ordering::Relaxed) {
-                bail!("interrupted while waiting for rig-controller");
             }
             if started.elapsed() > Duration::from_secs(30) {
                 bail!("rig-controller did not connect within 30 s");
             }
             std::thread::sleep(Duration::from_millis(2));
         }
-    };
-    connected(
-        &|| command_topic.publishers() >= 1 && diagnostics_topic.publishers() >= 1,
-        &mut stand,
-    )?;
-    // The controller waits for two command subscribers (plant and recorder) and one for
-    // diagnostics: this process is both, and drains the second command port as the plant would.
-    let answers = Answers {
-        commands: command_topic.subscriber(64)?,
-        commands_as_plant: command_topic.subscriber(64)?,
-        diagnostics: diagnostics_topic.subscriber(64)?,
-    };
-    stand.plant.raise(heartbeat::READY);
-    stand.recorder.raise(heartbeat::READY);
-    connected(&|| state_topic.subscribers() >= 1, &mut stand)?;
-    let mut out = Vec::with_capacity(states.len());
-    for state in states {
-        ports::publish(&publisher, *state)
-            .with_context(|| format!("publishing state {}", state.tick))?;
-        out.push(answers.wait_for(state.tick, &mut process, &stop, &mut stand)?);
     }
-    // A recording that ends without a final state (the plant was lost, or the file was cut)
-    // ends here as a plant ends a run it was asked to stop and has left.
-    if !states.last().is_some_and(PlantStateV2::is_final) {
-        stand.plant.raise(heartbeat::STOP | heartbeat::FINISHED);
-    }
-    // Beat meanwhile: the controller is told the peers are alive until it has gone.
-    let started = Instant::now();
-    while process.status(CONTROLLER).is_none() && started.elapsed() < ENDING_LIMIT {
-        stand.beat()?;
-        process.poll()?;
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    process.finish(Duration::ZERO)?;
-    match process.status(CONTROLLER) {
-        Some(status) if !status.success() => {
-            bail!("rig-controller failed ({status}) after answering every state")
+
+    /// Beats until the controller has ended (the peers are alive to it until then), for up
+    /// to [`ENDING_LIMIT`]; an error if it failed.
+    fn until_the_controller_ends(&mut self) -> anyhow::Result<()> {
+        let started = Instant::now();
+        while self.process.status(CONTROLLER).is_none() && started.elapsed() < ENDING_LIMIT {
+            self.stand.beat()?;
+            self.process.poll()?;
+            std::thread::sleep(Duration::from_millis(5));
         }
-        _ => Ok(out),
+        self.process.finish(Duration::ZERO)?;
+        match self.process.status(CONTROLLER) {
+            Some(status) if !status.success() => {
+                bail!("rig-controller failed ({status}) after answering every state")
+            }
+            _ => Ok(()),
+        }
     }
 }
 
@@ -590,9 +626,7 @@ impl Answers {
     fn wait_for(
         &self,
         k: u64,
-        process: &mut Children,
-        stop: &AtomicBool,
-        stand: &mut Stand,
+        waiting: &mut Waiting<'_>,
     ) -> anyhow::Result<(CommandV3, DiagnosticsV2)> {
         let mut backoff = Backoff::lockstep();
         let mut clock = MonotonicClock;
@@ -601,38 +635,21 @@ impl Answers {
         let mut polls = 0u64;
         loop {
             while ports::take(&self.commands_as_plant)?.is_some() {}
-            if command.is_none()
-                && let Some(c) = ports::take(&self.commands)?
-            {
-                if c.tick != k {
-                    bail!("rig-controller answered state {k} with command {}", c.tick);
-                }
-                command = Some(c);
+            if command.is_none() {
+                command = answer(&self.commands, k, "command")?;
             }
-            if diagnostics.is_none()
-                && let Some(d) = ports::take(&self.diagnostics)?
-            {
-                if d.tick != k {
-                    bail!(
-                        "rig-controller answered state {k} with diagnostics {}",
-                        d.tick
-                    );
-                }
-                diagnostics = Some(d);
+            if diagnostics.is_none() {
+                diagnostics = answer(&self.diagnostics, k, "diagnostics")?;
             }
             if let (Some(c), Some(d)) = (command, diagnostics) {
                 return Ok((c, d));
             }
             polls += 1;
             if polls.is_multiple_of(256) {
-                stand.beat()?;
-                process.poll()?;
-                if let Some(status) = process.status(CONTROLLER) {
-                    bail!("rig-controller exited ({status}) before answering state {k}");
-                }
-                if stop.load(Ordering::Relaxed) {
-                    bail!("interrupted while waiting for the answer to state {k}");
-                }
+                waiting.check(
+                    &format!("answering state {k}"),
+                    &format!("the answer to state {k}"),
+                )?;
                 if started.elapsed() > STALL_LIMIT {
                     bail!(
                         "rig-controller did not answer state {k} within {} s",
@@ -642,5 +659,19 @@ impl Answers {
             }
             backoff.snooze(&mut clock);
         }
+    }
+}
+
+/// The answer to state `k` on `port` if it has come; an answer to another state is an error.
+fn answer<T: bus::wire::Sample>(
+    port: &RigSubscriber<T>,
+    k: u64,
+    what: &str,
+) -> anyhow::Result<Option<T>> {
+    match ports::take(port)? {
+        Some(t) if t.tick() != k => {
+            bail!("rig-controller answered state {k} with {what} {}", t.tick())
+        }
+        taken => Ok(taken),
     }
 }
