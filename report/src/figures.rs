@@ -139,113 +139,14 @@ pub fn register_fonts() -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The figure's rows of panels for the run's law.
+/// The figure's rows of panels for the run's law: trajectories and tracking error, the phase
+/// trajectories, the settled error and the forces, then the law's own diagnostics.
 fn panels(run: &Run) -> Vec<Vec<Panel>> {
-    let t = &run.t;
-    let axis = |xs: &[[f64; 2]], i: usize| -> Vec<(f64, f64)> {
-        t.iter().zip(xs).map(|(t, x)| (*t, x[i])).collect()
-    };
-    let errors: Vec<[f64; 2]> = (0..t.len()).map(|i| run.error(i)).collect();
-    let phase = |q: &[[f64; 2]], qd: &[[f64; 2]], i: usize| -> Vec<(f64, f64)> {
-        q.iter().zip(qd).map(|(q, qd)| (q[i], qd[i])).collect()
-    };
-
-    let trajectories = Panel::new(
-        "Trajectories: nominal (dashed) and actual",
-        "t [s]",
-        "q1 [rad], q2 [m]",
-        vec![
-            Series::solid("q1 [rad]", COLORS[0], axis(&run.q, 0)),
-            Series::solid("q2 [m]", COLORS[1], axis(&run.q, 1)),
-            Series::dashed("nominal", NOMINAL, axis(&run.q_nominal, 0)),
-            Series::dashed("", NOMINAL, axis(&run.q_nominal, 1)),
-        ],
-    );
-    let tracking_error = Panel::new(
-        "Tracking error e = q - q_nominal",
-        "t [s]",
-        "e1 [rad], e2 [m]",
-        vec![
-            Series::solid("e1 [rad]", COLORS[0], axis(&errors, 0)),
-            Series::solid("e2 [m]", COLORS[1], axis(&errors, 1)),
-        ],
-    );
-    let settle_tick = (super::SETTLE_TIME / run.scenario.period).round() as u64;
-    let settled = |i: usize| -> Vec<(f64, f64)> {
-        (0..t.len())
-            .filter(|&k| run.tick[k] >= settle_tick)
-            .map(|k| (t[k], errors[k][i]))
-            .collect()
-    };
-    let settled_error = Panel::new(
-        &format!(
-            "Tracking error after the start-up (t >= {} s)",
-            super::SETTLE_TIME
-        ),
-        "t [s]",
-        "e1 [rad], e2 [m]",
-        vec![
-            Series::solid("e1 [rad]", COLORS[0], settled(0)),
-            Series::solid("e2 [m]", COLORS[1], settled(1)),
-        ],
-    );
-    let phase_panel = |i: usize, unit: &str| {
-        Panel::new(
-            &format!(
-                "Phase trajectory of q{}: nominal (dashed) and actual",
-                i + 1
-            ),
-            &format!("q{} [{unit}]", i + 1),
-            &format!("q{}' [{unit}/s]", i + 1),
-            vec![
-                Series::solid("actual", COLORS[i], phase(&run.q, &run.qd, i)),
-                Series::dashed(
-                    "nominal",
-                    NOMINAL,
-                    phase(&run.q_nominal, &run.qd_nominal, i),
-                ),
-            ],
-        )
-    };
-    let force_axis = |i: usize| -> Vec<(f64, f64)> {
-        run.force_t
-            .iter()
-            .zip(&run.force)
-            .map(|(t, f)| (*t, f[i]))
-            .collect()
-    };
-    let mut force_series = vec![
-        Series::solid("Q1 [N m]", COLORS[0], force_axis(0)),
-        Series::solid("Q2 [N]", COLORS[1], force_axis(1)),
-    ];
-    if run.disturbed() {
-        // The paper points out the "negative" image of the disturbance in the forces.
-        for i in 0..2 {
-            let minus_d = run
-                .force_t
-                .iter()
-                .zip(&run.disturbance)
-                .map(|(t, d)| (*t, -d[i]))
-                .collect();
-            force_series.push(Series::dashed(
-                format!("-d{} (disturbance, negated)", i + 1),
-                COLORS[i],
-                minus_d,
-            ));
-        }
-    }
-    let forces = Panel::new(
-        "Generalised forces applied by the plant",
-        "t [s]",
-        "Q1 [N m], Q2 [N]",
-        force_series,
-    )
-    .clipping_peaks();
-
+    let errors: Vec<[f64; 2]> = (0..run.t.len()).map(|i| run.error(i)).collect();
     let mut rows = vec![
-        vec![trajectories, tracking_error],
-        vec![phase_panel(0, "rad"), phase_panel(1, "m")],
-        vec![settled_error, forces],
+        vec![trajectories(run), tracking_error(run, &errors)],
+        vec![phase_panel(run, 0, "rad"), phase_panel(run, 1, "m")],
+        vec![settled_error(run, &errors), forces(run)],
     ];
     // The law's own diagnostics, as its declaration asks, two panels a row.
     let mut law_panels: Vec<Panel> = Vec::new();
@@ -257,6 +158,111 @@ fn panels(run: &Run) -> Vec<Vec<Panel>> {
         rows.push(std::mem::replace(&mut law_panels, rest));
     }
     rows
+}
+
+/// Axis `i` of `xs` over the times `t`.
+fn over_time(t: &[f64], xs: &[[f64; 2]], i: usize) -> Vec<(f64, f64)> {
+    t.iter().zip(xs).map(|(t, x)| (*t, x[i])).collect()
+}
+
+fn trajectories(run: &Run) -> Panel {
+    let t = &run.t;
+    Panel::new(
+        "Trajectories: nominal (dashed) and actual",
+        "t [s]",
+        "q1 [rad], q2 [m]",
+        vec![
+            Series::solid("q1 [rad]", COLORS[0], over_time(t, &run.q, 0)),
+            Series::solid("q2 [m]", COLORS[1], over_time(t, &run.q, 1)),
+            Series::dashed("nominal", NOMINAL, over_time(t, &run.q_nominal, 0)),
+            Series::dashed("", NOMINAL, over_time(t, &run.q_nominal, 1)),
+        ],
+    )
+}
+
+fn tracking_error(run: &Run, errors: &[[f64; 2]]) -> Panel {
+    Panel::new(
+        "Tracking error e = q - q_nominal",
+        "t [s]",
+        "e1 [rad], e2 [m]",
+        vec![
+            Series::solid("e1 [rad]", COLORS[0], over_time(&run.t, errors, 0)),
+            Series::solid("e2 [m]", COLORS[1], over_time(&run.t, errors, 1)),
+        ],
+    )
+}
+
+/// The tracking error after [`super::SETTLE_TIME`].
+fn settled_error(run: &Run, errors: &[[f64; 2]]) -> Panel {
+    let settle_tick = (super::SETTLE_TIME / run.scenario.period).round() as u64;
+    let settled = |i: usize| -> Vec<(f64, f64)> {
+        (0..run.t.len())
+            .filter(|&k| run.tick[k] >= settle_tick)
+            .map(|k| (run.t[k], errors[k][i]))
+            .collect()
+    };
+    Panel::new(
+        &format!(
+            "Tracking error after the start-up (t >= {} s)",
+            super::SETTLE_TIME
+        ),
+        "t [s]",
+        "e1 [rad], e2 [m]",
+        vec![
+            Series::solid("e1 [rad]", COLORS[0], settled(0)),
+            Series::solid("e2 [m]", COLORS[1], settled(1)),
+        ],
+    )
+}
+
+/// Velocity over position of axis `i`, actual and nominal.
+fn phase_panel(run: &Run, i: usize, unit: &str) -> Panel {
+    let phase = |q: &[[f64; 2]], qd: &[[f64; 2]]| -> Vec<(f64, f64)> {
+        q.iter().zip(qd).map(|(q, qd)| (q[i], qd[i])).collect()
+    };
+    Panel::new(
+        &format!(
+            "Phase trajectory of q{}: nominal (dashed) and actual",
+            i + 1
+        ),
+        &format!("q{} [{unit}]", i + 1),
+        &format!("q{}' [{unit}/s]", i + 1),
+        vec![
+            Series::solid("actual", COLORS[i], phase(&run.q, &run.qd)),
+            Series::dashed("nominal", NOMINAL, phase(&run.q_nominal, &run.qd_nominal)),
+        ],
+    )
+}
+
+/// The applied forces, and in a disturbed run the negated disturbance beside them.
+fn forces(run: &Run) -> Panel {
+    let t = &run.force_t;
+    let mut series = vec![
+        Series::solid("Q1 [N m]", COLORS[0], over_time(t, &run.force, 0)),
+        Series::solid("Q2 [N]", COLORS[1], over_time(t, &run.force, 1)),
+    ];
+    if run.disturbed() {
+        // The paper points out the "negative" image of the disturbance in the forces.
+        for i in 0..2 {
+            let minus_d = t
+                .iter()
+                .zip(&run.disturbance)
+                .map(|(t, d)| (*t, -d[i]))
+                .collect();
+            series.push(Series::dashed(
+                format!("-d{} (disturbance, negated)", i + 1),
+                COLORS[i],
+                minus_d,
+            ));
+        }
+    }
+    Panel::new(
+        "Generalised forces applied by the plant",
+        "t [s]",
+        "Q1 [N m], Q2 [N]",
+        series,
+    )
+    .clipping_peaks()
 }
 
 /// A declared field's description without its unit, and the unit: `"S = ... [rad/s, m/s]."`
