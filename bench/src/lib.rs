@@ -264,39 +264,64 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
         &dir,
         progress,
     )?;
-    if args.controllers_only {
-        return Ok(Report {
-            machine,
-            quick: args.quick,
-            scenario: base.name.clone(),
-            round_trips: Vec::new(),
-            throughput: Vec::new(),
-            realtime: Vec::new(),
-            allocations: Vec::new(),
-            external,
-            peak_rss_kb: Default::default(),
-            recording_bytes: 0,
-            recording_simulated_s: 0.0,
-            recording_bytes_per_simulated_s: 0.0,
-            seconds: started.elapsed().as_secs_f64(),
-            load_at_end: machine::load(),
-        });
+    let mut report = Report {
+        machine,
+        quick: args.quick,
+        scenario: base.name.clone(),
+        round_trips: Vec::new(),
+        throughput: Vec::new(),
+        realtime: Vec::new(),
+        allocations: Vec::new(),
+        external,
+        peak_rss_kb: Default::default(),
+        recording_bytes: 0,
+        recording_simulated_s: 0.0,
+        recording_bytes_per_simulated_s: 0.0,
+        seconds: 0.0,
+        load_at_end: [0.0; 3],
+    };
+    if !args.controllers_only {
+        report.round_trips = round_trips(plan.round_trips, progress)?;
+        let mut lockstep = base.clone();
+        lockstep.duration = plan.lockstep_s;
+        let full = throughput(&lockstep, plan.limit_repeat, &dir, &mut report, progress)?;
+        report.realtime = realtime_runs(args, &base, plan.realtime_s, &dir, progress)?;
+        progress("allocations: the process loops in threads over iceoryx2, in rig-bench-helper");
+        report.allocations = loops::counted_by_helper(plan.alloc_s)?;
+        report.peak_rss_kb = full.peak_rss_kb;
     }
+    report.seconds = started.elapsed().as_secs_f64();
+    report.load_at_end = machine::load();
+    Ok(report)
+}
 
-    let mut round_trips = Vec::new();
+/// A round trip over every transport.
+fn round_trips(
+    counts: roundtrip::Counts,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<roundtrip::RoundTrip>, BenchError> {
+    let mut out = Vec::new();
     for t in roundtrip::Transport::ALL {
         progress(&format!("round trips: {}", t.describe()));
-        round_trips.push(roundtrip::measure(t, plan.round_trips)?);
+        out.push(roundtrip::measure(t, counts)?);
     }
+    Ok(out)
+}
 
-    let mut lockstep = base.clone();
-    lockstep.duration = plan.lockstep_s;
+/// The lockstep throughputs and the recording's size, into `report`; the full rig's run.
+fn throughput(
+    lockstep: &Scenario,
+    limit_repeat: usize,
+    dir: &roundtrip::TempDir,
+    report: &mut Report,
+    progress: &mut dyn FnMut(&str),
+) -> Result<rigrun::Ran, BenchError> {
     progress("throughput: the no-bus limit");
-    let (limit_ticks, limit_rate, limit_wall) = throughput::no_bus(&lockstep, plan.limit_repeat);
+    let (limit_ticks, limit_rate, limit_wall) = throughput::no_bus(lockstep, limit_repeat);
     progress("throughput: full rig with recording");
-    let full = rigrun::run(&lockstep, &dir, true)?;
+    let full = rigrun::run(lockstep, dir, true)?;
     progress("throughput: plant and controller without a recorder");
-    let bare = rigrun::run(&lockstep, &dir, false)?;
+    let bare = rigrun::run(lockstep, dir, false)?;
     let recording = full
         .recording
         .clone()
@@ -317,7 +342,7 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
         ratio_to_limit: rate / limit_rate,
         measured,
     };
-    let throughput = vec![
+    report.throughput = vec![
         row(
             "full rig with recording",
             full.states,
@@ -354,49 +379,38 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
             "sweep::closed_loop, fastest of the repetitions",
         ),
     ];
+    report.recording_bytes = bytes;
+    report.recording_simulated_s = lockstep.duration;
+    report.recording_bytes_per_simulated_s = bytes as f64 / lockstep.duration;
+    Ok(full)
+}
 
-    let mut realtime = Vec::new();
-    if plan.realtime_s > 0.0 {
-        let with_ct = !args.no_cyclictest && realtime::cyclictest_path().is_some();
-        for wait in &args.wait {
-            let wait = scenario::WaitStrategy::from(*wait);
-            progress(&format!(
-                "realtime: {} s at 1 kHz, wait = {}{}",
-                plan.realtime_s,
-                wait.as_str(),
-                if with_ct {
-                    ", cyclictest beside it"
-                } else {
-                    ""
-                }
-            ));
-            realtime.push(realtime::measure(
-                &base,
-                wait,
-                plan.realtime_s,
-                &dir,
-                with_ct,
-            )?);
-        }
+/// A realtime run of `seconds` per wait strategy asked for, with cyclictest beside it where
+/// it is installed and not turned off.
+fn realtime_runs(
+    args: &BenchArgs,
+    base: &Scenario,
+    seconds: f64,
+    dir: &roundtrip::TempDir,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<realtime::Realtime>, BenchError> {
+    let mut out = Vec::new();
+    if seconds <= 0.0 {
+        return Ok(out);
     }
-
-    progress("allocations: the process loops in threads over iceoryx2, in rig-bench-helper");
-    let allocations = loops::counted_by_helper(plan.alloc_s)?;
-
-    Ok(Report {
-        machine,
-        quick: args.quick,
-        scenario: base.name.clone(),
-        round_trips,
-        throughput,
-        realtime,
-        allocations,
-        external,
-        peak_rss_kb: full.peak_rss_kb,
-        recording_bytes: bytes,
-        recording_simulated_s: lockstep.duration,
-        recording_bytes_per_simulated_s: bytes as f64 / lockstep.duration,
-        seconds: started.elapsed().as_secs_f64(),
-        load_at_end: machine::load(),
-    })
+    let with_ct = !args.no_cyclictest && realtime::cyclictest_path().is_some();
+    for wait in &args.wait {
+        let wait = scenario::WaitStrategy::from(*wait);
+        progress(&format!(
+            "realtime: {seconds} s at 1 kHz, wait = {}{}",
+            wait.as_str(),
+            if with_ct {
+                ", cyclictest beside it"
+            } else {
+                ""
+            }
+        ));
+        out.push(realtime::measure(base, wait, seconds, dir, with_ct)?);
+    }
+    Ok(out)
 }

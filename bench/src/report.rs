@@ -76,6 +76,17 @@ impl Report {
     /// The issue's targets, each met or not on this run.
     pub fn targets(&self) -> Vec<Target> {
         let mut out = Vec::new();
+        self.throughput_targets(&mut out);
+        self.allocation_targets(&mut out);
+        self.resource_targets(&mut out);
+        self.realtime_targets(&mut out);
+        self.external_targets(&mut out);
+        self.round_trip_targets(&mut out);
+        out
+    }
+
+    /// Lockstep ticks per second of the full rig and of `rig replay --in-process`.
+    fn throughput_targets(&self, out: &mut Vec<Target>) {
         if let Some(t) = self.throughput_of("full rig") {
             out.push(Target {
                 what: "full rig, lockstep, recording on".to_string(),
@@ -92,6 +103,10 @@ impl Report {
                 met: t.ticks_per_s >= 1_000_000.0,
             });
         }
+    }
+
+    /// No heap allocation per tick in any process loop.
+    fn allocation_targets(&self, out: &mut Vec<Target>) {
         for a in &self.allocations {
             let total = a.rig_per_tick
                 + a.writer_per_tick
@@ -106,6 +121,10 @@ impl Report {
                 met: total == 0.0,
             });
         }
+    }
+
+    /// Peak RSS of each process and the recording's size per simulated second.
+    fn resource_targets(&self, out: &mut Vec<Target>) {
         for (process, kb) in &self.peak_rss_kb {
             out.push(Target {
                 what: process.to_string(),
@@ -120,6 +139,10 @@ impl Report {
             measured: format!("{:.0} KB", self.recording_bytes_per_simulated_s / 1000.0),
             met: self.recording_bytes_per_simulated_s <= 250_000.0,
         });
+    }
+
+    /// Misses, period error and latency of each realtime run, against cyclictest's.
+    fn realtime_targets(&self, out: &mut Vec<Target>) {
         for r in &self.realtime {
             let Some(v) = r.verdicts() else { continue };
             let c = r.cyclictest.as_ref().map_or(0.0, |c| c.late_fraction);
@@ -148,7 +171,10 @@ impl Report {
                 met: v.latency_p50_us <= 10.0,
             });
         }
-        self.external_targets(&mut out);
+    }
+
+    /// The iceoryx2 spin round trip, and UDP's against it.
+    fn round_trip_targets(&self, out: &mut Vec<Target>) {
         let spin = self.round_trip(Transport::Iceoryx(Wait::Spin));
         if let Some(s) = spin {
             out.push(Target {
@@ -173,7 +199,6 @@ impl Report {
                 }
             }
         }
-        out
     }
 
     fn external_row(&self, name: &str) -> Option<&ExternalRow> {
@@ -236,9 +261,36 @@ impl Report {
             if self.quick { " --quick" } else { "" },
             self.machine.line()
         );
+        self.external_table(&mut s);
+        if self.round_trips.is_empty() {
+            // `--controllers-only`: nothing else was measured.
+            let mut targets = Vec::new();
+            self.external_targets(&mut targets);
+            s += "\nTargets (issue 18)\n\n";
+            s += &targets_table(&targets);
+            return s;
+        }
+        self.round_trip_table(&mut s);
+        self.throughput_table(&mut s);
+        self.realtime_table(&mut s);
+        self.allocation_table(&mut s);
+        self.memory_table(&mut s);
+        s += "\nTargets (issue 11)\n\n";
+        s += &targets_table(&self.targets());
+        let [a, b, c] = self.load_at_end;
+        let _ = write!(
+            s,
+            "\n{:.1} s in all; load average {a:.2} / {b:.2} / {c:.2} at the end",
+            self.seconds
+        );
+        s
+    }
+
+    /// Controllers through libhilrig beside the built-in one.
+    fn external_table(&self, s: &mut String) {
         if !self.external.is_empty() {
-            s += "\nYour controller through libhilrig, beside the built-in one (configs/paper/pd.toml; lockstep: full rig with recording; realtime: 1 kHz, the scenario's wait)\n\n";
-            s += "| controller | lockstep ticks | lockstep ticks/s | realtime ticks | missed | late | state-to-command p50 / p99 / max [µs] |\n|---|---:|---:|---:|---:|---:|---:|\n";
+            *s += "\nYour controller through libhilrig, beside the built-in one (configs/paper/pd.toml; lockstep: full rig with recording; realtime: 1 kHz, the scenario's wait)\n\n";
+            *s += "| controller | lockstep ticks | lockstep ticks/s | realtime ticks | missed | late | state-to-command p50 / p99 / max [µs] |\n|---|---:|---:|---:|---:|---:|---:|\n";
             for r in &self.external {
                 let rt = match &r.realtime {
                     Some(t) => format!(
@@ -259,14 +311,10 @@ impl Report {
                 );
             }
         }
-        if self.round_trips.is_empty() {
-            // `--controllers-only`: nothing else was measured.
-            let mut targets = Vec::new();
-            self.external_targets(&mut targets);
-            s += "\nTargets (issue 18)\n\n";
-            s += &targets_table(&targets);
-            return s;
-        }
+    }
+
+    /// Round trips per transport, against iceoryx2 spin.
+    fn round_trip_table(&self, s: &mut String) {
         let spin = self.round_trip(Transport::Iceoryx(Wait::Spin));
         let _ = writeln!(
             s,
@@ -275,8 +323,8 @@ impl Report {
             size_of::<crate::Command>(),
             self.round_trips.first().map_or(0, |r| r.latency.samples)
         );
-        s += "| transport | p50 µs | p99 µs | p99.9 µs | max µs | p50 / iceoryx2 spin | p99 / iceoryx2 spin | load |\n";
-        s += "|---|---:|---:|---:|---:|---:|---:|---:|\n";
+        *s += "| transport | p50 µs | p99 µs | p99.9 µs | max µs | p50 / iceoryx2 spin | p99 / iceoryx2 spin | load |\n";
+        *s += "|---|---:|---:|---:|---:|---:|---:|---:|\n";
         for r in &self.round_trips {
             let l = &r.latency;
             let ratio = |x: f64, base: Option<f64>| match base {
@@ -296,12 +344,17 @@ impl Report {
                 r.load
             );
         }
+    }
+
+    /// Lockstep throughput.
+    fn throughput_table(&self, s: &mut String) {
         let _ = writeln!(
             s,
             "\nLockstep throughput ({}, {} s of logical time)\n",
             self.scenario, self.recording_simulated_s
         );
-        s += "| what | ticks | ticks/s | / limit | wall s | how |\n|---|---:|---:|---:|---:|---|\n";
+        *s +=
+            "| what | ticks | ticks/s | / limit | wall s | how |\n|---|---:|---:|---:|---:|---|\n";
         for t in &self.throughput {
             let _ = writeln!(
                 s,
@@ -309,6 +362,10 @@ impl Report {
                 t.what, t.ticks, t.ticks_per_s, t.ratio_to_limit, t.wall_s, t.measured
             );
         }
+    }
+
+    /// Each realtime run with cyclictest beside it.
+    fn realtime_table(&self, s: &mut String) {
         if let Some(first) = self.realtime.first() {
             let _ = writeln!(
                 s,
@@ -321,7 +378,7 @@ impl Report {
                         format!(" (`{}`)", c.command)
                     })
             );
-            s += "| wait | load (1/5/15 min) | ticks | missed | miss fraction | cyclictest late > T/2 | period error p50 / p99 / max [µs] | cyclictest p50 / p99 / max [µs] | state-to-command p50 / p99 [µs] |\n|---|---|---:|---:|---:|---:|---:|---:|---:|\n";
+            *s += "| wait | load (1/5/15 min) | ticks | missed | miss fraction | cyclictest late > T/2 | period error p50 / p99 / max [µs] | cyclictest p50 / p99 / max [µs] | state-to-command p50 / p99 [µs] |\n|---|---|---:|---:|---:|---:|---:|---:|---:|\n";
             for r in &self.realtime {
                 let [a, b, c] = r.load;
                 let (ct_late, ct_p) = match &r.cyclictest {
@@ -349,8 +406,12 @@ impl Report {
                 );
             }
         }
-        s += "\nHeap allocations in the steady state of each process loop (in threads over iceoryx2)\n\n";
-        s += "| loop | ticks | rig's own code per tick | publishes | iceoryx2 per publish | bytes per publish | MCAP writer per tick | heartbeats per s |\n|---|---:|---:|---:|---:|---:|---:|---:|\n";
+    }
+
+    /// Heap allocations per process loop.
+    fn allocation_table(&self, s: &mut String) {
+        *s += "\nHeap allocations in the steady state of each process loop (in threads over iceoryx2)\n\n";
+        *s += "| loop | ticks | rig's own code per tick | publishes | iceoryx2 per publish | bytes per publish | MCAP writer per tick | heartbeats per s |\n|---|---:|---:|---:|---:|---:|---:|---:|\n";
         for a in &self.allocations {
             let _ = writeln!(
                 s,
@@ -369,8 +430,12 @@ impl Report {
                 a.heartbeat
             );
         }
-        s += "\nMemory and recording size (the full lockstep run with recording)\n\n";
-        s += "| process | peak RSS MB |\n|---|---:|\n";
+    }
+
+    /// Peak RSS per process and the recording's size.
+    fn memory_table(&self, s: &mut String) {
+        *s += "\nMemory and recording size (the full lockstep run with recording)\n\n";
+        *s += "| process | peak RSS MB |\n|---|---:|\n";
         for (p, kb) in &self.peak_rss_kb {
             let _ = writeln!(s, "| {p} | {:.1} |", *kb as f64 / 1024.0);
         }
@@ -379,15 +444,6 @@ impl Report {
             "\nrecording: {} bytes for {} s simulated = {:.0} bytes per simulated second",
             self.recording_bytes, self.recording_simulated_s, self.recording_bytes_per_simulated_s
         );
-        s += "\nTargets (issue 11)\n\n";
-        s += &targets_table(&self.targets());
-        let [a, b, c] = self.load_at_end;
-        let _ = write!(
-            s,
-            "\n{:.1} s in all; load average {a:.2} / {b:.2} / {c:.2} at the end",
-            self.seconds
-        );
-        s
     }
 
     /// The report as JSON, with the targets.

@@ -22,7 +22,10 @@ fn a_report_has_a_row_and_a_figure_per_recording() {
         let png = dir.path().join(format!("figures/{name}.png"));
         let bytes = std::fs::read(&png).unwrap_or_else(|e| panic!("{}: {e}", png.display()));
         assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"), "{}", png.display());
-        assert!(markdown.contains(&format!("figures/{name}.png")), "{markdown}");
+        assert!(
+            markdown.contains(&format!("figures/{name}.png")),
+            "{markdown}"
+        );
     }
 }
 
