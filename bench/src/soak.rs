@@ -84,64 +84,19 @@ pub struct Soak {
 /// Runs the soak: `rig` is the `rig` binary; `say` gets the header, each row as it comes, and
 /// `rig run`'s own lines at the end.
 pub fn run(args: &SoakArgs, rig: &Path, say: &mut dyn FnMut(&str)) -> Result<Soak, BenchError> {
-    let mut scenario = match &args.config {
-        Some(path) => Scenario::load(path)?,
-        None => Scenario::from_toml(crate::SCENARIO, "<embedded rfpt-disturbed.toml>")?,
-    };
-    scenario.mode = Mode::Realtime;
-    scenario.duration = args.duration;
-    scenario.validate("rig soak")?;
-
-    let temp;
-    let dir = match &args.dir {
-        Some(d) => {
-            std::fs::create_dir_all(d)
-                .map_err(|e| BenchError::io(&format!("creating {}", d.display()), e))?;
-            d.clone()
-        }
-        None => {
-            temp = crate::roundtrip::TempDir::new("soak")?;
-            temp.0.clone()
-        }
-    };
+    let scenario = soak_scenario(args)?;
+    let files = Files::new(args.dir.as_deref(), &scenario)?;
     let namespace = match &args.namespace {
         Some(n) => bus::Namespace::new(n)?,
         None => bus::Namespace::new(&format!("soak-{}", std::process::id()))?,
     };
-    let config = dir.join("soak.toml");
-    let recording = dir.join("soak.mcap");
-    let log = dir.join("rig-run.log");
-    std::fs::write(&config, scenario.to_toml())
-        .map_err(|e| BenchError::io("writing the scenario", e))?;
-    let _ = std::fs::remove_file(&recording);
-    let log_file = File::create(&log).map_err(|e| BenchError::io("creating the log", e))?;
-    let mut cmd = Command::new(rig);
-    cmd.arg("run")
-        .arg(&config)
-        .arg(format!("--namespace={namespace}"))
-        .arg("--output")
-        .arg(&recording)
-        .stdin(Stdio::null())
-        .stdout(
-            log_file
-                .try_clone()
-                .map_err(|e| BenchError::io("the log", e))?,
-        )
-        .stderr(log_file);
-    let command = format!(
-        "rig run {} --namespace={namespace} --output {}",
-        config.display(),
-        recording.display()
-    );
+    let (mut child, command) = start(rig, &files, &namespace)?;
     let started = Instant::now();
-    let mut child = cmd
-        .spawn()
-        .map_err(|e| BenchError::io("starting rig run", e))?;
     let done = Arc::new(AtomicBool::new(false));
     let (tx, rx) = mpsc::channel();
     let watcher = {
         let done = done.clone();
-        let recording = recording.clone();
+        let recording = files.recording.clone();
         let ticks = (args.every / scenario.period).round() as u64;
         let period_ns = (scenario.period * 1e9).round() as u64;
         std::thread::spawn(move || {
@@ -156,21 +111,140 @@ pub fn run(args: &SoakArgs, rig: &Path, say: &mut dyn FnMut(&str)) -> Result<Soa
         })
     };
     say(&header());
+    let (rows, status) = rows(&mut child, &rx, &done, started, &files.recording, say)?;
+    let watched = watcher
+        .join()
+        .map_err(|_| BenchError::Failed("the recording's reader panicked".into()))?;
+    let text = std::fs::read_to_string(&files.log).unwrap_or_default();
+    let run_said: Vec<String> = text.lines().map(str::to_string).collect();
+    if !status.success() {
+        return Err(BenchError::Failed(format!(
+            "rig run failed ({status}): {}",
+            run_said.last().map_or("", String::as_str)
+        )));
+    }
+    watched?;
+    let verdict = Verdict::of(&rows, args.miss_slack / 100.0);
+    Ok(Soak {
+        command,
+        rows,
+        verdict,
+        run_said,
+    })
+}
+
+/// The soak's scenario: the given one or the bench's, in realtime for the soak's duration.
+fn soak_scenario(args: &SoakArgs) -> Result<Scenario, BenchError> {
+    let mut scenario = match &args.config {
+        Some(path) => Scenario::load(path)?,
+        None => Scenario::from_toml(crate::SCENARIO, "<embedded rfpt-disturbed.toml>")?,
+    };
+    scenario.mode = Mode::Realtime;
+    scenario.duration = args.duration;
+    scenario.validate("rig soak")?;
+    Ok(scenario)
+}
+
+/// The files of a soak, in its folder: the scenario, the recording and `rig run`'s log.
+struct Files {
+    config: PathBuf,
+    recording: PathBuf,
+    log: PathBuf,
+    /// The folder when none was given, removed afterwards.
+    _temp: Option<crate::roundtrip::TempDir>,
+}
+
+impl Files {
+    /// Writes the scenario into `dir` (a temporary folder without it) and removes an earlier
+    /// soak's recording there.
+    fn new(dir: Option<&Path>, scenario: &Scenario) -> Result<Self, BenchError> {
+        let (dir, temp) = match dir {
+            Some(d) => {
+                std::fs::create_dir_all(d)
+                    .map_err(|e| BenchError::io(&format!("creating {}", d.display()), e))?;
+                (d.to_path_buf(), None)
+            }
+            None => {
+                let temp = crate::roundtrip::TempDir::new("soak")?;
+                (temp.0.clone(), Some(temp))
+            }
+        };
+        let files = Self {
+            config: dir.join("soak.toml"),
+            recording: dir.join("soak.mcap"),
+            log: dir.join("rig-run.log"),
+            _temp: temp,
+        };
+        std::fs::write(&files.config, scenario.to_toml())
+            .map_err(|e| BenchError::io("writing the scenario", e))?;
+        let _ = std::fs::remove_file(&files.recording);
+        Ok(files)
+    }
+}
+
+/// Starts `rig run` on the soak's files, its output into the log; the child and its command
+/// line.
+fn start(
+    rig: &Path,
+    files: &Files,
+    namespace: &bus::Namespace,
+) -> Result<(std::process::Child, String), BenchError> {
+    let log_file = File::create(&files.log).map_err(|e| BenchError::io("creating the log", e))?;
+    let mut cmd = Command::new(rig);
+    cmd.arg("run")
+        .arg(&files.config)
+        .arg(format!("--namespace={namespace}"))
+        .arg("--output")
+        .arg(&files.recording)
+        .stdin(Stdio::null())
+        .stdout(
+            log_file
+                .try_clone()
+                .map_err(|e| BenchError::io("the log", e))?,
+        )
+        .stderr(log_file);
+    let command = format!(
+        "rig run {} --namespace={namespace} --output {}",
+        files.config.display(),
+        files.recording.display()
+    );
+    let child = cmd
+        .spawn()
+        .map_err(|e| BenchError::io("starting rig run", e))?;
+    Ok((child, command))
+}
+
+/// The rows as the windows come from the recording's reader, each with the last sample of the
+/// processes taken while all three were alive; `say` gets each row. Ends when the reader has
+/// read the whole recording, after `rig run` ended (then `done` is set); `rig run`'s status.
+fn rows(
+    child: &mut std::process::Child,
+    windows: &mpsc::Receiver<Window>,
+    done: &AtomicBool,
+    started: Instant,
+    recording: &Path,
+    say: &mut dyn FnMut(&str),
+) -> Result<(Vec<Row>, ExitStatus), BenchError> {
     let mut rows = Vec::new();
     let mut pids: [Option<u32>; 3] = [None; 3];
     let mut status: Option<ExitStatus> = None;
     let mut alive: Option<Sample> = None;
+    let now = || Sample {
+        wall_s: started.elapsed().as_secs_f64(),
+        rss_kb: [0; 3],
+        recording_bytes: 0,
+        load: crate::machine::load(),
+    };
     loop {
-        let got = rx.recv_timeout(Duration::from_millis(200));
+        let got = windows.recv_timeout(Duration::from_millis(200));
         if status.is_none() {
             if pids.iter().any(Option::is_none) {
                 pids = children(child.id());
             }
             let sample = Sample {
-                wall_s: started.elapsed().as_secs_f64(),
                 rss_kb: pids.map(|p| p.map_or(0, rss_kb)),
-                recording_bytes: std::fs::metadata(&recording).map_or(0, |m| m.len()),
-                load: crate::machine::load(),
+                recording_bytes: std::fs::metadata(recording).map_or(0, |m| m.len()),
+                ..now()
             };
             if sample.rss_kb.iter().all(|kb| *kb > 0) {
                 alive = Some(sample);
@@ -178,12 +252,7 @@ pub fn run(args: &SoakArgs, rig: &Path, say: &mut dyn FnMut(&str)) -> Result<Soa
         }
         match got {
             Ok(window) => {
-                let sample = alive.clone().unwrap_or(Sample {
-                    wall_s: started.elapsed().as_secs_f64(),
-                    rss_kb: [0; 3],
-                    recording_bytes: 0,
-                    load: crate::machine::load(),
-                });
+                let sample = alive.clone().unwrap_or_else(now);
                 let row = Row { window, sample };
                 say(&row.line());
                 rows.push(row);
@@ -207,25 +276,7 @@ pub fn run(args: &SoakArgs, rig: &Path, say: &mut dyn FnMut(&str)) -> Result<Soa
             .wait()
             .map_err(|e| BenchError::io("waiting for rig run", e))?,
     };
-    let watched = watcher
-        .join()
-        .map_err(|_| BenchError::Failed("the recording's reader panicked".into()))?;
-    let text = std::fs::read_to_string(&log).unwrap_or_default();
-    let run_said: Vec<String> = text.lines().map(str::to_string).collect();
-    if !status.success() {
-        return Err(BenchError::Failed(format!(
-            "rig run failed ({status}): {}",
-            run_said.last().map_or("", String::as_str)
-        )));
-    }
-    watched?;
-    let verdict = Verdict::of(&rows, args.miss_slack / 100.0);
-    Ok(Soak {
-        command,
-        rows,
-        verdict,
-        run_said,
-    })
+    Ok((rows, status))
 }
 
 /// The rig's processes among the children of `parent`, in [`PROCESSES`] order.
