@@ -18,6 +18,8 @@ pub fn say(line: &str) {
     say!("{line}");
 }
 
+pub mod paper;
+
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode, ExitStatus, Stdio};

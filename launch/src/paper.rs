@@ -10,12 +10,26 @@ use anyhow::{Context, bail};
 use bus::Namespace;
 use scenario::{LawName, Mode, Scenario};
 
-use crate::cli::PaperArgs;
-use crate::exit::BadInput;
-use launch::{self as run, RunOptions};
 use report::{Metrics, Run};
+use runtime::BadInput;
 
-pub fn run(args: PaperArgs) -> anyhow::Result<ExitCode> {
+use crate::{self as run, RunOptions};
+
+/// What `rig paper` was asked for.
+#[derive(Debug, Clone)]
+pub struct Request {
+    /// Output folder for the recordings, `report.md` and the figures.
+    pub out: PathBuf,
+    /// Folder with the paper's scenarios.
+    pub configs: PathBuf,
+    /// Namespace prefix for the runs (each run gets its own namespace).
+    pub namespace: String,
+    /// Replace recordings of an earlier `rig paper` in the output folder.
+    pub force: bool,
+}
+
+/// `rig paper`: every scenario through the rig, then the report.
+pub fn run(args: Request) -> anyhow::Result<ExitCode> {
     let started = Instant::now();
     let scenarios = load_all(&args.configs)?;
     std::fs::create_dir_all(&args.out)

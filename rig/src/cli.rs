@@ -184,6 +184,17 @@ pub struct PaperArgs {
     pub force: bool,
 }
 
+impl From<PaperArgs> for launch::paper::Request {
+    fn from(a: PaperArgs) -> Self {
+        Self {
+            out: a.out,
+            configs: a.configs,
+            namespace: a.namespace,
+            force: a.force,
+        }
+    }
+}
+
 #[derive(Debug, Args)]
 pub struct ReplayArgs {
     /// The recording to replay.

@@ -10,7 +10,6 @@ mod bench;
 mod cli;
 mod compare;
 mod exit;
-mod paper;
 mod recover;
 mod soak;
 mod sweep;
@@ -45,7 +44,7 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
-        cli::Command::Paper(args) => paper::run(args),
+        cli::Command::Paper(args) => launch::paper::run(args.into()),
         cli::Command::Replay(args) => Ok(compare::exit(replay::replay(&args.into()))),
         cli::Command::Compare(args) => compare::run(args),
         cli::Command::Regress(args) => replay::regress::run(args.into()),
