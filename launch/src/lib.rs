@@ -169,6 +169,22 @@ pub struct RunOptions {
     pub external_controller: bool,
 }
 
+impl RunOptions {
+    /// A run of the rig for a tool: quiet, the default peer timeout, no live view, the
+    /// built-in controller, and an output that must not exist.
+    pub fn quiet(namespace: Namespace, output: PathBuf) -> Self {
+        Self {
+            namespace,
+            output,
+            quiet: true,
+            peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,
+            force: false,
+            live: None,
+            external_controller: false,
+        }
+    }
+}
+
 /// The live view of a run: where, and how long it outlives the run [s].
 #[derive(Debug, Clone, Copy)]
 pub struct Live {

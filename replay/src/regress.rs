@@ -413,15 +413,7 @@ fn closed_loop_through_rig(
         }
     }
     let _remove = Remove(&output);
-    let options = RunOptions {
-        namespace: namespace.clone(),
-        output: output.clone(),
-        quiet: true,
-        peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,
-        force: false,
-        live: None,
-        external_controller: false,
-    };
+    let options = RunOptions::quiet(namespace.clone(), output.clone());
     let outcome = run::run_scenario(scenario, &options)?;
     if outcome.interrupted.is_some() {
         anyhow::bail!("interrupted");
