@@ -28,9 +28,11 @@ use crate::Controller;
 /// before it concludes the run is over [ns].
 pub const LINGER_NS: u64 = 1_000_000_000;
 
-/// Why the loop stopped early.
+/// Why the controller stopped early: its start ([`crate::session`]) or its loop.
 #[derive(Debug, thiserror::Error)]
 pub enum ControllerError {
+    #[error(transparent)]
+    Start(#[from] runtime::StartError),
     #[error("expected state {expected}, received state {received}: samples were lost")]
     Lost { expected: u64, received: u64 },
     #[error("rig-plant went away after tick {after} without a final state")]

@@ -16,15 +16,6 @@ use scenario::Scenario;
 
 use crate::process::{Answering, BusPorts, ControllerError, Next, Outcome};
 
-/// Why a session ended early.
-#[derive(Debug, thiserror::Error)]
-pub enum SessionError {
-    #[error(transparent)]
-    Start(#[from] StartError),
-    #[error(transparent)]
-    Run(#[from] ControllerError),
-}
-
 // One per process, changed three times in its life: the size of the ports in it costs nothing,
 // and boxing them would only add an indirection to every tick.
 #[allow(clippy::large_enum_variant)]
@@ -104,7 +95,7 @@ impl Session {
     /// The next state to answer, after the start handshake if it is not done; `Timeout` once
     /// the monotonic clock reaches `until_ns`. After `Done` or an error the session is over
     /// and [`Session::finish`] says how it ended.
-    pub fn next(&mut self, until_ns: Option<u64>) -> Result<Next, SessionError> {
+    pub fn next(&mut self, until_ns: Option<u64>) -> Result<Next, ControllerError> {
         if let Phase::Over = self.phase {
             return Ok(Next::Done(Outcome::Interrupted { answered: 0 }));
         }
@@ -113,8 +104,8 @@ impl Session {
         match &result {
             Ok(Next::Done(_)) if before_start => self.ended = Some(Ended::BeforeStart),
             Ok(Next::Done(outcome)) => self.ended = Some(Ended::Run(*outcome)),
-            Err(SessionError::Start(e)) => self.ended = Some(Ended::Start(e.to_string())),
-            Err(SessionError::Run(e)) => self.ended = Some(Ended::failed(e)),
+            Err(ControllerError::Start(e)) => self.ended = Some(Ended::Start(e.to_string())),
+            Err(e) => self.ended = Some(Ended::failed(e)),
             _ => {}
         }
         if self.ended.is_some() {
@@ -123,7 +114,7 @@ impl Session {
         result
     }
 
-    fn advance(&mut self, until_ns: Option<u64>) -> Result<Next, SessionError> {
+    fn advance(&mut self, until_ns: Option<u64>) -> Result<Next, ControllerError> {
         let p = &mut self.process;
         loop {
             match &mut self.phase {
@@ -158,13 +149,13 @@ impl Session {
                 }
                 Phase::Answering(ports, answering) => {
                     let stop = p.stop.clone();
-                    return Ok(answering.next(
+                    return answering.next(
                         ports,
                         &mut p.peers,
                         &mut self.clock,
                         &|| stop.load(Ordering::Relaxed),
                         until_ns,
-                    )?);
+                    );
                 }
                 Phase::Over => return Ok(Next::Done(Outcome::Interrupted { answered: 0 })),
             }
@@ -177,9 +168,9 @@ impl Session {
         &mut self,
         command: CommandV3,
         diagnostics: DiagnosticsV2,
-    ) -> Result<Option<Outcome>, SessionError> {
+    ) -> Result<Option<Outcome>, ControllerError> {
         let Phase::Answering(ports, answering) = &mut self.phase else {
-            return Err(ControllerError::NoState.into());
+            return Err(ControllerError::NoState);
         };
         let stop = self.process.stop.clone();
         let result = answering.answer(
@@ -198,7 +189,7 @@ impl Session {
         if self.ended.is_some() {
             self.phase = Phase::Over;
         }
-        Ok(result?)
+        result
     }
 
     /// The state awaiting its answer, if any.

@@ -9,8 +9,9 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use bus::wire::{LAW_VALUES, PlantStateV2};
+use controller::process::ControllerError;
 use controller::process::{Next, Outcome};
-use controller::session::{Finished, Session as BusSession, SessionError};
+use controller::session::{Finished, Session as BusSession};
 use controller::{ExternalLaw, Reference};
 use nalgebra::Vector2;
 use runtime::{ProcessArgs, StartError};
@@ -159,13 +160,11 @@ impl Session {
             Err(e) => {
                 self.over = true;
                 Err(match e {
-                    SessionError::Start(e) => Error::Invalid(e.to_string()),
-                    SessionError::Run(
-                        e @ (controller::process::ControllerError::PlantLost(_)
-                        | controller::process::ControllerError::PlantGone { .. }
-                        | controller::process::ControllerError::RecorderStalled { .. }),
-                    ) => Error::LostPeer(e.to_string()),
-                    SessionError::Run(e) => Error::Run(e.to_string()),
+                    ControllerError::Start(e) => Error::Invalid(e.to_string()),
+                    e @ (ControllerError::PlantLost(_)
+                    | ControllerError::PlantGone { .. }
+                    | ControllerError::RecorderStalled { .. }) => Error::LostPeer(e.to_string()),
+                    e => Error::Run(e.to_string()),
                 })
             }
         }

@@ -4,8 +4,8 @@
 use std::process::ExitCode;
 
 use controller::Controller;
-use controller::process::{Next, Outcome};
-use controller::session::{Finished, Session, SessionError};
+use controller::process::{ControllerError, Next, Outcome};
+use controller::session::{Finished, Session};
 use runtime::ProcessArgs;
 
 /// The controller of the rig: runs one of the paper's control laws on the plant's states and
@@ -29,8 +29,8 @@ fn run() -> anyhow::Result<()> {
         let next = match session.next(None) {
             Ok(next) => next,
             // A scenario refused or peers missing: as the user gave them (exit code 2 or 1).
-            Err(SessionError::Start(e)) => return Err(e.into()),
-            Err(SessionError::Run(_)) => break,
+            Err(ControllerError::Start(e)) => return Err(e.into()),
+            Err(_) => break,
         };
         match next {
             Next::State(state) => {
