@@ -7,7 +7,8 @@
 //!    controller without a recorder, of `rig replay` (through the controller process and
 //!    `--in-process`), and of the same plant and controller code in one loop without a bus;
 //! 3. [`realtime`]: the 1 kHz loop for a set time, with `cyclictest` beside it when installed;
-//! 4. [`loops`]: heap allocations per tick in each process loop, counted by [`alloc::Counting`];
+//! 4. [`loops`]: heap allocations per tick in each process loop, counted by [`alloc::Counting`]
+//!    in `rig-bench-helper loops`;
 //! 5. peak RSS of each process ([`rigrun`]) and MCAP bytes per simulated second;
 //! 6. [`external`]: controllers of the user's own (Python, C) through libhilrig beside the
 //!    built-in one, in lockstep and in realtime.
@@ -15,8 +16,10 @@
 //! [`soak`] is `rig soak`: one long realtime run of `rig run`, watched minute by minute.
 //!
 //! Speed is measured and reported, never asserted: the machines are shared and their timing
-//! varies. The binary that runs this (`rig`) installs [`alloc::Counting`] as its allocator and
-//! hands `rig bench-helper` to [`helper`] (the round-trip peer and the RSS wrapper).
+//! varies. What runs in processes of the bench's own (the round-trip peer, the RSS wrapper and
+//! the loops whose allocations are counted) is [`helper`], run by this crate's binary
+//! `rig-bench-helper`: the one binary with [`alloc::Counting`] as its allocator, so that the
+//! allocations are counted where they are measured and no other command pays for counting.
 //!
 //! This crate never changes what the rig does: it drives the rig's own binaries and loops.
 
@@ -45,8 +48,14 @@ pub use report::Report;
 pub type State = bus::wire::PlantStateV2;
 pub type Command = bus::wire::CommandV3;
 
-/// The hidden subcommand of `rig` that runs [`helper`].
-pub const HELPER: &str = "bench-helper";
+/// The binary that runs [`helper`], next to `rig`.
+pub const HELPER: &str = "rig-bench-helper";
+
+/// Where [`HELPER`] is.
+pub(crate) fn helper_binary() -> Result<PathBuf, BenchError> {
+    runtime::supervise::sibling_binary(HELPER)
+        .map_err(|e| BenchError::io("locating the bench's helper", e))
+}
 
 /// The scenario every part runs: the paper's RFPT under disturbance, `rig run`'s default.
 pub const SCENARIO: &str = include_str!("../../configs/paper/rfpt-disturbed.toml");
@@ -139,8 +148,9 @@ impl From<WaitArg> for scenario::WaitStrategy {
     }
 }
 
-/// `rig bench-helper`: what the bench starts in processes of its own.
-#[derive(Debug, Clone, clap::Args)]
+/// `rig-bench-helper`: what the bench starts in processes of its own.
+#[derive(Debug, Clone, clap::Parser)]
+#[command(name = HELPER, about = "What `rig bench` runs in processes of its own.")]
 pub struct HelperArgs {
     #[command(subcommand)]
     pub helper: Helper,
@@ -159,6 +169,9 @@ pub enum Helper {
         #[arg(last = true, required = true)]
         command: Vec<std::ffi::OsString>,
     },
+    /// Counts the heap allocations per tick of the three process loops on the bench's
+    /// scenario run for SECONDS (lockstep) and prints them as JSON.
+    Loops { seconds: f64 },
 }
 
 /// Runs a helper; its exit code.
@@ -169,6 +182,14 @@ pub fn helper(args: HelperArgs) -> Result<i32, BenchError> {
             rendezvous,
         } => roundtrip::peer(&transport, &rendezvous).map(|()| 0),
         Helper::Rusage { file, command } => rigrun::rusage(&file, &command),
+        Helper::Loops { seconds } => {
+            let scenario = loops::scenario(seconds)?;
+            let counted = loops::measure(&scenario, loops::window(&scenario))?;
+            let json = serde_json::to_string(&counted)
+                .map_err(|e| BenchError::Failed(format!("the counts as JSON: {e}")))?;
+            println!("{json}");
+            Ok(0)
+        }
     }
 }
 
@@ -243,39 +264,64 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
         &dir,
         progress,
     )?;
-    if args.controllers_only {
-        return Ok(Report {
-            machine,
-            quick: args.quick,
-            scenario: base.name.clone(),
-            round_trips: Vec::new(),
-            throughput: Vec::new(),
-            realtime: Vec::new(),
-            allocations: Vec::new(),
-            external,
-            peak_rss_kb: Default::default(),
-            recording_bytes: 0,
-            recording_simulated_s: 0.0,
-            recording_bytes_per_simulated_s: 0.0,
-            seconds: started.elapsed().as_secs_f64(),
-            load_at_end: machine::load(),
-        });
+    let mut report = Report {
+        machine,
+        quick: args.quick,
+        scenario: base.name.clone(),
+        round_trips: Vec::new(),
+        throughput: Vec::new(),
+        realtime: Vec::new(),
+        allocations: Vec::new(),
+        external,
+        peak_rss_kb: Default::default(),
+        recording_bytes: 0,
+        recording_simulated_s: 0.0,
+        recording_bytes_per_simulated_s: 0.0,
+        seconds: 0.0,
+        load_at_end: [0.0; 3],
+    };
+    if !args.controllers_only {
+        report.round_trips = round_trips(plan.round_trips, progress)?;
+        let mut lockstep = base.clone();
+        lockstep.duration = plan.lockstep_s;
+        let full = throughput(&lockstep, plan.limit_repeat, &dir, &mut report, progress)?;
+        report.realtime = realtime_runs(args, &base, plan.realtime_s, &dir, progress)?;
+        progress("allocations: the process loops in threads over iceoryx2, in rig-bench-helper");
+        report.allocations = loops::counted_by_helper(plan.alloc_s)?;
+        report.peak_rss_kb = full.peak_rss_kb;
     }
+    report.seconds = started.elapsed().as_secs_f64();
+    report.load_at_end = machine::load();
+    Ok(report)
+}
 
-    let mut round_trips = Vec::new();
+/// A round trip over every transport.
+fn round_trips(
+    counts: roundtrip::Counts,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<roundtrip::RoundTrip>, BenchError> {
+    let mut out = Vec::new();
     for t in roundtrip::Transport::ALL {
         progress(&format!("round trips: {}", t.describe()));
-        round_trips.push(roundtrip::measure(t, plan.round_trips)?);
+        out.push(roundtrip::measure(t, counts)?);
     }
+    Ok(out)
+}
 
-    let mut lockstep = base.clone();
-    lockstep.duration = plan.lockstep_s;
+/// The lockstep throughputs and the recording's size, into `report`; the full rig's run.
+fn throughput(
+    lockstep: &Scenario,
+    limit_repeat: usize,
+    dir: &roundtrip::TempDir,
+    report: &mut Report,
+    progress: &mut dyn FnMut(&str),
+) -> Result<rigrun::Ran, BenchError> {
     progress("throughput: the no-bus limit");
-    let (limit_ticks, limit_rate, limit_wall) = throughput::no_bus(&lockstep, plan.limit_repeat);
+    let (limit_ticks, limit_rate, limit_wall) = throughput::no_bus(lockstep, limit_repeat);
     progress("throughput: full rig with recording");
-    let full = rigrun::run(&lockstep, &dir, true)?;
+    let full = rigrun::run(lockstep, dir, true)?;
     progress("throughput: plant and controller without a recorder");
-    let bare = rigrun::run(&lockstep, &dir, false)?;
+    let bare = rigrun::run(lockstep, dir, false)?;
     let recording = full
         .recording
         .clone()
@@ -296,7 +342,7 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
         ratio_to_limit: rate / limit_rate,
         measured,
     };
-    let throughput = vec![
+    report.throughput = vec![
         row(
             "full rig with recording",
             full.states,
@@ -333,53 +379,38 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
             "sweep::closed_loop, fastest of the repetitions",
         ),
     ];
+    report.recording_bytes = bytes;
+    report.recording_simulated_s = lockstep.duration;
+    report.recording_bytes_per_simulated_s = bytes as f64 / lockstep.duration;
+    Ok(full)
+}
 
-    let mut realtime = Vec::new();
-    if plan.realtime_s > 0.0 {
-        let with_ct = !args.no_cyclictest && realtime::cyclictest_path().is_some();
-        for wait in &args.wait {
-            let wait = scenario::WaitStrategy::from(*wait);
-            progress(&format!(
-                "realtime: {} s at 1 kHz, wait = {}{}",
-                plan.realtime_s,
-                wait.as_str(),
-                if with_ct {
-                    ", cyclictest beside it"
-                } else {
-                    ""
-                }
-            ));
-            realtime.push(realtime::measure(
-                &base,
-                wait,
-                plan.realtime_s,
-                &dir,
-                with_ct,
-            )?);
-        }
+/// A realtime run of `seconds` per wait strategy asked for, with cyclictest beside it where
+/// it is installed and not turned off.
+fn realtime_runs(
+    args: &BenchArgs,
+    base: &Scenario,
+    seconds: f64,
+    dir: &roundtrip::TempDir,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<realtime::Realtime>, BenchError> {
+    let mut out = Vec::new();
+    if seconds <= 0.0 {
+        return Ok(out);
     }
-
-    progress("allocations: the process loops in threads over iceoryx2");
-    let mut alloc_run = base.clone();
-    alloc_run.duration = plan.alloc_s;
-    let ticks = alloc_run.ticks();
-    let window = (ticks / 5, ticks - 10);
-    let allocations = loops::measure(&alloc_run, window)?;
-
-    Ok(Report {
-        machine,
-        quick: args.quick,
-        scenario: base.name.clone(),
-        round_trips,
-        throughput,
-        realtime,
-        allocations,
-        external,
-        peak_rss_kb: full.peak_rss_kb,
-        recording_bytes: bytes,
-        recording_simulated_s: lockstep.duration,
-        recording_bytes_per_simulated_s: bytes as f64 / lockstep.duration,
-        seconds: started.elapsed().as_secs_f64(),
-        load_at_end: machine::load(),
-    })
+    let with_ct = !args.no_cyclictest && realtime::cyclictest_path().is_some();
+    for wait in &args.wait {
+        let wait = scenario::WaitStrategy::from(*wait);
+        progress(&format!(
+            "realtime: {seconds} s at 1 kHz, wait = {}{}",
+            wait.as_str(),
+            if with_ct {
+                ", cyclictest beside it"
+            } else {
+                ""
+            }
+        ));
+        out.push(realtime::measure(base, wait, seconds, dir, with_ct)?);
+    }
+    Ok(out)
 }

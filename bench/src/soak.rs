@@ -11,11 +11,7 @@
 //! complete on disk: the recorder closes a chunk every second of logical time, so a window's
 //! row comes a second or two after its last tick.
 
-use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{self, Read};
-use std::ops::ControlFlow;
-use std::os::unix::fs::FileExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
 use std::sync::Arc;
@@ -23,13 +19,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use recorder::TimingRecord;
-use recorder::stream::{Item, ReadOptions, Reader};
 use scenario::{Mode, Scenario};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use crate::BenchError;
-use crate::stats::Percentiles;
 
 /// `rig soak`'s options.
 #[derive(Debug, Clone, clap::Args)]
@@ -71,458 +64,13 @@ fn percent(text: &str) -> Result<f64, String> {
 /// The processes of the rig, in the order of a row's RSS columns.
 pub const PROCESSES: [&str; 3] = ["rig-plant", "rig-controller", "rig-recorder"];
 
-/// What the recording says about one window of ticks.
-#[derive(Debug, Clone, Serialize)]
-pub struct Window {
-    pub index: u64,
-    pub first_tick: u64,
-    pub last_tick: u64,
-    /// Logical time at the window's end [s].
-    pub t_end_s: f64,
-    pub states: u64,
-    /// Deadline misses and late commands in the window (the plant's counters).
-    pub misses: u64,
-    pub late: u64,
-    /// State publication minus its deadline.
-    pub period_error: Percentiles,
-    /// State publication to command publication.
-    pub state_to_command: Percentiles,
-    /// The largest |deadline(k) - deadline(k0) - (k - k0) × period| of the window, k0 the
-    /// first tick with a command [ns]: the plant's deadlines against `CLOCK_MONOTONIC`.
-    pub deadline_drift_ns: i64,
-}
+mod tail;
+mod verdict;
+mod windows;
 
-/// What was sampled when a window's row was made (for the windows read after the run, the
-/// last sample taken while the three processes ran).
-#[derive(Debug, Clone, Serialize)]
-pub struct Sample {
-    /// Since the run started [s].
-    pub wall_s: f64,
-    /// VmRSS of each of [`PROCESSES`] [kB]; 0 for one that has gone.
-    pub rss_kb: [u64; 3],
-    pub recording_bytes: u64,
-    pub load: [f64; 3],
-}
-
-#[derive(Debug, Clone, Serialize)]
-pub struct Row {
-    pub window: Window,
-    pub sample: Sample,
-}
-
-/// Windows of a tick stream: fed the plant's states and the timing records in file order,
-/// hands out each window once a state [`LAG_TICKS`] past its end was seen (the commands of its
-/// last ticks are in the file by then), or at the end.
-#[derive(Debug)]
-pub struct Windows {
-    ticks: u64,
-    period_ns: i64,
-    open: BTreeMap<u64, Acc>,
-    /// The first timing record's deadline minus its tick's share of the schedule [ns].
-    origin: Option<i64>,
-    /// The plant's counters at the end of the last window handed out.
-    counted: (u64, u64),
-}
-
-/// States past a window's end before it is handed out.
-pub const LAG_TICKS: u64 = 1000;
-
-#[derive(Debug, Default)]
-struct Acc {
-    first_tick: u64,
-    last_tick: u64,
-    states: u64,
-    counters: (u64, u64),
-    period: Vec<i64>,
-    latency: Vec<i64>,
-    drift: i64,
-}
-
-/// The plant's counters of a recorded state.
-#[derive(Debug, Deserialize)]
-struct Counters {
-    tick: u64,
-    missed_commands: u64,
-    late_commands: u64,
-}
-
-impl Windows {
-    /// Windows of `ticks` ticks of `period_ns`.
-    pub fn new(ticks: u64, period_ns: u64) -> Self {
-        Self {
-            ticks: ticks.max(1),
-            period_ns: period_ns as i64,
-            open: BTreeMap::new(),
-            origin: None,
-            counted: (0, 0),
-        }
-    }
-
-    /// Window m holds ticks m×n+1 to (m+1)×n (window 0 also tick 0), so that the final state
-    /// of a run whose duration is a multiple of the window's closes the last window.
-    fn index(&self, tick: u64) -> u64 {
-        tick.saturating_sub(1) / self.ticks
-    }
-
-    fn acc(&mut self, tick: u64) -> &mut Acc {
-        let index = self.index(tick);
-        self.open.entry(index).or_insert_with(|| Acc {
-            first_tick: tick,
-            last_tick: tick,
-            ..Acc::default()
-        })
-    }
-
-    /// A state with the plant's miss and late counters so far; the windows it completes.
-    pub fn state(&mut self, tick: u64, missed: u64, late: u64) -> Vec<Window> {
-        let acc = self.acc(tick);
-        acc.first_tick = acc.first_tick.min(tick);
-        acc.last_tick = acc.last_tick.max(tick);
-        acc.states += 1;
-        acc.counters = (acc.counters.0.max(missed), acc.counters.1.max(late));
-        let done = self.index(tick.saturating_sub(LAG_TICKS));
-        let mut out = Vec::new();
-        while let Some((&index, _)) = self.open.first_key_value() {
-            if index >= done {
-                break;
-            }
-            out.push(self.close(index));
-        }
-        out
-    }
-
-    /// A timing record (one per command). One of a window already handed out is dropped.
-    pub fn timing(&mut self, t: &TimingRecord) {
-        let scheduled = t.state_published_ns - t.period_error_ns;
-        let share = self.period_ns.saturating_mul(t.tick as i64);
-        let origin = *self.origin.get_or_insert(scheduled - share);
-        let drift = (scheduled - share - origin).abs();
-        if self
-            .open
-            .first_key_value()
-            .is_some_and(|(&i, _)| self.index(t.tick) < i)
-        {
-            return;
-        }
-        let acc = self.acc(t.tick);
-        acc.period.push(t.period_error_ns);
-        acc.latency.push(t.state_to_command_ns);
-        acc.drift = acc.drift.max(drift);
-    }
-
-    /// Every window still open, at the end of the recording.
-    pub fn finish(&mut self) -> Vec<Window> {
-        let open: Vec<u64> = self.open.keys().copied().collect();
-        open.into_iter().map(|i| self.close(i)).collect()
-    }
-
-    fn close(&mut self, index: u64) -> Window {
-        let mut acc = self.open.remove(&index).unwrap_or_default();
-        let counters = (
-            acc.counters.0.max(self.counted.0),
-            acc.counters.1.max(self.counted.1),
-        );
-        let window = Window {
-            index,
-            first_tick: acc.first_tick,
-            last_tick: acc.last_tick,
-            t_end_s: (acc.last_tick as i64 * self.period_ns) as f64 * 1e-9,
-            states: acc.states,
-            misses: counters.0 - self.counted.0,
-            late: counters.1 - self.counted.1,
-            period_error: Percentiles::of_ns(&mut acc.period),
-            state_to_command: Percentiles::of_ns(&mut acc.latency),
-            deadline_drift_ns: acc.drift,
-        };
-        self.counted = counters;
-        window
-    }
-
-    /// Feeds one record of the recording.
-    fn item(&mut self, item: Item<'_>) -> Result<Vec<Window>, serde_json::Error> {
-        match item {
-            Item::Message { topic, data, .. } if topic == recorder::channels::STATE => {
-                let c: Counters = serde_json::from_slice(data)?;
-                Ok(self.state(c.tick, c.missed_commands, c.late_commands))
-            }
-            Item::Message { topic, data, .. } if topic == recorder::channels::TIMING => {
-                self.timing(&serde_json::from_slice(data)?);
-                Ok(Vec::new())
-            }
-            _ => Ok(Vec::new()),
-        }
-    }
-}
-
-/// A recording that is still being written, read only as far as its records are complete: the
-/// chunk the writer has open (whose header says length `u64::MAX` until it is closed) and a
-/// record cut by the end of the file wait until they are complete. Once `done` is set (the
-/// writer has closed the file), everything is read to the end.
-#[derive(Debug)]
-pub struct Tail {
-    file: File,
-    done: Arc<AtomicBool>,
-    /// Next byte handed out, the end of the complete records, where the scan goes on.
-    at: u64,
-    complete: u64,
-    scan: u64,
-    poll: Duration,
-}
-
-const MAGIC_LEN: u64 = 8;
-
-impl Tail {
-    pub fn new(file: File, done: Arc<AtomicBool>) -> Self {
-        Self {
-            file,
-            done,
-            at: 0,
-            complete: 0,
-            scan: 0,
-            poll: Duration::from_millis(100),
-        }
-    }
-
-    /// Bytes known to be final so far.
-    pub fn complete(&self) -> u64 {
-        self.complete
-    }
-
-    /// Moves [`Self::complete`] over the records now complete; whether it moved.
-    pub fn scan(&mut self) -> io::Result<bool> {
-        let len = self.file.metadata()?.len();
-        let before = self.complete;
-        if self.scan == 0 {
-            if len < MAGIC_LEN {
-                return Ok(false);
-            }
-            self.scan = MAGIC_LEN;
-            self.complete = MAGIC_LEN;
-        }
-        let mut head = [0u8; 9];
-        while self.scan + 9 <= len {
-            self.file.read_exact_at(&mut head, self.scan)?;
-            let length = u64::from_le_bytes(head[1..].try_into().expect("8 bytes"));
-            if head[0] == mcap::records::op::CHUNK && length == u64::MAX {
-                break;
-            }
-            match (self.scan + 9).checked_add(length) {
-                Some(end) if end <= len => {
-                    self.scan = end;
-                    self.complete = end;
-                }
-                _ => break,
-            }
-        }
-        Ok(self.complete > before)
-    }
-}
-
-impl Read for Tail {
-    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
-        loop {
-            if self.at < self.complete {
-                let n = buf.len().min((self.complete - self.at) as usize);
-                let got = self.file.read_at(&mut buf[..n], self.at)?;
-                self.at += got as u64;
-                return Ok(got);
-            }
-            // Read before the length: a writer done by then has written everything.
-            if self.done.load(Ordering::Acquire) {
-                let len = self.file.metadata()?.len();
-                if len > self.complete {
-                    self.complete = len;
-                    continue;
-                }
-                return Ok(0);
-            }
-            if !self.scan()? {
-                std::thread::sleep(self.poll);
-            }
-        }
-    }
-}
-
-/// Reads `path` through a [`Tail`] into [`Windows`], sending each window as it completes.
-pub fn watch(
-    path: &Path,
-    done: Arc<AtomicBool>,
-    windows: &mut Windows,
-    send: &mut dyn FnMut(Window),
-) -> Result<(), BenchError> {
-    let file = File::open(path).map_err(|e| BenchError::io(&path.display().to_string(), e))?;
-    let mut reader = Reader::new(Tail::new(file, done), path, &ReadOptions::default());
-    let mut bad = None;
-    let read = reader.read_to_end(|item| match windows.item(item) {
-        Ok(ws) => {
-            ws.into_iter().for_each(&mut *send);
-            ControlFlow::Continue(())
-        }
-        Err(e) => {
-            bad = Some(e);
-            ControlFlow::Break(())
-        }
-    });
-    if let Some(e) = bad {
-        return Err(BenchError::Failed(format!(
-            "{}: a message that is not the rig's: {e}",
-            path.display()
-        )));
-    }
-    read.map_err(|e| BenchError::Failed(e.to_string()))?;
-    windows.finish().into_iter().for_each(send);
-    Ok(())
-}
-
-/// The verdict over the rows.
-#[derive(Debug, Clone, Serialize)]
-pub struct Verdict {
-    /// Per process: RSS growth from the first row to the last [kB], and what is allowed.
-    pub memory: Vec<(&'static str, i64, i64)>,
-    /// The largest deadline drift of the run [ns], and what is allowed.
-    pub deadline_drift_ns: (i64, i64),
-    /// Misses and ticks in the first and the second half of the rows.
-    pub misses_halves: [(u64, u64); 2],
-    /// The margin of the misses' criterion (a fraction of the ticks).
-    pub miss_slack: f64,
-    pub holds: bool,
-}
-
-/// RSS growth allowed in a run: a fixed [`GROWTH_SLACK_KB`] (allocator arenas, pages touched
-/// once) and [`GROWTH_PER_HOUR_KB`] per hour. The recorder's summary keeps a chunk index per
-/// second of recording, about 1 MB an hour (see `recorder::writer`); a recorder that kept 1
-/// byte per tick would grow 3.6 MB an hour.
-pub const GROWTH_SLACK_KB: i64 = 1024;
-pub const GROWTH_PER_HOUR_KB: i64 = 2048;
-/// Deadlines are `start + k × period` in whole ns: no drift at all is allowed.
-pub const DRIFT_ALLOWED_NS: i64 = 0;
-/// The second half's miss fraction may be at most twice the first half's plus this, by
-/// default (`--miss-slack`).
-pub const MISS_FRACTION_SLACK: f64 = 1e-3;
-
-impl Verdict {
-    pub fn of(rows: &[Row], miss_slack: f64) -> Self {
-        let (first, last) = match (rows.first(), rows.last()) {
-            (Some(a), Some(b)) => (a, b),
-            _ => {
-                return Self {
-                    memory: Vec::new(),
-                    deadline_drift_ns: (0, DRIFT_ALLOWED_NS),
-                    misses_halves: [(0, 0); 2],
-                    miss_slack,
-                    holds: false,
-                };
-            }
-        };
-        let hours = (last.sample.wall_s - first.sample.wall_s).max(0.0) / 3600.0;
-        let allowed = GROWTH_SLACK_KB + (GROWTH_PER_HOUR_KB as f64 * hours).ceil() as i64;
-        let memory: Vec<_> = PROCESSES
-            .iter()
-            .enumerate()
-            .map(|(i, name)| {
-                let growth = last.sample.rss_kb[i] as i64 - first.sample.rss_kb[i] as i64;
-                (*name, growth, allowed)
-            })
-            .collect();
-        let drift = rows
-            .iter()
-            .map(|r| r.window.deadline_drift_ns)
-            .max()
-            .unwrap_or(0);
-        let half = rows.len().div_ceil(2);
-        let sum = |rs: &[Row]| {
-            rs.iter().fold((0, 0), |(m, t), r| {
-                (m + r.window.misses, t + r.window.states)
-            })
-        };
-        let halves = [sum(&rows[..half]), sum(&rows[half..])];
-        let fraction = |(m, t): (u64, u64)| m as f64 / t.max(1) as f64;
-        let misses_hold =
-            rows.len() < 2 || fraction(halves[1]) <= 2.0 * fraction(halves[0]) + miss_slack;
-        let holds =
-            memory.iter().all(|(_, g, a)| g <= a) && drift <= DRIFT_ALLOWED_NS && misses_hold;
-        Self {
-            memory,
-            deadline_drift_ns: (drift, DRIFT_ALLOWED_NS),
-            misses_halves: halves,
-            miss_slack,
-            holds,
-        }
-    }
-
-    /// One line per criterion.
-    pub fn lines(&self) -> Vec<String> {
-        let mut out: Vec<String> = self
-            .memory
-            .iter()
-            .map(|(name, growth, allowed)| {
-                format!(
-                    "{} memory: {name} grew {growth} kB from the first row to the last (allowed {allowed})",
-                    ok(growth <= allowed)
-                )
-            })
-            .collect();
-        let (drift, allowed) = self.deadline_drift_ns;
-        out.push(format!(
-            "{} deadlines: at most {drift} ns from start + k x period on CLOCK_MONOTONIC (allowed {allowed})",
-            ok(drift <= allowed)
-        ));
-        let [(m0, t0), (m1, t1)] = self.misses_halves;
-        let f = |m: u64, t: u64| 100.0 * m as f64 / t.max(1) as f64;
-        out.push(format!(
-            "{} misses: {m0} in the first half ({:.3} % of {t0} ticks), {m1} in the second ({:.3} % of {t1}; allowed 2 x the first + {:.1} %)",
-            ok(t1 == 0 || f(m1, t1) <= 2.0 * f(m0, t0) + 100.0 * self.miss_slack),
-            f(m0, t0),
-            f(m1, t1),
-            100.0 * self.miss_slack,
-        ));
-        out.push(format!(
-            "verdict: {}",
-            if self.holds {
-                "no growth in memory, no drift of the deadlines, misses that do not grow"
-            } else {
-                "FAILED"
-            }
-        ));
-        out
-    }
-}
-
-fn ok(holds: bool) -> &'static str {
-    if holds { "ok  " } else { "FAIL" }
-}
-
-/// The table's header (Markdown).
-pub fn header() -> String {
-    "| t [s] | RSS plant / controller / recorder [MiB] | misses | late | period error p50 / p99 [µs] | latency p99 [µs] | drift [ns] | recording [MB] | load 1 min |\n\
-     |---|---|---|---|---|---|---|---|---|"
-        .to_string()
-}
-
-impl Row {
-    /// The row (Markdown).
-    pub fn line(&self) -> String {
-        let w = &self.window;
-        let s = &self.sample;
-        let mb = |kb: u64| kb as f64 / 1024.0;
-        format!(
-            "| {:.0} | {:.1} / {:.1} / {:.1} | {} | {} | {:.1} / {:.0} | {:.0} | {} | {:.0} | {:.2} |",
-            w.t_end_s,
-            mb(s.rss_kb[0]),
-            mb(s.rss_kb[1]),
-            mb(s.rss_kb[2]),
-            w.misses,
-            w.late,
-            w.period_error.p50_us,
-            w.period_error.p99_us,
-            w.state_to_command.p99_us,
-            w.deadline_drift_ns,
-            s.recording_bytes as f64 / 1e6,
-            s.load[0],
-        )
-    }
-}
-
+pub use tail::{Tail, watch};
+pub use verdict::*;
+pub use windows::*;
 /// The run's rows and verdict.
 #[derive(Debug, Serialize)]
 pub struct Soak {
@@ -536,64 +84,19 @@ pub struct Soak {
 /// Runs the soak: `rig` is the `rig` binary; `say` gets the header, each row as it comes, and
 /// `rig run`'s own lines at the end.
 pub fn run(args: &SoakArgs, rig: &Path, say: &mut dyn FnMut(&str)) -> Result<Soak, BenchError> {
-    let mut scenario = match &args.config {
-        Some(path) => Scenario::load(path)?,
-        None => Scenario::from_toml(crate::SCENARIO, "<embedded rfpt-disturbed.toml>")?,
-    };
-    scenario.mode = Mode::Realtime;
-    scenario.duration = args.duration;
-    scenario.validate("rig soak")?;
-
-    let temp;
-    let dir = match &args.dir {
-        Some(d) => {
-            std::fs::create_dir_all(d)
-                .map_err(|e| BenchError::io(&format!("creating {}", d.display()), e))?;
-            d.clone()
-        }
-        None => {
-            temp = crate::roundtrip::TempDir::new("soak")?;
-            temp.0.clone()
-        }
-    };
+    let scenario = soak_scenario(args)?;
+    let files = Files::new(args.dir.as_deref(), &scenario)?;
     let namespace = match &args.namespace {
         Some(n) => bus::Namespace::new(n)?,
         None => bus::Namespace::new(&format!("soak-{}", std::process::id()))?,
     };
-    let config = dir.join("soak.toml");
-    let recording = dir.join("soak.mcap");
-    let log = dir.join("rig-run.log");
-    std::fs::write(&config, scenario.to_toml())
-        .map_err(|e| BenchError::io("writing the scenario", e))?;
-    let _ = std::fs::remove_file(&recording);
-    let log_file = File::create(&log).map_err(|e| BenchError::io("creating the log", e))?;
-    let mut cmd = Command::new(rig);
-    cmd.arg("run")
-        .arg(&config)
-        .arg(format!("--namespace={namespace}"))
-        .arg("--output")
-        .arg(&recording)
-        .stdin(Stdio::null())
-        .stdout(
-            log_file
-                .try_clone()
-                .map_err(|e| BenchError::io("the log", e))?,
-        )
-        .stderr(log_file);
-    let command = format!(
-        "rig run {} --namespace={namespace} --output {}",
-        config.display(),
-        recording.display()
-    );
+    let (mut child, command) = start(rig, &files, &namespace)?;
     let started = Instant::now();
-    let mut child = cmd
-        .spawn()
-        .map_err(|e| BenchError::io("starting rig run", e))?;
     let done = Arc::new(AtomicBool::new(false));
     let (tx, rx) = mpsc::channel();
     let watcher = {
         let done = done.clone();
-        let recording = recording.clone();
+        let recording = files.recording.clone();
         let ticks = (args.every / scenario.period).round() as u64;
         let period_ns = (scenario.period * 1e9).round() as u64;
         std::thread::spawn(move || {
@@ -608,21 +111,140 @@ pub fn run(args: &SoakArgs, rig: &Path, say: &mut dyn FnMut(&str)) -> Result<Soa
         })
     };
     say(&header());
+    let (rows, status) = rows(&mut child, &rx, &done, started, &files.recording, say)?;
+    let watched = watcher
+        .join()
+        .map_err(|_| BenchError::Failed("the recording's reader panicked".into()))?;
+    let text = std::fs::read_to_string(&files.log).unwrap_or_default();
+    let run_said: Vec<String> = text.lines().map(str::to_string).collect();
+    if !status.success() {
+        return Err(BenchError::Failed(format!(
+            "rig run failed ({status}): {}",
+            run_said.last().map_or("", String::as_str)
+        )));
+    }
+    watched?;
+    let verdict = Verdict::of(&rows, args.miss_slack / 100.0);
+    Ok(Soak {
+        command,
+        rows,
+        verdict,
+        run_said,
+    })
+}
+
+/// The soak's scenario: the given one or the bench's, in realtime for the soak's duration.
+fn soak_scenario(args: &SoakArgs) -> Result<Scenario, BenchError> {
+    let mut scenario = match &args.config {
+        Some(path) => Scenario::load(path)?,
+        None => Scenario::from_toml(crate::SCENARIO, "<embedded rfpt-disturbed.toml>")?,
+    };
+    scenario.mode = Mode::Realtime;
+    scenario.duration = args.duration;
+    scenario.validate("rig soak")?;
+    Ok(scenario)
+}
+
+/// The files of a soak, in its folder: the scenario, the recording and `rig run`'s log.
+struct Files {
+    config: PathBuf,
+    recording: PathBuf,
+    log: PathBuf,
+    /// The folder when none was given, removed afterwards.
+    _temp: Option<crate::roundtrip::TempDir>,
+}
+
+impl Files {
+    /// Writes the scenario into `dir` (a temporary folder without it) and removes an earlier
+    /// soak's recording there.
+    fn new(dir: Option<&Path>, scenario: &Scenario) -> Result<Self, BenchError> {
+        let (dir, temp) = match dir {
+            Some(d) => {
+                std::fs::create_dir_all(d)
+                    .map_err(|e| BenchError::io(&format!("creating {}", d.display()), e))?;
+                (d.to_path_buf(), None)
+            }
+            None => {
+                let temp = crate::roundtrip::TempDir::new("soak")?;
+                (temp.0.clone(), Some(temp))
+            }
+        };
+        let files = Self {
+            config: dir.join("soak.toml"),
+            recording: dir.join("soak.mcap"),
+            log: dir.join("rig-run.log"),
+            _temp: temp,
+        };
+        std::fs::write(&files.config, scenario.to_toml())
+            .map_err(|e| BenchError::io("writing the scenario", e))?;
+        let _ = std::fs::remove_file(&files.recording);
+        Ok(files)
+    }
+}
+
+/// Starts `rig run` on the soak's files, its output into the log; the child and its command
+/// line.
+fn start(
+    rig: &Path,
+    files: &Files,
+    namespace: &bus::Namespace,
+) -> Result<(std::process::Child, String), BenchError> {
+    let log_file = File::create(&files.log).map_err(|e| BenchError::io("creating the log", e))?;
+    let mut cmd = Command::new(rig);
+    cmd.arg("run")
+        .arg(&files.config)
+        .arg(format!("--namespace={namespace}"))
+        .arg("--output")
+        .arg(&files.recording)
+        .stdin(Stdio::null())
+        .stdout(
+            log_file
+                .try_clone()
+                .map_err(|e| BenchError::io("the log", e))?,
+        )
+        .stderr(log_file);
+    let command = format!(
+        "rig run {} --namespace={namespace} --output {}",
+        files.config.display(),
+        files.recording.display()
+    );
+    let child = cmd
+        .spawn()
+        .map_err(|e| BenchError::io("starting rig run", e))?;
+    Ok((child, command))
+}
+
+/// The rows as the windows come from the recording's reader, each with the last sample of the
+/// processes taken while all three were alive; `say` gets each row. Ends when the reader has
+/// read the whole recording, after `rig run` ended (then `done` is set); `rig run`'s status.
+fn rows(
+    child: &mut std::process::Child,
+    windows: &mpsc::Receiver<Window>,
+    done: &AtomicBool,
+    started: Instant,
+    recording: &Path,
+    say: &mut dyn FnMut(&str),
+) -> Result<(Vec<Row>, ExitStatus), BenchError> {
     let mut rows = Vec::new();
     let mut pids: [Option<u32>; 3] = [None; 3];
     let mut status: Option<ExitStatus> = None;
     let mut alive: Option<Sample> = None;
+    let now = || Sample {
+        wall_s: started.elapsed().as_secs_f64(),
+        rss_kb: [0; 3],
+        recording_bytes: 0,
+        load: crate::machine::load(),
+    };
     loop {
-        let got = rx.recv_timeout(Duration::from_millis(200));
+        let got = windows.recv_timeout(Duration::from_millis(200));
         if status.is_none() {
             if pids.iter().any(Option::is_none) {
                 pids = children(child.id());
             }
             let sample = Sample {
-                wall_s: started.elapsed().as_secs_f64(),
                 rss_kb: pids.map(|p| p.map_or(0, rss_kb)),
-                recording_bytes: std::fs::metadata(&recording).map_or(0, |m| m.len()),
-                load: crate::machine::load(),
+                recording_bytes: std::fs::metadata(recording).map_or(0, |m| m.len()),
+                ..now()
             };
             if sample.rss_kb.iter().all(|kb| *kb > 0) {
                 alive = Some(sample);
@@ -630,12 +252,7 @@ pub fn run(args: &SoakArgs, rig: &Path, say: &mut dyn FnMut(&str)) -> Result<Soa
         }
         match got {
             Ok(window) => {
-                let sample = alive.clone().unwrap_or(Sample {
-                    wall_s: started.elapsed().as_secs_f64(),
-                    rss_kb: [0; 3],
-                    recording_bytes: 0,
-                    load: crate::machine::load(),
-                });
+                let sample = alive.clone().unwrap_or_else(now);
                 let row = Row { window, sample };
                 say(&row.line());
                 rows.push(row);
@@ -659,25 +276,7 @@ pub fn run(args: &SoakArgs, rig: &Path, say: &mut dyn FnMut(&str)) -> Result<Soa
             .wait()
             .map_err(|e| BenchError::io("waiting for rig run", e))?,
     };
-    let watched = watcher
-        .join()
-        .map_err(|_| BenchError::Failed("the recording's reader panicked".into()))?;
-    let text = std::fs::read_to_string(&log).unwrap_or_default();
-    let run_said: Vec<String> = text.lines().map(str::to_string).collect();
-    if !status.success() {
-        return Err(BenchError::Failed(format!(
-            "rig run failed ({status}): {}",
-            run_said.last().map_or("", String::as_str)
-        )));
-    }
-    watched?;
-    let verdict = Verdict::of(&rows, args.miss_slack / 100.0);
-    Ok(Soak {
-        command,
-        rows,
-        verdict,
-        run_said,
-    })
+    Ok((rows, status))
 }
 
 /// The rig's processes among the children of `parent`, in [`PROCESSES`] order.
@@ -729,7 +328,10 @@ fn rss_kb(pid: u32) -> u64 {
 
 #[cfg(test)]
 mod tests {
+    use std::collections::BTreeMap;
+
     use super::*;
+    use crate::stats::Percentiles;
     use bus::wire::{CommandV3, PlantStateV2};
     use recorder::RecordingWriter;
     use recorder::channels::Sample as Wire;

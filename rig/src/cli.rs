@@ -53,9 +53,6 @@ pub enum Command {
     /// process, misses, period error, latency, deadline drift, recording size) and a verdict:
     /// no growth in memory, no drift of the deadlines, misses that do not grow.
     Soak(bench::soak::SoakArgs),
-    /// What `rig bench` runs in processes of its own.
-    #[command(name = "bench-helper", hide = true)]
-    BenchHelper(bench::HelperArgs),
 }
 
 impl Command {
@@ -110,6 +107,26 @@ pub struct RunArgs {
     /// how to attach one.
     #[arg(long, value_enum, default_value_t = ControllerArg::Builtin)]
     pub controller: ControllerArg,
+}
+
+impl From<RunArgs> for launch::Request {
+    fn from(a: RunArgs) -> Self {
+        Self {
+            config: a.config,
+            mode: a.mode.map(Mode::from),
+            duration: a.duration,
+            output: a.output,
+            force: a.force,
+            namespace: a.namespace,
+            quiet: a.quiet,
+            peer_timeout: a.peer_timeout,
+            live: a.live.map(|addr| launch::Live {
+                addr,
+                linger: a.live_linger,
+            }),
+            external_controller: a.controller == ControllerArg::External,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -167,6 +184,17 @@ pub struct PaperArgs {
     pub force: bool,
 }
 
+impl From<PaperArgs> for launch::paper::Request {
+    fn from(a: PaperArgs) -> Self {
+        Self {
+            out: a.out,
+            configs: a.configs,
+            namespace: a.namespace,
+            force: a.force,
+        }
+    }
+}
+
 #[derive(Debug, Args)]
 pub struct ReplayArgs {
     /// The recording to replay.
@@ -183,6 +211,18 @@ pub struct ReplayArgs {
     /// Namespace for the cross-process replay.
     #[arg(long)]
     pub namespace: Option<String>,
+}
+
+impl From<ReplayArgs> for replay::Request {
+    fn from(a: ReplayArgs) -> Self {
+        Self {
+            recording: a.recording,
+            in_process: a.in_process,
+            plant: a.plant,
+            tolerance: a.tolerance,
+            namespace: a.namespace,
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -230,6 +270,21 @@ pub struct RegressArgs {
     /// Prefix of the namespaces of the runs through the bus (each gets its own).
     #[arg(long, default_value = "regress")]
     pub namespace: String,
+}
+
+impl From<RegressArgs> for replay::regress::Request {
+    fn from(a: RegressArgs) -> Self {
+        Self {
+            paths: a.paths,
+            in_process: a.in_process,
+            suite: a.suite,
+            tolerance: a.tolerance,
+            junit: a.junit,
+            diff_out: a.diff_out,
+            jobs: a.jobs,
+            namespace: a.namespace,
+        }
+    }
 }
 
 #[derive(Debug, Args)]

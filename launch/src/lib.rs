@@ -1,9 +1,28 @@
-//! `rig run`: spawns plant, controller and recorder on one namespace, waits for them, reaps
-//! them, forwards Ctrl-C so the recording is finished cleanly, and summarises the recording.
+//! hilrig-launch: `rig run`. Spawns plant, controller and recorder on one namespace, waits for
+//! them, reaps them, forwards Ctrl-C so the recording is finished cleanly, and summarises the
+//! recording. [`run`] is the command, [`run_scenario`] one run for the other tools (`rig
+//! regress`, `rig sweep --record`, `rig paper`).
+
+/// Like `println!`, but a closed stdout (`rig run | head -1`) ends the output instead of
+/// panicking; the exit code still tells the result.
+#[macro_export]
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout().lock(), $($arg)*);
+    }};
+}
+
+/// Prints a line as [`say!`] does.
+pub fn say(line: &str) {
+    say!("{line}");
+}
+
+pub mod paper;
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
-use std::process::{Command, ExitCode, Stdio};
+use std::process::{Command, ExitCode, ExitStatus, Stdio};
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
@@ -11,16 +30,35 @@ use anyhow::{Context, bail};
 use bus::{Namespace, RigNode};
 use nix::sys::signal::Signal;
 use recorder::summary::RunSummary;
+use runtime::BadInput;
 use runtime::supervise::{Children, sibling_binary};
-use scenario::Scenario;
-
-use crate::cli::{ControllerArg, RunArgs};
-use crate::exit::BadInput;
+use scenario::{Mode, Scenario};
 
 /// The scenario `rig run` uses without a config file.
 pub const DEFAULT_SCENARIO: &str = include_str!("../../configs/paper/rfpt-disturbed.toml");
 
-pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
+/// What `rig run` was asked for: the scenario file and the command line's overrides.
+#[derive(Debug, Clone)]
+pub struct Request {
+    /// Scenario file; without it, [`DEFAULT_SCENARIO`].
+    pub config: Option<PathBuf>,
+    pub mode: Option<Mode>,
+    /// The scenario's duration [s].
+    pub duration: Option<f64>,
+    /// Without it, `<scenario name>.mcap`, or `<name>-N.mcap` for the first N not taken.
+    pub output: Option<PathBuf>,
+    pub force: bool,
+    pub namespace: String,
+    pub quiet: bool,
+    /// [s]
+    pub peer_timeout: f64,
+    pub live: Option<Live>,
+    /// Start only the plant and the recorder; a controller of the user's attaches.
+    pub external_controller: bool,
+}
+
+/// `rig run`: runs the request's scenario, prints the summary; the exit code of the run.
+pub fn run(args: Request) -> anyhow::Result<ExitCode> {
     let mut scenario = match &args.config {
         Some(path) => Scenario::load(path)?,
         None => Scenario::from_toml(DEFAULT_SCENARIO, "<embedded rfpt-disturbed.toml>")?,
@@ -30,7 +68,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         .as_ref()
         .map_or("embedded default".to_string(), |p| p.display().to_string());
     if let Some(mode) = args.mode {
-        scenario.mode = mode.into();
+        scenario.mode = mode;
     }
     if let Some(d) = args.duration {
         scenario.duration = d;
@@ -48,11 +86,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         quiet: args.quiet,
         peer_timeout: args.peer_timeout,
         force: args.force,
-        live: args.live.map(|addr| Live {
-            addr,
-            linger: args.live_linger,
-        }),
-        external_controller: args.controller == ControllerArg::External,
+        live: args.live,
+        external_controller: args.external_controller,
     };
     if !options.quiet {
         say!(
@@ -134,6 +169,22 @@ pub struct RunOptions {
     pub external_controller: bool,
 }
 
+impl RunOptions {
+    /// A run of the rig for a tool: quiet, the default peer timeout, no live view, the
+    /// built-in controller, and an output that must not exist.
+    pub fn quiet(namespace: Namespace, output: PathBuf) -> Self {
+        Self {
+            namespace,
+            output,
+            quiet: true,
+            peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,
+            force: false,
+            live: None,
+            external_controller: false,
+        }
+    }
+}
+
 /// The live view of a run: where, and how long it outlives the run [s].
 #[derive(Debug, Clone, Copy)]
 pub struct Live {
@@ -190,111 +241,16 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
     // Checked before anything starts, whoever built the options.
     let peer_timeout = runtime::cli::seconds_in_range(options.peer_timeout)
         .map_err(|e| BadInput(format!("--peer-timeout {}: {e}", options.peer_timeout)))?;
-    let stop = runtime::signals::stop_flag();
-    // Creating a node cleans up after dead rigs; a service that still exists then is live.
-    let node = RigNode::new(
-        &options.namespace,
-        "rig",
-        runtime::process::qos(scenario.mode),
-    )?;
-    if node.namespace_in_use()? {
-        bail!(
-            "namespace `{}` is already in use by another rig; stop it or pick another --namespace",
-            options.namespace
-        );
-    }
-    drop(node);
+    refuse_a_namespace_in_use(&options.namespace, scenario.mode)?;
     let config = ConfigFile::write(scenario, &options.namespace)?;
     let summary = TempFile(config.path.with_extension("summary.json"));
     let started = Instant::now();
-    let mut children = Children::new();
-    for name in PROCESSES {
-        if name == "rig-controller" && options.external_controller {
-            attach_notice(&config.path, &options.namespace);
-            continue;
-        }
-        let mut cmd = Command::new(binary(name)?);
-        cmd.arg("--config")
-            .arg(&config.path)
-            .arg(format!("--namespace={}", options.namespace))
-            .stdin(Stdio::null());
-        // A peer that never appears must not hang the run; an outside controller is started
-        // by hand, and the run waits for it until Ctrl-C.
-        if !options.external_controller {
-            cmd.arg("--start-timeout").arg("30");
-        }
-        cmd.arg("--peer-timeout")
-            .arg(options.peer_timeout.to_string());
-        if name == "rig-recorder" {
-            cmd.arg("--output").arg(&options.output);
-            cmd.arg("--summary").arg(&summary.0);
-            if options.force {
-                cmd.arg("--force");
-            }
-            if let Some(live) = options.live {
-                cmd.arg(format!("--live={}", live.addr))
-                    .arg(format!("--live-linger={}", live.linger));
-            }
-        }
-        let spawned = if options.quiet {
-            children.spawn_quiet(name, &mut cmd)
-        } else {
-            children.spawn(name, &mut cmd)
-        };
-        spawned.with_context(|| format!("starting {name}"))?;
-    }
-    let mut failed: Option<String> = None;
-    let mut give_up: Option<Instant> = None;
-    let mut interrupted = None;
-    let mut refused = false;
-    while !children.all_ended() {
-        if stop.load(Ordering::Relaxed) && interrupted.is_none() {
-            // The terminal sent SIGINT to the whole group already; forwarding covers `kill`.
-            // One stop request reaches all three: the plant ends the run at its next tick.
-            let signal = runtime::signals::received().unwrap_or(Signal::SIGINT);
-            interrupted = Some(signal);
-            children.signal(signal);
-        }
-        for (name, status) in children.poll()? {
-            let by_request =
-                (interrupted.is_some() || refused) && runtime::signals::is_stop_status(status);
-            if !status.success() && !by_request {
-                let said = match children.last_line(&name) {
-                    Some(line) => format!(": {line}"),
-                    None if options.quiet => String::new(),
-                    None => " (its error is above)".to_string(),
-                };
-                let bad_input = status.code() == Some(2);
-                let what = if bad_input {
-                    "refused to run"
-                } else {
-                    "failed"
-                };
-                let line = format!("{name} {what} ({status}){said}");
-                if bad_input && !refused {
-                    // Bad input (an output it must not write, another scenario on the
-                    // namespace): the run cannot go on, so the others are stopped at once.
-                    refused = true;
-                    children.signal(Signal::SIGTERM);
-                }
-                failed = Some(match failed.take() {
-                    Some(f) => format!("{f}; {line}"),
-                    None => line,
-                });
-                // The others notice a lost peer by themselves (its heartbeat) and end the run
-                // within the peer timeout, naming it; one still running after that (frozen)
-                // is killed.
-                give_up.get_or_insert(
-                    Instant::now() + Duration::from_secs_f64(peer_timeout) + Duration::from_secs(5),
-                );
-            }
-        }
-        if give_up.is_some_and(|t| Instant::now() > t) {
-            children.reap_or_kill(Duration::ZERO);
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    let mut children = start(&config.path, &summary.0, options)?;
+    let Watched {
+        mut failed,
+        interrupted,
+        refused,
+    } = watch(&mut children, options.quiet, peer_timeout)?;
     let wall = started.elapsed();
     let summary = if summary.0.exists() {
         Some(RunSummary::read(&summary.0)?)
@@ -324,6 +280,142 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
     })
 }
 
+/// Refuses a namespace another rig uses. Creating a node cleans up after dead rigs, so a
+/// service that still exists then is live.
+fn refuse_a_namespace_in_use(namespace: &Namespace, mode: Mode) -> anyhow::Result<()> {
+    let node = RigNode::new(namespace, "rig", runtime::process::qos(mode))?;
+    if node.namespace_in_use()? {
+        bail!(
+            "namespace `{namespace}` is already in use by another rig; stop it or pick another --namespace"
+        );
+    }
+    Ok(())
+}
+
+/// Starts the processes of the run on the resolved scenario `config`; the recorder writes its
+/// summary to `summary`.
+fn start(config: &Path, summary: &Path, options: &RunOptions) -> anyhow::Result<Children> {
+    let mut children = Children::new();
+    for name in PROCESSES {
+        if name == "rig-controller" && options.external_controller {
+            attach_notice(config, &options.namespace);
+            continue;
+        }
+        let mut cmd = command(name, config, summary, options)?;
+        let spawned = if options.quiet {
+            children.spawn_quiet(name, &mut cmd)
+        } else {
+            children.spawn(name, &mut cmd)
+        };
+        spawned.with_context(|| format!("starting {name}"))?;
+    }
+    Ok(children)
+}
+
+/// The command line of the process `name`.
+fn command(
+    name: &str,
+    config: &Path,
+    summary: &Path,
+    options: &RunOptions,
+) -> anyhow::Result<Command> {
+    let mut cmd = Command::new(binary(name)?);
+    cmd.arg("--config")
+        .arg(config)
+        .arg(format!("--namespace={}", options.namespace))
+        .stdin(Stdio::null());
+    // A peer that never appears must not hang the run; an outside controller is started by
+    // hand, and the run waits for it until Ctrl-C.
+    if !options.external_controller {
+        cmd.arg("--start-timeout").arg("30");
+    }
+    cmd.arg("--peer-timeout")
+        .arg(options.peer_timeout.to_string());
+    if name == "rig-recorder" {
+        cmd.arg("--output").arg(&options.output);
+        cmd.arg("--summary").arg(summary);
+        if options.force {
+            cmd.arg("--force");
+        }
+        if let Some(live) = options.live {
+            cmd.arg(format!("--live={}", live.addr))
+                .arg(format!("--live-linger={}", live.linger));
+        }
+    }
+    Ok(cmd)
+}
+
+/// How [`watch`] saw the processes end.
+#[derive(Debug, Default)]
+struct Watched {
+    failed: Option<String>,
+    interrupted: Option<Signal>,
+    refused: bool,
+}
+
+/// Waits until every process has ended: forwards a stop signal to them, stops the others at
+/// once when one refuses its input, and kills what still runs `peer_timeout` + 5 s after a
+/// failure.
+fn watch(children: &mut Children, quiet: bool, peer_timeout: f64) -> anyhow::Result<Watched> {
+    let stop = runtime::signals::stop_flag();
+    let mut watched = Watched::default();
+    let mut give_up: Option<Instant> = None;
+    while !children.all_ended() {
+        if stop.load(Ordering::Relaxed) && watched.interrupted.is_none() {
+            // The terminal sent SIGINT to the whole group already; forwarding covers `kill`.
+            // One stop request reaches all three: the plant ends the run at its next tick.
+            let signal = runtime::signals::received().unwrap_or(Signal::SIGINT);
+            watched.interrupted = Some(signal);
+            children.signal(signal);
+        }
+        for (name, status) in children.poll()? {
+            let by_request = (watched.interrupted.is_some() || watched.refused)
+                && runtime::signals::is_stop_status(status);
+            if status.success() || by_request {
+                continue;
+            }
+            let line = failure(children, &name, status, quiet);
+            if status.code() == Some(2) && !watched.refused {
+                // Bad input (an output it must not write, another scenario on the namespace):
+                // the run cannot go on, so the others are stopped at once.
+                watched.refused = true;
+                children.signal(Signal::SIGTERM);
+            }
+            watched.failed = Some(match watched.failed.take() {
+                Some(f) => format!("{f}; {line}"),
+                None => line,
+            });
+            // The others notice a lost peer by themselves (its heartbeat) and end the run
+            // within the peer timeout, naming it; one still running after that (frozen) is
+            // killed.
+            give_up.get_or_insert(
+                Instant::now() + Duration::from_secs_f64(peer_timeout) + Duration::from_secs(5),
+            );
+        }
+        if give_up.is_some_and(|t| Instant::now() > t) {
+            children.reap_or_kill(Duration::ZERO);
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Ok(watched)
+}
+
+/// What a failed process did, with the last line it said.
+fn failure(children: &mut Children, name: &str, status: ExitStatus, quiet: bool) -> String {
+    let said = match children.last_line(name) {
+        Some(line) => format!(": {line}"),
+        None if quiet => String::new(),
+        None => " (its error is above)".to_string(),
+    };
+    let what = if status.code() == Some(2) {
+        "refused to run"
+    } else {
+        "failed"
+    };
+    format!("{name} {what} ({status}){said}")
+}
+
 /// How to attach an outside controller to the run: the resolved scenario file (with the
 /// command line's overrides) that the plant and the recorder run, and the namespace.
 fn attach_notice(config: &Path, namespace: &Namespace) {
@@ -338,12 +430,13 @@ fn attach_notice(config: &Path, namespace: &Namespace) {
 }
 
 /// The resolved scenario, written for the child processes and removed afterwards.
-pub(crate) struct ConfigFile {
-    pub(crate) path: PathBuf,
+#[derive(Debug)]
+pub struct ConfigFile {
+    pub path: PathBuf,
 }
 
 impl ConfigFile {
-    pub(crate) fn write(scenario: &Scenario, namespace: &Namespace) -> anyhow::Result<Self> {
+    pub fn write(scenario: &Scenario, namespace: &Namespace) -> anyhow::Result<Self> {
         let path =
             std::env::temp_dir().join(format!("hilrig-{}-{}.toml", namespace, std::process::id()));
         std::fs::write(&path, scenario.to_toml())
@@ -443,6 +536,57 @@ mod tests {
             "rig: RMS tracking error: q1 0.000e0 rad, q2 2.500e-3 m"
         );
         assert!(lines[2].contains("faults 0,"), "{}", lines[2]);
+    }
+
+    #[test]
+    fn an_output_that_would_destroy_a_file_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let config = dir.path().join("scenario.toml");
+        std::fs::write(&config, "").unwrap();
+        let existing = dir.path().join("old.mcap");
+        std::fs::write(&existing, b"").unwrap();
+        let new = dir.path().join("new.mcap");
+        for (output, force, needle) in [
+            (&config, true, "is the scenario being run"),
+            (
+                &dir.path().to_path_buf(),
+                true,
+                "replaces nothing but a regular file",
+            ),
+            (&existing, false, "the file exists"),
+        ] {
+            let e = check_output(output, Some(&config), force).unwrap_err();
+            assert!(runtime::is_bad_input(&e), "{e}");
+            assert!(e.to_string().contains(needle), "{e}");
+        }
+        check_output(&existing, Some(&config), true).unwrap();
+        check_output(&new, Some(&config), false).unwrap();
+        check_output(&new, None, false).unwrap();
+    }
+
+    /// A process that refuses its input stops the run at once: the others are stopped, and
+    /// only the refusal is the failure, with the line it said.
+    #[test]
+    fn a_refusal_stops_the_others_and_is_the_failure_named_with_what_it_said() {
+        let mut children = Children::new();
+        let mut waits = Command::new("sleep");
+        waits.arg("30");
+        children.spawn_quiet("rig-recorder", &mut waits).unwrap();
+        let mut refuses = Command::new("sh");
+        refuses.args(["-c", "echo 'bad key `x`' >&2; exit 2"]);
+        children.spawn_quiet("rig-plant", &mut refuses).unwrap();
+        let watched = watch(&mut children, true, 60.0).unwrap();
+        assert!(watched.refused);
+        assert_eq!(watched.interrupted, None);
+        assert_eq!(
+            watched.failed.as_deref(),
+            Some("rig-plant refused to run (exit status: 2): bad key `x`")
+        );
+        assert!(
+            children
+                .status("rig-recorder")
+                .is_some_and(|s| !s.success())
+        );
     }
 
     #[test]
