@@ -13,6 +13,7 @@
 
 pub mod docs;
 pub mod files;
+pub mod toml_file;
 
 use std::path::Path;
 
@@ -26,7 +27,9 @@ use serde::{Deserialize, Serialize};
 pub enum ConfigError {
     #[error("{file}: cannot read: {cause}")]
     Read { file: String, cause: std::io::Error },
-    #[error("{file}: larger than {limit} bytes: not a scenario (a scenario is a few KiB of TOML)")]
+    #[error(
+        "{file}: larger than {limit} bytes: not a rig TOML file (scenarios and sweep files are a few KiB)"
+    )]
     TooLarge { file: String, limit: u64 },
     #[error("{file}{line}: {message}")]
     Parse {
@@ -735,111 +738,16 @@ pub const MAX_TICKS: u64 = 1_000_000_000;
 /// arithmetic on it, finite.
 pub const MAX_TRAJECTORY_AMPLITUDE: f64 = 1e6;
 
-/// Largest scenario file read [bytes]: the paper's scenarios are about 1 KiB.
-pub const MAX_SCENARIO_BYTES: u64 = 1024 * 1024;
-
-/// `key =` with nothing after it, on the line of a parse error: the error to give instead of
-/// the parser's ("string values must be quoted"), naming the key with its table.
-fn missing_value(text: &str, line: usize) -> Option<String> {
-    let lines: Vec<&str> = text.lines().collect();
-    let l = lines.get(line.checked_sub(1)?)?;
-    let code = l.split('#').next().unwrap_or_default().trim();
-    let key = code.strip_suffix('=')?.trim();
-    if key.is_empty() || key.contains(['=', '[', '"', '\'']) {
-        return None;
-    }
-    let table = lines[..line - 1]
-        .iter()
-        .rev()
-        .map(|l| l.trim())
-        .find(|l| l.starts_with('['))
-        .map(|h| h.trim_matches(['[', ']']).trim().to_string());
-    let key = match table {
-        Some(t) if !t.is_empty() => format!("{t}.{key}"),
-        _ => key.to_string(),
-    };
-    Some(format!("key `{key}` has no value after `=`"))
-}
-
 impl Scenario {
-    /// Reads and validates a scenario file of at most [`MAX_SCENARIO_BYTES`]; a larger one is
-    /// refused after reading one byte more, and anything but a regular file (a FIFO, a device)
-    /// before it is opened ([`files::open_input`]).
+    /// Reads and validates a scenario file (through [`toml_file::read`]: a regular file of at
+    /// most [`toml_file::MAX_TOML_BYTES`], in UTF-8).
     pub fn load(path: &Path) -> Result<Scenario, ConfigError> {
-        use std::io::Read as _;
-        let file = path.display().to_string();
-        let read = |cause| ConfigError::Read {
-            file: file.clone(),
-            cause,
-        };
-        let mut bytes = Vec::new();
-        files::open_input(path)
-            .map_err(read)?
-            .take(MAX_SCENARIO_BYTES + 1)
-            .read_to_end(&mut bytes)
-            .map_err(read)?;
-        if bytes.len() as u64 > MAX_SCENARIO_BYTES {
-            return Err(ConfigError::TooLarge {
-                file,
-                limit: MAX_SCENARIO_BYTES,
-            });
-        }
-        let text = String::from_utf8(bytes).map_err(|e| {
-            read(std::io::Error::new(
-                std::io::ErrorKind::InvalidData,
-                format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
-            ))
-        })?;
-        Self::from_toml(&text, &file)
+        Self::from_toml(&toml_file::read(path)?, &path.display().to_string())
     }
 
     /// Parses and validates scenario text; `file` names it in errors.
     pub fn from_toml(text: &str, file: &str) -> Result<Scenario, ConfigError> {
-        let parse_error = |message: String, span: Option<core::ops::Range<usize>>| {
-            let line = span
-                .map(|s| {
-                    format!(
-                        ":{}",
-                        1 + text[..s.start.min(text.len())].matches('\n').count()
-                    )
-                })
-                .unwrap_or_default();
-            ConfigError::Parse {
-                file: file.to_string(),
-                line,
-                message: message.trim().replace('\n', " "),
-            }
-        };
-        let de = toml::Deserializer::parse(text).map_err(|e| {
-            let error = parse_error(e.message().to_string(), e.span());
-            let missing = match &error {
-                ConfigError::Parse { line, .. } => line
-                    .trim_start_matches(':')
-                    .parse::<usize>()
-                    .ok()
-                    .and_then(|n| missing_value(text, n))
-                    .map(|message| (line.clone(), message)),
-                _ => None,
-            };
-            match missing {
-                Some((line, message)) => ConfigError::Parse {
-                    file: file.to_string(),
-                    line,
-                    message,
-                },
-                None => error,
-            }
-        })?;
-        let scenario: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
-            let path = e.path().to_string();
-            let inner = e.into_inner();
-            let key = if path == "." || path.is_empty() {
-                String::new()
-            } else {
-                format!("key `{path}`: ")
-            };
-            parse_error(format!("{key}{}", inner.message()), inner.span())
-        })?;
+        let scenario: Scenario = toml_file::parse(text, file)?;
         scenario.validate(file)?;
         Ok(scenario)
     }

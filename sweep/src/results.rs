@@ -382,15 +382,8 @@ impl Manifest {
     pub fn load(dir: &Path) -> Result<(Manifest, Sweep, Shard), ConfigError> {
         let path = dir.join(MANIFEST);
         let file = path.display().to_string();
-        let text = scenario::files::read_to_string(&path).map_err(|cause| ConfigError::Read {
-            file: file.clone(),
-            cause,
-        })?;
-        let manifest: Manifest = toml::from_str(&text).map_err(|e| ConfigError::Parse {
-            file: file.clone(),
-            line: String::new(),
-            message: e.message().trim().replace('\n', " "),
-        })?;
+        let text = scenario::toml_file::read(&path)?;
+        let manifest: Manifest = scenario::toml_file::parse(&text, &file)?;
         let invalid = |key: &str, message: String| ConfigError::Invalid {
             file: file.clone(),
             key: key.to_string(),

@@ -134,10 +134,7 @@ impl Sweep {
     /// Reads a sweep file and its base scenario, and checks both.
     pub fn load(path: &Path) -> Result<Sweep, ConfigError> {
         let file = path.display().to_string();
-        let text = scenario::files::read_to_string(path).map_err(|cause| ConfigError::Read {
-            file: file.clone(),
-            cause,
-        })?;
+        let text = scenario::toml_file::read(path)?;
         let mut sweep = SweepFile::from_toml(&text, &file)?;
         if sweep.name.is_empty() {
             sweep.name = path
@@ -169,33 +166,7 @@ impl Sweep {
 impl SweepFile {
     /// Parses and checks sweep text (without its base scenario); `file` names it in errors.
     pub fn from_toml(text: &str, file: &str) -> Result<SweepFile, ConfigError> {
-        let parse_error = |message: String, span: Option<core::ops::Range<usize>>| {
-            let line = span
-                .map(|s| {
-                    format!(
-                        ":{}",
-                        1 + text[..s.start.min(text.len())].matches('\n').count()
-                    )
-                })
-                .unwrap_or_default();
-            ConfigError::Parse {
-                file: file.to_string(),
-                line,
-                message: message.trim().replace('\n', " "),
-            }
-        };
-        let de = toml::Deserializer::parse(text)
-            .map_err(|e| parse_error(e.message().to_string(), e.span()))?;
-        let sweep: SweepFile = serde_path_to_error::deserialize(de).map_err(|e| {
-            let path = e.path().to_string();
-            let inner = e.into_inner();
-            let key = if path == "." || path.is_empty() {
-                String::new()
-            } else {
-                format!("key `{path}`: ")
-            };
-            parse_error(format!("{key}{}", inner.message()), inner.span())
-        })?;
+        let sweep: SweepFile = scenario::toml_file::parse(text, file)?;
         let mut v = Validator::new(file);
         sweep.check(&mut v);
         v.first.map_or(Ok(sweep), Err)
@@ -610,6 +581,39 @@ rms-error = [1e-2, 1e-2]
         assert!(e.contains("bogus"), "{e}");
         let e = err(&GOOD.replace("[[axes]]\nkey = \"initial-error[1]\"\nvalues = [0.0, 0.1]\n", "[[axes]]\nkey = \"period\"\nvalues = [1e-3]\n[[axes]]\nkey = \"controller.lambda\"\nvalues = [1]\n"));
         assert!(e.contains("`axes`") && e.contains("1 to 2"), "{e}");
+    }
+
+    /// Sweep files go through the scenario's loader: the size cap, the UTF-8 check and the
+    /// missing-value hint hold for them too.
+    #[test]
+    fn a_sweep_file_is_read_as_a_scenario_is() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("base.toml"), "").unwrap();
+        let load = |name: &str, bytes: &[u8]| {
+            let path = dir.path().join(name);
+            std::fs::write(&path, bytes).unwrap();
+            Sweep::load(&path).unwrap_err().to_string()
+        };
+        let padding = "# padding\n".repeat(120_000);
+        let e = load("big.toml", format!("{GOOD}{padding}").as_bytes());
+        assert!(e.contains("big.toml: larger than 1048576 bytes"), "{e}");
+        let mut latin1 = GOOD.as_bytes().to_vec();
+        latin1.extend(b"# na\xefve\n");
+        let e = load("latin1.toml", &latin1);
+        assert!(
+            e.contains("latin1.toml: cannot read: not UTF-8 text (byte"),
+            "{e}"
+        );
+        let e = load(
+            "missing.toml",
+            GOOD.replace("after = 1.0", "after =").as_bytes(),
+        );
+        assert!(
+            e.ends_with("missing.toml:14: key `converged.after` has no value after `=`"),
+            "{e}"
+        );
+        std::fs::write(dir.path().join("good.toml"), GOOD).unwrap();
+        Sweep::load(&dir.path().join("good.toml")).unwrap();
     }
 
     #[test]
