@@ -19,8 +19,8 @@ pub struct Listed {
 const INTRO: &str = "\
 # Scenarios
 
-<!-- Generated from the doc comments of `scenario/src/lib.rs` (and the model's parameter types) by
-`scenario::docs::markdown`; do not edit. After changing the schema, regenerate with
+<!-- Generated from the doc comments of the scenario's tables in `scenario/src/` (one file per
+table, and the model's parameter types) by `scenario::docs::markdown`; do not edit. After changing the schema, regenerate with
 `HILRIG_BLESS=1 cargo test -p hilrig-tests --test configs`. -->
 
 A scenario is one TOML file that describes a whole run: the plant, the nominal trajectory, the
