@@ -21,7 +21,7 @@ pub fn exit(result: anyhow::Result<bool>) -> ExitCode {
         Ok(false) => ExitCode::from(1),
         Err(e) => {
             eprintln!("rig: {e:#}");
-            crate::exit::cannot_compare()
+            crate::exit::cannot_compare(&e)
         }
     }
 }

@@ -1,6 +1,7 @@
 //! Process plumbing the rig's binaries share: the command line every process takes, start-up
 //! on the bus, signals, realtime scheduling, the clock and the one poll/backoff loop, the
-//! transports the process loops run over, child-process supervision and exit codes.
+//! transports the process loops run over, child-process supervision and exit codes (classified
+//! once, in [`exit`]).
 //!
 //! The process loops themselves live with what they run (`plant::emulator`,
 //! `controller::process`, `recorder::process`); they take a [`Clock`] and transports
@@ -12,6 +13,7 @@
 
 pub mod cli;
 pub mod clock;
+pub mod exit;
 pub mod memory;
 pub mod peer_thread;
 pub mod peers;
@@ -22,7 +24,8 @@ pub mod supervise;
 pub mod transport;
 
 pub use clock::{Backoff, Clock, MonotonicClock, Pause, SimulatedClock, TickSchedule};
+pub use exit::{BadInput, exit, is_bad_input};
 pub use peer_thread::PeerThread;
 pub use peers::{Alone, LostPeer, PeerEvent, Peers, Watch};
-pub use process::{BadInput, Process, ProcessArgs, StartError, exit, exit_code, is_bad_input};
+pub use process::{Process, ProcessArgs, StartError};
 pub use transport::{Inbox, Outbox, Publish, Subscribe};

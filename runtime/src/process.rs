@@ -1,7 +1,6 @@
 //! What every rig process does the same way: its command line, its start-up and its exit.
 
 use std::path::PathBuf;
-use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -334,59 +333,5 @@ impl Process {
     /// peer, so that the peers know this process left on purpose.
     pub fn leave(&mut self, flags: u32) {
         self.peers.leave(flags);
-    }
-}
-
-/// An error in what the user gave (a file, a flag, a key), not in the run: exit code 2. Tools
-/// wrap their own refusals in it; scenario and namespace errors count as bad input already.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct BadInput(pub String);
-
-/// Whether `e` is bad input: a scenario, namespace, flag or file the user gave that cannot be
-/// used.
-pub fn is_bad_input(e: &anyhow::Error) -> bool {
-    e.chain().any(|err| {
-        matches!(
-            err.downcast_ref::<StartError>(),
-            Some(
-                StartError::Config(_)
-                    | StartError::Namespace(_)
-                    | StartError::BadTimeout { .. }
-                    | StartError::Mismatch { .. }
-            )
-        ) || matches!(
-            err.downcast_ref::<StartError>(),
-            Some(StartError::PeerLost(l)) if l.loss == crate::peers::Loss::Refused
-        ) || err.is::<ConfigError>()
-            || err.is::<NamespaceError>()
-            || err.is::<BadInput>()
-    })
-}
-
-/// Exit code for an error that ends a binary: 2 for bad input (a scenario or argument that
-/// does not validate), 1 for everything else.
-pub fn exit_code(e: &anyhow::Error) -> ExitCode {
-    if is_bad_input(e) {
-        ExitCode::from(2)
-    } else {
-        ExitCode::FAILURE
-    }
-}
-
-/// Ends a process: prints the error and its causes on one line and picks the exit code: 2 for
-/// bad input, 1 for another error, and 128 + the signal's number when a stop signal ended the
-/// run (130 for SIGINT, 143 for SIGTERM), whether the run then ended cleanly or not.
-pub fn exit(name: &str, result: anyhow::Result<()>) -> ExitCode {
-    let signal = crate::signals::received();
-    match result {
-        Ok(()) => signal.map_or(ExitCode::SUCCESS, crate::signals::exit_code),
-        Err(e) => {
-            eprintln!("{name}: {e:#}");
-            match signal {
-                Some(s) if !is_bad_input(&e) => crate::signals::exit_code(s),
-                _ => exit_code(&e),
-            }
-        }
     }
 }

@@ -74,18 +74,21 @@ pub fn received() -> Option<Signal> {
     Signal::try_from(FIRST.load(Ordering::SeqCst)).ok()
 }
 
-/// The exit code of a process that stopped because of `signal`: 128 + its number.
+/// The exit code of a process that stopped because of `signal`: 128 + its number
+/// ([`crate::exit::of_signal`]).
 pub fn exit_code(signal: Signal) -> ExitCode {
-    ExitCode::from(128 + signal as u8)
+    ExitCode::from(crate::exit::of_signal(signal))
 }
 
 /// Whether a child's `status` says it stopped because of a stop signal: by the exit code
 /// [`exit_code`] gives, or killed by the signal itself.
 pub fn is_stop_status(status: ExitStatus) -> bool {
     use std::os::unix::process::ExitStatusExt;
-    let by_code = status
-        .code()
-        .is_some_and(|c| STOP_SIGNALS.iter().any(|s| c == 128 + *s as i32));
+    let by_code = status.code().is_some_and(|c| {
+        STOP_SIGNALS
+            .iter()
+            .any(|s| c == i32::from(crate::exit::of_signal(*s)))
+    });
     let by_signal = status
         .signal()
         .is_some_and(|n| STOP_SIGNALS.iter().any(|s| n == *s as i32));
