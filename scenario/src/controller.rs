@@ -5,7 +5,8 @@ use model::ModelParameters;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-/// The control laws the controller can run.
+/// The control laws the controller can run: the scenario's law table (each variant's doc
+/// comment documents `controller.law`). How to add a law: `controller/src/laws/mod.rs`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 #[repr(u32)]

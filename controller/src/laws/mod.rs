@@ -4,7 +4,21 @@
 //! observed state and returns the generalised force; adaptive laws keep their estimates in
 //! `self`. Each law also declares what it reports ([`LawSpec::diagnostics`]): the recorder
 //! builds the law's diagnostics records and their schema from that declaration, and the report
-//! its figures. Adding a law is its file and one line in [`LAWS`].
+//! its figures.
+//!
+//! How to add a law (the registry test below fails until all of it is done):
+//! * **without gains of its own** (it reads Λ and the rough model only), 3 files:
+//!   1. its file here: the law (`impl ControlLaw`) and its `SPEC` (name, build, diagnostics);
+//!   2. this file: its `mod` line and one line in [`LAWS`];
+//!   3. `scenario/src/controller.rs`, the law table of the scenario: a [`LawName`] variant
+//!      (with its doc comment: the documentation of `controller.law`), its line in
+//!      `LawName::ALL` and its key in `LawName::as_str`.
+//! * **with gains**, a 4th file and more in the 3rd: in `scenario/src/controller.rs` its gains
+//!   table (a struct whose doc comments document its keys), a field of `ControllerConfig` and
+//!   its default; in `scenario/src/validate.rs` the gains' checks (`check_controller`).
+//!
+//! Then regenerate the generated documentation (`HILRIG_BLESS=1 cargo test -p hilrig-tests
+//! --test configs`: `configs/README.md`, `configs/sweeps/README.md`).
 
 mod pd;
 mod rfpt;
@@ -26,7 +40,7 @@ use nalgebra::Vector2;
 use scenario::{LawName, Scenario};
 
 /// Every law the controller can run: one line each.
-pub const LAWS: [&LawSpec; 5] = [
+pub const LAWS: &[&LawSpec] = &[
     &pd::SPEC,
     &sliding_mode::SPEC,
     &slotine_li::SPEC,
@@ -36,14 +50,15 @@ pub const LAWS: [&LawSpec; 5] = [
 
 /// The registry entry of the law called `name`.
 pub fn spec(name: LawName) -> &'static LawSpec {
-    LAWS.into_iter()
+    LAWS.iter()
+        .copied()
         .find(|s| s.name == name)
         .unwrap_or_else(|| unreachable!("every law name has a registry entry (tested)"))
 }
 
 /// The registry entry of the law whose id is on the wire.
 pub fn spec_by_id(id: u32) -> Option<&'static LawSpec> {
-    LAWS.into_iter().find(|s| s.name as u32 == id)
+    LAWS.iter().copied().find(|s| s.name as u32 == id)
 }
 
 /// A law: its name, how to build it, and what it reports.
