@@ -61,13 +61,6 @@ pub fn open_input(path: &Path) -> io::Result<File> {
     Ok(file)
 }
 
-/// The text of the regular file `path` (as [`std::fs::read_to_string`], through [`open_input`]).
-pub fn read_to_string(path: &Path) -> io::Result<String> {
-    let mut text = String::new();
-    io::Read::read_to_string(&mut open_input(path)?, &mut text)?;
-    Ok(text)
-}
-
 /// Checks that `path`, which is to be replaced, is a regular file: `Ok(false)` when nothing is
 /// there, `Ok(true)` for a regular file, an [`io::ErrorKind::InvalidInput`] error saying what
 /// it is otherwise (a device, a FIFO, a socket, a directory, or a symbolic link to nothing).
