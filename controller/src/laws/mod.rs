@@ -18,7 +18,10 @@
 //!   its default; in `scenario/src/validate.rs` the gains' checks (`check_controller`).
 //!
 //! Then regenerate the generated documentation (`HILRIG_BLESS=1 cargo test -p hilrig-tests
-//! --test configs`: `configs/README.md`, `configs/sweeps/README.md`).
+//! --test configs`: `configs/README.md`, `configs/sweeps/README.md`). Every test then passes
+//! but the goldens' (`goldens_are_complete_current_and_small` in `tests/tests/replay.rs`),
+//! which asks for the new law's goldens: an undisturbed and a disturbed golden scenario in
+//! `tests/golden/`, recorded as `tests/README.md` says.
 
 mod pd;
 mod rfpt;
