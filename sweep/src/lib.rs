@@ -13,9 +13,11 @@
 
 pub mod cell;
 pub mod closed_loop;
+pub mod csv;
 pub mod docs;
 pub mod execute;
 pub mod keys;
+pub mod merge;
 pub mod results;
 pub mod spec;
 
