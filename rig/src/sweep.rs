@@ -15,12 +15,12 @@ use anyhow::{Context, bail};
 use bus::Namespace;
 use recorder::compare::{self, ChannelComparison, Tolerance};
 use recorder::{CommandRecord, Recording, StateRecord, channels};
-use scenario::{ConfigError, LawName, Mode, Scenario};
+use scenario::{LawName, Scenario};
 use sha2::{Digest, Sha256};
 use sweep::closed_loop::{self, End, Trace};
 use sweep::execute::{self, Interrupted};
+use sweep::request::{CellRequest, Runs};
 use sweep::results::{self, MANIFEST, REPORT, RESULTS};
-use sweep::spec::MAX_RUNS;
 use sweep::{Grid, Manifest, Progress, Results, Shard, Sweep};
 
 use crate::cli::{MergeArgs, SweepArgs, SweepCommand};
@@ -45,25 +45,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
         .out
         .unwrap_or_else(|| default_out(&sweep.file.name, shard));
     let grid = Grid::of(&sweep);
-    let cells = (0..grid.cells()).filter(|c| shard.contains(*c)).count();
-    let total = cells * sweep.file.laws.len();
-    if total > MAX_RUNS {
-        let all = grid.cells() * sweep.file.laws.len();
-        return Err(ConfigError::Invalid {
-            file: "command line".into(),
-            key: "--shard".into(),
-            message: format!(
-                "{} has {total} runs (cells × laws); one process runs at most {MAX_RUNS}: run the sweep's {all} runs in shards, --shard I/N with N >= {}",
-                if shard == Shard::ALL {
-                    "the sweep".to_string()
-                } else {
-                    format!("shard {shard}")
-                },
-                all.div_ceil(MAX_RUNS)
-            ),
-        }
-        .into());
-    }
+    let Runs { cells, total } = Runs::of(&sweep, shard)?;
     let build = build_id()?;
     say!(
         "sweep {}: {} cells{} x {} laws, {} s each, on {jobs} threads -> {}",
@@ -279,39 +261,14 @@ fn cell(
     record: Option<&Path>,
     namespace: Option<String>,
 ) -> anyhow::Result<ExitCode> {
-    let grid = Grid::of(sweep);
-    if k >= grid.cells() {
-        return Err(ConfigError::Invalid {
-            file: "command line".into(),
-            key: "--cell".into(),
-            message: format!(
-                "is {k}; the sweep has {} cells (0 to {})",
-                grid.cells(),
-                grid.cells() - 1
-            ),
-        }
-        .into());
-    }
-    let laws = match law {
-        Some(l) if !sweep.file.laws.contains(&l) => {
-            return Err(ConfigError::Invalid {
-                file: "command line".into(),
-                key: "--law".into(),
-                message: format!("`{}` is not one of the sweep's laws", l.as_str()),
-            }
-            .into());
-        }
-        Some(l) => vec![l],
-        None => sweep.file.laws.clone(),
-    };
-    let values = grid.values(k);
+    let request = CellRequest::new(sweep, k, law)?;
     say!("{}", results::header(&sweep.file));
     let mut all_identical = true;
-    for law in &laws {
-        let row = sweep::cell::run(sweep, k, &values, *law);
+    for law in &request.laws {
+        let row = sweep::cell::run(sweep, k, &request.values, *law);
         say!("{}", results::line(&row));
         let Some(path) = record else { continue };
-        let mut scenario = match sweep::cell::scenario(sweep, &values, *law) {
+        let scenario = match request.scenario(sweep, *law) {
             Ok(s) => s,
             Err(reason) => {
                 eprintln!(
@@ -322,36 +279,9 @@ fn cell(
                 continue;
             }
         };
-        scenario.mode = Mode::Lockstep;
-        scenario.name = format!("{}-cell-{k}-{}", sweep.file.name, law.as_str());
-        scenario.description = format!(
-            "Cell {k} of sweep `{}` for {}: {}.",
-            sweep.file.name,
-            law.as_str(),
-            sweep
-                .file
-                .axes
-                .iter()
-                .zip(&values)
-                .map(|(a, v)| format!("{} = {}", a.key, results::number(*v)))
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-        let output = if laws.len() > 1 {
-            let stem = path
-                .file_stem()
-                .map_or("cell".into(), |s| s.to_string_lossy());
-            path.with_file_name(format!("{stem}-{}.mcap", law.as_str()))
-        } else {
-            path.to_path_buf()
-        };
-        let namespace = match &namespace {
-            Some(ns) if laws.len() == 1 => Namespace::new(ns)?,
-            Some(ns) => Namespace::new(&format!("{ns}-{}", law.as_str()))?,
-            None => Namespace::new(&format!("sweep-{}-{}", std::process::id(), law.as_str()))?,
-        };
+        let output = request.output(path, *law);
         let options = RunOptions {
-            namespace,
+            namespace: Namespace::new(&request.namespace(namespace.as_deref(), *law))?,
             output: output.clone(),
             quiet: true,
             peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,

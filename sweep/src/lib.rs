@@ -18,6 +18,7 @@ pub mod docs;
 pub mod execute;
 pub mod keys;
 pub mod merge;
+pub mod request;
 pub mod results;
 pub mod spec;
 
