@@ -10,341 +10,21 @@
 //! No wall-clock time enters any of them.
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use scenario::{ConfigError, LawName, Scenario};
 use serde::{Deserialize, Serialize};
 
-use crate::cell::{Outcome, Row, Stats};
+use crate::cell::Row;
+pub use crate::csv::*;
 use crate::execute::{Grid, Shard};
 use crate::keys::axis_key;
+pub use crate::merge::{MergeError, merge};
 use crate::spec::{Sweep, SweepFile};
 
 pub const RESULTS: &str = "results.csv";
 pub const MANIFEST: &str = "sweep.toml";
 pub const REPORT: &str = "report.md";
-
-/// A number column of `results.csv`: its name, unit and meaning, and how a run fills it.
-#[derive(Debug)]
-pub struct Column {
-    pub name: &'static str,
-    pub unit: &'static str,
-    pub meaning: &'static str,
-    pub value: fn(&Stats) -> Option<f64>,
-}
-
-/// The number columns after `cell`, `law`, the axes, `outcome` and `reason`; empty in an
-/// invalid cell's row.
-pub const COLUMNS: &[Column] = &[
-    Column {
-        name: "last_tick",
-        unit: "1",
-        meaning: "tick of the last state (a diverged run stops early)",
-        value: |s| Some(s.last_tick as f64),
-    },
-    Column {
-        name: "rms_e1",
-        unit: "rad",
-        meaning: "RMS tracking error of axis 1 over every state",
-        value: |s| Some(s.rms_error[0]),
-    },
-    Column {
-        name: "rms_e2",
-        unit: "m",
-        meaning: "RMS tracking error of axis 2 over every state",
-        value: |s| Some(s.rms_error[1]),
-    },
-    Column {
-        name: "rms_e1_after",
-        unit: "rad",
-        meaning: "RMS tracking error of axis 1 over t >= t0 (the criterion)",
-        value: |s| s.rms_error_after.map(|r| r[0]),
-    },
-    Column {
-        name: "rms_e2_after",
-        unit: "m",
-        meaning: "RMS tracking error of axis 2 over t >= t0 (the criterion)",
-        value: |s| s.rms_error_after.map(|r| r[1]),
-    },
-    Column {
-        name: "max_e1",
-        unit: "rad",
-        meaning: "largest |e1|",
-        value: |s| Some(s.max_error[0]),
-    },
-    Column {
-        name: "max_e2",
-        unit: "m",
-        meaning: "largest |e2|",
-        value: |s| Some(s.max_error[1]),
-    },
-    Column {
-        name: "max_f1",
-        unit: "N m",
-        meaning: "largest applied |Q1|",
-        value: |s| Some(s.max_force[0]),
-    },
-    Column {
-        name: "max_f2",
-        unit: "N",
-        meaning: "largest applied |Q2|",
-        value: |s| Some(s.max_force[1]),
-    },
-    Column {
-        name: "time_to_converge",
-        unit: "s",
-        meaning: "from when on |e| stayed within the convergence band on both axes (empty: never, or diverged)",
-        value: |s| s.time_to_converge,
-    },
-    Column {
-        name: "diverged_at",
-        unit: "s",
-        meaning: "when the run diverged (empty: it did not)",
-        value: |s| s.diverged_at,
-    },
-    Column {
-        name: "basin_left_at",
-        unit: "s",
-        meaning: "RFPT: when the iteration first left its basin (the law's `basin_left` flag; empty: never, or a law without the flag)",
-        value: |s| s.basin_left_at,
-    },
-];
-
-/// The header of `results.csv` for a sweep.
-pub fn header(sweep: &SweepFile) -> String {
-    let mut h = String::from("cell,law");
-    for axis in &sweep.axes {
-        h.push(',');
-        h += &field(&axis.key);
-    }
-    h += ",outcome,reason";
-    for c in COLUMNS {
-        h.push(',');
-        h += c.name;
-    }
-    h
-}
-
-/// A number as the CSV writes it: the shortest text that parses back to the same bits.
-pub fn number(x: f64) -> String {
-    let a = x.abs();
-    if x == 0.0 || (1e-4..1e15).contains(&a) {
-        format!("{x}")
-    } else {
-        format!("{x:e}")
-    }
-}
-
-/// A CSV field, quoted when it must be.
-fn field(text: &str) -> String {
-    if text.contains([',', '"', '\n']) {
-        format!("\"{}\"", text.replace('"', "\"\""))
-    } else {
-        text.to_string()
-    }
-}
-
-/// The line of one row (without the newline).
-pub fn line(row: &Row) -> String {
-    let mut l = format!("{},{}", row.cell, row.law.as_str());
-    for x in &row.values {
-        l.push(',');
-        l += &number(*x);
-    }
-    let reason = match &row.outcome {
-        Outcome::Diverged { reason, .. } => reason.describe(),
-        Outcome::Invalid { reason } => reason.clone(),
-        _ => String::new(),
-    };
-    let _ = write!(l, ",{},{}", row.outcome.as_str(), field(&reason));
-    for c in COLUMNS {
-        l.push(',');
-        if let Some(x) = row.stats.as_ref().and_then(c.value) {
-            l += &number(x);
-        }
-    }
-    l
-}
-
-/// `results.csv` of rows in order.
-pub fn csv(sweep: &SweepFile, rows: &[Row]) -> String {
-    let mut out = header(sweep);
-    out.push('\n');
-    for r in rows {
-        out += &line(r);
-        out.push('\n');
-    }
-    out
-}
-
-/// The outcome column of a row.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kind {
-    Converged,
-    NotConverged,
-    Diverged,
-    Invalid,
-}
-
-impl Kind {
-    pub const ALL: [Kind; 4] = [
-        Kind::Converged,
-        Kind::NotConverged,
-        Kind::Diverged,
-        Kind::Invalid,
-    ];
-
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Kind::Converged => "converged",
-            Kind::NotConverged => "not-converged",
-            Kind::Diverged => "diverged",
-            Kind::Invalid => "invalid",
-        }
-    }
-
-    pub fn from_name(name: &str) -> Option<Kind> {
-        Kind::ALL.into_iter().find(|k| k.as_str() == name)
-    }
-}
-
-/// One parsed line of `results.csv`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Record {
-    pub cell: usize,
-    pub law: LawName,
-    pub values: Vec<f64>,
-    pub outcome: Kind,
-    pub reason: String,
-    /// The [`COLUMNS`], in order.
-    pub numbers: Vec<Option<f64>>,
-}
-
-impl Record {
-    pub fn number(&self, name: &str) -> Option<f64> {
-        COLUMNS
-            .iter()
-            .position(|c| c.name == name)
-            .and_then(|i| self.numbers[i])
-    }
-
-    pub fn converged(&self) -> bool {
-        self.outcome == Kind::Converged
-    }
-}
-
-/// Splits a CSV line into fields (quotes as [`field`] writes them); a field without quotes is
-/// borrowed from the line.
-fn split(line: &str) -> Vec<std::borrow::Cow<'_, str>> {
-    use std::borrow::Cow;
-    let mut fields = Vec::new();
-    let mut rest = line;
-    loop {
-        if let Some(quoted) = rest.strip_prefix('"') {
-            let mut text = String::new();
-            let mut chars = quoted.char_indices().peekable();
-            let mut end = quoted.len();
-            while let Some((i, c)) = chars.next() {
-                if c == '"' {
-                    if chars.peek().is_some_and(|(_, c)| *c == '"') {
-                        chars.next();
-                        text.push('"');
-                    } else {
-                        end = i + 1;
-                        break;
-                    }
-                } else {
-                    text.push(c);
-                }
-            }
-            // What follows the closing quote, up to the next comma, belongs to the field too.
-            let after = &quoted[end..];
-            let (tail, next) = match after.split_once(',') {
-                Some((t, n)) => (t, Some(n)),
-                None => (after, None),
-            };
-            text += tail;
-            fields.push(Cow::Owned(text));
-            match next {
-                Some(n) => rest = n,
-                None => return fields,
-            }
-        } else {
-            match rest.split_once(',') {
-                Some((f, n)) => {
-                    fields.push(Cow::Borrowed(f));
-                    rest = n;
-                }
-                None => {
-                    fields.push(Cow::Borrowed(rest));
-                    return fields;
-                }
-            }
-        }
-    }
-}
-
-/// Reads one line of `results.csv` of `sweep`; `file` and `at` (the line number) name it in
-/// errors.
-pub fn record(sweep: &SweepFile, line: &str, file: &str, at: usize) -> Result<Record, ConfigError> {
-    let bad = |message: String| ConfigError::Parse {
-        file: file.to_string(),
-        line: format!(":{at}"),
-        message,
-    };
-    let axes = sweep.axes.len();
-    let width = 4 + axes + COLUMNS.len();
-    let f = split(line);
-    if f.len() != width {
-        return Err(bad(format!("{} fields; expected {width}", f.len())));
-    }
-    let num = |s: &str| -> Result<Option<f64>, ConfigError> {
-        if s.is_empty() {
-            return Ok(None);
-        }
-        s.parse::<f64>()
-            .map(Some)
-            .map_err(|_| bad(format!("`{s}` is not a number")))
-    };
-    let cell = f[0]
-        .parse()
-        .map_err(|_| bad(format!("`{}` is not a cell number", f[0])))?;
-    let law = LawName::from_name(&f[1]).ok_or_else(|| bad(format!("`{}` is not a law", f[1])))?;
-    let mut values = Vec::with_capacity(axes);
-    for s in &f[2..2 + axes] {
-        values.push(num(s)?.ok_or_else(|| bad("an axis value is empty".into()))?);
-    }
-    let outcome = Kind::from_name(&f[2 + axes])
-        .ok_or_else(|| bad(format!("`{}` is not an outcome", f[2 + axes])))?;
-    let numbers = f[4 + axes..]
-        .iter()
-        .map(|s| num(s))
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(Record {
-        cell,
-        law,
-        values,
-        outcome,
-        reason: f[3 + axes].to_string(),
-        numbers,
-    })
-}
-
-/// The header line of a `results.csv`, checked against the sweep's.
-fn check_header(sweep: &SweepFile, first: Option<&str>, file: &str) -> Result<(), ConfigError> {
-    let expected = header(sweep);
-    match first {
-        Some(h) if h == expected => Ok(()),
-        other => Err(ConfigError::Parse {
-            file: file.to_string(),
-            line: ":1".into(),
-            message: format!(
-                "the header is `{}`; this sweep's is `{expected}`",
-                other.unwrap_or("")
-            ),
-        }),
-    }
-}
 
 /// The manifest of an output folder: what was run, by which build, and which shard of it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -382,15 +62,8 @@ impl Manifest {
     pub fn load(dir: &Path) -> Result<(Manifest, Sweep, Shard), ConfigError> {
         let path = dir.join(MANIFEST);
         let file = path.display().to_string();
-        let text = scenario::files::read_to_string(&path).map_err(|cause| ConfigError::Read {
-            file: file.clone(),
-            cause,
-        })?;
-        let manifest: Manifest = toml::from_str(&text).map_err(|e| ConfigError::Parse {
-            file: file.clone(),
-            line: String::new(),
-            message: e.message().trim().replace('\n', " "),
-        })?;
+        let text = scenario::toml_file::read(&path)?;
+        let manifest: Manifest = scenario::toml_file::parse(&text, &file)?;
         let invalid = |key: &str, message: String| ConfigError::Invalid {
             file: file.clone(),
             key: key.to_string(),
@@ -432,7 +105,7 @@ pub struct Run {
 }
 
 impl Run {
-    fn of(record: &Record, bound: [f64; 2]) -> Self {
+    pub(crate) fn of(record: &Record, bound: [f64; 2]) -> Self {
         let margin = match (record.number("rms_e1_after"), record.number("rms_e2_after")) {
             (Some(a), Some(b)) => (a / bound[0]).max(b / bound[1]).log10(),
             _ => f64::NAN,
@@ -494,204 +167,6 @@ impl Results {
         self.runs
             .get(cell * laws.len() + laws.iter().position(|l| *l == law)?)
     }
-}
-
-/// Why shards do not merge.
-#[derive(Debug, thiserror::Error)]
-pub enum MergeError {
-    #[error(transparent)]
-    Config(#[from] ConfigError),
-    #[error("no folder to merge")]
-    Nothing,
-    #[error("writing the merged {RESULTS}: {0}")]
-    Write(std::io::Error),
-}
-
-/// One shard's `results.csv`, read a line at a time.
-struct ShardRows {
-    file: String,
-    lines: std::io::Lines<std::io::BufReader<std::fs::File>>,
-    at: usize,
-}
-
-impl ShardRows {
-    fn open(dir: &Path, sweep: &SweepFile) -> Result<Self, ConfigError> {
-        let path = dir.join(RESULTS);
-        let file = path.display().to_string();
-        let read = |cause| ConfigError::Read {
-            file: file.clone(),
-            cause,
-        };
-        let f = scenario::files::open_input(&path).map_err(read)?;
-        let mut lines = std::io::BufRead::lines(std::io::BufReader::with_capacity(1 << 16, f));
-        let first = lines.next().transpose().map_err(read)?;
-        check_header(sweep, first.as_deref(), &file)?;
-        Ok(Self { file, lines, at: 1 })
-    }
-
-    fn next(&mut self) -> Result<Option<String>, ConfigError> {
-        self.at += 1;
-        self.lines
-            .next()
-            .transpose()
-            .map_err(|cause| ConfigError::Read {
-                file: self.file.clone(),
-                cause,
-            })
-    }
-}
-
-/// Merges shard folders into the results of the whole sweep, writing its `results.csv` to
-/// `csv` as it goes. Every shard of one sweep, computed by one build, must be there exactly
-/// once, and every cell's rows must be present. Streams: the shards' rows are read in cell
-/// order, one line at a time from each shard's file, and only a [`Run`] per row is kept.
-pub fn merge(dirs: &[PathBuf], csv: &mut dyn std::io::Write) -> Result<Results, MergeError> {
-    let mut parts: Vec<(PathBuf, Manifest, Sweep, Shard)> = Vec::new();
-    for dir in dirs {
-        let (manifest, sweep, shard) = Manifest::load(dir)?;
-        parts.push((dir.clone(), manifest, sweep, shard));
-    }
-    let Some((first_dir, first, sweep, first_shard)) = parts.first().cloned() else {
-        return Err(MergeError::Nothing);
-    };
-    let invalid = |dir: &Path, key: &str, message: String| ConfigError::Invalid {
-        file: dir.join(MANIFEST).display().to_string(),
-        key: key.to_string(),
-        message,
-    };
-    let count = first_shard.count;
-    let mut seen = vec![None::<PathBuf>; count];
-    for (dir, manifest, _, shard) in &parts {
-        if manifest.sweep != first.sweep || manifest.base_scenario != first.base_scenario {
-            return Err(invalid(
-                dir,
-                "sweep",
-                format!(
-                    "is not the sweep of {} (a different sweep file or base scenario)",
-                    first_dir.display()
-                ),
-            )
-            .into());
-        }
-        if manifest.build != first.build {
-            return Err(invalid(
-                dir,
-                "build",
-                format!(
-                    "is `{}`, but {} is `{}`: rerun the shards of other builds with one `rig`",
-                    manifest.build,
-                    first_dir.display(),
-                    first.build
-                ),
-            )
-            .into());
-        }
-        if shard.count != count {
-            return Err(invalid(
-                dir,
-                "shard",
-                format!(
-                    "is {shard}, but {} is {first_shard}: all shards of one run share N",
-                    first_dir.display()
-                ),
-            )
-            .into());
-        }
-        if let Some(other) = &seen[shard.index] {
-            return Err(invalid(
-                dir,
-                "shard",
-                format!("is {shard}, which {} is too", other.display()),
-            )
-            .into());
-        }
-        seen[shard.index] = Some(dir.clone());
-    }
-    let mut readers = Vec::with_capacity(count);
-    for (index, dir) in seen.iter().enumerate() {
-        let Some(dir) = dir else {
-            return Err(invalid(
-                &first_dir,
-                "shard",
-                format!("shard {index}/{count} of this sweep is not among the folders to merge"),
-            )
-            .into());
-        };
-        readers.push(ShardRows::open(dir, &sweep.file)?);
-    }
-    let grid = Grid::of(&sweep);
-    let laws = sweep.file.laws.clone();
-    let bound = sweep.file.converged.rms_error;
-    let write = |csv: &mut dyn std::io::Write, text: &str| {
-        csv.write_all(text.as_bytes())
-            .and_then(|()| csv.write_all(b"\n"))
-            .map_err(MergeError::Write)
-    };
-    write(csv, &header(&sweep.file))?;
-    let mut runs = Vec::with_capacity(grid.cells() * laws.len());
-    for cell in 0..grid.cells() {
-        let index = cell % count;
-        let shard = Shard { index, count };
-        let values = grid.values(cell);
-        for law in &laws {
-            let rows = &mut readers[index];
-            let Some(text) = rows.next()? else {
-                return Err(invalid(
-                    seen[index].as_deref().unwrap_or(Path::new("?")),
-                    "results",
-                    format!(
-                        "cell {cell} law `{}` is missing from {}: was shard {shard} interrupted?",
-                        law.as_str(),
-                        rows.file
-                    ),
-                )
-                .into());
-            };
-            let r = record(&sweep.file, &text, &rows.file, rows.at)?;
-            let bad = |message: String| ConfigError::Invalid {
-                file: format!("{}:{}", rows.file, rows.at),
-                key: format!("cell {}", r.cell),
-                message,
-            };
-            if r.cell != cell || r.law != *law {
-                let message = if r.cell >= grid.cells() || !shard.contains(r.cell) {
-                    format!("does not belong to shard {shard}")
-                } else {
-                    format!(
-                        "law `{}` comes where cell {cell} law `{}` should: the rows of a shard are in cell order, then the sweep's order of laws, each once",
-                        r.law.as_str(),
-                        law.as_str()
-                    )
-                };
-                return Err(bad(message).into());
-            }
-            if r.values != values {
-                return Err(bad("has other axis values than the sweep's cell".into()).into());
-            }
-            write(csv, &text)?;
-            runs.push(Run::of(&r, bound));
-        }
-    }
-    for (index, rows) in readers.iter_mut().enumerate() {
-        if rows.next()?.is_some() {
-            return Err(ConfigError::Invalid {
-                file: format!("{}:{}", rows.file, rows.at),
-                key: "results".into(),
-                message: format!(
-                    "has rows beyond the cells of shard {}",
-                    Shard { index, count }
-                ),
-            }
-            .into());
-        }
-    }
-    csv.flush().map_err(MergeError::Write)?;
-    Ok(Results {
-        sweep,
-        build: first.build,
-        grid,
-        runs,
-    })
 }
 
 /// Counts of one law's outcomes.
@@ -861,6 +336,8 @@ a_des).\n";
 
 #[cfg(test)]
 mod tests {
+    use std::path::PathBuf;
+
     use super::*;
 
     #[test]
@@ -974,12 +451,5 @@ rms-error = [1e-1, 1e-1]
             e.contains("other") && e.contains("is not the sweep of"),
             "{e}"
         );
-    }
-
-    #[test]
-    fn fields_with_commas_and_quotes_split_back() {
-        let text = "a, \"b\", c";
-        let line = format!("1,{},x", field(text));
-        assert_eq!(split(&line), ["1", text, "x"]);
     }
 }
