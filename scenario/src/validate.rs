@@ -29,13 +29,7 @@ impl Scenario {
         s.trajectory.sines = Trajectory::default().sines;
         let mut v = Validator::new("");
         s.check(&mut v);
-        let mut rules: Vec<(String, String)> = Vec::new();
-        for (key, rule) in v.rules {
-            if !rules.iter().any(|(k, r)| *k == key && *r == rule) {
-                rules.push((key, rule));
-            }
-        }
-        rules
+        v.distinct_rules()
     }
 
     /// Every check, table by table; the order is the order in which problems are found.
@@ -209,6 +203,17 @@ impl<'a> Validator<'a> {
             first: None,
             rules: Vec::new(),
         }
+    }
+
+    /// Every rule checked, each once, in the order first checked: what the documentation shows.
+    pub fn distinct_rules(self) -> Vec<(String, String)> {
+        let mut rules: Vec<(String, String)> = Vec::new();
+        for (key, rule) in self.rules {
+            if !rules.iter().any(|(k, r)| *k == key && *r == rule) {
+                rules.push((key, rule));
+            }
+        }
+        rules
     }
 
     /// Notes what `key` allows; indices become `[n]` so one rule covers an array.

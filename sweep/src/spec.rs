@@ -201,13 +201,7 @@ impl SweepFile {
         };
         let mut v = Validator::new("");
         example.check(&mut v);
-        let mut rules: Vec<(String, String)> = Vec::new();
-        for (key, rule) in v.rules {
-            if !rules.iter().any(|(k, r)| *k == key && *r == rule) {
-                rules.push((key, rule));
-            }
-        }
-        rules
+        v.distinct_rules()
     }
 
     /// The values of axis `n`, in order (the file has been checked).
