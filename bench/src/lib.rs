@@ -32,6 +32,7 @@ pub mod roundtrip;
 pub mod soak;
 pub mod stats;
 pub mod throughput;
+pub mod zenoh_link;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -267,6 +268,8 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
         progress(&format!("round trips: {}", t.describe()));
         round_trips.push(roundtrip::measure(t, plan.round_trips)?);
     }
+    progress("round trips: zenoh over TCP on loopback");
+    round_trips.push(zenoh_link::measure(plan.round_trips)?);
 
     let mut lockstep = base.clone();
     lockstep.duration = plan.lockstep_s;

@@ -1,0 +1,408 @@
+//! `rig-bridge`: the rig across two hosts. The plant and the recorder run on one host, the
+//! controller on another, each against its local iceoryx2; a bridge on each host carries the
+//! rig's services between them over zenoh, under the same names and in the same wire types:
+//! state, command, diagnostics, and every role's heartbeat and scenario.
+//!
+//! To the processes the bridge is their remote peers: on the plant's host it publishes the
+//! controller's command, diagnostics, heartbeat and scenario; on the controller's host the
+//! plant's state and the plant's and recorder's heartbeats and scenarios. For each local
+//! service that crosses, it subscribes once per remote subscribing process (the controller
+//! waits for two subscribers of its commands). Liveness, the start handshake and scenario
+//! agreement are therefore the processes' own, across hosts: a remote peer is named by its
+//! heartbeat (role, pid, last tick), refused over another scenario as a local one is, and
+//! lost when its heartbeats stop arriving (a cut link or a dead remote bridge: after
+//! `--peer-timeout`; a dead local bridge: at once, its node is dead).
+//!
+//! Every sample carries its wire type's name (layout hash included) as its zenoh attachment;
+//! a bridge of another build is refused by name, as `IncompatibleTypes` refuses a local peer.
+//! On the plant's host the bridge measures each command's state-to-command latency on one
+//! clock (the state's publication and the command's arrival) and ends with an error naming
+//! the link and the latency when the drives' watchdog faults while commands still arrive.
+
+pub mod link;
+pub mod raw;
+pub mod relay;
+pub mod routes;
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use bus::wire::{CommandV3, DiagnosticsV2, HeartbeatV1, PlantStateV2, Sample, ScenarioV1};
+use bus::{BusError, Namespace, Qos, RigNode, Topic};
+use runtime::clock::monotonic_ns;
+use scenario::{Mode, Scenario, WaitStrategy};
+use zenoh::Wait;
+
+use relay::{In, Inbound, LinkStats, Out, Outbound, Summary};
+use routes::{Direction, Service, Side};
+
+/// Why a bridge could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeError {
+    #[error("zenoh endpoint `{endpoint}`: {why}")]
+    Endpoint { endpoint: String, why: String },
+    #[error("zenoh configuration: {0}")]
+    Config(String),
+    #[error("cannot open the zenoh session: {0}")]
+    Open(String),
+    #[error("cannot put on zenoh key `{key}`: {detail}")]
+    Put { key: String, detail: String },
+    #[error(
+        "zenoh key `{key}`: the other bridge sends `{theirs}`, this one expects `{ours}`; rebuild all rig binaries from one source"
+    )]
+    Incompatible {
+        key: String,
+        theirs: String,
+        ours: &'static str,
+    },
+    #[error(
+        "link {link} too slow: the drives' watchdog faulted at tick {tick} while commands still arrived ({missed} missed, {late} late){}",
+        summary.map_or(String::new(), |s| format!("; {s}"))
+    )]
+    TooSlow {
+        link: String,
+        tick: u64,
+        missed: u64,
+        late: u64,
+        summary: Option<Summary>,
+    },
+    #[error("the link's receiving thread ended: {0}")]
+    Receiver(String),
+    #[error(transparent)]
+    Bus(#[from] BusError),
+}
+
+impl BridgeError {
+    /// Whether the user's input is at fault (exit code 2).
+    pub fn is_bad_input(&self) -> bool {
+        matches!(
+            self,
+            BridgeError::Endpoint { .. }
+                | BridgeError::Config(_)
+                | BridgeError::Open(_)
+                | BridgeError::Incompatible { .. }
+        )
+    }
+}
+
+/// One bridge: which side, which rig, over which session.
+#[derive(Debug)]
+pub struct Bridge {
+    pub side: Side,
+    pub namespace: Namespace,
+    pub scenario: Scenario,
+    /// Names the link in messages (the endpoints).
+    pub link: String,
+}
+
+/// How long the bridge's sending half waits for a local sample at most.
+const WAKE: Duration = Duration::from_millis(1);
+/// The lockstep poll's nap (no events in lockstep).
+const NAP: Duration = Duration::from_micros(20);
+/// A role's scenario is put again this often, for a bridge that connects later [ns].
+const REPEAT_SCENARIO_NS: u64 = 1_000_000_000;
+
+impl Bridge {
+    fn qos(&self) -> Qos {
+        runtime::process::qos(self.scenario.mode)
+    }
+
+    fn uses_events(&self) -> bool {
+        self.scenario.mode == Mode::Realtime && self.scenario.realtime.wait != WaitStrategy::Spin
+    }
+
+    fn deadline_ns(&self) -> u64 {
+        (self.scenario.realtime.command_deadline * self.scenario.period * 1e9) as u64
+    }
+
+    /// Runs until `stop` is raised or the link fails; on the plant's side returns the link's
+    /// figures.
+    pub fn run(
+        &self,
+        session: &zenoh::Session,
+        stop: Arc<AtomicBool>,
+    ) -> Result<Option<Summary>, BridgeError> {
+        let stats = Arc::new(LinkStats::new(self.deadline_ns()));
+        let failed = Arc::new(AtomicBool::new(false));
+        let (tx, rx) = mpsc::sync_channel::<(String, Vec<u8>, String)>(bus::ports::MAX_BUFFER);
+        let mut subscribers = Vec::new();
+        for role in self.side.remote_roles() {
+            let tx = tx.clone();
+            let key = format!("rig/{}/{}/**", self.namespace, role.suffix());
+            let sub = session
+                .declare_subscriber(key)
+                .callback(move |s| {
+                    let name = s
+                        .attachment()
+                        .and_then(|a| a.try_to_string().ok().map(|c| c.into_owned()))
+                        .unwrap_or_default();
+                    let _ = tx.send((
+                        s.key_expr().as_str().to_string(),
+                        s.payload().to_bytes().into_owned(),
+                        name,
+                    ));
+                })
+                .wait()
+                .map_err(|e| BridgeError::Open(link::one_line(&e.to_string())))?;
+            subscribers.push(sub);
+        }
+        drop(tx);
+        let receiver = {
+            let me = BridgeParts::of(self);
+            let stop = stop.clone();
+            let stats = stats.clone();
+            std::thread::Builder::new()
+                .name("bridge-in".into())
+                .spawn(move || me.receive(rx, stop, stats))
+                .map_err(|e| BridgeError::Receiver(e.to_string()))?
+        };
+        let sent = self.send(session, &stop, &stats, &failed, &receiver);
+        stop.store(true, Ordering::Relaxed);
+        let received = receiver
+            .join()
+            .unwrap_or_else(|_| Err(BridgeError::Receiver("panicked".into())));
+        drop(subscribers);
+        sent?;
+        received?;
+        Ok((self.side == Side::Plant)
+            .then(|| stats.summary())
+            .flatten())
+    }
+
+    /// The sending half, on the calling thread.
+    fn send(
+        &self,
+        session: &zenoh::Session,
+        stop: &AtomicBool,
+        stats: &Arc<LinkStats>,
+        failed: &Arc<AtomicBool>,
+        receiver: &std::thread::JoinHandle<Result<(), BridgeError>>,
+    ) -> Result<(), BridgeError> {
+        let node = RigNode::new(&self.namespace, "rig-bridge-out", self.qos())?;
+        let mut outs: Vec<Box<dyn Outbound>> = Vec::new();
+        let mut listener = None;
+        for route in routes::routes() {
+            let Direction::Out { stand_ins } = route.direction(self.side) else {
+                continue;
+            };
+            let key = route.key(&self.namespace);
+            let realtime = self.scenario.mode == Mode::Realtime;
+            match route.service {
+                Service::Topic(topic) => {
+                    let publisher = relay::zenoh_publisher(session, &key, true, realtime)?;
+                    if self.uses_events() && topic != Topic::Diagnostics {
+                        listener = Some(node.event(topic)?.listener()?);
+                    }
+                    match topic {
+                        Topic::PlantState => {
+                            let inspect = (self.side == Side::Plant && realtime).then(|| {
+                                relay::watch_states(
+                                    stats.clone(),
+                                    self.link.clone(),
+                                    (self.scenario.drive.watchdog * 1e9) as u64,
+                                    failed.clone(),
+                                )
+                            });
+                            outs.push(Box::new(out::<PlantStateV2>(
+                                node.topic(topic)?,
+                                key,
+                                stand_ins,
+                                publisher,
+                                0,
+                                inspect,
+                            )?));
+                        }
+                        Topic::Command => outs.push(Box::new(out::<CommandV3>(
+                            node.topic(topic)?,
+                            key,
+                            stand_ins,
+                            publisher,
+                            0,
+                            None,
+                        )?)),
+                        Topic::Diagnostics => outs.push(Box::new(out::<DiagnosticsV2>(
+                            node.topic(topic)?,
+                            key,
+                            stand_ins,
+                            publisher,
+                            0,
+                            None,
+                        )?)),
+                    }
+                }
+                Service::Heartbeat(role) => outs.push(Box::new(out::<HeartbeatV1>(
+                    node.heartbeat(role)?,
+                    key.clone(),
+                    stand_ins,
+                    relay::zenoh_publisher(session, &key, false, realtime)?,
+                    0,
+                    None,
+                )?)),
+                Service::Scenario(role) => outs.push(Box::new(out::<ScenarioV1>(
+                    node.scenario(role)?,
+                    key.clone(),
+                    stand_ins,
+                    relay::zenoh_publisher(session, &key, false, realtime)?,
+                    REPEAT_SCENARIO_NS,
+                    None,
+                )?)),
+            }
+        }
+        while !stop.load(Ordering::Relaxed) && !receiver.is_finished() {
+            let mut moved = 0;
+            for o in &mut outs {
+                moved += o.pump(monotonic_ns())?;
+            }
+            if moved == 0 {
+                match &listener {
+                    Some(l) => {
+                        bus::ports::wait(l, WAKE)?;
+                    }
+                    None => std::thread::sleep(NAP),
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What the receiving half needs, sendable to its thread.
+#[derive(Debug)]
+struct BridgeParts {
+    side: Side,
+    namespace: Namespace,
+    qos: Qos,
+    events: bool,
+}
+
+impl BridgeParts {
+    fn of(b: &Bridge) -> Self {
+        Self {
+            side: b.side,
+            namespace: b.namespace.clone(),
+            qos: b.qos(),
+            events: b.uses_events(),
+        }
+    }
+
+    /// The receiving half: what zenoh brings, published locally.
+    fn receive(
+        self,
+        rx: mpsc::Receiver<(String, Vec<u8>, String)>,
+        stop: Arc<AtomicBool>,
+        stats: Arc<LinkStats>,
+    ) -> Result<(), BridgeError> {
+        let node = RigNode::new(&self.namespace, "rig-bridge-in", self.qos)?;
+        let never = Arc::new(AtomicBool::new(false));
+        let mut ins: HashMap<String, Box<dyn Inbound>> = HashMap::new();
+        for route in routes::routes() {
+            if route.direction(self.side) != Direction::In {
+                continue;
+            }
+            let key = route.key(&self.namespace);
+            let inbound: Box<dyn Inbound> = match route.service {
+                Service::Topic(topic) => {
+                    let notifier = if self.events && topic != Topic::Diagnostics {
+                        Some(node.event(topic)?.notifier()?)
+                    } else {
+                        None
+                    };
+                    match topic {
+                        Topic::PlantState => Box::new(In::<PlantStateV2> {
+                            key: key.clone(),
+                            publisher: node
+                                .topic::<PlantStateV2>(topic)?
+                                .publisher(stop.clone())?,
+                            notifier,
+                            seen: None,
+                        }),
+                        Topic::Command => Box::new(In::<CommandV3> {
+                            key: key.clone(),
+                            publisher: node.topic::<CommandV3>(topic)?.publisher(stop.clone())?,
+                            notifier,
+                            seen: Some(relay::on_command(stats.clone())),
+                        }),
+                        Topic::Diagnostics => Box::new(In::<DiagnosticsV2> {
+                            key: key.clone(),
+                            publisher: node
+                                .topic::<DiagnosticsV2>(topic)?
+                                .publisher(stop.clone())?,
+                            notifier,
+                            seen: None,
+                        }),
+                    }
+                }
+                Service::Heartbeat(role) => Box::new(In::<HeartbeatV1> {
+                    key: key.clone(),
+                    publisher: node.heartbeat(role)?.publisher(never.clone())?,
+                    notifier: None,
+                    seen: None,
+                }),
+                Service::Scenario(role) => Box::new(In::<ScenarioV1> {
+                    key: key.clone(),
+                    publisher: node.scenario(role)?.publisher(never.clone())?,
+                    notifier: None,
+                    seen: None,
+                }),
+            };
+            ins.insert(key, inbound);
+        }
+        while !stop.load(Ordering::Relaxed) {
+            match rx.recv_timeout(Duration::from_millis(100)) {
+                Ok((key, bytes, name)) => {
+                    if let Some(i) = ins.get_mut(&key) {
+                        i.deliver(&bytes, &name, monotonic_ns())?;
+                    }
+                }
+                Err(mpsc::RecvTimeoutError::Timeout) => {}
+                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            }
+        }
+        Ok(())
+    }
+}
+
+fn out<T: Sample>(
+    topic: bus::ports::RigTopic<T>,
+    key: String,
+    stand_ins: usize,
+    publisher: zenoh::pubsub::Publisher<'static>,
+    repeat_ns: u64,
+    inspect: Option<relay::Inspect<T>>,
+) -> Result<Out<T>, BridgeError> {
+    // A role's services hold a few samples; the cyclic topics as many as any subscriber.
+    let buffer = if repeat_ns > 0 || T::WIRE_NAME.starts_with("hilrig::HeartbeatV") {
+        bus::ports::ROLE_BUFFER
+    } else {
+        bus::ports::MAX_BUFFER
+    };
+    let stand_ins = (0..stand_ins.max(1))
+        .map(|_| topic.subscriber(buffer))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Out {
+        key,
+        stand_ins,
+        publisher,
+        repeat_ns,
+        last: None,
+        inspect,
+    })
+}
+
+/// The namespace, the scenario's mode and the link, checked before anything opens.
+pub fn prepare(
+    side: Side,
+    namespace: &str,
+    scenario: Scenario,
+    endpoints: &[String],
+) -> Result<Bridge, anyhow::Error> {
+    Ok(Bridge {
+        side,
+        namespace: Namespace::new(namespace)?,
+        scenario,
+        link: endpoints.join(", "),
+    })
+}
