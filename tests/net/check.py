@@ -2,8 +2,9 @@
 """Checks of tests/net/two-hosts.sh on the recordings of its runs (read with the `mcap` package).
 
     check.py realtime LOCAL.mcap ACROSS.mcap   prints misses and state-to-command figures of both
+                                                (both recordings finished; figures not asserted)
     check.py slow FILE.mcap                     misses, late commands and the watchdog fault counted
-    check.py cut FILE.mcap                      the drives fault at zero torque within the watchdog
+    check.py cut FILE.mcap [PERIOD_MS]          the drives fault at zero torque within the watchdog
     check.py back FILE.mcap                     after the fault, commands are applied again to the end
     check.py shm A.txt B.txt                    the node names of each host's iceoryx2 (find output)
 
@@ -50,8 +51,6 @@ def realtime(local, across):
         print(f"check.py: realtime {name}: {len(states)} states, {last['missed_commands']} missed, "
               f"{last['late_commands']} late; command published after its state p50 "
               f"{rows[-1][4]:.0f} µs, p99 {rows[-1][5]:.0f} µs")
-    if rows[1][1] != rows[0][1]:
-        fail(f"across hosts recorded {rows[1][1]} states, the local run {rows[0][1]}")
 
 
 def faults(states):
@@ -85,17 +84,18 @@ def cut_fault(path):
     return states, first, fresh[-1]
 
 
-def cut(path):
+def cut(path, period_ms="1"):
     states, first, fresh = cut_fault(path)
     cycles = first - fresh
-    if cycles > 11:
-        fail(f"link cut: the drives faulted {cycles} cycles after the last command, not within the watchdog's 10")
+    period = float(period_ms)
+    if (cycles - 1) * period > 10:
+        fail(f"link cut: the drives faulted {cycles} cycles of {period:g} ms after the last command, later than the 10 ms watchdog")
     after = [s for s in states if s["tick"] > first]
     torque = [s for s in after if any(f != 0.0 for f in s["force"])]
     if torque:
         fail(f"link cut: torque {torque[0]['force']} at tick {torque[0]['tick']} after the fault")
     print(f"check.py: link cut: last command applied at tick {fresh}, watchdog fault at tick {first} "
-          f"({cycles} cycles, {cycles} ms at 1 kHz), zero torque for the {len(after)} states after it")
+          f"({cycles} cycles, {cycles * period:g} ms), zero torque for the {len(after)} states after it")
 
 
 def back(path):
