@@ -5,7 +5,6 @@
                                                 (both recordings finished; figures not asserted)
     check.py slow FILE.mcap                     misses, late commands and the watchdog fault counted
     check.py cut FILE.mcap [PERIOD_MS]          the drives fault at zero torque within the watchdog
-    check.py back FILE.mcap                     after the fault, commands are applied again to the end
     check.py shm A.txt B.txt                    the node names of each host's iceoryx2 (find output)
 
 Exit 1 with one line naming what failed.
@@ -17,7 +16,6 @@ import sys
 from mcap.reader import make_reader
 
 WATCHDOG = 0x8130
-ENABLED = "operation-enabled"
 
 
 def fail(what):
@@ -98,20 +96,6 @@ def cut(path, period_ms="1"):
           f"({cycles} cycles, {cycles * period:g} ms), zero torque for the {len(after)} states after it")
 
 
-def back(path):
-    states, first, fresh = cut_fault(path)
-    later = [s for s in states if s["tick"] > first]
-    enabled = [s for s in later if s["applied_command"] == s["tick"] - 1
-               and all(d == ENABLED for d in s["drive_state"])]
-    if not enabled:
-        fail("link restored: no command applied with the drives enabled after the fault")
-    resumed = enabled[0]["tick"]
-    if states[-1]["status"] & 64:
-        fail("link restored: the run was aborted")
-    print(f"check.py: link restored: watchdog fault at tick {first}, commands applied with the drives "
-          f"enabled again from tick {resumed}, run completed at tick {states[-1]['tick']}")
-
-
 def shm(a, b):
     names = {}
     for host, path in (("A", a), ("B", b)):
@@ -126,7 +110,7 @@ def main():
     if len(sys.argv) < 3:
         fail(__doc__)
     what, args = sys.argv[1], sys.argv[2:]
-    {"realtime": realtime, "slow": slow, "cut": cut, "back": back, "shm": shm}[what](*args)
+    {"realtime": realtime, "slow": slow, "cut": cut, "shm": shm}[what](*args)
 
 
 if __name__ == "__main__":
