@@ -25,8 +25,8 @@ pub fn measure(counts: Counts) -> Result<RoundTrip, BenchError> {
         .map_err(|e| BenchError::io("finding a free port", e))?
         .port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let plant =
-        bridge::link::config(None, &[endpoint.clone()], &[]).map_err(|e| failed("config", e))?;
+    let plant = bridge::link::config(None, std::slice::from_ref(&endpoint), &[])
+        .map_err(|e| failed("config", e))?;
     let controller =
         bridge::link::config(None, &[], &[endpoint]).map_err(|e| failed("config", e))?;
     let plant = bridge::link::open(plant).map_err(|e| failed("plant side", e))?;

@@ -40,10 +40,11 @@ impl LinkStats {
 
     fn command(&self, c: &CommandV3, now_ns: u64) {
         self.last_command_ns.store(now_ns, Ordering::Relaxed);
-        if c.state_published_ns != 0 && now_ns >= c.state_published_ns {
-            if let Ok(mut l) = self.latencies.lock() {
-                l.push(now_ns - c.state_published_ns);
-            }
+        if c.state_published_ns != 0
+            && now_ns >= c.state_published_ns
+            && let Ok(mut l) = self.latencies.lock()
+        {
+            l.push(now_ns - c.state_published_ns);
         }
     }
 
@@ -163,6 +164,9 @@ impl<T: Sample> Outbound for Out<T> {
 }
 
 /// A remote publisher's samples, published locally.
+/// Called with each sample an [`In`] delivers and the time it arrived [ns].
+pub type Seen<T> = Box<dyn Fn(&T, u64) + Send>;
+
 pub trait Inbound {
     fn deliver(&mut self, bytes: &[u8], wire_name: &str, now_ns: u64) -> Result<(), BridgeError>;
 }
@@ -172,7 +176,7 @@ pub struct In<T: Sample> {
     pub publisher: RigPublisher<T>,
     /// The topic's event, for local peers that block on it.
     pub notifier: Option<RigNotifier>,
-    pub seen: Option<Box<dyn Fn(&T, u64) + Send>>,
+    pub seen: Option<Seen<T>>,
 }
 
 impl<T: Sample> core::fmt::Debug for In<T> {
@@ -235,7 +239,7 @@ pub fn zenoh_publisher(
 }
 
 /// Records each arriving command's latency.
-pub fn on_command(stats: Arc<LinkStats>) -> Box<dyn Fn(&CommandV3, u64) + Send> {
+pub fn on_command(stats: Arc<LinkStats>) -> Seen<CommandV3> {
     Box::new(move |c, now| stats.command(c, now))
 }
 
