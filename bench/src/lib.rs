@@ -35,6 +35,7 @@ pub mod roundtrip;
 pub mod soak;
 pub mod stats;
 pub mod throughput;
+pub mod zenoh_link;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -305,6 +306,8 @@ fn round_trips(
         progress(&format!("round trips: {}", t.describe()));
         out.push(roundtrip::measure(t, counts)?);
     }
+    progress("round trips: zenoh over TCP on loopback");
+    out.push(zenoh_link::measure(counts)?);
     Ok(out)
 }
 
