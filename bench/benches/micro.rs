@@ -9,9 +9,9 @@ use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2};
 use controller::Controller;
 use criterion::{Criterion, criterion_group, criterion_main};
 use plant::Machine;
-use recorder::channels::{CHANNELS, Context, Input, Sample, Source};
-use recorder::records::{CommandRecord, DiagnosticsRecord, StateRecord};
-use recorder::{Recording, RecordingWriter};
+use recording::channels::{CHANNELS, Context, Input, Sample, Source};
+use recording::records::{CommandRecord, DiagnosticsRecord, StateRecord};
+use recording::{Recording, RecordingWriter};
 use scenario::{LawName, Scenario};
 use sweep::closed_loop::{self, Trace};
 
@@ -101,7 +101,7 @@ fn encode(c: &mut Criterion) {
 }
 
 fn encoded(channel: &str, t: &Trace) -> Vec<Vec<u8>> {
-    let c = recorder::channels::channel(channel).unwrap();
+    let c = recording::channels::channel(channel).unwrap();
     let cx = Context {
         period: 1e-3,
         viewer_every: 20,
@@ -121,17 +121,17 @@ fn encoded(channel: &str, t: &Trace) -> Vec<Vec<u8>> {
 fn decode(c: &mut Criterion) {
     let t = trace(LawName::Rfpt);
     let mut g = c.benchmark_group("decode JSON");
-    let states = encoded(recorder::channels::STATE, &t);
-    let commands = encoded(recorder::channels::COMMAND, &t);
-    let diagnostics = encoded(recorder::channels::DIAGNOSTICS, &t);
+    let states = encoded(recording::channels::STATE, &t);
+    let commands = encoded(recording::channels::COMMAND, &t);
+    let diagnostics = encoded(recording::channels::DIAGNOSTICS, &t);
     let mut k = 0;
-    g.bench_function(recorder::channels::STATE, |b| {
+    g.bench_function(recording::channels::STATE, |b| {
         b.iter(|| {
             k += 1;
             black_box(serde_json::from_slice::<StateRecord>(&states[k % states.len()]).unwrap())
         })
     });
-    g.bench_function(recorder::channels::COMMAND, |b| {
+    g.bench_function(recording::channels::COMMAND, |b| {
         b.iter(|| {
             k += 1;
             black_box(
@@ -139,7 +139,7 @@ fn decode(c: &mut Criterion) {
             )
         })
     });
-    g.bench_function(recorder::channels::DIAGNOSTICS, |b| {
+    g.bench_function(recording::channels::DIAGNOSTICS, |b| {
         b.iter(|| {
             k += 1;
             black_box(
@@ -158,9 +158,9 @@ fn decode(c: &mut Criterion) {
                 Recording::open_only(
                     &golden,
                     &[
-                        recorder::channels::STATE,
-                        recorder::channels::COMMAND,
-                        recorder::channels::DIAGNOSTICS,
+                        recording::channels::STATE,
+                        recording::channels::COMMAND,
+                        recording::channels::DIAGNOSTICS,
                     ],
                 )
                 .unwrap(),
@@ -169,7 +169,7 @@ fn decode(c: &mut Criterion) {
     });
     g.bench_function("open_only + decode states", |b| {
         b.iter(|| {
-            let r = Recording::open_only(&golden, &[recorder::channels::STATE]).unwrap();
+            let r = Recording::open_only(&golden, &[recording::channels::STATE]).unwrap();
             black_box(r.states().unwrap())
         })
     });

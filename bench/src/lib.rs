@@ -60,7 +60,7 @@ pub enum BenchError {
     #[error(transparent)]
     Config(#[from] scenario::ConfigError),
     #[error(transparent)]
-    Read(#[from] recorder::ReadError),
+    Read(#[from] recording::ReadError),
     #[error("{what}: {detail}")]
     Iceoryx { what: String, detail: String },
     #[error("{what}: {cause}")]

@@ -120,9 +120,9 @@ pub fn measure_with(
     let path = ran
         .recording
         .ok_or_else(|| BenchError::Failed("no recording".into()))?;
-    let r = recorder::Recording::open_only(
+    let r = recording::Recording::open_only(
         &path,
-        &[recorder::channels::STATE, recorder::channels::TIMING],
+        &[recording::channels::STATE, recording::channels::TIMING],
     )?;
     let states = r.states()?;
     let timing = r.timing()?;

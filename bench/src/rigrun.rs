@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use bus::wire::heartbeat;
 use bus::{Namespace, RigNode, Role};
-use recorder::channels::Sample;
+use recording::channels::Sample;
 use runtime::peers::{Peers, Watch};
 use runtime::supervise::{Children, sibling_binary};
 use runtime::{Backoff, Clock, MonotonicClock};
@@ -159,7 +159,7 @@ fn rss_file(dir: &TempDir, namespace: &Namespace, name: &str) -> PathBuf {
 
 /// States recorded and the time from the first to the last one's publication.
 fn timing(recording: &Path) -> Result<(u64, u64), BenchError> {
-    let r = recorder::Recording::open_only(recording, &[recorder::channels::TIMING])?;
+    let r = recording::Recording::open_only(recording, &[recording::channels::TIMING])?;
     let timing = r.timing()?;
     match (timing.first(), timing.last()) {
         (Some(a), Some(b)) => Ok((

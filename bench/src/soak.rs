@@ -7,7 +7,7 @@
 //!
 //! Nothing is measured twice: the timing is what the rig records anyway (`/rig/timing`, the
 //! plant's miss and late counters in `/plant/state`), read from the recording while it is
-//! written. [`Tail`] hands the checked reader of [`recorder::stream`] only the records that are
+//! written. [`Tail`] hands the checked reader of [`recording::stream`] only the records that are
 //! complete on disk: the recorder closes a chunk every second of logical time, so a window's
 //! row comes a second or two after its last tick.
 
@@ -23,8 +23,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use recorder::TimingRecord;
-use recorder::stream::{Item, ReadOptions, Reader};
+use recording::TimingRecord;
+use recording::stream::{Item, ReadOptions, Reader};
 use scenario::{Mode, Scenario};
 use serde::{Deserialize, Serialize};
 
@@ -241,11 +241,11 @@ impl Windows {
     /// Feeds one record of the recording.
     fn item(&mut self, item: Item<'_>) -> Result<Vec<Window>, serde_json::Error> {
         match item {
-            Item::Message { topic, data, .. } if topic == recorder::channels::STATE => {
+            Item::Message { topic, data, .. } if topic == recording::channels::STATE => {
                 let c: Counters = serde_json::from_slice(data)?;
                 Ok(self.state(c.tick, c.missed_commands, c.late_commands))
             }
-            Item::Message { topic, data, .. } if topic == recorder::channels::TIMING => {
+            Item::Message { topic, data, .. } if topic == recording::channels::TIMING => {
                 self.timing(&serde_json::from_slice(data)?);
                 Ok(Vec::new())
             }
@@ -390,7 +390,7 @@ pub struct Verdict {
 
 /// RSS growth allowed in a run: a fixed [`GROWTH_SLACK_KB`] (allocator arenas, pages touched
 /// once) and [`GROWTH_PER_HOUR_KB`] per hour. The recorder's summary keeps a chunk index per
-/// second of recording, about 1 MB an hour (see `recorder::writer`); a recorder that kept 1
+/// second of recording, about 1 MB an hour (see `recording::writer`); a recorder that kept 1
 /// byte per tick would grow 3.6 MB an hour.
 pub const GROWTH_SLACK_KB: i64 = 1024;
 pub const GROWTH_PER_HOUR_KB: i64 = 2048;
@@ -731,8 +731,8 @@ fn rss_kb(pid: u32) -> u64 {
 mod tests {
     use super::*;
     use bus::wire::{CommandV3, PlantStateV2};
-    use recorder::RecordingWriter;
-    use recorder::channels::Sample as Wire;
+    use recording::RecordingWriter;
+    use recording::channels::Sample as Wire;
 
     const PERIOD_NS: u64 = 1_000_000;
     const START_NS: u64 = 5_000_000_000;

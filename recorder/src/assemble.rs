@@ -9,9 +9,9 @@ use bus::Topic;
 use bus::cia402::{DriveState, error_code};
 use bus::wire::{NO_COMMAND, PlantStateV2, status};
 
-use crate::channels::Sample;
-use crate::records::NonFinite;
-use crate::writer::{RecordingWriter, WriteError};
+use recording::channels::Sample;
+use recording::records::NonFinite;
+use recording::writer::{RecordingWriter, WriteError};
 
 /// Where the assembled records go.
 pub trait Sink {

@@ -1,60 +1,15 @@
-//! Recordings: what the rig writes to MCAP, how the recorder assembles it, and how to read it
-//! back and compare it.
+//! The recorder process: it subscribes to every topic of a rig, assembles the samples into a
+//! recording of the `hilrig-recording` format, serves them live and says how the run went.
 //!
-//! One JSON message per sample and channel, each channel with a `jsonschema` schema, all from
-//! one table ([`channels::CHANNELS`]). Log times are logical (`tick × period`), so two lockstep
-//! runs of one scenario give the same messages; clock facts live only on `/rig/timing`. Floats
-//! are written by `serde_json` in their shortest round-trip form and read back with
-//! `float_roundtrip`, so every recorded `f64` comes back bit for bit; non-finite values are
-//! refused, never written.
-//!
-//! Every schema is one that Foxglove-compatible viewers accept (one JSON type per field, units in
-//! the descriptions, no integer beyond 2^53), and [`scene`] adds the 3D scene and the log on
-//! Foxglove's well-known schemas, at the scenario's `viewer.rate` on logical time. [`live`]
-//! serves the same messages over the Foxglove WebSocket protocol while the rig runs.
-//!
-//! Recordings are read only through [`stream`], a checked, bounded, streaming reader on mcap's
-//! `sans_io::LinearReader`: checksums verified, allocations bounded, never the whole file in
-//! memory. [`recover`] rewrites a file whose writer stopped early (killed, disk full) from its
-//! intact chunks. [`compare`] decides whether two message streams are the same, for replay and
-//! for comparing recordings. The recorder's loop ([`process`]) gets its clock and its sources
-//! from its caller; this crate never publishes on the bus and never links the plant. It links
-//! the controller only for the laws' declarations of their diagnostic fields.
+//! [`sources`] opens each topic with its wire type; [`assemble`] turns samples into channel
+//! messages and events (misses, gaps, drive faults, peers); [`process`] is the loop, which gets
+//! its clock and its sources from its caller; [`session`] is the process around it (output,
+//! peers, summary); [`live`] serves the same messages over the Foxglove WebSocket protocol while
+//! the rig runs. This crate never publishes on the bus and never links the plant.
 
 pub mod assemble;
-pub mod channels;
-pub mod compare;
-pub mod diff;
 pub mod live;
-pub mod output;
 pub mod process;
-pub mod reader;
-pub mod records;
-pub mod recover;
-pub mod scene;
 pub mod session;
-pub mod stream;
+pub mod sources;
 pub mod summary;
-pub mod writer;
-
-pub use compare::{ChannelComparison, CompareError, Tolerance};
-pub use reader::{ChannelMessages, ReadError, Recording};
-pub use records::{CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, TimingRecord};
-pub use stream::StreamError;
-pub use writer::{RecordingWriter, WriteError};
-
-/// Format of the recordings this build writes, in the `rig` metadata record.
-///
-/// `/2`: every field has one JSON type (`applied_command` is -1 before the first command, no
-/// `null`), `/rig/timing` holds offsets from the first state instead of clock readings beyond
-/// 2^53, and the 3D scene and log channels on Foxglove's well-known schemas.
-pub const FORMAT: &str = "hilrig-recording/2";
-/// Formats this build can read.
-pub const READABLE_FORMATS: [&str; 1] = [FORMAT];
-/// Formats of earlier builds: refused with the advice to record again.
-pub const OLD_FORMATS: [&str; 1] = ["hilrig-recording/1"];
-
-/// Name of the attachment holding the scenario as run.
-pub const CONFIG_ATTACHMENT: &str = "config.toml";
-/// Name of the metadata record describing the run.
-pub const METADATA_NAME: &str = "rig";

@@ -1,7 +1,7 @@
 //! The live view: the recording's channels served over the Foxglove WebSocket protocol by the
 //! `foxglove` crate's server, for Foxglove and Lichtblick to connect to while the rig runs.
 //!
-//! It is a [`Mirror`] of the [`RecordingWriter`](crate::RecordingWriter): every channel of
+//! It is a [`Mirror`] of the [`RecordingWriter`](recording::RecordingWriter): every channel of
 //! [`CHANNELS`] with the recorded messages, byte for byte, the 1 kHz channels thinned to the
 //! scenario's `viewer.rate` (the ticks the 3D channels take) and every event. It runs in the
 //! recorder, never in the control loops: the server writes on the caller's thread (a queue per
@@ -27,8 +27,8 @@ use foxglove::{
 };
 use scenario::Scenario;
 
-use crate::channels::CHANNELS;
-use crate::writer::Mirror;
+use recording::channels::CHANNELS;
+use recording::writer::Mirror;
 
 /// Where `--live` serves without an address.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
@@ -169,7 +169,7 @@ impl LiveView {
         format!("ws://{}", self.addr)
     }
 
-    /// The mirror to give the [`RecordingWriter`](crate::RecordingWriter).
+    /// The mirror to give the [`RecordingWriter`](recording::RecordingWriter).
     pub fn mirror(&self) -> Box<dyn Mirror> {
         Box::new(self.shared.clone())
     }

@@ -14,8 +14,8 @@ use bus::{BusError, RigNode, Role, Topic};
 use runtime::{Backoff, Clock, Pause, PeerEvent, Watch};
 
 use crate::assemble::{Assembler, Sink};
-use crate::channels::{self, OpenTopic, SampleSource};
-use crate::writer::WriteError;
+use crate::sources::{self, OpenTopic, SampleSource};
+use recording::writer::WriteError;
 
 /// After a stop request, or once the peers are gone, the recorder drains this long, then
 /// finishes [ns].
@@ -59,10 +59,7 @@ pub enum RecorderError {
 
 /// Every topic the recorder reads, opened on the bus, in [`Topic::ALL`] order.
 pub fn open(node: &RigNode) -> Result<Vec<Box<dyn OpenTopic>>, BusError> {
-    Topic::ALL
-        .iter()
-        .map(|t| channels::open(node, *t))
-        .collect()
+    Topic::ALL.iter().map(|t| sources::open(node, *t)).collect()
 }
 
 /// Whether every topic has its publisher.
@@ -230,8 +227,9 @@ fn drain(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::channels::{Sample, Typed};
+    use crate::sources::Typed;
     use bus::wire::status;
+    use recording::channels::Sample;
     use runtime::memory::{Publisher, Topic as MemoryTopic};
     use runtime::{Publish, SimulatedClock};
 

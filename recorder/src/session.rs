@@ -1,5 +1,5 @@
 //! One recording from start to end, as `rig-recorder` makes it: create the output without
-//! destroying anything ([`crate::output`]), wait for the peers, record until the run ends
+//! destroying anything ([`recording::output`]), wait for the peers, record until the run ends
 //! ([`crate::process::run`]), finish the file and tell `rig run` how it went
 //! ([`crate::summary`]); with `--live`, serve the channels to Foxglove meanwhile
 //! ([`crate::live`]) and, if asked, a while after.
@@ -18,12 +18,12 @@ use bus::wire::heartbeat;
 use runtime::{LostPeer, MonotonicClock, Process, StartError, Watch};
 
 use crate::assemble::{Assembler, Sink};
-use crate::channels::{COMMAND, DIAGNOSTICS, STATE, Sample};
 use crate::live::{LiveError, LiveView};
-use crate::output::{Output, OutputError};
 use crate::process::{self, Options, Outcome, RecorderError};
 use crate::summary::{RunSummary, SummaryError};
-use crate::writer::{RecordingWriter, WriteError};
+use recording::channels::{COMMAND, DIAGNOSTICS, STATE, Sample};
+use recording::output::{Output, OutputError};
+use recording::writer::{RecordingWriter, WriteError};
 
 /// What to record and where.
 #[derive(Debug, Clone)]

@@ -16,11 +16,11 @@ use std::rc::Rc;
 
 use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, status};
 use recorder::assemble::Assembler;
-use recorder::channels::{self, Sample};
 use recorder::process::{self, Options, RecorderError};
-use recorder::recover;
-use recorder::stream::{self, Item, ReadOptions};
-use recorder::{Recording, RecordingWriter, WriteError};
+use recording::channels::{self, Sample};
+use recording::recover;
+use recording::stream::{self, Item, ReadOptions};
+use recording::{Recording, RecordingWriter, WriteError};
 use runtime::SimulatedClock;
 use scenario::Scenario;
 
@@ -152,7 +152,7 @@ struct Lockstep {
     next: u64,
 }
 
-impl channels::SampleSource for Lockstep {
+impl recorder::sources::SampleSource for Lockstep {
     fn take(&mut self) -> Result<Option<Sample>, bus::BusError> {
         let (k, part) = (self.next / 3, self.next % 3);
         if k > self.ticks {
@@ -208,7 +208,7 @@ fn a_full_disk_stops_the_recording_in_plain_words_and_leaves_a_recoverable_file(
         &BTreeMap::new(),
     )
     .unwrap();
-    let mut sources: Vec<Box<dyn channels::SampleSource>> =
+    let mut sources: Vec<Box<dyn recorder::sources::SampleSource>> =
         vec![Box::new(Lockstep { ticks, next: 0 })];
     let mut assembler = Assembler::new();
     let e = process::run(

@@ -8,10 +8,8 @@
 //! topic is a wire type and a topic in `bus`, its producer, a [`Sample`] variant with its
 //! `subscribe` arm below, and its row and record here.
 
-use bus::ports::RigTopic;
+use bus::Topic;
 use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, Sample as _};
-use bus::{BusError, RigNode, Topic};
-use runtime::{Inbox, Subscribe};
 use serde::Serialize;
 
 use crate::records::{
@@ -392,67 +390,6 @@ impl From<DiagnosticsV2> for Sample {
     fn from(d: DiagnosticsV2) -> Self {
         Sample::Diagnostics(d)
     }
-}
-
-/// A topic the recorder reads, whatever its wire type.
-pub trait SampleSource {
-    fn take(&mut self) -> Result<Option<Sample>, BusError>;
-    fn publishers(&self) -> usize;
-}
-
-/// Any [`Subscribe`] of a wire type `T` the recorder knows is a source.
-#[derive(Debug)]
-pub struct Typed<T, S> {
-    inner: S,
-    _samples: core::marker::PhantomData<fn() -> T>,
-}
-
-impl<T, S: Subscribe<T>> Typed<T, S> {
-    pub fn new(inner: S) -> Self {
-        Self {
-            inner,
-            _samples: core::marker::PhantomData,
-        }
-    }
-}
-
-impl<T: Into<Sample>, S: Subscribe<T>> SampleSource for Typed<T, S> {
-    fn take(&mut self) -> Result<Option<Sample>, BusError> {
-        Ok(self.inner.take()?.map(Into::into))
-    }
-
-    fn publishers(&self) -> usize {
-        self.inner.publishers()
-    }
-}
-
-/// A topic the recorder has opened but not yet subscribed to.
-pub trait OpenTopic {
-    fn publishers(&self) -> usize;
-    /// Subscribes with room for `buffer` samples.
-    fn subscribe(self: Box<Self>, buffer: usize) -> Result<Box<dyn SampleSource>, BusError>;
-}
-
-impl<T: bus::wire::Sample + Into<Sample>> OpenTopic for RigTopic<T> {
-    fn publishers(&self) -> usize {
-        RigTopic::publishers(self)
-    }
-
-    fn subscribe(self: Box<Self>, buffer: usize) -> Result<Box<dyn SampleSource>, BusError> {
-        Ok(Box::new(Typed::new(Inbox::new(
-            self.subscriber(buffer)?,
-            *self,
-        ))))
-    }
-}
-
-/// Opens `topic` on the bus with its wire type.
-pub fn open(node: &RigNode, topic: Topic) -> Result<Box<dyn OpenTopic>, BusError> {
-    Ok(match topic {
-        Topic::PlantState => Box::new(node.topic::<PlantStateV2>(topic)?),
-        Topic::Command => Box::new(node.topic::<CommandV3>(topic)?),
-        Topic::Diagnostics => Box::new(node.topic::<DiagnosticsV2>(topic)?),
-    })
 }
 
 #[cfg(test)]

@@ -8,7 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
-use recorder::{ChannelMessages, ReadError, Recording, channels};
+use recording::{ChannelMessages, ReadError, Recording, channels};
 
 fn golden(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../tests/golden/{name}.mcap"))

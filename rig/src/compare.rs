@@ -1,10 +1,10 @@
 //! `rig compare`: two recordings, message by message, with the comparison `rig replay` uses
-//! ([`recorder::compare`]). `/rig/timing` (the wall clock) is left out unless asked for.
+//! ([`recording::compare`]). `/rig/timing` (the wall clock) is left out unless asked for.
 
 use std::process::ExitCode;
 
-use recorder::compare::{self, Tolerance};
-use recorder::{ChannelComparison, Recording};
+use recording::compare::{self, Tolerance};
+use recording::{ChannelComparison, Recording};
 
 use crate::cli::CompareArgs;
 use crate::exit::BadInput;

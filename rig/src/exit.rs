@@ -4,8 +4,8 @@
 
 use std::process::ExitCode;
 
-use recorder::recover::RecoverError;
-use recorder::{CompareError, ReadError, StreamError};
+use recording::recover::RecoverError;
+use recording::{CompareError, ReadError, StreamError};
 
 pub use runtime::BadInput;
 

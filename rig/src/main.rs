@@ -33,7 +33,7 @@ static ALLOCATOR: ::bench::alloc::Counting = ::bench::alloc::Counting;
 fn main() -> ExitCode {
     let cli: cli::Cli = runtime::cli::parse("rig");
     if cli.accept_missing_crc {
-        recorder::stream::accept_missing_crcs();
+        recording::stream::accept_missing_crcs();
     }
     if cli.command.stops_cleanly() {
         // Before any thread starts: the signals are read by one thread, blocked in all others.

@@ -1,12 +1,12 @@
 //! `rig recover DAMAGED -o FIXED`: a recording whose recorder was killed or ran out of disk
 //! ends in an unfinished chunk, without index or summary, and no reader accepts it. This
 //! rewrites every intact chunk before the damage into a complete, indexed recording
-//! ([`recorder::recover`]) and says how many ticks were saved.
+//! ([`recording::recover`]) and says how many ticks were saved.
 
 use std::process::ExitCode;
 
-use recorder::channels;
-use recorder::recover;
+use recording::channels;
+use recording::recover;
 
 use crate::cli::RecoverArgs;
 

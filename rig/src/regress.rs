@@ -8,7 +8,7 @@
 //! ones, so a law change shows in the commands from the first tick it moves and in the states
 //! from the next. Any other recording (realtime, or interrupted) is replayed through the
 //! controller on its recorded states, as `rig replay` does, and its commands and diagnostics
-//! are compared. Every comparison is [`recorder::compare`]'s, as for `rig replay` and
+//! are compared. Every comparison is [`recording::compare`]'s, as for `rig replay` and
 //! `rig compare`.
 
 use std::collections::BTreeMap;
@@ -23,9 +23,9 @@ use anyhow::Context as _;
 use bus::Namespace;
 use bus::wire::{PlantStateV2, status};
 use controller::Controller;
-use recorder::compare::{self, ChannelComparison, Tolerance};
-use recorder::diff::{self, DiffChannel, FirstDifference};
-use recorder::{Recording, StateRecord, channels};
+use recording::compare::{self, ChannelComparison, Tolerance};
+use recording::diff::{self, DiffChannel, FirstDifference};
+use recording::{Recording, StateRecord, channels};
 use scenario::{Mode, Scenario};
 use serde::Deserialize;
 use sweep::closed_loop::{self, Trace};

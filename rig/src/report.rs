@@ -14,7 +14,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use controller::laws::{self, Field};
-use recorder::{Recording, channels};
+use recording::{Recording, channels};
 use scenario::{LawName, Scenario};
 
 use crate::cli::ReportArgs;

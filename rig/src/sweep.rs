@@ -13,8 +13,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use bus::Namespace;
-use recorder::compare::{self, ChannelComparison, Tolerance};
-use recorder::{CommandRecord, Recording, StateRecord, channels};
+use recording::compare::{self, ChannelComparison, Tolerance};
+use recording::{CommandRecord, Recording, StateRecord, channels};
 use scenario::{ConfigError, LawName, Mode, Scenario};
 use sha2::{Digest, Sha256};
 use sweep::closed_loop::{self, End, Trace};

@@ -112,11 +112,11 @@ pub fn copy_recording(
     channels: bool,
     retime: impl Fn(&str, usize, u64) -> u64,
 ) {
-    let rec = recorder::Recording::open(from).expect("a readable recording");
+    let rec = recording::Recording::open(from).expect("a readable recording");
     let file = std::io::BufWriter::new(std::fs::File::create(to).expect("a writable copy"));
     let mut w = options.create(file).expect("an MCAP writer");
     let scenario = rec.scenario().expect("its scenario");
-    for c in recorder::channels::CHANNELS.iter().filter(|_| channels) {
+    for c in recording::channels::CHANNELS.iter().filter(|_| channels) {
         let schema = w
             .add_schema(c.schema_name, "jsonschema", &(c.schema)(&scenario))
             .unwrap();
@@ -137,13 +137,13 @@ pub fn copy_recording(
     w.attach(&mcap::Attachment {
         log_time: 0,
         create_time: 0,
-        name: recorder::CONFIG_ATTACHMENT.to_string(),
+        name: recording::CONFIG_ATTACHMENT.to_string(),
         media_type: "application/toml".to_string(),
         data: rec.config.as_bytes().into(),
     })
     .unwrap();
     w.write_metadata(&mcap::records::Metadata {
-        name: recorder::METADATA_NAME.to_string(),
+        name: recording::METADATA_NAME.to_string(),
         metadata: rec.metadata.clone(),
     })
     .unwrap();

@@ -151,7 +151,7 @@ fn the_plant_loop_allocates_nothing_per_tick() {
 /// (what the MCAP library allocates per chunk, for its message indexes, is its own).
 #[test]
 fn encoding_every_channel_allocates_nothing() {
-    use recorder::channels::{CHANNELS, Context, Input, Sample};
+    use recording::channels::{CHANNELS, Context, Input, Sample};
     for law in LawName::ALL {
         let mut s = Scenario::default();
         s.controller.law = law;

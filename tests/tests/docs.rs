@@ -18,13 +18,13 @@ fn splice(text: &str, name: &str, body: &str) -> String {
 fn the_readme_lists_the_channel_table() {
     let path = workspace().join("README.md");
     let readme = std::fs::read_to_string(&path).unwrap();
-    let generated = splice(&readme, "channels", &recorder::channels::markdown());
+    let generated = splice(&readme, "channels", &recording::channels::markdown());
     if std::env::var_os("HILRIG_BLESS").is_some() {
         std::fs::write(&path, &generated).unwrap();
     }
     assert!(
         std::fs::read_to_string(&path).unwrap() == generated,
-        "README.md's channel table is not recorder::channels::CHANNELS: regenerate it with \
+        "README.md's channel table is not recording::channels::CHANNELS: regenerate it with \
          `HILRIG_BLESS=1 cargo test -p hilrig-tests --test docs`"
     );
 }

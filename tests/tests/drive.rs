@@ -251,7 +251,7 @@ fn a_drive_bus_recording_with_sensors_replays_exactly() {
     .unwrap();
     let out = dir.path().join("sensors.mcap");
     rig_tests::run_lockstep(Some(&cfg), None, &out);
-    let rec = recorder::Recording::open(&out).unwrap();
+    let rec = recording::Recording::open(&out).unwrap();
     let states = rec.states().unwrap();
     assert_eq!(states.len(), 501);
     assert_eq!(states[0].drive_state[0], "switch-on-disabled");

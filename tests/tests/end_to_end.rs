@@ -1,6 +1,6 @@
 //! The rig end to end: three real processes on iceoryx2, recorded to MCAP, read back.
 
-use recorder::{Recording, channels};
+use recording::{Recording, channels};
 use rig_tests::{namespace, rig, run_lockstep, workspace};
 
 #[test]
@@ -75,7 +75,7 @@ fn two_lockstep_runs_are_identical_but_for_timing() {
     run_lockstep(Some(&cfg), Some(1.0), &a);
     run_lockstep(Some(&cfg), Some(1.0), &b);
     let (ra, rb) = (Recording::open(&a).unwrap(), Recording::open(&b).unwrap());
-    for ch in recorder::channels::CHANNELS.iter().map(|c| c.name) {
+    for ch in recording::channels::CHANNELS.iter().map(|c| c.name) {
         if channels::wall_clock().any(|w| w == ch) {
             assert_eq!(ra.messages(ch).len(), rb.messages(ch).len());
             continue;

@@ -13,7 +13,7 @@ use std::process::Output;
 
 use bus::Role;
 use nix::sys::signal::Signal;
-use recorder::{Recording, channels};
+use recording::{Recording, channels};
 use rig_tests::{Heartbeats, Proc, namespace, rig, workspace};
 
 fn text(out: &Output) -> (String, String) {

@@ -460,7 +460,7 @@ fn compare_finds_a_message_moved_in_time() {
     let (same, moved) = (dir.path().join("same.mcap"), dir.path().join("moved.mcap"));
     copy_recording(&g, &same, mcap::WriteOptions::new(), true, |_, _, t| t);
     copy_recording(&g, &moved, mcap::WriteOptions::new(), true, |c, i, t| {
-        if c == recorder::channels::DIAGNOSTICS && i == 321 {
+        if c == recording::channels::DIAGNOSTICS && i == 321 {
             t + 7_000_000_000
         } else {
             t
@@ -478,7 +478,7 @@ fn compare_finds_a_message_moved_in_time() {
         assert!(
             stdout.contains(&format!(
                 "{}: DIFFERS from tick 321, `log_time`: A 321000000 vs B 7321000000; 1 of",
-                recorder::channels::DIAGNOSTICS
+                recording::channels::DIAGNOSTICS
             )),
             "{stdout}"
         );

@@ -10,8 +10,8 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::sync::mpsc;
 
-use recorder::Recording;
-use recorder::channels::{self, CHANNELS};
+use recording::Recording;
+use recording::channels::{self, CHANNELS};
 use rig_tests::{namespace, workspace};
 
 /// Why the live test cannot run here, if it cannot.

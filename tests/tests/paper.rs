@@ -4,7 +4,7 @@
 use std::collections::HashMap;
 use std::time::Instant;
 
-use recorder::Recording;
+use recording::Recording;
 use rig_tests::{namespace, rig, rig_ok, run_lockstep, workspace};
 
 /// The table's numbers, computed here straight from a recording, without the rig's code.

@@ -14,7 +14,7 @@ use bus::cia402::DriveState;
 use bus::wire::status;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use recorder::{Recording, channels};
+use recording::{Recording, channels};
 use rig_tests::{Heartbeats, Proc, bin, namespace};
 
 /// A rig process by hand with `--peer-timeout 1`.

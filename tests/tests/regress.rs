@@ -11,7 +11,7 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use recorder::{CONFIG_ATTACHMENT, METADATA_NAME, Recording, channels};
+use recording::{CONFIG_ATTACHMENT, METADATA_NAME, Recording, channels};
 use rig_tests::{namespace, rig, workspace};
 
 fn goldens() -> Vec<PathBuf> {
@@ -112,7 +112,7 @@ fn validate_junit(report: &Path, tests: usize, failures: usize, errors: usize) {
 
 /// The `/diff/plant/state` messages of a diff recording: (tick, any nonzero difference).
 fn state_differences(diff: &Path) -> Vec<(u64, bool)> {
-    let rec = recorder::ChannelMessages::open(diff, "/diff/plant/state").unwrap();
+    let rec = recording::ChannelMessages::open(diff, "/diff/plant/state").unwrap();
     rec.map(|m| {
         let v: serde_json::Value = serde_json::from_slice(&m.unwrap().data).unwrap();
         let tick = v["tick"].as_u64().unwrap();
@@ -204,7 +204,7 @@ fn a_changed_gain_fails_one_testcase_with_a_diff_and_a_damaged_file_is_exit_2() 
     for (tick, nonzero) in &states {
         assert_eq!(*nonzero, *tick > 50, "tick {tick}");
     }
-    let events: Vec<serde_json::Value> = recorder::ChannelMessages::open(&diff, "/diff/events")
+    let events: Vec<serde_json::Value> = recording::ChannelMessages::open(&diff, "/diff/events")
         .unwrap()
         .map(|m| serde_json::from_slice(&m.unwrap().data).unwrap())
         .collect();
@@ -216,7 +216,7 @@ fn a_changed_gain_fails_one_testcase_with_a_diff_and_a_damaged_file_is_exit_2() 
     );
     for side in ["/recorded", "/replayed"] {
         for c in [channels::STATE, channels::COMMAND, channels::DIAGNOSTICS] {
-            let n = recorder::ChannelMessages::open(&diff, &format!("{side}{c}"))
+            let n = recording::ChannelMessages::open(&diff, &format!("{side}{c}"))
                 .unwrap()
                 .count();
             assert_eq!(n, states.len(), "{side}{c}");

@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 
 use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, status};
-use recorder::channels::{self, CHANNELS, Sample};
-use recorder::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME, Recording, RecordingWriter};
+use recording::channels::{self, CHANNELS, Sample};
+use recording::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME, Recording, RecordingWriter};
 use rig_tests::{namespace, rig, rig_ok, run_lockstep, workspace};
 use scenario::Scenario;
 

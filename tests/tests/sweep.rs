@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use recorder::{CommandRecord, Recording, StateRecord, channels};
+use recording::{CommandRecord, Recording, StateRecord, channels};
 use rig_tests::{namespace, rig, rig_ok, run_lockstep, workspace};
 use scenario::{Integrator, LawName, Scenario};
 use sweep::cell::{self, Outcome};

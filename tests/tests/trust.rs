@@ -16,7 +16,7 @@ use bus::wire::PlantStateV2;
 use bus::{Namespace, Qos, RigNode, Topic};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use recorder::{Recording, channels};
+use recording::{Recording, channels};
 use rig_tests::{bin, namespace, rig, run_lockstep, workspace};
 
 fn golden(name: &str) -> PathBuf {
