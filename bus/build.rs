@@ -12,6 +12,9 @@
 //! (`offset_of!`, `size_of`), so the build fails if this script's layout and the real one ever
 //! disagree. The version in the name (`V1`, `V2`) stays: it says which layout a human meant.
 //!
+//! Every wire type of `src/wire_types.rs` with a `tick: u64` field also gets its
+//! `wire::Sample` implementation here (its tick, and the sample for a tick from `Default`).
+//!
 //! Only what the wire types use is understood: named fields of scalar types (`u8` to `u128`,
 //! `i8` to `i128`, `f32`, `f64`, `bool`) and fixed arrays of them, with lengths written as
 //! literals or as `usize` constants declared in the same file. Anything else fails the build.
@@ -103,6 +106,8 @@ struct Wire {
     type_name: String,
     fields: Vec<Field>,
     size: usize,
+    /// Whether it has a `tick: u64` field, which makes it a `wire::Sample`.
+    ticked: bool,
 }
 
 fn generate(source: &str, text: &str) -> Result<String, String> {
@@ -153,7 +158,9 @@ fn generate(source: &str, text: &str) -> Result<String, String> {
                 let size = align_up(offset, max_align);
                 let hash =
                     fnv1a(format!("{name}{{{canon}}}size={size};align={max_align}").as_bytes());
+                let ticked = fields.iter().any(|(f, ty)| f == "tick" && ty == "u64");
                 wires.push(Wire {
+                    ticked,
                     name: name.clone(),
                     type_name: format!("{type_name}@{hash:016x}"),
                     fields: laid,
@@ -224,6 +231,13 @@ fn generate(source: &str, text: &str) -> Result<String, String> {
             );
         }
         out += "};\n";
+        if w.ticked && source == SOURCES[0] {
+            let _ = writeln!(
+                out,
+                "\nimpl crate::wire::Sample for {} {{\n    fn tick(&self) -> u64 {{\n        self.tick\n    }}\n\n    fn at_tick(tick: u64) -> Self {{\n        Self {{\n            tick,\n            ..Self::default()\n        }}\n    }}\n}}",
+                w.name
+            );
+        }
     }
     Ok(out)
 }

@@ -403,7 +403,7 @@ fn blocks(wait: Wait) -> bool {
 fn event(
     node: &Node<ipc::Service>,
     namespace: &Namespace,
-    to: Topic,
+    to: impl Into<bus::TopicName>,
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, BenchError> {
     let name = format!("{}/event", namespace.service(to));
     let service = ServiceName::new(&name).map_err(|e| iceoryx(&name, e))?;
@@ -418,13 +418,13 @@ impl<Out: Sample, In: Sample> IoxLink<Out, In> {
         namespace: &Namespace,
         role: &str,
         wait: Wait,
-        out_topic: Topic,
-        in_topic: Topic,
+        out_topic: Topic<Out>,
+        in_topic: Topic<In>,
         mut peer_alive: impl FnMut() -> bool,
     ) -> Result<Self, BenchError> {
         let node = RigNode::new(namespace, role, Qos::Realtime)?;
-        let outgoing = node.topic::<Out>(out_topic)?;
-        let incoming = node.topic::<In>(in_topic)?;
+        let outgoing = node.topic(out_topic)?;
+        let incoming = node.topic(in_topic)?;
         let publisher = outgoing.publisher(Arc::new(AtomicBool::new(false)))?;
         let (events, notifier, listener) = if blocks(wait) {
             let events = NodeBuilder::new()
@@ -479,8 +479,8 @@ impl IoxLink<State, WireCommand> {
             namespace,
             "bench-plant",
             wait,
-            Topic::PlantState,
-            Topic::Command,
+            bus::PLANT_STATE,
+            bus::COMMAND,
             || matches!(peer.try_wait(), Ok(None)),
         )
     }
@@ -492,8 +492,8 @@ impl IoxLink<WireCommand, State> {
             namespace,
             "bench-controller",
             wait,
-            Topic::Command,
-            Topic::PlantState,
+            bus::COMMAND,
+            bus::PLANT_STATE,
             || true,
         )
     }

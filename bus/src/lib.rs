@@ -15,7 +15,9 @@ pub mod topics;
 pub mod wire;
 
 pub use ports::{BusError, Qos, RigNode};
-pub use topics::{Namespace, NamespaceError, Role, Topic};
+pub use topics::{
+    AnySample, COMMAND, DIAGNOSTICS, Namespace, NamespaceError, PLANT_STATE, Role, Topic, TopicName,
+};
 pub use wire::{CommandV3, DiagnosticsV2, HeartbeatV1, PlantStateV2, ScenarioV1};
 
 /// Version of the rig, recorded in every recording's metadata.

@@ -20,7 +20,7 @@ use iceoryx2::service::builder::publish_subscribe::{
 };
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
-use crate::topics::{Namespace, Role, Topic};
+use crate::topics::{self, Namespace, Role, Topic, TopicName};
 use crate::wire::Wire;
 
 pub type Ipc = ipc::Service;
@@ -140,7 +140,7 @@ impl RigNode {
 
     /// Whether any service of this namespace exists already (another rig is using it).
     pub fn namespace_in_use(&self) -> Result<bool, BusError> {
-        for topic in Topic::ALL {
+        for topic in topics::ALL {
             let service = self.namespace.service(topic);
             let name = ServiceName::new(&service).map_err(|e| iceoryx(&service, e))?;
             let exists = Ipc::does_exist(
@@ -156,10 +156,19 @@ impl RigNode {
         Ok(false)
     }
 
-    /// Opens (or creates) one topic with the rig's QoS for this mode.
+    /// Opens (or creates) one topic, with its wire type, with the rig's QoS for this mode.
     pub fn topic<T: Debug + ZeroCopySend + Wire + 'static>(
         &self,
-        topic: Topic,
+        topic: Topic<T>,
+    ) -> Result<RigTopic<T>, BusError> {
+        self.topic_as(topic.name())
+    }
+
+    /// Opens the topic called `topic` as `T`, whatever its own wire type (what a peer of another
+    /// build does).
+    fn topic_as<T: Debug + ZeroCopySend + Wire + 'static>(
+        &self,
+        topic: TopicName,
     ) -> Result<RigTopic<T>, BusError> {
         let mut t = self.service::<T>(self.namespace.service(topic), self.qos, 0, MAX_BUFFER, 4)?;
         if self.qos == Qos::Lockstep {
@@ -188,7 +197,7 @@ impl RigNode {
 
     /// The event a topic's publisher notifies after each sample (wait strategies `event` and
     /// `hybrid`).
-    pub fn event(&self, topic: Topic) -> Result<RigEvent, BusError> {
+    pub fn event(&self, topic: impl Into<TopicName>) -> Result<RigEvent, BusError> {
         let service = self.namespace.event_service(topic);
         let name = ServiceName::new(&service).map_err(|e| iceoryx(&service, e))?;
         let factory = self
@@ -558,14 +567,15 @@ mod tests {
         }
         assert!(names[0] != names[1] && names[0] != names[2] && names[1] != names[2]);
         for (i, open_other) in [
-            (|n: &RigNode| n.topic::<ProbeB>(Topic::PlantState).map(drop)) as fn(&RigNode) -> _,
-            |n: &RigNode| n.topic::<ProbeC>(Topic::PlantState).map(drop),
+            (|n: &RigNode| n.topic_as::<ProbeB>(crate::PLANT_STATE.name()).map(drop))
+                as fn(&RigNode) -> _,
+            |n: &RigNode| n.topic_as::<ProbeC>(crate::PLANT_STATE.name()).map(drop),
         ]
         .into_iter()
         .enumerate()
         {
             let n = node(&format!("layout{i}"));
-            let _a = n.topic::<ProbeA>(Topic::PlantState).unwrap();
+            let _a = n.topic_as::<ProbeA>(crate::PLANT_STATE.name()).unwrap();
             let e = open_other(&n).unwrap_err();
             assert!(matches!(e, BusError::IncompatibleTypes { .. }), "{e}");
             assert!(e.to_string().contains("hilrig::ProbeV1@"), "{e}");
@@ -601,8 +611,10 @@ mod tests {
     #[test]
     fn a_different_wire_type_is_refused_by_name() {
         let n = node("types");
-        let _state = n.topic::<PlantStateV2>(Topic::PlantState).unwrap();
-        let e = n.topic::<CommandV3>(Topic::PlantState).unwrap_err();
+        let _state = n.topic(crate::PLANT_STATE).unwrap();
+        let e = n
+            .topic_as::<CommandV3>(crate::PLANT_STATE.name())
+            .unwrap_err();
         let msg = e.to_string();
         assert!(matches!(e, BusError::IncompatibleTypes { .. }), "{msg}");
         assert!(
@@ -614,7 +626,7 @@ mod tests {
     #[test]
     fn a_second_publisher_means_the_namespace_is_in_use() {
         let n = node("busy");
-        let topic = n.topic::<PlantStateV2>(Topic::PlantState).unwrap();
+        let topic = n.topic(crate::PLANT_STATE).unwrap();
         let stop = Arc::new(AtomicBool::new(false));
         let _first = topic.publisher(stop.clone()).unwrap();
         let e = topic.publisher(stop).unwrap_err();
@@ -625,7 +637,7 @@ mod tests {
     #[test]
     fn samples_arrive_in_order() {
         let n = node("order");
-        let topic = n.topic::<PlantStateV2>(Topic::PlantState).unwrap();
+        let topic = n.topic(crate::PLANT_STATE).unwrap();
         let sub = topic.subscriber(16).unwrap();
         let publisher = topic.publisher(Arc::new(AtomicBool::new(false))).unwrap();
         for tick in 0..10 {

@@ -2,6 +2,9 @@
 //! tests running in parallel) never see each other's samples.
 
 use core::fmt;
+use core::marker::PhantomData;
+
+use crate::wire::{CommandV3, DiagnosticsV2, PlantStateV2, Sample};
 
 /// Longest namespace accepted; iceoryx2 service names are bounded.
 pub const MAX_NAMESPACE_LEN: usize = 64;
@@ -46,8 +49,8 @@ impl Namespace {
     }
 
     /// Full service name of a topic in this namespace.
-    pub fn service(&self, topic: Topic) -> String {
-        format!("rig/{}/{}", self.0, topic.suffix())
+    pub fn service(&self, topic: impl Into<TopicName>) -> String {
+        format!("rig/{}/{}", self.0, topic.into().suffix())
     }
 
     /// Full service name of one of a role's own services (`heartbeat`, `scenario`).
@@ -56,8 +59,8 @@ impl Namespace {
     }
 
     /// Full service name of the event a topic's publisher notifies after each sample.
-    pub fn event_service(&self, topic: Topic) -> String {
-        format!("rig/{}/{}/event", self.0, topic.suffix())
+    pub fn event_service(&self, topic: impl Into<TopicName>) -> String {
+        format!("rig/{}/{}/event", self.0, topic.into().suffix())
     }
 }
 
@@ -74,28 +77,133 @@ impl fmt::Display for Namespace {
     }
 }
 
-/// The cyclic topics on the bus.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Topic {
-    /// [`crate::PlantStateV2`], plant → controller, recorder.
-    PlantState,
-    /// [`crate::CommandV3`], controller → plant, recorder.
-    Command,
-    /// [`crate::DiagnosticsV2`], controller → recorder.
-    Diagnostics,
+/// A topic's name under `rig/<namespace>/`, whatever its wire type: what the recording's channel
+/// table, the event services and the checks for a namespace in use take.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct TopicName(&'static str);
+
+impl TopicName {
+    /// The part after `rig/<namespace>/`.
+    pub const fn suffix(self) -> &'static str {
+        self.0
+    }
 }
 
-impl Topic {
-    pub const ALL: [Topic; 3] = [Topic::PlantState, Topic::Command, Topic::Diagnostics];
+impl fmt::Display for TopicName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.0)
+    }
+}
 
-    /// The part after `rig/<namespace>/`.
-    pub fn suffix(self) -> &'static str {
-        match self {
-            Topic::PlantState => "plant/state",
-            Topic::Command => "controller/command",
-            Topic::Diagnostics => "controller/diagnostics",
+/// A cyclic topic with its wire type: the one place a topic's samples get their type. Opening it
+/// ([`crate::RigNode::topic`]) needs no type of its own, so no port can get the pairing wrong.
+pub struct Topic<T> {
+    name: TopicName,
+    _wire: PhantomData<fn() -> T>,
+}
+
+impl<T> Topic<T> {
+    const fn new(suffix: &'static str) -> Self {
+        Self {
+            name: TopicName(suffix),
+            _wire: PhantomData,
         }
     }
+
+    pub const fn name(self) -> TopicName {
+        self.name
+    }
+
+    /// The part after `rig/<namespace>/`.
+    pub const fn suffix(self) -> &'static str {
+        self.name.0
+    }
+}
+
+impl<T> Clone for Topic<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T> Copy for Topic<T> {}
+
+impl<T> fmt::Debug for Topic<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Topic({})", self.name.0)
+    }
+}
+
+impl<T> From<Topic<T>> for TopicName {
+    fn from(t: Topic<T>) -> Self {
+        t.name
+    }
+}
+
+/// Something done once for every cyclic topic with its wire type ([`for_each`]): how the
+/// recorder subscribes to every topic without a list of its own.
+pub trait Visit {
+    fn visit<T: Sample + Into<AnySample>>(&mut self, topic: Topic<T>);
+}
+
+/// Declares the cyclic topics: for each, its constant (`Topic<wire type>`), its place in [`ALL`],
+/// its variant of [`AnySample`] and its visit in [`for_each`]. A new topic is one line here.
+macro_rules! cyclic_topics {
+    ($($(#[$doc:meta])* $konst:ident: $wire:ident = $suffix:literal as $variant:ident;)*) => {
+        $($(#[$doc])* pub const $konst: Topic<$wire> = Topic::new($suffix);)*
+
+        /// Every cyclic topic, in declaration order.
+        pub const ALL: [TopicName; [$($suffix),*].len()] = [$($konst.name()),*];
+
+        /// One sample of any cyclic topic.
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub enum AnySample {
+            $($variant($wire),)*
+        }
+
+        impl AnySample {
+            pub fn topic(&self) -> TopicName {
+                match self {
+                    $(AnySample::$variant(_) => $konst.name(),)*
+                }
+            }
+
+            pub fn tick(&self) -> u64 {
+                match self {
+                    $(AnySample::$variant(s) => s.tick(),)*
+                }
+            }
+
+            /// A sample of `topic` for `tick` with every other field as its wire type's
+            /// `Default` has it (the plant's state with no command applied yet); `None` if
+            /// `topic` is not cyclic.
+            pub fn at_tick(topic: TopicName, tick: u64) -> Option<AnySample> {
+                $(if topic == $konst.name() {
+                    return Some(AnySample::$variant($wire::at_tick(tick)));
+                })*
+                None
+            }
+        }
+
+        $(impl From<$wire> for AnySample {
+            fn from(s: $wire) -> Self {
+                AnySample::$variant(s)
+            }
+        })*
+
+        /// Calls `visit` once for every cyclic topic, in [`ALL`] order.
+        pub fn for_each(visit: &mut impl Visit) {
+            $(visit.visit($konst);)*
+        }
+    };
+}
+
+cyclic_topics! {
+    /// The plant's state, plant → controller, recorder.
+    PLANT_STATE: PlantStateV2 = "plant/state" as State;
+    /// The controller's command, controller → plant, recorder.
+    COMMAND: CommandV3 = "controller/command" as Command;
+    /// What the controller computed, controller → recorder.
+    DIAGNOSTICS: DiagnosticsV2 = "controller/diagnostics" as Diagnostics;
 }
 
 /// The three processes of a rig. Each has its own heartbeat and scenario services, whose
@@ -150,7 +258,7 @@ mod tests {
     #[test]
     fn names_are_under_the_namespace() {
         let ns = Namespace::new("bench-1").unwrap();
-        assert_eq!(ns.service(Topic::PlantState), "rig/bench-1/plant/state");
+        assert_eq!(ns.service(PLANT_STATE), "rig/bench-1/plant/state");
         assert!(Namespace::new("a/b").is_err());
         assert!(Namespace::new("").is_err());
         assert!(Namespace::new("-x").is_err());

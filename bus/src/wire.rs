@@ -23,9 +23,12 @@ pub trait Wire {
 /// Marks "no command" where a command tick is expected (e.g. before the first command).
 pub const NO_COMMAND: u64 = u64::MAX;
 
-/// A wire type and the tick it belongs to.
+/// A wire type and the tick it belongs to. `bus/build.rs` implements it for every wire type
+/// with a `tick: u64` field.
 pub trait Sample: core::fmt::Debug + Copy + ZeroCopySend + Wire + 'static {
     fn tick(&self) -> u64;
+    /// The sample for `tick` with every other field as `Default` has it.
+    fn at_tick(tick: u64) -> Self;
 }
 
 /// Bits of [`PlantStateV2::status`].
@@ -162,33 +165,19 @@ impl DiagnosticsV2 {
     };
 }
 
-impl Sample for PlantStateV2 {
-    fn tick(&self) -> u64 {
-        self.tick
-    }
-}
-
-impl Sample for CommandV3 {
-    fn tick(&self) -> u64 {
-        self.tick
-    }
-}
-
-impl Sample for DiagnosticsV2 {
-    fn tick(&self) -> u64 {
-        self.tick
-    }
-}
-
-impl Sample for HeartbeatV1 {
-    fn tick(&self) -> u64 {
-        self.tick
+impl Default for PlantStateV2 {
+    fn default() -> Self {
+        Self::ZERO
     }
 }
 
 impl Sample for ScenarioV1 {
     fn tick(&self) -> u64 {
         0
+    }
+
+    fn at_tick(_: u64) -> Self {
+        Self::new(0, "")
     }
 }
 

@@ -2,7 +2,8 @@
 // `type_name` completed by the hash of the type's layout, and `wire.rs` includes the copy.
 // Change a field, and the name changes with it: peers of the old build get `IncompatibleTypes`.
 // Bump the version in the name too when a change is deliberate, so that a human sees it.
-// (`ZeroCopySend` comes from `wire.rs`'s imports.)
+// (`ZeroCopySend` comes from `wire.rs`'s imports.) A type with a `tick: u64` field is a
+// `wire::Sample` (the script implements it) and must implement `Default`.
 
 /// The plant's state at tick `k` (the cycle counter), published at `t_k = k * period`.
 ///
@@ -57,7 +58,7 @@ pub struct PlantStateV2 {
 
 /// The controller's command for tick `k`: the force to apply over `[t_k, t_(k+1))` and the
 /// CiA 402 controlword per axis, with the timing of the exchange that produced it.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
 #[type_name("hilrig::CommandV3")]
 pub struct CommandV3 {
@@ -85,7 +86,7 @@ pub const LAW_VALUES: usize = 16;
 /// The common part is the same for every law. `law_values` holds the law's own values in the
 /// order its declaration lists them, and `flags` its flag bits; [`DiagnosticsV2::law`] says
 /// which law wrote them.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
 #[type_name("hilrig::DiagnosticsV2")]
 pub struct DiagnosticsV2 {
@@ -109,7 +110,7 @@ pub struct DiagnosticsV2 {
 /// A process's sign of life, published a few times a second by every process of a rig on
 /// `rig/<namespace>/<role>/heartbeat`, whose single publisher is also the role's claim on the
 /// namespace.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
 #[type_name("hilrig::HeartbeatV1")]
 pub struct HeartbeatV1 {

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use bus::ports::{self, publish_first};
 use bus::wire::PlantStateV2;
-use bus::{Namespace, Qos, RigNode, Topic};
+use bus::{Namespace, Qos, RigNode};
 
 fn state(tick: u64) -> PlantStateV2 {
     PlantStateV2 {
@@ -26,7 +26,7 @@ fn state(tick: u64) -> PlantStateV2 {
 /// A subscriber thread: subscribes, says so, and reports the first tick it receives.
 fn subscriber(ns: Namespace, qos: Qos, ready: mpsc::Sender<()>, first: mpsc::Sender<u64>) {
     let node = RigNode::new(&ns, "sub", qos).unwrap();
-    let topic = node.topic::<PlantStateV2>(Topic::PlantState).unwrap();
+    let topic = node.topic(bus::PLANT_STATE).unwrap();
     let sub = topic.subscriber(64).unwrap();
     ready.send(()).unwrap();
     let until = Instant::now() + Duration::from_secs(10);
@@ -64,7 +64,7 @@ fn no_subscriber_misses_tick_0_over_many_short_runs() {
         };
         let publisher_first = run % 4 < 2;
         let node = RigNode::new(&ns, "pub", qos).unwrap();
-        let topic = node.topic::<PlantStateV2>(Topic::PlantState).unwrap();
+        let topic = node.topic(bus::PLANT_STATE).unwrap();
         let stop = Arc::new(AtomicBool::new(false));
         let mut publisher = publisher_first.then(|| topic.publisher(stop.clone()).unwrap());
         let (ready_tx, ready_rx) = mpsc::channel();

@@ -16,7 +16,7 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, heartbeat};
-use bus::{BusError, RigNode, Role, Topic};
+use bus::{BusError, RigNode, Role};
 use runtime::{
     Backoff, Clock, Inbox, LostPeer, Outbox, Pause, PeerEvent, Publish, Subscribe, Watch,
 };
@@ -87,9 +87,9 @@ impl BusPorts {
         stop: Arc<AtomicBool>,
         stall_limit: std::time::Duration,
     ) -> Result<Self, BusError> {
-        let states = node.topic::<PlantStateV2>(Topic::PlantState)?;
-        let commands = node.topic::<CommandV3>(Topic::Command)?;
-        let diagnostics = node.topic::<DiagnosticsV2>(Topic::Diagnostics)?;
+        let states = node.topic(bus::PLANT_STATE)?;
+        let commands = node.topic(bus::COMMAND)?;
+        let diagnostics = node.topic(bus::DIAGNOSTICS)?;
         let mut ports = Self {
             // A full buffer: a controller descheduled for a while catches up instead of
             // losing states.
@@ -101,8 +101,8 @@ impl BusPorts {
             diagnostics: Outbox::new(diagnostics.publisher_with(stop, stall_limit)?, diagnostics),
         };
         if scenario.mode == Mode::Realtime && scenario.realtime.wait != WaitStrategy::Spin {
-            ports.states.listener = Some(node.event(Topic::PlantState)?.listener()?);
-            ports.commands.notifier = Some(node.event(Topic::Command)?.notifier()?);
+            ports.states.listener = Some(node.event(bus::PLANT_STATE)?.listener()?);
+            ports.commands.notifier = Some(node.event(bus::COMMAND)?.notifier()?);
         }
         Ok(ports)
     }

@@ -24,7 +24,7 @@ use std::sync::atomic::AtomicBool;
 
 use bus::ports::STALL_LIMIT;
 use bus::wire::{CommandV3, PlantStateV2, status};
-use bus::{BusError, RigNode, Role, Topic};
+use bus::{BusError, RigNode, Role};
 use runtime::{
     Clock, Inbox, LostPeer, Outbox, Pause, PeerEvent, Publish, Subscribe, TickSchedule, Watch,
 };
@@ -87,15 +87,15 @@ impl BusPorts {
         stop: Arc<AtomicBool>,
         stall_limit: std::time::Duration,
     ) -> Result<Self, BusError> {
-        let states = node.topic::<PlantStateV2>(Topic::PlantState)?;
-        let commands = node.topic::<CommandV3>(Topic::Command)?;
+        let states = node.topic(bus::PLANT_STATE)?;
+        let commands = node.topic(bus::COMMAND)?;
         let mut ports = Self {
             states: Outbox::new(states.publisher_with(stop, stall_limit)?, states),
             commands: Inbox::new(commands.subscriber(64)?, commands),
         };
         if uses_events(scenario) {
-            ports.states.notifier = Some(node.event(Topic::PlantState)?.notifier()?);
-            ports.commands.listener = Some(node.event(Topic::Command)?.listener()?);
+            ports.states.notifier = Some(node.event(bus::PLANT_STATE)?.notifier()?);
+            ports.commands.listener = Some(node.event(bus::COMMAND)?.listener()?);
         }
         Ok(ports)
     }

@@ -5,7 +5,7 @@
 //! Sans-IO: [`Assembler::sample`] writes into a [`Sink`]; the recorder's loop feeds it from
 //! the bus, tests from a list.
 
-use bus::Topic;
+use bus::TopicName;
 use bus::cia402::{DriveState, error_code};
 use bus::wire::{NO_COMMAND, PlantStateV2, status};
 
@@ -33,10 +33,10 @@ impl<W: std::io::Write + std::io::Seek> Sink for RecordingWriter<W> {
 /// The recorder's bookkeeping across samples.
 #[derive(Debug, Default)]
 pub struct Assembler {
-    /// Next expected tick per topic, in [`Topic::ALL`] order.
-    expected: [u64; Topic::ALL.len()],
+    /// Next expected tick per topic, in [`bus::topics::ALL`] order.
+    expected: [u64; bus::topics::ALL.len()],
     /// Newest tick answered per topic.
-    newest: [Option<u64>; Topic::ALL.len()],
+    newest: [Option<u64>; bus::topics::ALL.len()],
     gaps: u64,
     /// Samples lost in all gaps.
     lost: u64,
@@ -49,8 +49,8 @@ pub struct Assembler {
     final_tick: Option<u64>,
 }
 
-fn slot(topic: Topic) -> usize {
-    Topic::ALL
+fn slot(topic: TopicName) -> usize {
+    bus::topics::ALL
         .iter()
         .position(|t| *t == topic)
         .unwrap_or_default()
@@ -158,9 +158,9 @@ impl Assembler {
         {
             return true;
         }
-        Topic::ALL
+        bus::topics::ALL
             .iter()
-            .filter(|t| **t != Topic::PlantState)
+            .filter(|t| **t != bus::PLANT_STATE.name())
             .all(|t| self.newest[slot(*t)].is_some_and(|n| n >= last))
     }
 
@@ -319,10 +319,10 @@ mod tests {
 
     /// What every topic but the plant's sends for `tick`.
     fn answers(tick: u64) -> Vec<Sample> {
-        Topic::ALL
+        bus::topics::ALL
             .iter()
-            .filter(|t| **t != Topic::PlantState)
-            .map(|t| Sample::zero(*t, tick))
+            .filter(|t| **t != bus::PLANT_STATE.name())
+            .map(|t| Sample::at_tick(*t, tick).unwrap())
             .collect()
     }
 
@@ -371,8 +371,8 @@ mod tests {
     /// Lost samples: a `gap` event names the topic and the ticks, once per run of lost ticks.
     #[test]
     fn lost_samples_are_a_gap_per_topic() {
-        let c0 = Sample::zero(Topic::Command, 0);
-        let c3 = Sample::zero(Topic::Command, 3);
+        let c0 = Sample::at_tick(bus::COMMAND.name(), 0).unwrap();
+        let c3 = Sample::at_tick(bus::COMMAND.name(), 3).unwrap();
         let (a, lines) = feed(&[
             state(0, 0, 0, 0),
             state(4, 0, 0, 0),

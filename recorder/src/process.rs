@@ -10,7 +10,7 @@
 //! topic's sample of the same tick, so nothing is ever written half assembled.
 
 use bus::wire::heartbeat;
-use bus::{BusError, RigNode, Role, Topic};
+use bus::{BusError, RigNode, Role};
 use runtime::{Backoff, Clock, Pause, PeerEvent, Watch};
 
 use crate::assemble::{Assembler, Sink};
@@ -57,9 +57,9 @@ pub enum RecorderError {
     Write(#[from] WriteError),
 }
 
-/// Every topic the recorder reads, opened on the bus, in [`Topic::ALL`] order.
+/// Every topic the recorder reads, opened on the bus, in [`bus::topics::ALL`] order.
 pub fn open(node: &RigNode) -> Result<Vec<Box<dyn OpenTopic>>, BusError> {
-    Topic::ALL.iter().map(|t| sources::open(node, *t)).collect()
+    sources::open_all(node)
 }
 
 /// Whether every topic has its publisher.
@@ -252,7 +252,7 @@ mod tests {
 
     /// In-memory topics, one per bus topic, with a recorder's sources on them.
     struct Rig {
-        publishers: Vec<(bus::Topic, Publisher<Sample>)>,
+        publishers: Vec<(bus::TopicName, Publisher<Sample>)>,
         sources: Vec<Box<dyn SampleSource>>,
     }
 
@@ -262,7 +262,7 @@ mod tests {
             publishers: Vec::new(),
             sources: Vec::new(),
         };
-        for topic in bus::Topic::ALL {
+        for topic in bus::topics::ALL {
             let t = MemoryTopic::<Sample>::new();
             rig.sources
                 .push(Box::new(Typed::new(t.subscriber(capacity))));
@@ -274,7 +274,7 @@ mod tests {
     /// Every topic's sample of tick `k`; the state is final at `last`.
     fn tick(rig: &mut Rig, k: u64, last: u64) {
         for (topic, publisher) in &mut rig.publishers {
-            let mut sample = Sample::zero(*topic, k);
+            let mut sample = Sample::at_tick(*topic, k).unwrap();
             if let Sample::State(s) = &mut sample
                 && k == last
             {
@@ -284,7 +284,7 @@ mod tests {
         }
     }
 
-    const TOPICS: usize = bus::Topic::ALL.len();
+    const TOPICS: usize = bus::topics::ALL.len();
 
     fn record(rig: &mut Rig, options: Options, stop: bool) -> (Outcome, Kept, SimulatedClock) {
         let mut kept = Kept::default();

@@ -2,7 +2,7 @@
 //! [`Sample`] of the channel table.
 
 use bus::ports::RigTopic;
-use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2};
+use bus::topics::Visit;
 use bus::{BusError, RigNode, Topic};
 use recording::channels::Sample;
 use runtime::{Inbox, Subscribe};
@@ -59,11 +59,26 @@ impl<T: bus::wire::Sample + Into<Sample>> OpenTopic for RigTopic<T> {
     }
 }
 
-/// Opens `topic` on the bus with its wire type.
-pub fn open(node: &RigNode, topic: Topic) -> Result<Box<dyn OpenTopic>, BusError> {
-    Ok(match topic {
-        Topic::PlantState => Box::new(node.topic::<PlantStateV2>(topic)?),
-        Topic::Command => Box::new(node.topic::<CommandV3>(topic)?),
-        Topic::Diagnostics => Box::new(node.topic::<DiagnosticsV2>(topic)?),
-    })
+/// Opens every cyclic topic on the bus with its wire type, in [`bus::topics::ALL`] order.
+pub fn open_all(node: &RigNode) -> Result<Vec<Box<dyn OpenTopic>>, BusError> {
+    struct Opening<'a> {
+        node: &'a RigNode,
+        opened: Result<Vec<Box<dyn OpenTopic>>, BusError>,
+    }
+    impl Visit for Opening<'_> {
+        fn visit<T: bus::wire::Sample + Into<Sample>>(&mut self, topic: Topic<T>) {
+            if let Ok(opened) = &mut self.opened {
+                match self.node.topic(topic) {
+                    Ok(t) => opened.push(Box::new(t)),
+                    Err(e) => self.opened = Err(e),
+                }
+            }
+        }
+    }
+    let mut opening = Opening {
+        node,
+        opened: Ok(Vec::with_capacity(bus::topics::ALL.len())),
+    };
+    bus::topics::for_each(&mut opening);
+    opening.opened
 }

@@ -8,8 +8,7 @@
 //! topic is a wire type and a topic in `bus`, its producer, a [`Sample`] variant with its
 //! `subscribe` arm below, and its row and record here.
 
-use bus::Topic;
-use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, Sample as _};
+use bus::{PLANT_STATE, TopicName};
 use serde::Serialize;
 
 use crate::records::{
@@ -40,7 +39,7 @@ pub enum TimeBase {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Source {
     /// This topic's samples.
-    Topic(Topic),
+    Topic(TopicName),
     /// The recorder's events (start, stop, misses, gaps, faults).
     Recorder,
 }
@@ -133,7 +132,7 @@ pub const CHANNELS: [Channel; 9] = [
     Channel {
         name: StateRecord::CHANNEL,
         schema_name: "hilrig.PlantState",
-        source: Source::Topic(Topic::PlantState),
+        source: Source::Topic(PLANT_STATE.name()),
         rate: Rate::Every,
         time_base: TimeBase::Logical,
         description: "`tick` (the cycle counter), `t` [s], the true `q`, `qd`, `qdd`, `force`, `disturbance` as `[axis1, axis2]`, `applied_command` (-1 before the first), miss counters, status bits, what the controller saw (`q_measured`, `qd_measured`, `qdd_measured`), the watchdog count, and per axis the CiA 402 `statusword`, `error_code` and `drive_state`",
@@ -146,7 +145,7 @@ pub const CHANNELS: [Channel; 9] = [
     Channel {
         name: CommandRecord::CHANNEL,
         schema_name: "hilrig.Command",
-        source: Source::Topic(Topic::Command),
+        source: Source::Topic(bus::COMMAND.name()),
         rate: Rate::Every,
         time_base: TimeBase::Logical,
         description: "`tick`, `t`, `force`, the CiA 402 `controlword` per axis",
@@ -161,7 +160,7 @@ pub const CHANNELS: [Channel; 9] = [
     Channel {
         name: DiagnosticsJson::CHANNEL,
         schema_name: "hilrig.Diagnostics",
-        source: Source::Topic(Topic::Diagnostics),
+        source: Source::Topic(bus::DIAGNOSTICS.name()),
         rate: Rate::Every,
         time_base: TimeBase::Logical,
         description: "nominal `q`, `qd`, `qdd`, the PD-type `qdd_desired`, `error`, and the fields the run's law declares (below)",
@@ -176,7 +175,7 @@ pub const CHANNELS: [Channel; 9] = [
     Channel {
         name: TimingRecord::CHANNEL,
         schema_name: "hilrig.Timing",
-        source: Source::Topic(Topic::Command),
+        source: Source::Topic(bus::COMMAND.name()),
         rate: Rate::Every,
         time_base: TimeBase::WallClock,
         description: "the clock's facts of each exchange: publish times (from the first state's), period error, state-to-command latency, controller time [ns]",
@@ -218,7 +217,7 @@ pub const CHANNELS: [Channel; 9] = [
     Channel {
         name: TRANSFORMS,
         schema_name: "foxglove.FrameTransforms",
-        source: Source::Topic(Topic::PlantState),
+        source: Source::Topic(PLANT_STATE.name()),
         rate: Rate::Viewer,
         time_base: TimeBase::Logical,
         description: "frames `world` → `wheel` (rotated by q1) → `mass` (q2 along the spoke) for the 3D panel, at `viewer.rate`",
@@ -231,7 +230,7 @@ pub const CHANNELS: [Channel; 9] = [
     Channel {
         name: SCENE,
         schema_name: "foxglove.SceneUpdate",
-        source: Source::Topic(Topic::PlantState),
+        source: Source::Topic(PLANT_STATE.name()),
         rate: Rate::Viewer,
         time_base: TimeBase::Logical,
         description: "the wheel with its mark, the spoke, the spring and the mass in those frames, at `viewer.rate`",
@@ -244,7 +243,7 @@ pub const CHANNELS: [Channel; 9] = [
     Channel {
         name: SCENE_NOMINAL,
         schema_name: "foxglove.SceneUpdate",
-        source: Source::Topic(Topic::Diagnostics),
+        source: Source::Topic(bus::DIAGNOSTICS.name()),
         rate: Rate::Viewer,
         time_base: TimeBase::Logical,
         description: "a translucent ghost of the nominal position `q_nominal`, at `viewer.rate`",
@@ -332,65 +331,8 @@ pub fn markdown() -> String {
     out
 }
 
-/// One sample of any topic the recorder subscribes to.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Sample {
-    State(PlantStateV2),
-    Command(CommandV3),
-    Diagnostics(DiagnosticsV2),
-}
-
-impl Sample {
-    pub fn topic(&self) -> Topic {
-        match self {
-            Sample::State(_) => Topic::PlantState,
-            Sample::Command(_) => Topic::Command,
-            Sample::Diagnostics(_) => Topic::Diagnostics,
-        }
-    }
-
-    pub fn tick(&self) -> u64 {
-        match self {
-            Sample::State(s) => s.tick(),
-            Sample::Command(c) => c.tick(),
-            Sample::Diagnostics(d) => d.tick(),
-        }
-    }
-}
-
-impl Sample {
-    /// A sample of `topic` for `tick` with every other field zero (the plant's with no
-    /// command applied yet): what tests feed the recorder, one per topic.
-    pub fn zero(topic: Topic, tick: u64) -> Sample {
-        match topic {
-            Topic::PlantState => Sample::State(PlantStateV2 {
-                tick,
-                ..PlantStateV2::ZERO
-            }),
-            Topic::Command => Sample::Command(CommandV3::at(tick, [0.0; 2])),
-            Topic::Diagnostics => Sample::Diagnostics(DiagnosticsV2 {
-                tick,
-                ..DiagnosticsV2::ZERO
-            }),
-        }
-    }
-}
-
-impl From<PlantStateV2> for Sample {
-    fn from(s: PlantStateV2) -> Self {
-        Sample::State(s)
-    }
-}
-impl From<CommandV3> for Sample {
-    fn from(c: CommandV3) -> Self {
-        Sample::Command(c)
-    }
-}
-impl From<DiagnosticsV2> for Sample {
-    fn from(d: DiagnosticsV2) -> Self {
-        Sample::Diagnostics(d)
-    }
-}
+/// One sample of any cyclic topic (the bus's own sum of its topics' wire types).
+pub use bus::AnySample as Sample;
 
 #[cfg(test)]
 mod tests {
@@ -398,7 +340,7 @@ mod tests {
 
     #[test]
     fn every_topic_feeds_a_channel_and_names_are_unique() {
-        for topic in Topic::ALL {
+        for topic in bus::topics::ALL {
             assert!(
                 CHANNELS.iter().any(|c| c.source == Source::Topic(topic)),
                 "{topic:?}"

@@ -24,7 +24,7 @@ use anyhow::{Context, bail};
 use bus::ports::{self, RigSubscriber, STALL_LIMIT};
 use bus::wire::heartbeat;
 use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, status};
-use bus::{Namespace, Qos, RigNode, Role, Topic};
+use bus::{Namespace, Qos, RigNode, Role};
 use controller::Controller;
 use plant::Machine;
 use recording::compare::{self, ChannelComparison, Tolerance};
@@ -435,9 +435,9 @@ pub(crate) fn through_process(
             "namespace `{namespace}` is already in use by another rig; stop it or pick another --namespace"
         );
     }
-    let state_topic = node.topic::<PlantStateV2>(Topic::PlantState)?;
-    let command_topic = node.topic::<CommandV3>(Topic::Command)?;
-    let diagnostics_topic = node.topic::<DiagnosticsV2>(Topic::Diagnostics)?;
+    let state_topic = node.topic(bus::PLANT_STATE)?;
+    let command_topic = node.topic(bus::COMMAND)?;
+    let diagnostics_topic = node.topic(bus::DIAGNOSTICS)?;
     let publisher = state_topic.publisher(stop.clone())?;
     // This process is the plant and the recorder to the controller: it beats as both.
     let timeout = (runtime::peers::DEFAULT_PEER_TIMEOUT * 1e9) as u64;

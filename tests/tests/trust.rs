@@ -13,7 +13,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use bus::wire::PlantStateV2;
-use bus::{Namespace, Qos, RigNode, Topic};
+use bus::{Namespace, Qos, RigNode};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use recording::{Recording, channels};
@@ -94,7 +94,7 @@ fn lockstep_recording_is_identical_when_the_recorder_is_paused_again_and_again()
     // Subscribed before the plant exists: it is connected from tick 0 on.
     let node = RigNode::new(&Namespace::new(&ns).unwrap(), "observer", Qos::Lockstep).unwrap();
     let states = node
-        .topic::<PlantStateV2>(Topic::PlantState)
+        .topic(bus::PLANT_STATE)
         .unwrap()
         .subscriber(16)
         .unwrap();
@@ -261,7 +261,7 @@ fn a_killed_recorder_loses_at_most_the_last_second() {
     }
     let node = RigNode::new(&Namespace::new(&ns).unwrap(), "observer", Qos::Lockstep).unwrap();
     let states = node
-        .topic::<PlantStateV2>(Topic::PlantState)
+        .topic(bus::PLANT_STATE)
         .unwrap()
         .subscriber(4096)
         .unwrap();
