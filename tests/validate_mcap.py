@@ -13,11 +13,15 @@ import argparse
 import json
 import sys
 from collections import Counter
+from pathlib import Path
 
 import jsonschema
 from mcap.reader import make_reader
 
-CYCLIC = ("/plant/state", "/controller/command", "/controller/diagnostics")
+# The cyclic channels (one message per tick of their topic), from the channel table
+# (`recording::channels::CHANNELS`, written to channels.json and checked by tests/tests/docs.rs).
+with open(Path(__file__).with_name("channels.json"), encoding="utf-8") as table:
+    CYCLIC = tuple(c["name"] for c in json.load(table)["channels"] if c["cyclic"])
 
 
 def validate(path, expect):

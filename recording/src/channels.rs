@@ -294,6 +294,39 @@ pub fn cyclic() -> impl Iterator<Item = &'static str> {
         .map(|c| c.name)
 }
 
+/// The channels as JSON, for checks outside Rust (`tests/channels.json`, which
+/// `tests/validate_mcap.py` reads): each channel's name, schema name, source topic (or
+/// `null` for the recorder's events), rate, time base, and whether it is [`cyclic`].
+pub fn json_table() -> String {
+    let cyclic: Vec<&str> = cyclic().collect();
+    let rows: Vec<serde_json::Value> = CHANNELS
+        .iter()
+        .map(|c| {
+            serde_json::json!({
+                "name": c.name,
+                "schema": c.schema_name,
+                "topic": match c.source {
+                    Source::Topic(t) => Some(t.suffix()),
+                    Source::Recorder => None,
+                },
+                "rate": match c.rate {
+                    Rate::Every => "every",
+                    Rate::Viewer => "viewer",
+                },
+                "time": match c.time_base {
+                    TimeBase::Logical => "logical",
+                    TimeBase::WallClock => "clock",
+                },
+                "cyclic": cyclic.contains(&c.name),
+            })
+        })
+        .collect();
+    let mut out =
+        serde_json::to_string_pretty(&serde_json::json!({ "channels": rows })).unwrap_or_default();
+    out.push('\n');
+    out
+}
+
 /// The channels as a markdown table, for the README.
 pub fn markdown() -> String {
     let mut out =

@@ -28,3 +28,19 @@ fn the_readme_lists_the_channel_table() {
          `HILRIG_BLESS=1 cargo test -p hilrig-tests --test docs`"
     );
 }
+
+/// The channel table for the Python checks (`tests/validate_mcap.py`), so that they take the
+/// cyclic channels from the table and not from a list of their own.
+#[test]
+fn the_python_checks_read_the_channel_table() {
+    let path = workspace().join("tests/channels.json");
+    let generated = recording::channels::json_table();
+    if std::env::var_os("HILRIG_BLESS").is_some() {
+        std::fs::write(&path, &generated).unwrap();
+    }
+    assert!(
+        std::fs::read_to_string(&path).unwrap_or_default() == generated,
+        "tests/channels.json is not recording::channels::CHANNELS: regenerate it with \
+         `HILRIG_BLESS=1 cargo test -p hilrig-tests --test docs`"
+    );
+}
