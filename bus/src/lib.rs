@@ -11,13 +11,13 @@
 
 pub mod cia402;
 pub mod ports;
+#[macro_use]
 pub mod topics;
 pub mod wire;
 
 pub use ports::{BusError, Qos, RigNode};
-pub use topics::{
-    AnySample, COMMAND, DIAGNOSTICS, Namespace, NamespaceError, PLANT_STATE, Role, Topic, TopicName,
-};
+pub use topics::{AnySample, Namespace, NamespaceError, Role, Topic, TopicName};
+pub use wire::topic::*;
 pub use wire::{CommandV3, DiagnosticsV2, HeartbeatV1, PlantStateV2, ScenarioV1};
 
 /// Version of the rig, recorded in every recording's metadata.

@@ -4,7 +4,7 @@
 use core::fmt;
 use core::marker::PhantomData;
 
-use crate::wire::{CommandV3, DiagnosticsV2, PlantStateV2, Sample};
+use crate::wire::Sample;
 
 /// Longest namespace accepted; iceoryx2 service names are bounded.
 pub const MAX_NAMESPACE_LEN: usize = 64;
@@ -103,7 +103,8 @@ pub struct Topic<T> {
 }
 
 impl<T> Topic<T> {
-    const fn new(suffix: &'static str) -> Self {
+    #[doc(hidden)]
+    pub const fn new(suffix: &'static str) -> Self {
         Self {
             name: TopicName(suffix),
             _wire: PhantomData,
@@ -145,14 +146,21 @@ pub trait Visit {
     fn visit<T: Sample + Into<AnySample>>(&mut self, topic: Topic<T>);
 }
 
-/// Declares the cyclic topics: for each, its constant (`Topic<wire type>`), its place in [`ALL`],
-/// its variant of [`AnySample`] and its visit in [`for_each`]. A new topic is one line here.
+/// Declares the cyclic topics (in `wire_types.rs`, each next to its wire type): for each, its
+/// constant (`Topic<wire type>`, in `wire::topic`), its place in [`ALL`], its variant of
+/// [`AnySample`] and its visit in [`for_each`]. A new topic is one line of that declaration.
 macro_rules! cyclic_topics {
     ($($(#[$doc:meta])* $konst:ident: $wire:ident = $suffix:literal as $variant:ident;)*) => {
-        $($(#[$doc])* pub const $konst: Topic<$wire> = Topic::new($suffix);)*
+        /// The cyclic topics, each with its wire type.
+        pub mod topic {
+            use super::*;
+            $($(#[$doc])* pub const $konst: $crate::topics::Topic<$wire> =
+                $crate::topics::Topic::new($suffix);)*
+        }
+        use topic::*;
 
         /// Every cyclic topic, in declaration order.
-        pub const ALL: [TopicName; [$($suffix),*].len()] = [$($konst.name()),*];
+        pub const ALL: [$crate::topics::TopicName; [$($suffix),*].len()] = [$($konst.name()),*];
 
         /// One sample of any cyclic topic.
         #[derive(Debug, Clone, Copy, PartialEq)]
@@ -161,7 +169,7 @@ macro_rules! cyclic_topics {
         }
 
         impl AnySample {
-            pub fn topic(&self) -> TopicName {
+            pub fn topic(&self) -> $crate::topics::TopicName {
                 match self {
                     $(AnySample::$variant(_) => $konst.name(),)*
                 }
@@ -176,7 +184,7 @@ macro_rules! cyclic_topics {
             /// A sample of `topic` for `tick` with every other field as its wire type's
             /// `Default` has it (the plant's state with no command applied yet); `None` if
             /// `topic` is not cyclic.
-            pub fn at_tick(topic: TopicName, tick: u64) -> Option<AnySample> {
+            pub fn at_tick(topic: $crate::topics::TopicName, tick: u64) -> Option<AnySample> {
                 $(if topic == $konst.name() {
                     return Some(AnySample::$variant($wire::at_tick(tick)));
                 })*
@@ -191,20 +199,13 @@ macro_rules! cyclic_topics {
         })*
 
         /// Calls `visit` once for every cyclic topic, in [`ALL`] order.
-        pub fn for_each(visit: &mut impl Visit) {
+        pub fn for_each(visit: &mut impl $crate::topics::Visit) {
             $(visit.visit($konst);)*
         }
     };
 }
 
-cyclic_topics! {
-    /// The plant's state, plant → controller, recorder.
-    PLANT_STATE: PlantStateV2 = "plant/state" as State;
-    /// The controller's command, controller → plant, recorder.
-    COMMAND: CommandV3 = "controller/command" as Command;
-    /// What the controller computed, controller → recorder.
-    DIAGNOSTICS: DiagnosticsV2 = "controller/diagnostics" as Diagnostics;
-}
+pub use crate::wire::{ALL, AnySample, for_each};
 
 /// The three processes of a rig. Each has its own heartbeat and scenario services, whose
 /// single publisher is its claim on the namespace: one of each role per namespace.
@@ -258,7 +259,7 @@ mod tests {
     #[test]
     fn names_are_under_the_namespace() {
         let ns = Namespace::new("bench-1").unwrap();
-        assert_eq!(ns.service(PLANT_STATE), "rig/bench-1/plant/state");
+        assert_eq!(ns.service(crate::PLANT_STATE), "rig/bench-1/plant/state");
         assert!(Namespace::new("a/b").is_err());
         assert!(Namespace::new("").is_err());
         assert!(Namespace::new("-x").is_err());

@@ -142,3 +142,13 @@ pub struct ScenarioV1 {
     pub reserved: u32,
     pub text: [u8; SCENARIO_TEXT],
 }
+
+// The cyclic topics, each with its wire type: one line per topic (`crate::topics`).
+cyclic_topics! {
+    /// The plant's state, plant → controller, recorder.
+    PLANT_STATE: PlantStateV2 = "plant/state" as State;
+    /// The controller's command, controller → plant, recorder.
+    COMMAND: CommandV3 = "controller/command" as Command;
+    /// What the controller computed, controller → recorder.
+    DIAGNOSTICS: DiagnosticsV2 = "controller/diagnostics" as Diagnostics;
+}
