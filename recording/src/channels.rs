@@ -105,7 +105,7 @@ impl Context {
             self.origin_ns = match sample {
                 Sample::State(s) => Some(s.published_ns),
                 Sample::Command(c) => Some(c.state_published_ns),
-                Sample::Diagnostics(_) => None,
+                _ => None,
             };
         }
     }
