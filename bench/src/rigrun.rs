@@ -210,7 +210,8 @@ fn drain(
     let mut backoff = Backoff::with_max_sleep(Duration::from_micros(500));
     let (mut first, mut last, mut states) = (None, 0u64, 0u64);
     let mut final_tick = None;
-    let mut answered = [0u64; 2];
+    // The newest tick of every topic; the state's slot stays unused.
+    let mut answered = [0u64; bus::topics::ALL.len()];
     loop {
         let mut got = false;
         while peers.poll(clock.now_ns(), bus::wire::NO_COMMAND)?.is_some() {}
@@ -226,12 +227,22 @@ fn drain(
                             final_tick = Some(s.tick);
                         }
                     }
-                    Sample::Command(c) => answered[0] = c.tick,
-                    Sample::Diagnostics(d) => answered[1] = d.tick,
+                    answer => {
+                        if let Some(slot) =
+                            bus::topics::ALL.iter().position(|t| *t == answer.topic())
+                        {
+                            answered[slot] = answer.tick();
+                        }
+                    }
                 }
             }
         }
-        if final_tick.is_some_and(|f| answered.iter().all(|a| *a >= f)) {
+        if final_tick.is_some_and(|f| {
+            bus::topics::ALL
+                .iter()
+                .zip(answered)
+                .all(|(t, a)| *t == bus::PLANT_STATE.name() || a >= f)
+        }) {
             break;
         }
         if got {
