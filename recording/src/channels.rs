@@ -384,7 +384,17 @@ mod tests {
         names.dedup();
         assert_eq!(names.len(), CHANNELS.len());
         assert_eq!(wall_clock().collect::<Vec<_>>(), ["/rig/timing"]);
-        assert_eq!(cyclic().collect::<Vec<_>>(), [STATE, COMMAND, DIAGNOSTICS]);
+        // Every topic has one cyclic channel, whose messages the checks count per tick.
+        for topic in bus::topics::ALL {
+            let of_topic =
+                cyclic().filter(|name| channel(name).unwrap().source == Source::Topic(topic));
+            assert_eq!(of_topic.count(), 1, "{topic}");
+        }
+        assert!(
+            [STATE, COMMAND, DIAGNOSTICS]
+                .iter()
+                .all(|c| cyclic().any(|x| x == *c))
+        );
     }
 
     /// What Foxglove's and Lichtblick's `parseJsonSchema` accept, or they drop the channel: one
