@@ -4,9 +4,15 @@
 //! Each channel's messages come from one topic's samples or from the recorder's events
 //! (`/rig/events`, and the same events as `/rig/log`). A channel has one message per sample or
 //! per event ([`Rate::Every`]), or one every [`Context::viewer_every`] ticks of its topic
-//! ([`Rate::Viewer`]: the 3D scene, at the scenario's `viewer.rate`). A new channel fed by a new
-//! topic is a wire type and a topic in `bus`, its producer, a [`Sample`] variant with its
-//! `subscribe` arm below, and its row and record here.
+//! ([`Rate::Viewer`]: the 3D scene, at the scenario's `viewer.rate`).
+//!
+//! A new channel fed by a new topic is five files: the wire type and its line in
+//! `cyclic_topics!` (`bus/src/wire_types.rs`; the topic constant, [`Sample`]'s variant and the
+//! recorder's subscription follow from that line), its producer publishing it (e.g. a port of
+//! `controller::process::Ports`, and the same port counted in `bench/src/loops.rs`), its record
+//! (`records.rs`) and its row here. The README's channel table and `tests/channels.json` (the
+//! Python checks' cyclic channels) are then regenerated with
+//! `HILRIG_BLESS=1 cargo test -p hilrig-tests --test docs`, and that test fails until they are.
 
 use bus::{PLANT_STATE, TopicName};
 use serde::Serialize;
