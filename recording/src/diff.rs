@@ -198,24 +198,8 @@ pub fn write(
     }
 }
 
-fn write_to<W: Write + Seek>(
-    out: W,
-    path: &Path,
-    scenario: &scenario::Scenario,
-    sides: (&str, &str),
-    channels: &[DiffChannel<'_>],
-    first: Option<&FirstDifference>,
-) -> Result<u64, DiffError> {
-    let mcap_err = |cause| DiffError::Write(WriteError::of(path, 0, cause));
-    let json_err = |channel: &str, index: usize, e: serde_json::Error| DiffError::Json {
-        path: path.to_path_buf(),
-        channel: channel.to_string(),
-        index,
-        detail: e.to_string(),
-    };
-    // Attachment and metadata before the channels: after them they would close a chunk that
-    // holds no message, which older viewers refuse.
-    let mut writer = crate::writer::start(out, scenario).map_err(mcap_err)?;
+/// The diff's `rig` metadata record: which two recordings, and where they first differ.
+fn diff_metadata(sides: (&str, &str), first: Option<&FirstDifference>) -> Metadata {
     let mut metadata = BTreeMap::from([
         ("recorded".to_string(), sides.0.to_string()),
         ("replayed".to_string(), sides.1.to_string()),
@@ -225,38 +209,35 @@ fn write_to<W: Write + Seek>(
         metadata.insert("first_tick".into(), f.tick.to_string());
         metadata.insert("first_difference".into(), f.detail.clone());
     }
-    writer
-        .write_metadata(&Metadata {
-            name: METADATA_NAME.to_string(),
-            metadata,
-        })
-        .map_err(mcap_err)?;
-    let from = first.map_or(0, |f| f.tick.saturating_sub(LEAD));
-    let log_time = |tick: u64| (tick as f64 * scenario.period * 1e9).round() as u64;
-    let mut written = 0u64;
-    let mut sequence = BTreeMap::<u16, u32>::new();
-    let mut put = |writer: &mut mcap::Writer<W>, id: u16, tick: u64, data: &[u8]| {
-        let seq = sequence.entry(id).or_default();
-        let header = MessageHeader {
-            channel_id: id,
-            sequence: *seq,
-            log_time: log_time(tick),
-            publish_time: log_time(tick),
-        };
-        *seq += 1;
-        written += 1;
-        writer.write_to_known_channel(&header, data)
-    };
-    // Declare every channel first, then write tick by tick so that chunks hold a span of time.
-    struct Ids {
-        recorded: u16,
-        replayed: u16,
-        diff: u16,
+    Metadata {
+        name: METADATA_NAME.to_string(),
+        metadata,
     }
+}
+
+/// The three channels of one compared channel in the diff.
+struct Ids {
+    recorded: u16,
+    replayed: u16,
+    diff: u16,
+}
+
+/// Declares `/recorded`, `/replayed` and `/diff` of every channel, and the events channel.
+fn declare_channels<W: Write + Seek>(
+    writer: &mut mcap::Writer<W>,
+    path: &Path,
+    channels: &[DiffChannel<'_>],
+) -> Result<(Vec<Ids>, u16), DiffError> {
+    let mcap_err = |cause| DiffError::Write(WriteError::of(path, 0, cause));
+    let json_err = |channel: &str, e: serde_json::Error| DiffError::Json {
+        path: path.to_path_buf(),
+        channel: channel.to_string(),
+        index: 0,
+        detail: e.to_string(),
+    };
     let mut ids = Vec::with_capacity(channels.len());
     for c in channels {
-        let schema: Value =
-            serde_json::from_slice(&c.schema).map_err(|e| json_err(c.name, 0, e))?;
+        let schema: Value = serde_json::from_slice(&c.schema).map_err(|e| json_err(c.name, e))?;
         let name = schema
             .get("title")
             .and_then(Value::as_str)
@@ -270,7 +251,7 @@ fn write_to<W: Write + Seek>(
             .add_schema(
                 &format!("{name}.Difference"),
                 "jsonschema",
-                &serde_json::to_vec(&diff_schema).map_err(|e| json_err(c.name, 0, e))?,
+                &serde_json::to_vec(&diff_schema).map_err(|e| json_err(c.name, e))?,
             )
             .map_err(mcap_err)?;
         let none = BTreeMap::new();
@@ -292,6 +273,48 @@ fn write_to<W: Write + Seek>(
     let events = writer
         .add_channel(events_schema, EVENTS, "json", &BTreeMap::new())
         .map_err(mcap_err)?;
+    Ok((ids, events))
+}
+
+fn write_to<W: Write + Seek>(
+    out: W,
+    path: &Path,
+    scenario: &scenario::Scenario,
+    sides: (&str, &str),
+    channels: &[DiffChannel<'_>],
+    first: Option<&FirstDifference>,
+) -> Result<u64, DiffError> {
+    let mcap_err = |cause| DiffError::Write(WriteError::of(path, 0, cause));
+    let json_err = |channel: &str, index: usize, e: serde_json::Error| DiffError::Json {
+        path: path.to_path_buf(),
+        channel: channel.to_string(),
+        index,
+        detail: e.to_string(),
+    };
+    // Attachment and metadata before the channels: after them they would close a chunk that
+    // holds no message, which older viewers refuse.
+    let mut writer = crate::writer::start(out, scenario).map_err(mcap_err)?;
+    writer
+        .write_metadata(&diff_metadata(sides, first))
+        .map_err(mcap_err)?;
+    let from = first.map_or(0, |f| f.tick.saturating_sub(LEAD));
+    let log_time = |tick: u64| (tick as f64 * scenario.period * 1e9).round() as u64;
+    let mut written = 0u64;
+    let mut sequence = BTreeMap::<u16, u32>::new();
+    let mut put = |writer: &mut mcap::Writer<W>, id: u16, tick: u64, data: &[u8]| {
+        let seq = sequence.entry(id).or_default();
+        let header = MessageHeader {
+            channel_id: id,
+            sequence: *seq,
+            log_time: log_time(tick),
+            publish_time: log_time(tick),
+        };
+        *seq += 1;
+        written += 1;
+        writer.write_to_known_channel(&header, data)
+    };
+    // Declare every channel first, then write tick by tick so that chunks hold a span of time.
+    let (ids, events) = declare_channels(&mut writer, path, channels)?;
     let longest = channels
         .iter()
         .map(|c| c.recorded.len().max(c.replayed.len()))

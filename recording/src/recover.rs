@@ -156,18 +156,7 @@ fn recover_inner(
     };
     let mut pump = Pump::new(BufReader::new(input), &read_options);
     let mut state = State::new(&read_options);
-    let mut sink = Sink {
-        options: Some(options),
-        out: Some(BufWriter::new(output)),
-        writer: None,
-        pending_schemas: BTreeMap::new(),
-        pending_channels: Vec::new(),
-        last_was_message: false,
-        failed: None,
-        topics: BTreeMap::new(),
-        messages: BTreeMap::new(),
-        last_log_time: None,
-    };
+    let mut sink = Sink::new(options, output);
     let outcome = pump.run(|opcode, body, read_up_to| {
         state
             .record(opcode, body, &mut |item| sink.item(item))
@@ -176,24 +165,7 @@ fn recover_inner(
     if let Some(e) = sink.failed.take() {
         return Err(write_err(e));
     }
-    let stopped_by = match outcome {
-        Ok(_) if state.saw_footer => None,
-        Ok(_) => Some(StreamError::Truncated {
-            path: damaged.to_path_buf(),
-            read_up_to: pump.fed,
-        }),
-        Err(stream::PumpError::Source(cause)) => Some(StreamError::Io {
-            path: damaged.to_path_buf(),
-            cause,
-        }),
-        Err(stream::PumpError::Mcap(e)) => Some(stream::map_mcap_error(
-            damaged,
-            pump.fed,
-            e,
-            read_options.record_length_limit,
-        )),
-        Err(stream::PumpError::Handler(e)) => Some(e),
-    };
+    let stopped_by = why_reading_stopped(outcome, &state, pump.fed, damaged, &read_options);
     if sink.writer.is_none() {
         // Not even a header: nothing to write.
         return Err(RecoverError::Nothing {
@@ -214,16 +186,7 @@ fn recover_inner(
             cause,
         });
     }
-    let channels_left_out = sink.finish_channels().map_err(write_err)?;
-    let Some(mut writer) = sink.writer.take() else {
-        return Err(write_err(McapError::AttemptedWriteAfterFailure));
-    };
-    writer.finish().map_err(write_err)?;
-    let file = writer
-        .into_inner()
-        .into_inner()
-        .map_err(|e| write_err(McapError::Io(e.into_error())))?;
-    file.sync_all().map_err(|e| write_err(McapError::Io(e)))?;
+    let channels_left_out = sink.finish_file().map_err(write_err)?;
     Ok(RecoverReport {
         messages: sink.messages,
         last_log_time: sink.last_log_time,
@@ -234,6 +197,34 @@ fn recover_inner(
         stopped_by,
         channels_left_out,
     })
+}
+
+/// Why reading the damaged file stopped before its footer, or `None` if it did not.
+fn why_reading_stopped(
+    outcome: Result<ControlFlow<()>, stream::PumpError<StreamError>>,
+    state: &State,
+    read_up_to: u64,
+    damaged: &Path,
+    read_options: &ReadOptions,
+) -> Option<StreamError> {
+    match outcome {
+        Ok(_) if state.saw_footer => None,
+        Ok(_) => Some(StreamError::Truncated {
+            path: damaged.to_path_buf(),
+            read_up_to,
+        }),
+        Err(stream::PumpError::Source(cause)) => Some(StreamError::Io {
+            path: damaged.to_path_buf(),
+            cause,
+        }),
+        Err(stream::PumpError::Mcap(e)) => Some(stream::map_mcap_error(
+            damaged,
+            read_up_to,
+            e,
+            read_options.record_length_limit,
+        )),
+        Err(stream::PumpError::Handler(e)) => Some(e),
+    }
 }
 
 struct PendingSchema {
@@ -266,6 +257,36 @@ struct Sink {
 }
 
 impl Sink {
+    fn new(options: WriteOptions, output: File) -> Self {
+        Sink {
+            options: Some(options),
+            out: Some(BufWriter::new(output)),
+            writer: None,
+            pending_schemas: BTreeMap::new(),
+            pending_channels: Vec::new(),
+            last_was_message: false,
+            failed: None,
+            topics: BTreeMap::new(),
+            messages: BTreeMap::new(),
+            last_log_time: None,
+        }
+    }
+
+    /// Declares what is left, ends the copy and makes it durable; the channels left out.
+    fn finish_file(&mut self) -> Result<Vec<String>, McapError> {
+        let channels_left_out = self.finish_channels()?;
+        let Some(mut writer) = self.writer.take() else {
+            return Err(McapError::AttemptedWriteAfterFailure);
+        };
+        writer.finish()?;
+        let file = writer
+            .into_inner()
+            .into_inner()
+            .map_err(|e| McapError::Io(e.into_error()))?;
+        file.sync_all().map_err(McapError::Io)?;
+        Ok(channels_left_out)
+    }
+
     fn item(&mut self, item: Item<'_>) -> ControlFlow<()> {
         match self.write(item) {
             Ok(()) => ControlFlow::Continue(()),
