@@ -33,7 +33,12 @@ fn main() {
             .unwrap_or_else(|e| panic!("{source}: cannot read: {e}"));
         let generated = generate(source, &text).unwrap_or_else(|e| panic!("{source}: {e}"));
         let name = Path::new(source).file_name().expect("a file name");
-        std::fs::write(Path::new(&out_dir).join(name), generated).expect("OUT_DIR is writable");
+        // A new file renamed into place: a build directory copied with hard links shares its
+        // files with another, which writing through the link would change too.
+        let target = Path::new(&out_dir).join(name);
+        let fresh = target.with_extension("rs.new");
+        std::fs::write(&fresh, generated).expect("OUT_DIR is writable");
+        std::fs::rename(&fresh, &target).expect("OUT_DIR is writable");
     }
 }
 
