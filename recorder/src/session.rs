@@ -198,9 +198,76 @@ fn abandoned(output: &mut Output) {
     }
 }
 
+/// The live view, if asked for, mirroring `writer`.
+fn start_live<W: Write + Seek>(
+    request: &Request,
+    p: &Process,
+    writer: &mut RecordingWriter<W>,
+) -> Result<Option<LiveView>, SessionError> {
+    let Some(addr) = request.live else {
+        return Ok(None);
+    };
+    let name = format!("hilrig {} ({})", p.scenario.name, p.namespace);
+    let view = LiveView::start(addr, &p.scenario, &name)?;
+    eprintln!(
+        "rig-recorder: live view on {} (foxglove.sdk.v1)",
+        view.url()
+    );
+    writer.mirror(view.mirror());
+    Ok(Some(view))
+}
+
+/// Tells the peers how the recorder leaves, then keeps the live view up as asked.
+fn leave(p: &mut Process, no_loss: bool, live: Option<LiveView>, request: &Request) {
+    p.leave(if no_loss {
+        heartbeat::FINISHED
+    } else {
+        heartbeat::ABORTED
+    });
+    if let Some(view) = live {
+        if request.live_linger_ns > 0 && !p.stopping() {
+            eprintln!(
+                "rig-recorder: recording finished; the live view stays on {} for {} s (Ctrl-C ends it)",
+                view.url(),
+                request.live_linger_ns as f64 / 1e9
+            );
+            process::linger(&mut MonotonicClock, request.live_linger_ns, &|| {
+                p.stopping()
+            });
+        }
+        view.stop();
+    }
+}
+
+/// The recording's output, abandoned when dropped unless kept: every early return of
+/// [`record`] removes a file no run started in and leaves an output it was to replace as it was.
+struct Abandoning {
+    output: Output,
+    keep: bool,
+}
+
+impl std::ops::Deref for Abandoning {
+    type Target = Output;
+    fn deref(&self) -> &Output {
+        &self.output
+    }
+}
+
+impl Drop for Abandoning {
+    fn drop(&mut self) {
+        if !self.keep {
+            abandoned(&mut self.output);
+        }
+    }
+}
+
 /// Records one run of `p`'s scenario on its namespace.
 pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionError> {
-    let (mut output, file) = Output::create(&request.output, request.force)?;
+    let (output, file) = Output::create(&request.output, request.force)?;
+    let mut output = Abandoning {
+        output,
+        keep: false,
+    };
     // The wall clock only as metadata: schedules and timestamps are CLOCK_MONOTONIC.
     let extra = BTreeMap::from([
         ("namespace".to_string(), p.namespace.to_string()),
@@ -211,25 +278,7 @@ pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionErr
     ]);
     let mut writer =
         RecordingWriter::new(BufWriter::new(file), output.path(), &p.scenario, &extra)?;
-    let live = match request.live {
-        Some(addr) => {
-            let name = format!("hilrig {} ({})", p.scenario.name, p.namespace);
-            let view = match LiveView::start(addr, &p.scenario, &name) {
-                Ok(view) => view,
-                Err(e) => {
-                    abandoned(&mut output);
-                    return Err(e.into());
-                }
-            };
-            eprintln!(
-                "rig-recorder: live view on {} (foxglove.sdk.v1)",
-                view.url()
-            );
-            writer.mirror(view.mirror());
-            Some(view)
-        }
-        None => None,
-    };
+    let live = start_live(request, p, &mut writer)?;
     let lossless = p.scenario.lossless_recording();
     let period = p.scenario.period;
     let mut assembler = Assembler::new();
@@ -249,13 +298,7 @@ pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionErr
         let ready = p.wait_for_peers(|_| process::publishers_ready(&topics))?;
         Ok(ready.then_some(topics))
     })();
-    let topics = match waited {
-        Ok(topics) => topics,
-        Err(e) => {
-            abandoned(&mut output);
-            return Err(e);
-        }
-    };
+    let topics = waited?;
     let mut started = false;
     let outcome = if let Some(topics) = topics {
         let mut sources = process::subscribe(topics, p.node.qos().recorder_buffer())?;
@@ -267,7 +310,7 @@ pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionErr
         let ticks = p.scenario.ticks();
         let mut sink = Starting {
             writer: &mut writer,
-            output: &mut output,
+            output: &mut output.output,
             started: false,
         };
         let stop = p.stop.clone();
@@ -296,7 +339,6 @@ pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionErr
             Err(e) => {
                 // The file keeps its complete chunks; nothing more can be written to it.
                 let e = SessionError::from(e);
-                abandoned(&mut output);
                 if let Some(path) = &request.summary {
                     summarise(&assembler, &writer, &e.to_string()).write(path)?;
                 }
@@ -309,9 +351,8 @@ pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionErr
     let stop = assembler.finish(outcome.reason(), &mut writer)?;
     let summary = summarise(&assembler, &writer, &stop);
     writer.finish()?;
-    if !started && output.replaces() {
-        abandoned(&mut output);
-    }
+    // A run that never started leaves the output it was to replace as it was.
+    output.keep = started || !output.output.replaces();
     if let Some(path) = &request.summary {
         summary.write(path)?;
     }
@@ -319,24 +360,7 @@ pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionErr
     let aborted = assembler
         .last_state()
         .is_some_and(|s| s.status & bus::wire::status::ABORTED != 0);
-    p.leave(if lost.is_empty() {
-        heartbeat::FINISHED
-    } else {
-        heartbeat::ABORTED
-    });
-    if let Some(view) = live {
-        if request.live_linger_ns > 0 && !p.stopping() {
-            eprintln!(
-                "rig-recorder: recording finished; the live view stays on {} for {} s (Ctrl-C ends it)",
-                view.url(),
-                request.live_linger_ns as f64 / 1e9
-            );
-            process::linger(&mut MonotonicClock, request.live_linger_ns, &|| {
-                p.stopping()
-            });
-        }
-        view.stop();
-    }
+    leave(p, lost.is_empty(), live, request);
     Ok(Recorded {
         outcome,
         summary,
