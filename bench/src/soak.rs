@@ -7,7 +7,7 @@
 //!
 //! Nothing is measured twice: the timing is what the rig records anyway (`/rig/timing`, the
 //! plant's miss and late counters in `/plant/state`), read from the recording while it is
-//! written. [`Tail`] hands the checked reader of [`recorder::stream`] only the records that are
+//! written. [`Tail`] hands the checked reader of [`recording::stream`] only the records that are
 //! complete on disk: the recorder closes a chunk every second of logical time, so a window's
 //! row comes a second or two after its last tick.
 
@@ -333,8 +333,8 @@ mod tests {
     use super::*;
     use crate::stats::Percentiles;
     use bus::wire::{CommandV3, PlantStateV2};
-    use recorder::RecordingWriter;
-    use recorder::channels::Sample as Wire;
+    use recording::RecordingWriter;
+    use recording::channels::Sample as Wire;
 
     const PERIOD_NS: u64 = 1_000_000;
     const START_NS: u64 = 5_000_000_000;

@@ -31,7 +31,7 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use bus::wire::{CommandV3, DiagnosticsV2, HeartbeatV1, PlantStateV2, Sample, ScenarioV1};
-use bus::{BusError, Namespace, Qos, RigNode, Topic};
+use bus::{BusError, COMMAND, DIAGNOSTICS, Namespace, PLANT_STATE, Qos, RigNode};
 use runtime::clock::monotonic_ns;
 use scenario::{Mode, Scenario, WaitStrategy};
 use zenoh::Wait;
@@ -193,11 +193,11 @@ impl Bridge {
             match route.service {
                 Service::Topic(topic) => {
                     let publisher = relay::zenoh_publisher(session, &key, true, realtime)?;
-                    if self.uses_events() && topic != Topic::Diagnostics {
+                    if self.uses_events() && topic != DIAGNOSTICS.name() {
                         listener = Some(node.event(topic)?.listener()?);
                     }
                     match topic {
-                        Topic::PlantState => {
+                        t if t == PLANT_STATE.name() => {
                             let inspect = (self.side == Side::Plant && realtime).then(|| {
                                 relay::watch_states(
                                     stats.clone(),
@@ -207,7 +207,7 @@ impl Bridge {
                                 )
                             });
                             outs.push(Box::new(out::<PlantStateV2>(
-                                node.topic(topic)?,
+                                node.topic(PLANT_STATE)?,
                                 key,
                                 stand_ins,
                                 publisher,
@@ -215,22 +215,23 @@ impl Bridge {
                                 inspect,
                             )?));
                         }
-                        Topic::Command => outs.push(Box::new(out::<CommandV3>(
-                            node.topic(topic)?,
+                        t if t == COMMAND.name() => outs.push(Box::new(out::<CommandV3>(
+                            node.topic(COMMAND)?,
                             key,
                             stand_ins,
                             publisher,
                             0,
                             None,
                         )?)),
-                        Topic::Diagnostics => outs.push(Box::new(out::<DiagnosticsV2>(
-                            node.topic(topic)?,
+                        t if t == DIAGNOSTICS.name() => outs.push(Box::new(out::<DiagnosticsV2>(
+                            node.topic(DIAGNOSTICS)?,
                             key,
                             stand_ins,
                             publisher,
                             0,
                             None,
                         )?)),
+                        t => unreachable!("the routes name no other topic: {t}"),
                     }
                 }
                 Service::Heartbeat(role) => outs.push(Box::new(out::<HeartbeatV1>(
@@ -305,34 +306,31 @@ impl BridgeParts {
             let key = route.key(&self.namespace);
             let inbound: Box<dyn Inbound> = match route.service {
                 Service::Topic(topic) => {
-                    let notifier = if self.events && topic != Topic::Diagnostics {
+                    let notifier = if self.events && topic != DIAGNOSTICS.name() {
                         Some(node.event(topic)?.notifier()?)
                     } else {
                         None
                     };
                     match topic {
-                        Topic::PlantState => Box::new(In::<PlantStateV2> {
+                        t if t == PLANT_STATE.name() => Box::new(In::<PlantStateV2> {
                             key: key.clone(),
-                            publisher: node
-                                .topic::<PlantStateV2>(topic)?
-                                .publisher(stop.clone())?,
+                            publisher: node.topic(PLANT_STATE)?.publisher(stop.clone())?,
                             notifier,
                             seen: None,
                         }),
-                        Topic::Command => Box::new(In::<CommandV3> {
+                        t if t == COMMAND.name() => Box::new(In::<CommandV3> {
                             key: key.clone(),
-                            publisher: node.topic::<CommandV3>(topic)?.publisher(stop.clone())?,
+                            publisher: node.topic(COMMAND)?.publisher(stop.clone())?,
                             notifier,
                             seen: Some(relay::on_command(stats.clone())),
                         }),
-                        Topic::Diagnostics => Box::new(In::<DiagnosticsV2> {
+                        t if t == DIAGNOSTICS.name() => Box::new(In::<DiagnosticsV2> {
                             key: key.clone(),
-                            publisher: node
-                                .topic::<DiagnosticsV2>(topic)?
-                                .publisher(stop.clone())?,
+                            publisher: node.topic(DIAGNOSTICS)?.publisher(stop.clone())?,
                             notifier,
                             seen: None,
                         }),
+                        t => unreachable!("the routes name no other topic: {t}"),
                     }
                 }
                 Service::Heartbeat(role) => Box::new(In::<HeartbeatV1> {

@@ -1,7 +1,7 @@
 //! Which way each of a rig's services crosses the link: one row per service, its publishing
 //! role and its subscribing roles, as the processes open them.
 
-use bus::{Namespace, Role, Topic};
+use bus::{COMMAND, DIAGNOSTICS, Namespace, PLANT_STATE, Role, TopicName};
 
 /// Which host this bridge runs on: the plant's (with the recorder) or the controller's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -40,7 +40,7 @@ impl Side {
 /// A service of the rig.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Service {
-    Topic(Topic),
+    Topic(TopicName),
     Heartbeat(Role),
     Scenario(Role),
 }
@@ -69,17 +69,17 @@ pub enum Direction {
 pub fn routes() -> Vec<Route> {
     let mut all = vec![
         Route {
-            service: Service::Topic(Topic::PlantState),
+            service: Service::Topic(PLANT_STATE.name()),
             publisher: Role::Plant,
             subscribers: [Some(Role::Controller), Some(Role::Recorder)],
         },
         Route {
-            service: Service::Topic(Topic::Command),
+            service: Service::Topic(COMMAND.name()),
             publisher: Role::Controller,
             subscribers: [Some(Role::Plant), Some(Role::Recorder)],
         },
         Route {
-            service: Service::Topic(Topic::Diagnostics),
+            service: Service::Topic(DIAGNOSTICS.name()),
             publisher: Role::Controller,
             subscribers: [Some(Role::Recorder), None],
         },
@@ -146,7 +146,7 @@ mod tests {
         }
         let command = all
             .iter()
-            .find(|r| r.service == Service::Topic(Topic::Command))
+            .find(|r| r.service == Service::Topic(COMMAND.name()))
             .unwrap();
         assert_eq!(
             command.direction(Side::Controller),
@@ -155,7 +155,7 @@ mod tests {
         assert_eq!(command.key(&ns), "rig/routes/controller/command");
         let state = all
             .iter()
-            .find(|r| r.service == Service::Topic(Topic::PlantState))
+            .find(|r| r.service == Service::Topic(PLANT_STATE.name()))
             .unwrap();
         assert_eq!(
             state.direction(Side::Plant),

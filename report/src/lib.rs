@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use controller::laws::{self, Field};
-use recorder::{Recording, channels};
+use recording::{Recording, channels};
 use scenario::{LawName, Scenario};
 
 /// The start-up transient the "settled" columns leave out [s]. RFPT's whole-run RMS is

@@ -1,11 +1,11 @@
 //! `rig compare`: two recordings, message by message, with the comparison `rig replay` uses
-//! ([`recorder::compare`]). `/rig/timing` (the wall clock) is left out unless asked for.
+//! ([`recording::compare`]). `/rig/timing` (the wall clock) is left out unless asked for.
 
 use std::process::ExitCode;
 
 use launch::say;
-use recorder::compare;
-use recorder::{ChannelComparison, Recording};
+use recording::compare;
+use recording::{ChannelComparison, Recording};
 use replay::tolerance;
 
 use crate::cli::CompareArgs;

@@ -8,7 +8,10 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
 }
 
 /// A row of the Layout table: folder (without its slash) -> (crate, rig crates, externals if
@@ -63,11 +66,21 @@ fn readme_rows() -> Rows {
 fn metadata() -> BTreeMap<String, (String, BTreeSet<String>, BTreeSet<String>)> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let out = Command::new(cargo)
-        .args(["metadata", "--format-version", "1", "--no-deps", "--offline"])
+        .args([
+            "metadata",
+            "--format-version",
+            "1",
+            "--no-deps",
+            "--offline",
+        ])
         .current_dir(root())
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let root = root();
     let folder_of = |manifest: &str| {
@@ -120,7 +133,9 @@ fn the_readme_layout_names_every_crate_and_what_it_depends_on() {
             wrong.push(format!("{folder}/ is {name}, the row says {krate}"));
         }
         if listed != rig {
-            wrong.push(format!("{folder}/ depends on {rig:?}, the row says {listed:?}"));
+            wrong.push(format!(
+                "{folder}/ depends on {rig:?}, the row says {listed:?}"
+            ));
         }
         if let Some(only) = only
             && only != outside

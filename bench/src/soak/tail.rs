@@ -9,7 +9,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use recorder::stream::{ReadOptions, Reader};
+use recording::stream::{ReadOptions, Reader};
 
 use super::*;
 use crate::BenchError;

@@ -19,7 +19,7 @@ pub struct Verdict {
 
 /// RSS growth allowed in a run: a fixed [`GROWTH_SLACK_KB`] (allocator arenas, pages touched
 /// once) and [`GROWTH_PER_HOUR_KB`] per hour. The recorder's summary keeps a chunk index per
-/// second of recording, about 1 MB an hour (see `recorder::writer`); a recorder that kept 1
+/// second of recording, about 1 MB an hour (see `recording::writer`); a recorder that kept 1
 /// byte per tick would grow 3.6 MB an hour.
 pub const GROWTH_SLACK_KB: i64 = 1024;
 pub const GROWTH_PER_HOUR_KB: i64 = 2048;

@@ -2,8 +2,8 @@
 
 use std::collections::BTreeMap;
 
-use recorder::TimingRecord;
-use recorder::stream::Item;
+use recording::TimingRecord;
+use recording::stream::Item;
 use serde::{Deserialize, Serialize};
 
 use crate::stats::Percentiles;
@@ -178,11 +178,11 @@ impl Windows {
     /// Feeds one record of the recording.
     pub(super) fn item(&mut self, item: Item<'_>) -> Result<Vec<Window>, serde_json::Error> {
         match item {
-            Item::Message { topic, data, .. } if topic == recorder::channels::STATE => {
+            Item::Message { topic, data, .. } if topic == recording::channels::STATE => {
                 let c: Counters = serde_json::from_slice(data)?;
                 Ok(self.state(c.tick, c.missed_commands, c.late_commands))
             }
-            Item::Message { topic, data, .. } if topic == recorder::channels::TIMING => {
+            Item::Message { topic, data, .. } if topic == recording::channels::TIMING => {
                 self.timing(&serde_json::from_slice(data)?);
                 Ok(Vec::new())
             }

@@ -2,9 +2,9 @@
 
 use std::path::Path;
 
-use recorder::compare::ChannelComparison;
-use recorder::diff::{self, DiffChannel, FirstDifference};
-use recorder::{Recording, channels};
+use recording::compare::ChannelComparison;
+use recording::diff::{self, DiffChannel, FirstDifference};
+use recording::{Recording, channels};
 use scenario::Scenario;
 
 /// The earliest difference over the channels that do not pass: by tick, then in channel order.

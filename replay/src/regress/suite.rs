@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use recorder::compare::Tolerance;
+use recording::compare::Tolerance;
 use runtime::BadInput;
 use serde::Deserialize;
 

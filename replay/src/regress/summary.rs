@@ -175,7 +175,7 @@ mod tests {
 
     use quick_xml::Reader;
     use quick_xml::events::Event;
-    use recorder::diff::FirstDifference;
+    use recording::diff::FirstDifference;
 
     use super::*;
 

@@ -4,14 +4,17 @@
 //! Each channel's messages come from one topic's samples or from the recorder's events
 //! (`/rig/events`, and the same events as `/rig/log`). A channel has one message per sample or
 //! per event ([`Rate::Every`]), or one every [`Context::viewer_every`] ticks of its topic
-//! ([`Rate::Viewer`]: the 3D scene, at the scenario's `viewer.rate`). A new channel fed by a new
-//! topic is a wire type and a topic in `bus`, its producer, a [`Sample`] variant with its
-//! `subscribe` arm below, and its row and record here.
+//! ([`Rate::Viewer`]: the 3D scene, at the scenario's `viewer.rate`).
+//!
+//! A new channel fed by a new topic is five files: the wire type and its line in
+//! `cyclic_topics!` (`bus/src/wire_types.rs`; the topic constant, [`Sample`]'s variant and the
+//! recorder's subscription follow from that line), its producer publishing it (e.g. a port of
+//! `controller::process::Ports`, and the same port counted in `bench/src/loops.rs`), its record
+//! (`records.rs`) and its row here. The README's channel table and `tests/channels.json` (the
+//! Python checks' cyclic channels) are then regenerated with
+//! `HILRIG_BLESS=1 cargo test -p hilrig-tests --test docs`, and that test fails until they are.
 
-use bus::ports::RigTopic;
-use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, Sample as _};
-use bus::{BusError, RigNode, Topic};
-use runtime::{Inbox, Subscribe};
+use bus::{PLANT_STATE, TopicName};
 use serde::Serialize;
 
 use crate::records::{
@@ -42,7 +45,7 @@ pub enum TimeBase {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Source {
     /// This topic's samples.
-    Topic(Topic),
+    Topic(TopicName),
     /// The recorder's events (start, stop, misses, gaps, faults).
     Recorder,
 }
@@ -108,7 +111,7 @@ impl Context {
             self.origin_ns = match sample {
                 Sample::State(s) => Some(s.published_ns),
                 Sample::Command(c) => Some(c.state_published_ns),
-                Sample::Diagnostics(_) => None,
+                _ => None,
             };
         }
     }
@@ -135,7 +138,7 @@ pub const CHANNELS: [Channel; 9] = [
     Channel {
         name: StateRecord::CHANNEL,
         schema_name: "hilrig.PlantState",
-        source: Source::Topic(Topic::PlantState),
+        source: Source::Topic(PLANT_STATE.name()),
         rate: Rate::Every,
         time_base: TimeBase::Logical,
         description: "`tick` (the cycle counter), `t` [s], the true `q`, `qd`, `qdd`, `force`, `disturbance` as `[axis1, axis2]`, `applied_command` (-1 before the first), miss counters, status bits, what the controller saw (`q_measured`, `qd_measured`, `qdd_measured`), the watchdog count, and per axis the CiA 402 `statusword`, `error_code` and `drive_state`",
@@ -148,7 +151,7 @@ pub const CHANNELS: [Channel; 9] = [
     Channel {
         name: CommandRecord::CHANNEL,
         schema_name: "hilrig.Command",
-        source: Source::Topic(Topic::Command),
+        source: Source::Topic(bus::COMMAND.name()),
         rate: Rate::Every,
         time_base: TimeBase::Logical,
         description: "`tick`, `t`, `force`, the CiA 402 `controlword` per axis",
@@ -163,7 +166,7 @@ pub const CHANNELS: [Channel; 9] = [
     Channel {
         name: DiagnosticsJson::CHANNEL,
         schema_name: "hilrig.Diagnostics",
-        source: Source::Topic(Topic::Diagnostics),
+        source: Source::Topic(bus::DIAGNOSTICS.name()),
         rate: Rate::Every,
         time_base: TimeBase::Logical,
         description: "nominal `q`, `qd`, `qdd`, the PD-type `qdd_desired`, `error`, and the fields the run's law declares (below)",
@@ -178,7 +181,7 @@ pub const CHANNELS: [Channel; 9] = [
     Channel {
         name: TimingRecord::CHANNEL,
         schema_name: "hilrig.Timing",
-        source: Source::Topic(Topic::Command),
+        source: Source::Topic(bus::COMMAND.name()),
         rate: Rate::Every,
         time_base: TimeBase::WallClock,
         description: "the clock's facts of each exchange: publish times (from the first state's), period error, state-to-command latency, controller time [ns]",
@@ -220,7 +223,7 @@ pub const CHANNELS: [Channel; 9] = [
     Channel {
         name: TRANSFORMS,
         schema_name: "foxglove.FrameTransforms",
-        source: Source::Topic(Topic::PlantState),
+        source: Source::Topic(PLANT_STATE.name()),
         rate: Rate::Viewer,
         time_base: TimeBase::Logical,
         description: "frames `world` → `wheel` (rotated by q1) → `mass` (q2 along the spoke) for the 3D panel, at `viewer.rate`",
@@ -233,7 +236,7 @@ pub const CHANNELS: [Channel; 9] = [
     Channel {
         name: SCENE,
         schema_name: "foxglove.SceneUpdate",
-        source: Source::Topic(Topic::PlantState),
+        source: Source::Topic(PLANT_STATE.name()),
         rate: Rate::Viewer,
         time_base: TimeBase::Logical,
         description: "the wheel with its mark, the spoke, the spring and the mass in those frames, at `viewer.rate`",
@@ -246,7 +249,7 @@ pub const CHANNELS: [Channel; 9] = [
     Channel {
         name: SCENE_NOMINAL,
         schema_name: "foxglove.SceneUpdate",
-        source: Source::Topic(Topic::Diagnostics),
+        source: Source::Topic(bus::DIAGNOSTICS.name()),
         rate: Rate::Viewer,
         time_base: TimeBase::Logical,
         description: "a translucent ghost of the nominal position `q_nominal`, at `viewer.rate`",
@@ -297,6 +300,39 @@ pub fn cyclic() -> impl Iterator<Item = &'static str> {
         .map(|c| c.name)
 }
 
+/// The channels as JSON, for checks outside Rust (`tests/channels.json`, which
+/// `tests/validate_mcap.py` reads): each channel's name, schema name, source topic (or
+/// `null` for the recorder's events), rate, time base, and whether it is [`cyclic`].
+pub fn json_table() -> String {
+    let cyclic: Vec<&str> = cyclic().collect();
+    let rows: Vec<serde_json::Value> = CHANNELS
+        .iter()
+        .map(|c| {
+            serde_json::json!({
+                "name": c.name,
+                "schema": c.schema_name,
+                "topic": match c.source {
+                    Source::Topic(t) => Some(t.suffix()),
+                    Source::Recorder => None,
+                },
+                "rate": match c.rate {
+                    Rate::Every => "every",
+                    Rate::Viewer => "viewer",
+                },
+                "time": match c.time_base {
+                    TimeBase::Logical => "logical",
+                    TimeBase::WallClock => "clock",
+                },
+                "cyclic": cyclic.contains(&c.name),
+            })
+        })
+        .collect();
+    let mut out =
+        serde_json::to_string_pretty(&serde_json::json!({ "channels": rows })).unwrap_or_default();
+    out.push('\n');
+    out
+}
+
 /// The channels as a markdown table, for the README.
 pub fn markdown() -> String {
     let mut out =
@@ -334,126 +370,8 @@ pub fn markdown() -> String {
     out
 }
 
-/// One sample of any topic the recorder subscribes to.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Sample {
-    State(PlantStateV2),
-    Command(CommandV3),
-    Diagnostics(DiagnosticsV2),
-}
-
-impl Sample {
-    pub fn topic(&self) -> Topic {
-        match self {
-            Sample::State(_) => Topic::PlantState,
-            Sample::Command(_) => Topic::Command,
-            Sample::Diagnostics(_) => Topic::Diagnostics,
-        }
-    }
-
-    pub fn tick(&self) -> u64 {
-        match self {
-            Sample::State(s) => s.tick(),
-            Sample::Command(c) => c.tick(),
-            Sample::Diagnostics(d) => d.tick(),
-        }
-    }
-}
-
-impl Sample {
-    /// A sample of `topic` for `tick` with every other field zero (the plant's with no
-    /// command applied yet): what tests feed the recorder, one per topic.
-    pub fn zero(topic: Topic, tick: u64) -> Sample {
-        match topic {
-            Topic::PlantState => Sample::State(PlantStateV2 {
-                tick,
-                ..PlantStateV2::ZERO
-            }),
-            Topic::Command => Sample::Command(CommandV3::at(tick, [0.0; 2])),
-            Topic::Diagnostics => Sample::Diagnostics(DiagnosticsV2 {
-                tick,
-                ..DiagnosticsV2::ZERO
-            }),
-        }
-    }
-}
-
-impl From<PlantStateV2> for Sample {
-    fn from(s: PlantStateV2) -> Self {
-        Sample::State(s)
-    }
-}
-impl From<CommandV3> for Sample {
-    fn from(c: CommandV3) -> Self {
-        Sample::Command(c)
-    }
-}
-impl From<DiagnosticsV2> for Sample {
-    fn from(d: DiagnosticsV2) -> Self {
-        Sample::Diagnostics(d)
-    }
-}
-
-/// A topic the recorder reads, whatever its wire type.
-pub trait SampleSource {
-    fn take(&mut self) -> Result<Option<Sample>, BusError>;
-    fn publishers(&self) -> usize;
-}
-
-/// Any [`Subscribe`] of a wire type `T` the recorder knows is a source.
-#[derive(Debug)]
-pub struct Typed<T, S> {
-    inner: S,
-    _samples: core::marker::PhantomData<fn() -> T>,
-}
-
-impl<T, S: Subscribe<T>> Typed<T, S> {
-    pub fn new(inner: S) -> Self {
-        Self {
-            inner,
-            _samples: core::marker::PhantomData,
-        }
-    }
-}
-
-impl<T: Into<Sample>, S: Subscribe<T>> SampleSource for Typed<T, S> {
-    fn take(&mut self) -> Result<Option<Sample>, BusError> {
-        Ok(self.inner.take()?.map(Into::into))
-    }
-
-    fn publishers(&self) -> usize {
-        self.inner.publishers()
-    }
-}
-
-/// A topic the recorder has opened but not yet subscribed to.
-pub trait OpenTopic {
-    fn publishers(&self) -> usize;
-    /// Subscribes with room for `buffer` samples.
-    fn subscribe(self: Box<Self>, buffer: usize) -> Result<Box<dyn SampleSource>, BusError>;
-}
-
-impl<T: bus::wire::Sample + Into<Sample>> OpenTopic for RigTopic<T> {
-    fn publishers(&self) -> usize {
-        RigTopic::publishers(self)
-    }
-
-    fn subscribe(self: Box<Self>, buffer: usize) -> Result<Box<dyn SampleSource>, BusError> {
-        Ok(Box::new(Typed::new(Inbox::new(
-            self.subscriber(buffer)?,
-            *self,
-        ))))
-    }
-}
-
-/// Opens `topic` on the bus with its wire type.
-pub fn open(node: &RigNode, topic: Topic) -> Result<Box<dyn OpenTopic>, BusError> {
-    Ok(match topic {
-        Topic::PlantState => Box::new(node.topic::<PlantStateV2>(topic)?),
-        Topic::Command => Box::new(node.topic::<CommandV3>(topic)?),
-        Topic::Diagnostics => Box::new(node.topic::<DiagnosticsV2>(topic)?),
-    })
-}
+/// One sample of any cyclic topic (the bus's own sum of its topics' wire types).
+pub use bus::AnySample as Sample;
 
 #[cfg(test)]
 mod tests {
@@ -461,7 +379,7 @@ mod tests {
 
     #[test]
     fn every_topic_feeds_a_channel_and_names_are_unique() {
-        for topic in Topic::ALL {
+        for topic in bus::topics::ALL {
             assert!(
                 CHANNELS.iter().any(|c| c.source == Source::Topic(topic)),
                 "{topic:?}"
@@ -472,7 +390,17 @@ mod tests {
         names.dedup();
         assert_eq!(names.len(), CHANNELS.len());
         assert_eq!(wall_clock().collect::<Vec<_>>(), ["/rig/timing"]);
-        assert_eq!(cyclic().collect::<Vec<_>>(), [STATE, COMMAND, DIAGNOSTICS]);
+        // Every topic has one cyclic channel, whose messages the checks count per tick.
+        for topic in bus::topics::ALL {
+            let of_topic =
+                cyclic().filter(|name| channel(name).unwrap().source == Source::Topic(topic));
+            assert_eq!(of_topic.count(), 1, "{topic}");
+        }
+        assert!(
+            [STATE, COMMAND, DIAGNOSTICS]
+                .iter()
+                .all(|c| cyclic().any(|x| x == *c))
+        );
     }
 
     /// What Foxglove's and Lichtblick's `parseJsonSchema` accept, or they drop the channel: one
