@@ -1,4 +1,4 @@
-// The Foxglove well-known JSON schemas hilrig vendors into recorder/schemas/foxglove/, taken from
+// The Foxglove well-known JSON schemas hilrig vendors into recording/schemas/foxglove/, taken from
 // the pinned npm package @foxglove/schemas. The package ships them as JavaScript objects (its
 // "jsonschema" entry point, dist/jsonschema/index.js), not as .json files; written with
 // JSON.stringify(schema, null, 2) plus a newline they are byte for byte the schemas/jsonschema/*.json
@@ -12,7 +12,7 @@ const require = createRequire(import.meta.url);
 const HERE = dirname(fileURLToPath(import.meta.url));
 export const PACKAGE = "@foxglove/schemas";
 export const VERSION = JSON.parse(readFileSync(join(HERE, "node_modules", PACKAGE, "package.json"), "utf8")).version;
-export const DIR = join(HERE, "..", "..", "recorder", "schemas", "foxglove");
+export const DIR = join(HERE, "..", "..", "recording", "schemas", "foxglove");
 // the schemas the recorder writes; whatever they reference is added below (today: nothing, each
 // package schema has its nested types inline and no "$ref")
 export const NAMES = ["FrameTransforms", "FrameTransform", "SceneUpdate", "Log"];

@@ -31,7 +31,7 @@ mkdirSync(dir, { recursive: true });
 
 const te = new TextEncoder();
 const bytes = (v) => te.encode(typeof v === "string" ? v : JSON.stringify(v));
-const foxText = (name) => `${JSON.stringify(fox[name], null, 2)}\n`; // as vendored in recorder/schemas/foxglove
+const foxText = (name) => `${JSON.stringify(fox[name], null, 2)}\n`; // as vendored in recording/schemas/foxglove
 
 async function writeMcap(file, channels, { ticks = 50 } = {}) {
   const parts = [];

@@ -1,5 +1,5 @@
 #!/usr/bin/env node
-// Writes the Foxglove well-known JSON schemas the recorder uses into recorder/schemas/foxglove/,
+// Writes the Foxglove well-known JSON schemas the recorder uses into recording/schemas/foxglove/,
 // from the installed @foxglove/schemas (see foxglove-schemas.mjs), and removes stale *.json there.
 //   npm ci --prefix tests/viewer && node tests/viewer/vendor-foxglove-schemas.mjs
 // LICENSE and README.md in that folder are kept (the package ships no LICENSE file; see README.md).
