@@ -20,6 +20,7 @@ use runtime::{LostPeer, MonotonicClock, Process, StartError, Watch};
 use crate::assemble::{Assembler, Sink};
 use crate::live::{LiveError, LiveView};
 use crate::process::{self, Options, Outcome, RecorderError};
+use crate::sources::OpenTopic;
 use crate::summary::{RunSummary, SummaryError};
 use recording::channels::{COMMAND, DIAGNOSTICS, STATE, Sample};
 use recording::output::{Output, OutputError};
@@ -268,88 +269,29 @@ pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionErr
         output,
         keep: false,
     };
-    // The wall clock only as metadata: schedules and timestamps are CLOCK_MONOTONIC.
-    let extra = BTreeMap::from([
-        ("namespace".to_string(), p.namespace.to_string()),
-        (
-            "wall-clock-start".to_string(),
-            runtime::clock::wall_clock_utc(),
-        ),
-    ]);
-    let mut writer =
-        RecordingWriter::new(BufWriter::new(file), output.path(), &p.scenario, &extra)?;
+    let mut writer = RecordingWriter::new(
+        BufWriter::new(file),
+        output.path(),
+        &p.scenario,
+        &run_metadata(p),
+    )?;
     let live = start_live(request, p, &mut writer)?;
-    let lossless = p.scenario.lossless_recording();
-    let period = p.scenario.period;
     let mut assembler = Assembler::new();
-    let summarise = |assembler: &Assembler, writer: &RecordingWriter<_>, stop: &str| {
-        let counts = [STATE, COMMAND, DIAGNOSTICS].map(|c| u64::from(writer.count(c)));
-        RunSummary::of(assembler, &request.output, stop, counts, period, lossless)
-    };
     // Interrupted while waiting, the recording says so and holds no sample (a file it was to
     // replace is kept). Peers that never came: no recording at all.
-    // Agree on the scenario before opening the topics (their quality of service depends on
-    // its mode), then wait for every publisher. `None`: interrupted while waiting.
-    let waited = (|| -> Result<_, SessionError> {
-        if !p.wait_for_peers(|_| true)? {
-            return Ok(None);
-        }
-        let topics = process::open(&p.node)?;
-        let ready = p.wait_for_peers(|_| process::publishers_ready(&topics))?;
-        Ok(ready.then_some(topics))
-    })();
-    let topics = waited?;
-    let mut started = false;
-    let outcome = if let Some(topics) = topics {
-        let mut sources = process::subscribe(topics, p.node.qos().recorder_buffer())?;
-        p.peers.raise(heartbeat::READY);
-        let options = Options {
-            peer_timeout_ns: p.start_timeout.map(|t| t.as_nanos() as u64),
-            progress_every_ns: request.progress.then_some(2_000_000_000),
-        };
-        let ticks = p.scenario.ticks();
-        let mut sink = Starting {
-            writer: &mut writer,
-            output: &mut output.output,
-            started: false,
-        };
-        let stop = p.stop.clone();
-        let result = process::run(
-            &mut sources,
+    let (outcome, started) = match wait_for_topics(p)? {
+        Some(topics) => record_run(
+            p,
+            request,
+            topics,
             &mut assembler,
-            &mut sink,
-            &mut p.peers,
-            &mut MonotonicClock,
-            options,
-            &|| stop.load(std::sync::atomic::Ordering::Relaxed),
-            &mut |a| {
-                if let Some(s) = a.last_state() {
-                    eprintln!(
-                        "rig-recorder: tick {}/{ticks}, deadline misses {}, gaps {}",
-                        s.tick,
-                        s.missed_commands,
-                        a.gaps()
-                    );
-                }
-            },
-        );
-        started = sink.started;
-        match result {
-            Ok(outcome) => outcome,
-            Err(e) => {
-                // The file keeps its complete chunks; nothing more can be written to it.
-                let e = SessionError::from(e);
-                if let Some(path) = &request.summary {
-                    summarise(&assembler, &writer, &e.to_string()).write(path)?;
-                }
-                return Err(e);
-            }
-        }
-    } else {
-        Outcome::Interrupted
+            &mut writer,
+            &mut output.output,
+        )?,
+        None => (Outcome::Interrupted, false),
     };
     let stop = assembler.finish(outcome.reason(), &mut writer)?;
-    let summary = summarise(&assembler, &writer, &stop);
+    let summary = summarise(&assembler, &writer, request, &p.scenario, &stop);
     writer.finish()?;
     // A run that never started leaves the output it was to replace as it was.
     output.keep = started || !output.output.replaces();
@@ -370,4 +312,104 @@ pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionErr
         lost,
         aborted,
     })
+}
+
+/// The recording's metadata beyond the scenario: the namespace and when the run began.
+fn run_metadata(p: &Process) -> BTreeMap<String, String> {
+    // The wall clock only as metadata: schedules and timestamps are CLOCK_MONOTONIC.
+    BTreeMap::from([
+        ("namespace".to_string(), p.namespace.to_string()),
+        (
+            "wall-clock-start".to_string(),
+            runtime::clock::wall_clock_utc(),
+        ),
+    ])
+}
+
+/// The run's summary so far, `stop` saying how it ended.
+fn summarise<W: Write + Seek>(
+    assembler: &Assembler,
+    writer: &RecordingWriter<W>,
+    request: &Request,
+    scenario: &scenario::Scenario,
+    stop: &str,
+) -> RunSummary {
+    let counts = [STATE, COMMAND, DIAGNOSTICS].map(|c| u64::from(writer.count(c)));
+    RunSummary::of(
+        assembler,
+        &request.output,
+        stop,
+        counts,
+        scenario.period,
+        scenario.lossless_recording(),
+    )
+}
+
+/// Every topic, opened once every publisher exists; `None`: interrupted while waiting.
+fn wait_for_topics(p: &mut Process) -> Result<Option<Vec<Box<dyn OpenTopic>>>, SessionError> {
+    // Agree on the scenario before opening the topics (their quality of service depends on
+    // its mode), then wait for every publisher.
+    if !p.wait_for_peers(|_| true)? {
+        return Ok(None);
+    }
+    let topics = process::open(&p.node)?;
+    let ready = p.wait_for_peers(|_| process::publishers_ready(&topics))?;
+    Ok(ready.then_some(topics))
+}
+
+/// Subscribes to `topics`, tells the peers the recorder is ready and records until the run
+/// ends: how it ended, and whether it started (a state arrived, so `output` is in place).
+fn record_run<W: Write + Seek>(
+    p: &mut Process,
+    request: &Request,
+    topics: Vec<Box<dyn OpenTopic>>,
+    assembler: &mut Assembler,
+    writer: &mut RecordingWriter<W>,
+    output: &mut Output,
+) -> Result<(Outcome, bool), SessionError> {
+    let mut sources = process::subscribe(topics, p.node.qos().recorder_buffer())?;
+    p.peers.raise(heartbeat::READY);
+    let options = Options {
+        peer_timeout_ns: p.start_timeout.map(|t| t.as_nanos() as u64),
+        progress_every_ns: request.progress.then_some(2_000_000_000),
+    };
+    let ticks = p.scenario.ticks();
+    let mut sink = Starting {
+        writer,
+        output,
+        started: false,
+    };
+    let stop = p.stop.clone();
+    let result = process::run(
+        &mut sources,
+        assembler,
+        &mut sink,
+        &mut p.peers,
+        &mut MonotonicClock,
+        options,
+        &|| stop.load(std::sync::atomic::Ordering::Relaxed),
+        &mut |a| {
+            if let Some(s) = a.last_state() {
+                eprintln!(
+                    "rig-recorder: tick {}/{ticks}, deadline misses {}, gaps {}",
+                    s.tick,
+                    s.missed_commands,
+                    a.gaps()
+                );
+            }
+        },
+    );
+    let started = sink.started;
+    match result {
+        Ok(outcome) => Ok((outcome, started)),
+        Err(e) => {
+            // The file keeps its complete chunks; nothing more can be written to it.
+            let e = SessionError::from(e);
+            if let Some(path) = &request.summary {
+                summarise(assembler, sink.writer, request, &p.scenario, &e.to_string())
+                    .write(path)?;
+            }
+            Err(e)
+        }
+    }
 }
