@@ -172,13 +172,18 @@ show() { # show NAME: every process's messages
   done
   return 0
 }
-# wait_running NAME BYTES: until the recording of run NAME is larger than BYTES (polls the recorder's file).
+# wait_running NAME BYTES: until the recording of run NAME is larger than BYTES (polls the
+# recorder's file, which grows a chunk per simulated second). A loaded machine can take seconds
+# to start five processes and two zenoh sessions, so it waits up to 60 s, and stops waiting as
+# soon as the plant has ended (the run can then never grow).
 wait_running() {
-  for _ in $(seq 200); do
+  for _ in $(seq 1200); do
     [[ -s $work/$1.mcap ]] && [[ $(stat -c %s "$work/$1.mcap") -gt $2 ]] && return 0
+    kill -0 "$pa_plant" 2>/dev/null || { show "$1"; fail "$1: the plant ended before the recording grew past $2 bytes"; }
     sleep 0.05
   done
-  fail "$1: the recording did not grow"
+  show "$1"
+  fail "$1: the recording did not grow past $2 bytes in 60 s"
 }
 ms_since() { echo $((($(date +%s%N) - $1) / 1000000)); }
 
