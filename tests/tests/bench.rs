@@ -40,8 +40,8 @@ fn the_quick_bench_prints_its_table_writes_its_json_and_counts_no_allocation_of_
     let len = |key: &str| v[key].as_array().map_or(0, Vec::len);
     assert_eq!(
         len("round_trips"),
-        8,
-        "iceoryx2 x 4 waits, UDP x 2, Unix x 2"
+        9,
+        "iceoryx2 x 4 waits, UDP x 2, Unix x 2, zenoh x 1"
     );
     assert_eq!(len("throughput"), 5);
     assert_eq!(len("realtime"), 3, "spin, event, hybrid");
