@@ -361,9 +361,20 @@ impl Peers {
             p.finished = true;
             return Ok(Some(PeerEvent::Finished { role: p.role }));
         }
-        // A refusal over another scenario: name the key first (compare), if it can be.
+        // A refusal over another scenario: name the key first (compare), if it can be. That
+        // is the peer's own scenario, or, when it runs mine, the third one's: whichever of
+        // us two read the third's scenario first refuses, and the other names the same key
+        // (the third may not have been heard yet: it is why a peer on mine refuses).
+        let refused = h.flags & heartbeat::REFUSED != 0;
+        let third_differs = {
+            let other = &self.peers[1 - i];
+            other.lost.is_none()
+                && !other.mismatch
+                && other.last.is_none_or(|o| o.scenario_hash != hash)
+        };
+        let p = &mut self.peers[i];
         let refused_over_scenario =
-            h.flags & heartbeat::REFUSED != 0 && h.scenario_hash != hash && !p.mismatch;
+            refused && ((h.scenario_hash != hash && !p.mismatch) || third_differs);
         if h.flags & (heartbeat::ABORTED | heartbeat::REFUSED) != 0
             && p.lost.is_none()
             && !refused_over_scenario

@@ -216,7 +216,7 @@ impl Process {
                         theirs,
                     } => {
                         self.peers.leave(heartbeat::REFUSED);
-                        self.until_refused_back(role);
+                        self.until_refused_back();
                         return Err(StartError::Mismatch {
                             peer: role,
                             pid,
@@ -272,20 +272,25 @@ impl Process {
         }
     }
 
-    /// After refusing `peer`'s scenario: keeps beating (and publishing this scenario) until
-    /// the peer has refused this one too or is gone, at most the peer timeout, so that it can
-    /// name the key that differs instead of finding this process gone.
-    fn until_refused_back(&mut self, peer: Role) {
+    /// After refusing a peer's scenario: keeps beating (and publishing this scenario) until
+    /// every peer that beats has refused too or is gone, at most the peer timeout, so that
+    /// each can name the key that differs instead of finding this process gone. Every peer,
+    /// not only the one refused: a third that runs this scenario refuses `peer` too, and needs this
+    /// process's refusal and that peer's scenario to name the same key.
+    fn until_refused_back(&mut self) {
         let clock = MonotonicClock;
         let until = clock
             .now_ns()
             .saturating_add(self.peer_timeout.as_nanos() as u64);
         while clock.now_ns() < until {
-            let refused = self
-                .peers
-                .last(peer)
-                .is_some_and(|h| h.flags & heartbeat::REFUSED != 0);
-            if refused || self.peers.is_lost(peer) {
+            let pending = self.peers.me().peers().into_iter().any(|role| {
+                !self.peers.is_lost(role)
+                    && self
+                        .peers
+                        .last(role)
+                        .is_some_and(|h| h.flags & heartbeat::REFUSED == 0)
+            });
+            if !pending {
                 return;
             }
             while let Ok(Some(_)) = self.peers.poll(clock.now_ns(), bus::wire::NO_COMMAND) {}

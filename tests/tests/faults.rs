@@ -146,7 +146,6 @@ fn recordings_with_unanswered_states_replay_identically() {
 /// recorder lockstep) refuse each other as any other difference: all three exit 2 naming the
 /// key, although none was given a start timeout.
 #[test]
-#[ignore = "regression found at the end of the issue-17 merge: rig-controller names the plant's refusal instead of the differing key; to be fixed first"]
 fn a_mode_difference_is_refused_by_all_three_naming_the_key() {
     let dir = tempfile::tempdir().unwrap();
     let realtime = scenario(dir.path(), "mode", REALTIME);
