@@ -185,8 +185,17 @@ fn second_rig_on_a_namespace_is_refused_and_sigint_finishes_the_recording() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // The recorder creates its file after opening the topics: then the namespace is in use.
-    while !out.exists() {
+    // In use once the topics exist (the recorder may create its file before it opens them).
+    let in_use = || {
+        bus::RigNode::new(
+            &bus::Namespace::new(&ns).unwrap(),
+            "t-look",
+            bus::Qos::Lockstep,
+        )
+        .and_then(|n| n.namespace_in_use())
+        .unwrap_or(false)
+    };
+    while !(out.exists() && in_use()) {
         assert!(
             first.try_wait().unwrap().is_none(),
             "the first rig ended early"

@@ -528,16 +528,9 @@ fn files_are_never_destroyed() {
     // Two rigs, one output: the second recorder cannot create it.
     let shared = dir.path().join("shared.mcap");
     let (ns1, ns2) = (namespace("one"), namespace("two"));
+    // The first waits for its peers until it is stopped: its file stays while the second tries.
     let first = Command::new(bin("rig-recorder"))
-        .args([
-            "--config",
-            s,
-            "--namespace",
-            &ns1,
-            "--peer-timeout",
-            "1",
-            "--output",
-        ])
+        .args(["--config", s, "--namespace", &ns1, "--output"])
         .arg(&shared)
         .stderr(Stdio::null())
         .spawn();
@@ -561,6 +554,7 @@ fn files_are_never_destroyed() {
     let (_, stderr) = text(&second);
     assert_eq!(second.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("shared.mcap: the file exists"), "{stderr}");
+    kill(Pid::from_raw(first.id() as i32), Signal::SIGTERM).unwrap();
     first.wait().unwrap();
 }
 
