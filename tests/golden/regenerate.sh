@@ -5,6 +5,9 @@
 #
 #   tests/golden/regenerate.sh            # show what changed; exit 1 if anything did
 #   tests/golden/regenerate.sh --accept   # the same, and replace the goldens that changed
+#   tests/golden/regenerate.sh --new-law NAME
+#                                         # a new law's two goldens: its scenarios written
+#                                         # from the pd pair (law = NAME), then recorded
 #
 # Accept only a deliberate, reviewed change of the rig's behaviour: read tests/README.md first,
 # and put the comparison lines in the commit message.
@@ -13,8 +16,22 @@ set -euo pipefail
 accept=false
 case "${1:-}" in
     --accept) accept=true ;;
+    --new-law)
+        law="${2:?usage: $0 --new-law NAME}"
+        dir="$(dirname "${BASH_SOURCE[0]}")"
+        for kind in disturbed undisturbed; do
+            new="$dir/$law-$kind.toml"
+            [[ -e "$new" ]] && { echo "$new exists already" >&2; exit 2; }
+            sed -e "s/^law = \"pd\"$/law = \"$law\"/" \
+                -e "s/golden-pd-$kind/golden-$law-$kind/" \
+                -e "s/PD-type kinematic prescription through the rough model/the $law law/" \
+                "$dir/pd-$kind.toml" > "$new"
+            grep -qx "law = \"$law\"" "$new" || { echo "$new: no law line to set" >&2; exit 1; }
+            echo "$new: written from pd-$kind.toml"
+        done
+        ;;
     "") ;;
-    *) echo "usage: $0 [--accept]" >&2; exit 2 ;;
+    *) echo "usage: $0 [--accept | --new-law NAME]" >&2; exit 2 ;;
 esac
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"

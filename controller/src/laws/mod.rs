@@ -17,11 +17,11 @@
 //!   table (a struct whose doc comments document its keys), a field of `ControllerConfig` and
 //!   its default; in `scenario/src/validate.rs` the gains' checks (`check_controller`).
 //!
-//! Then regenerate the generated documentation (`HILRIG_BLESS=1 cargo test -p hilrig-tests
-//! --test configs`: `configs/README.md`, `configs/sweeps/README.md`). Every test then passes
-//! but the goldens' (`goldens_are_complete_current_and_small` in `tests/tests/replay.rs`),
-//! which asks for the new law's goldens: an undisturbed and a disturbed golden scenario in
-//! `tests/golden/`, recorded as `tests/README.md` says.
+//! Then generate the rest: the documentation (`HILRIG_BLESS=1 cargo test -p hilrig-tests
+//! --test configs`: `configs/README.md`, `configs/sweeps/README.md`) and the new law's two
+//! goldens (`tests/golden/regenerate.sh --new-law NAME` writes its undisturbed and disturbed
+//! scenarios from the `pd` pair and records them; `goldens_are_complete_current_and_small` in
+//! `tests/tests/replay.rs` fails until they exist). Every test then passes.
 
 mod pd;
 mod rfpt;
