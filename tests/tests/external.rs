@@ -18,7 +18,7 @@ fn library_dir() -> PathBuf {
         .find(|d| d.join("libhilrig.so").exists())
         .unwrap_or_else(|| {
             panic!(
-                "{}/libhilrig.so is missing: build hilrig-ffi (`cargo test --workspace` does)",
+                "{}/libhilrig.so is missing: build hilrig-ffi (`cargo test --workspace --release` does, or `cargo build --release`)",
                 profile.display()
             )
         })
