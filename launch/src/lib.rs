@@ -474,11 +474,9 @@ fn summary_lines(s: &RunSummary, wall: Duration) -> [String; 4] {
     };
     [
         format!(
-            "rig: {}: {} states, {} commands, {} diagnostics over {:.3} s logical in {:.2} s wall",
+            "rig: {}: {} messages over {:.3} s logical in {:.2} s wall",
             s.stop,
-            s.states,
-            s.commands,
-            s.diagnostics,
+            s.counts(),
             s.logical_duration,
             wall.as_secs_f64()
         ),
@@ -508,9 +506,10 @@ mod tests {
         RunSummary {
             output: "x.mcap".into(),
             stop: "completed".into(),
-            states: 7,
-            commands: 6,
-            diagnostics: 0,
+            messages: vec![recorder::summary::ChannelCount {
+                channel: "/plant/state".into(),
+                messages: 7,
+            }],
             logical_duration: 0.006,
             rms_error,
             missed_commands: 0,

@@ -23,10 +23,12 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use bus::ports::STALL_LIMIT;
+use bus::wire::heartbeat;
 use bus::wire::{CommandV3, PlantStateV2, status};
 use bus::{BusError, RigNode, Role};
 use runtime::{
-    Clock, Inbox, LostPeer, Outbox, Pause, PeerEvent, Publish, Subscribe, TickSchedule, Watch,
+    Clock, Inbox, LostPeer, MonotonicClock, Outbox, Pause, PeerEvent, Process, Publish, StartError,
+    Subscribe, TickSchedule, Watch,
 };
 use scenario::{Mode, Scenario, WaitStrategy};
 
@@ -51,6 +53,9 @@ pub enum PlantError {
     Publish { tick: u64, cause: BusError },
     #[error(transparent)]
     Bus(#[from] BusError),
+    /// The start handshake failed (the scenario refused, the peers missing, interrupted).
+    #[error(transparent)]
+    Start(#[from] StartError),
 }
 
 fn lost_list(lost: &[LostPeer]) -> String {
@@ -184,8 +189,59 @@ impl PeerWatch {
     }
 }
 
-/// Runs ticks 0..=N and returns the last state published (FINAL; FAULT if it became
-/// non-finite; STOPPED if a stop was requested here or by a peer; ABORTED if a peer was lost).
+/// What the loop publishes: the machine's states, or (`rig replay`) a recording's.
+pub trait States {
+    /// State 0, before the first cycle.
+    fn initial_state(&mut self) -> PlantStateV2;
+    /// The state after one cycle with `command` (`None`: it missed its deadline), without the
+    /// bus's timestamps and late count.
+    fn cycle(&mut self, command: Option<&CommandV3>) -> PlantStateV2;
+}
+
+impl States for Machine {
+    fn initial_state(&mut self) -> PlantStateV2 {
+        Machine::initial_state(self)
+    }
+
+    fn cycle(&mut self, command: Option<&CommandV3>) -> PlantStateV2 {
+        Machine::cycle(self, command, None)
+    }
+}
+
+/// The plant's whole time on the bus as `p`, publishing `states` up to `last_tick`: the start
+/// handshake (the scenario agreed, the topics opened, READY raised, both peers subscribed),
+/// then [`run_states`]. `None`: stopped before the run started.
+pub fn serve(
+    p: &mut Process,
+    states: &mut impl States,
+    last_tick: u64,
+) -> Result<Option<PlantStateV2>, PlantError> {
+    // Agree on the scenario first: the topics' quality of service depends on its mode.
+    if !p.wait_for_peers(|_| true)? {
+        return Ok(None);
+    }
+    let mut ports = BusPorts::open(&p.node, &p.scenario, p.stop.clone(), p.peer_timeout)?;
+    p.peers.raise(heartbeat::READY);
+    if !p.wait_for_peers(|peers| ports.peers_ready(peers))? {
+        return Ok(None);
+    }
+    p.use_realtime_scheduling(p.scenario.realtime.plant_cpu);
+    let stop = p.stop.clone();
+    run_states(
+        states,
+        last_tick,
+        &p.scenario,
+        &mut ports,
+        &mut p.peers,
+        &mut MonotonicClock,
+        &|| stop.load(std::sync::atomic::Ordering::Relaxed),
+    )
+    .map(Some)
+}
+
+/// Runs ticks 0..=N of the machine and returns the last state published (FINAL; FAULT if it
+/// became non-finite; STOPPED if a stop was requested here or by a peer; ABORTED if a peer was
+/// lost).
 pub fn run<S, C, W>(
     scenario: &Scenario,
     ports: &mut Ports<S, C>,
@@ -199,7 +255,32 @@ where
     W: Watch,
 {
     let mut machine = Machine::new(scenario);
-    let last_tick = scenario.ticks();
+    run_states(
+        &mut machine,
+        scenario.ticks(),
+        scenario,
+        ports,
+        peers,
+        clock,
+        stop,
+    )
+}
+
+/// [`run`] on any [`States`], ending at `last_tick`.
+pub fn run_states<S, C, W>(
+    machine: &mut impl States,
+    last_tick: u64,
+    scenario: &Scenario,
+    ports: &mut Ports<S, C>,
+    peers: &mut W,
+    clock: &mut impl Clock,
+    stop: &dyn Fn() -> bool,
+) -> Result<PlantStateV2, PlantError>
+where
+    S: Publish<PlantStateV2>,
+    C: Subscribe<CommandV3>,
+    W: Watch,
+{
     let period_ns = (scenario.period * 1e9).round() as u64;
     let spin_ns = (scenario.realtime.spin * 1e9) as u64;
     let window_ns = (period_ns as f64 * scenario.realtime.command_deadline) as u64;
@@ -275,7 +356,7 @@ where
                 spin_ns,
             )?,
         };
-        state = machine.cycle(command.as_ref(), None);
+        state = machine.cycle(command.as_ref());
     }
 }
 

@@ -22,7 +22,7 @@ use crate::live::{LiveError, LiveView};
 use crate::process::{self, Options, Outcome, RecorderError};
 use crate::sources::OpenTopic;
 use crate::summary::{RunSummary, SummaryError};
-use recording::channels::{COMMAND, DIAGNOSTICS, STATE, Sample};
+use recording::channels::Sample;
 use recording::output::{Output, OutputError};
 use recording::writer::{RecordingWriter, WriteError};
 
@@ -116,11 +116,9 @@ impl Recorded {
     pub fn line(&self) -> String {
         let s = &self.summary;
         format!(
-            "{}: {} states, {} commands, {} diagnostics, {} gaps ({} samples lost), {} faults -> {}",
+            "{}: {} messages, {} gaps ({} samples lost), {} faults -> {}",
             s.stop,
-            s.states,
-            s.commands,
-            s.diagnostics,
+            s.counts(),
             s.gaps,
             s.lost_samples,
             s.faults,
@@ -334,19 +332,18 @@ fn summarise<W: Write + Seek>(
     scenario: &scenario::Scenario,
     stop: &str,
 ) -> RunSummary {
-    let counts = [STATE, COMMAND, DIAGNOSTICS].map(|c| u64::from(writer.count(c)));
     RunSummary::of(
         assembler,
         &request.output,
         stop,
-        counts,
+        |c| u64::from(writer.count(c)),
         scenario.period,
         scenario.lossless_recording(),
     )
 }
 
 /// Every topic, opened once every publisher exists; `None`: interrupted while waiting.
-fn wait_for_topics(p: &mut Process) -> Result<Option<Vec<Box<dyn OpenTopic>>>, SessionError> {
+pub fn wait_for_topics(p: &mut Process) -> Result<Option<Vec<Box<dyn OpenTopic>>>, SessionError> {
     // Agree on the scenario before opening the topics (their quality of service depends on
     // its mode), then wait for every publisher.
     if !p.wait_for_peers(|_| true)? {
@@ -367,38 +364,24 @@ fn record_run<W: Write + Seek>(
     writer: &mut RecordingWriter<W>,
     output: &mut Output,
 ) -> Result<(Outcome, bool), SessionError> {
-    let mut sources = process::subscribe(topics, p.node.qos().recorder_buffer())?;
-    p.peers.raise(heartbeat::READY);
-    let options = Options {
-        peer_timeout_ns: p.start_timeout.map(|t| t.as_nanos() as u64),
-        progress_every_ns: request.progress.then_some(2_000_000_000),
-    };
     let ticks = p.scenario.ticks();
     let mut sink = Starting {
         writer,
         output,
         started: false,
     };
-    let stop = p.stop.clone();
-    let result = process::run(
-        &mut sources,
-        assembler,
-        &mut sink,
-        &mut p.peers,
-        &mut MonotonicClock,
-        options,
-        &|| stop.load(std::sync::atomic::Ordering::Relaxed),
-        &mut |a| {
-            if let Some(s) = a.last_state() {
-                eprintln!(
-                    "rig-recorder: tick {}/{ticks}, deadline misses {}, gaps {}",
-                    s.tick,
-                    s.missed_commands,
-                    a.gaps()
-                );
-            }
-        },
-    );
+    let progress = |a: &Assembler| {
+        if let Some(s) = a.last_state() {
+            eprintln!(
+                "rig-recorder: tick {}/{ticks}, deadline misses {}, gaps {}",
+                s.tick,
+                s.missed_commands,
+                a.gaps()
+            );
+        }
+    };
+    let every = request.progress.then_some(2_000_000_000);
+    let result = receive(p, topics, assembler, &mut sink, every, progress);
     let started = sink.started;
     match result {
         Ok(outcome) => Ok((outcome, started)),
@@ -412,4 +395,34 @@ fn record_run<W: Write + Seek>(
             Err(e)
         }
     }
+}
+
+/// Subscribes to `topics`, tells the peers the recorder is ready and feeds what comes into
+/// `assembler` and `sink` until the run ends ([`process::run`]), reporting `progress` every
+/// `progress_every_ns` if given: the recorder's part of a run, whatever becomes of the records.
+pub fn receive(
+    p: &mut Process,
+    topics: Vec<Box<dyn OpenTopic>>,
+    assembler: &mut Assembler,
+    sink: &mut impl Sink,
+    progress_every_ns: Option<u64>,
+    mut progress: impl FnMut(&Assembler),
+) -> Result<Outcome, RecorderError> {
+    let mut sources = process::subscribe(topics, p.node.qos().recorder_buffer())?;
+    p.peers.raise(heartbeat::READY);
+    let options = Options {
+        peer_timeout_ns: p.start_timeout.map(|t| t.as_nanos() as u64),
+        progress_every_ns,
+    };
+    let stop = p.stop.clone();
+    process::run(
+        &mut sources,
+        assembler,
+        sink,
+        &mut p.peers,
+        &mut MonotonicClock,
+        options,
+        &|| stop.load(std::sync::atomic::Ordering::Relaxed),
+        &mut progress,
+    )
 }

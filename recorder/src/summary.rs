@@ -17,10 +17,9 @@ pub struct RunSummary {
     pub output: PathBuf,
     /// Why the recording ended (the `stop` event's words), or what failed.
     pub stop: String,
-    /// Messages recorded per cyclic channel.
-    pub states: u64,
-    pub commands: u64,
-    pub diagnostics: u64,
+    /// Messages recorded per cyclic channel ([`recording::channels::cyclic`]), in the
+    /// table's order.
+    pub messages: Vec<ChannelCount>,
     /// Logical time of the last state recorded [s].
     pub logical_duration: f64,
     /// RMS of the tracking error over the recorded diagnostics [rad, m]; `None` when none
@@ -36,6 +35,13 @@ pub struct RunSummary {
     /// Whether a lost sample fails the run: always in lockstep, and in realtime when the
     /// scenario asks for lossless recording.
     pub lossless: bool,
+}
+
+/// Messages recorded on one channel.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ChannelCount {
+    pub channel: String,
+    pub messages: u64,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -58,13 +64,13 @@ pub enum SummaryError {
 }
 
 impl RunSummary {
-    /// The summary of what `assembler` saw, with `counts` of `[states, commands, diagnostics]`
-    /// recorded.
+    /// The summary of what `assembler` saw, with `count(channel)` messages recorded on each
+    /// cyclic channel.
     pub fn of(
         assembler: &Assembler,
         output: &Path,
         stop: &str,
-        counts: [u64; 3],
+        count: impl Fn(&str) -> u64,
         period: f64,
         lossless: bool,
     ) -> Self {
@@ -72,9 +78,12 @@ impl RunSummary {
         Self {
             output: output.to_path_buf(),
             stop: stop.to_string(),
-            states: counts[0],
-            commands: counts[1],
-            diagnostics: counts[2],
+            messages: recording::channels::cyclic()
+                .map(|channel| ChannelCount {
+                    channel: channel.to_string(),
+                    messages: count(channel),
+                })
+                .collect(),
             logical_duration: last.map_or(0.0, |s| s.tick as f64 * period),
             rms_error: assembler.rms_error(),
             missed_commands: last.map_or(0, |s| s.missed_commands),
@@ -84,6 +93,24 @@ impl RunSummary {
             faults: assembler.faults(),
             lossless,
         }
+    }
+
+    /// Messages recorded on `channel` (0 for one that is not cyclic).
+    pub fn count(&self, channel: &str) -> u64 {
+        self.messages
+            .iter()
+            .find(|c| c.channel == channel)
+            .map_or(0, |c| c.messages)
+    }
+
+    /// The counts as words: `2001 on /plant/state, 2001 on /controller/command, ...`.
+    pub fn counts(&self) -> String {
+        let counts: Vec<String> = self
+            .messages
+            .iter()
+            .map(|c| format!("{} on {}", c.messages, c.channel))
+            .collect();
+        counts.join(", ")
     }
 
     /// Whether the run lost samples it must not lose.

@@ -263,6 +263,34 @@ pub const CHANNELS: [Channel; 9] = [
     },
 ];
 
+/// Encodes `input` into every channel it feeds at its tick, calling `each` with the channel's
+/// index in [`CHANNELS`] and its message (in `buffer`): the one encoding of the writer and of
+/// [`crate::messages::Messages`]. A value JSON cannot hold leaves that channel's message out;
+/// the others are encoded, and the first such value is the error.
+pub fn encode<E: From<NonFinite>>(
+    input: Input<'_>,
+    cx: &Context,
+    buffer: &mut Vec<u8>,
+    mut each: impl FnMut(usize, &[u8]) -> Result<(), E>,
+) -> Result<(), E> {
+    let (source, tick) = match input {
+        Input::Sample(s) => (Source::Topic(s.topic()), s.tick()),
+        Input::Event(e) => (Source::Recorder, e.tick),
+    };
+    let mut refused = None;
+    for (i, c) in CHANNELS.iter().enumerate() {
+        if c.source != source || !cx.takes(c.rate, tick) {
+            continue;
+        }
+        match (c.encode)(input, cx, buffer) {
+            Ok(true) => each(i, buffer)?,
+            Ok(false) => {}
+            Err(e) => refused = refused.or(Some(e)),
+        }
+    }
+    refused.map_or(Ok(()), |e| Err(e.into()))
+}
+
 fn json<T: Serialize>(record: &T, out: &mut Vec<u8>) -> Result<bool, NonFinite> {
     out.clear();
     // Records hold only numbers, strings and arrays: serialising into memory cannot fail.

@@ -25,6 +25,7 @@
 pub mod channels;
 pub mod compare;
 pub mod diff;
+pub mod messages;
 pub mod output;
 pub mod reader;
 pub mod records;
@@ -34,6 +35,7 @@ pub mod stream;
 pub mod writer;
 
 pub use compare::{ChannelComparison, CompareError, Tolerance};
+pub use messages::Messages;
 pub use reader::{ChannelMessages, ReadError, Recording};
 pub use records::{CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, TimingRecord};
 pub use stream::StreamError;

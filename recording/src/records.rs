@@ -269,6 +269,16 @@ pub struct EventRecord {
 
 impl EventRecord {
     pub const CHANNEL: &'static str = "/rig/events";
+
+    /// The event `kind` of tick `tick`, at the logical time of a run of `period` [s].
+    pub fn new(tick: u64, period: f64, kind: &str, detail: impl Into<String>) -> Self {
+        Self {
+            tick,
+            t: tick as f64 * period,
+            kind: kind.to_string(),
+            detail: detail.into(),
+        }
+    }
 }
 
 /// `/controller/diagnostics` as written: the common part, then the fields the law declares

@@ -26,7 +26,7 @@ use mcap::McapError;
 use mcap::records::{MessageHeader, Metadata};
 use scenario::Scenario;
 
-use crate::channels::{CHANNELS, Context, Input, Rate, Sample, Source};
+use crate::channels::{self, CHANNELS, Context, Input, Rate, Sample, Source};
 use crate::output::{Output, OutputError};
 use crate::records::{EventRecord, NonFinite};
 use crate::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME};
@@ -254,7 +254,13 @@ impl<W: Write + Seek> RecordingWriter<W> {
         WriteError::of(&self.path, tick, cause)
     }
 
-    fn write(&mut self, channel: usize, tick: u64, live: bool) -> Result<(), WriteError> {
+    fn write(
+        &mut self,
+        channel: usize,
+        tick: u64,
+        live: bool,
+        message: &[u8],
+    ) -> Result<(), WriteError> {
         if self.failed {
             return Err(self.fail(tick, McapError::AttemptedWriteAfterFailure));
         }
@@ -267,12 +273,12 @@ impl<W: Write + Seek> RecordingWriter<W> {
         };
         self.sequences[channel] = self.sequences[channel].wrapping_add(1);
         self.writer
-            .write_to_known_channel(&header, &self.buffer)
+            .write_to_known_channel(&header, message)
             .map_err(|e| self.fail(tick, e))?;
         self.chunk_has_message = true;
         self.last_tick = self.last_tick.max(tick);
         if live && let Some(mirror) = &mut self.mirror {
-            mirror.message(channel, log_time, &self.buffer);
+            mirror.message(channel, log_time, message);
         }
         if let Some(next) = &mut self.next_ns[channel] {
             *next = self.context.log_time(tick + 1);
@@ -303,20 +309,8 @@ impl<W: Write + Seek> RecordingWriter<W> {
     /// error.
     pub fn write_sample(&mut self, sample: &Sample) -> Result<(), WriteError> {
         self.context.observe(sample);
-        let tick = sample.tick();
-        let live = self.context.takes(Rate::Viewer, tick);
-        let mut refused = None;
-        for (i, c) in CHANNELS.iter().enumerate() {
-            if c.source != Source::Topic(sample.topic()) || !self.context.takes(c.rate, tick) {
-                continue;
-            }
-            match (c.encode)(Input::Sample(sample), &self.context, &mut self.buffer) {
-                Ok(true) => self.write(i, tick, live)?,
-                Ok(false) => {}
-                Err(e) => refused = refused.or(Some(e)),
-            }
-        }
-        refused.map_or(Ok(()), |e| Err(e.into()))
+        let live = self.context.takes(Rate::Viewer, sample.tick());
+        self.write_input(Input::Sample(sample), live)
     }
 
     pub fn write_event(
@@ -325,20 +319,23 @@ impl<W: Write + Seek> RecordingWriter<W> {
         kind: &str,
         detail: impl Into<String>,
     ) -> Result<(), WriteError> {
-        let event = EventRecord {
-            tick,
-            t: tick as f64 * self.context.period,
-            kind: kind.to_string(),
-            detail: detail.into(),
+        let event = EventRecord::new(tick, self.context.period, kind, detail);
+        self.write_input(Input::Event(&event), true)
+    }
+
+    fn write_input(&mut self, input: Input<'_>, live: bool) -> Result<(), WriteError> {
+        let tick = match input {
+            Input::Sample(s) => s.tick(),
+            Input::Event(e) => e.tick,
         };
-        for (i, c) in CHANNELS.iter().enumerate() {
-            if c.source == Source::Recorder
-                && (c.encode)(Input::Event(&event), &self.context, &mut self.buffer)?
-            {
-                self.write(i, tick, true)?;
-            }
-        }
-        Ok(())
+        // The buffer is lent to the encoding while the messages are written from it.
+        let mut buffer = std::mem::take(&mut self.buffer);
+        let context = self.context;
+        let result = channels::encode(input, &context, &mut buffer, |i, message| {
+            self.write(i, tick, live, message)
+        });
+        self.buffer = buffer;
+        result
     }
 
     /// Messages written to the channel called `name` so far.

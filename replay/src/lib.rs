@@ -1,11 +1,11 @@
-//! hilrig-replay: `rig replay` and [`regress`] (`rig regress`). `rig replay` feeds a recording back through the controller, or through the plant, and
-//! compares every message that comes out with the recorded one.
+//! hilrig-replay: `rig replay` and [`regress`] (`rig regress`). `rig replay` feeds a recording
+//! back through the controller, or through the plant, and compares every message that comes
+//! out with the recorded one.
 //!
 //! Controller replay takes the scenario embedded in the recording and answers the recorded
 //! `/plant/state` stream tick by tick: by default through the real `rig-controller` process
 //! over iceoryx2 (this process stands in for the plant and the recorder, in lockstep so nothing
-//! is lost), with `--in-process` by calling [`controller::Controller`] directly. The answers
-//! become records exactly as the recorder makes them and are compared as JSON.
+//! is lost), with `--in-process` by calling [`controller::Controller`] directly.
 //!
 //! Plant replay (`--plant`) runs the machine (drives, mechanics, sensors) on the recorded
 //! commands and disturbances and compares the states. Each cycle gets the command the recorded
@@ -13,31 +13,33 @@
 //! deadline), so the drives apply, limit and fault again and `force`, the drive words, the
 //! saturation bit and the measurements are checked, not copied. Only what the bus alone knows
 //! is carried over: `late_commands` and the FINAL, STOPPED and ABORTED bits.
+//!
+//! Either way, what comes out is recorded by the recorder's own code ([`rerecord`]) and every
+//! channel of logical time it feeds is compared, with the recorder's events and log.
 
 pub mod regress;
+pub mod rerecord;
+mod through;
+
+pub(crate) use through::through_process;
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, bail};
-use bus::ports::{self, RigSubscriber, STALL_LIMIT};
-use bus::wire::heartbeat;
-use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, status};
-use bus::{Namespace, Qos, RigNode, Role};
+use anyhow::bail;
+use bus::Namespace;
+use bus::wire::{CommandV3, PlantStateV2, status};
 use controller::Controller;
 use plant::Machine;
+use recording::channels::{self, Context, Sample, Source};
 use recording::compare::{self, ChannelComparison, Tolerance};
-use recording::records::{DiagnosticsJson, NonFinite};
-use recording::{CommandRecord, Recording, StateRecord, channels};
+use recording::{Messages, Recording, StateRecord};
 use runtime::clock::monotonic_ns;
-use runtime::supervise::Children;
-use runtime::{Backoff, MonotonicClock, PeerEvent, PeerThread, Watch};
-use scenario::{Mode, Scenario};
+use scenario::Scenario;
 
-use launch::{ConfigFile, binary, say};
+use launch::say;
+use rerecord::Rerecording;
 
 /// What `rig replay` was asked for.
 #[derive(Debug, Clone, Default)]
@@ -73,11 +75,7 @@ pub(crate) struct Input {
 
 pub(crate) fn load(path: &Path, answers_needed: &[&str]) -> anyhow::Result<Input> {
     let started = Instant::now();
-    // The states to feed and the recorded answers to compare with; nothing else is kept.
-    let recording = Recording::open_only(
-        path,
-        &[channels::STATE, channels::COMMAND, channels::DIAGNOSTICS],
-    )?;
+    let recording = Recording::open(path)?;
     let scenario = recording.scenario()?;
     let states = recording.states()?;
     let decode = started.elapsed();
@@ -107,7 +105,6 @@ pub fn replay(args: &Request) -> anyhow::Result<bool> {
     }
     let started = Instant::now();
     let input = load(&args.recording, &[channels::COMMAND, channels::DIAGNOSTICS])?;
-    let period = input.scenario.period;
     let recorded =
         [channels::COMMAND, channels::DIAGNOSTICS].map(|c| input.recording.messages(c).len());
     let wire = answered_states(&input.states, recorded);
@@ -160,33 +157,25 @@ pub fn replay(args: &Request) -> anyhow::Result<bool> {
         (answers, Speed::process(wire.len(), started.elapsed()))
     };
 
-    // Records exactly as the recorder makes them; a value it would refuse is not recorded.
-    let (mut commands, mut diagnostics, refused) = encode_answers(&answers, period)?;
-    // Each channel over the replayed ticks it has: a file cut by `rig recover` may end a
-    // channel a tick early, or hold answers to states cut off.
-    commands.truncate(recorded[0]);
-    diagnostics.truncate(recorded[1]);
-    let results = [
-        compare_channel(
-            &input.recording,
-            channels::COMMAND,
-            &commands,
-            wire.len(),
-            tolerance,
-        )?,
-        compare_channel(
-            &input.recording,
-            channels::DIAGNOSTICS,
-            &diagnostics,
-            wire.len(),
-            tolerance,
-        )?,
-    ];
-    for e in refused.iter().take(3) {
-        say(&format!(
-            "note: the replay produced a value the recorder refuses, not compared: {e}"
-        ));
-    }
+    // Recorded exactly as the recorder records them, each channel over the replayed ticks it
+    // has: a file cut by `rig recover` may end a channel a tick early, or hold answers to
+    // states cut off.
+    let states: Vec<PlantStateV2> = input.states.iter().map(StateRecord::to_wire).collect();
+    let ours = rerecord::run(
+        &input.scenario,
+        &states,
+        &answers,
+        recorded,
+        &input.recording,
+    )?;
+    let replayed = [bus::COMMAND.name(), bus::DIAGNOSTICS.name()];
+    let results = compare_replayed(
+        &input.recording,
+        &ours,
+        &replayed,
+        Some(Context::new(&input.scenario).log_time(wire.len() as u64)),
+        tolerance,
+    )?;
     if args.in_process {
         speed.end_to_end(wire.len(), started.elapsed());
     }
@@ -212,80 +201,36 @@ fn answered_states(states: &[StateRecord], recorded: [usize; 2]) -> Vec<PlantSta
         .collect()
 }
 
-/// Encoded commands, encoded diagnostics and the values the recorder would refuse.
-pub(crate) type Encoded = (Vec<Vec<u8>>, Vec<Vec<u8>>, Vec<NonFinite>);
-
-/// The answers as the recorder writes them, in tick order: one contiguous share of the ticks
-/// per core.
-pub(crate) fn encode_answers(
-    answers: &[(CommandV3, DiagnosticsV2)],
-    period: f64,
-) -> anyhow::Result<Encoded> {
-    let encode = |share: &[(CommandV3, DiagnosticsV2)]| -> Result<Encoded, serde_json::Error> {
-        let mut out: Encoded = (
-            Vec::with_capacity(share.len()),
-            Vec::with_capacity(share.len()),
-            Vec::new(),
-        );
-        for (command, diag) in share {
-            match CommandRecord::from_wire(command, period) {
-                Ok(r) => out.0.push(serde_json::to_vec(&r)?),
-                Err(e) => out.2.push(e),
-            }
-            match DiagnosticsJson::new(diag, period) {
-                Ok(r) => out.1.push(serde_json::to_vec(&r)?),
-                Err(e) => out.2.push(e),
-            }
-        }
-        Ok(out)
-    };
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if threads < 2 || answers.len() < 4096 {
-        return Ok(encode(answers)?);
-    }
-    let parts: Vec<Result<Encoded, serde_json::Error>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = answers
-            .chunks(answers.len().div_ceil(threads))
-            .map(|share| scope.spawn(move || encode(share)))
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-            .collect()
-    });
-    let mut all: Encoded = (
-        Vec::with_capacity(answers.len()),
-        Vec::with_capacity(answers.len()),
-        Vec::new(),
-    );
-    for part in parts {
-        let (c, d, r) = part?;
-        all.0.extend(c);
-        all.1.extend(d);
-        all.2.extend(r);
-    }
-    Ok(all)
-}
-
-/// Compares the first `ticks` recorded messages of `channel` with the replayed ones.
-fn compare_channel(
+/// Compares every channel a replay of the `replayed` topics makes ([`rerecord::compared`])
+/// with the recording's; of a replayed topic's channels only the recorded messages logged before
+/// `until_ns` (those of the states that were replayed).
+fn compare_replayed(
     recording: &Recording,
-    channel: &str,
-    replayed: &[Vec<u8>],
-    ticks: usize,
+    ours: &Messages,
+    replayed: &[bus::TopicName],
+    until_ns: Option<u64>,
     tolerance: Tolerance,
-) -> anyhow::Result<ChannelComparison> {
-    Ok(compare::compare_messages(
-        channel,
-        ("recorded", "replayed"),
-        recording
-            .messages(channel)
+) -> anyhow::Result<Vec<ChannelComparison>> {
+    let mut results = Vec::new();
+    for name in rerecord::compared(replayed) {
+        let of_topic = matches!(
+            channels::channel(name).map(|c| c.source),
+            Some(Source::Topic(_))
+        );
+        let recorded = recording
+            .messages(name)
             .iter()
-            .take(ticks)
-            .map(|m| m.data.as_slice()),
-        replayed.iter().map(Vec::as_slice),
-        tolerance,
-    )?)
+            .filter(|m| !of_topic || until_ns.is_none_or(|u| m.log_time < u))
+            .map(|m| m.data.as_slice());
+        results.push(compare::compare_messages(
+            name,
+            ("recorded", "replayed"),
+            recorded,
+            ours.of(name).iter().map(Vec::as_slice),
+            tolerance,
+        )?);
+    }
+    Ok(results)
 }
 
 fn report(results: &[ChannelComparison], speed: &Speed) -> bool {
@@ -300,7 +245,6 @@ fn replay_plant(args: &Request, tolerance: Tolerance) -> anyhow::Result<bool> {
     // Commands may have gaps (a realtime controller that lost states never answered them);
     // only the ones the plant applied are needed.
     let input = load(&args.recording, &[])?;
-    let period = input.scenario.period;
     let commands: HashMap<u64, CommandV3> = input
         .recording
         .commands()?
@@ -338,26 +282,26 @@ fn replay_plant(args: &Request, tolerance: Tolerance) -> anyhow::Result<bool> {
         produced.push(state);
     }
     let elapsed = started.elapsed();
-    let mut json = Vec::with_capacity(produced.len());
-    for s in &produced {
-        match StateRecord::from_wire(s, period) {
-            Ok(r) => json.push(serde_json::to_vec(&r)?),
-            // The recorder stops recording states here too (a fault event instead).
-            Err(e) => {
-                say(&format!("note: the replayed plant became non-finite: {e}"));
-                break;
-            }
+    // The plant's states with the recorded commands (their gaps are the recorder's events).
+    let mut rerecording = Rerecording::new(&input.scenario);
+    let mut recorded_commands: Vec<_> = commands.values().collect();
+    recorded_commands.sort_by_key(|c| c.tick);
+    let mut recorded_commands = recorded_commands.into_iter().peekable();
+    for state in &produced {
+        rerecording.sample(&Sample::State(*state))?;
+        while let Some(c) = recorded_commands.next_if(|c| c.tick <= state.tick) {
+            rerecording.sample(&Sample::Command(*c))?;
         }
     }
-    let result = compare_channel(
+    let results = compare_replayed(
         &input.recording,
-        channels::STATE,
-        &json,
-        input.states.len(),
+        &rerecording.finish(&input.recording)?,
+        &[bus::PLANT_STATE.name()],
+        None,
         tolerance,
     )?;
     Ok(report(
-        &[result],
+        &results,
         &Speed::plant(produced.len(), elapsed, input.decode),
     ))
 }
@@ -435,243 +379,5 @@ impl Speed {
         for l in &self.lines {
             say(l);
         }
-    }
-}
-
-/// Stands in for the plant and the recorder: publishes each recorded state, and publishes the
-/// next only after command and diagnostics for this one came back.
-pub(crate) fn through_process(
-    scenario: &Scenario,
-    namespace: &Namespace,
-    states: &[PlantStateV2],
-) -> anyhow::Result<Vec<(CommandV3, DiagnosticsV2)>> {
-    let mut scenario = scenario.clone();
-    scenario.mode = Mode::Lockstep;
-    let stop = runtime::signals::stop_flag();
-    let node = RigNode::new(namespace, "rig-replay", Qos::Lockstep)?;
-    if node.namespace_in_use()? {
-        bail!(
-            "namespace `{namespace}` is already in use by another rig; stop it or pick another --namespace"
-        );
-    }
-    let state_topic = node.topic(bus::PLANT_STATE)?;
-    let command_topic = node.topic(bus::COMMAND)?;
-    let diagnostics_topic = node.topic(bus::DIAGNOSTICS)?;
-    let publisher = state_topic.publisher(stop.clone())?;
-    // This process is the plant and the recorder to the controller: it beats as both.
-    let timeout = (runtime::peers::DEFAULT_PEER_TIMEOUT * 1e9) as u64;
-    let mut stand = Stand {
-        plant: PeerThread::join(namespace, Role::Plant, &scenario, timeout)?,
-        recorder: PeerThread::join(namespace, Role::Recorder, &scenario, timeout)?,
-    };
-    let config = ConfigFile::write(&scenario, namespace)?;
-    let mut process = start_controller(&config, namespace)?;
-    let mut waiting = Waiting {
-        process: &mut process,
-        stand: &mut stand,
-        stop: &stop,
-    };
-    // Subscribe once the controller's publishers exist, as the recorder does: a subscriber made
-    // after its publisher is connected from the start.
-    waiting.until(&|| command_topic.publishers() >= 1 && diagnostics_topic.publishers() >= 1)?;
-    // The controller waits for two command subscribers (plant and recorder) and one for
-    // diagnostics: this process is both, and drains the second command port as the plant would.
-    let answers = Answers {
-        commands: command_topic.subscriber(64)?,
-        commands_as_plant: command_topic.subscriber(64)?,
-        diagnostics: diagnostics_topic.subscriber(64)?,
-    };
-    waiting.stand.plant.raise(heartbeat::READY);
-    waiting.stand.recorder.raise(heartbeat::READY);
-    waiting.until(&|| state_topic.subscribers() >= 1)?;
-    let mut out = Vec::with_capacity(states.len());
-    for state in states {
-        ports::publish(&publisher, *state)
-            .with_context(|| format!("publishing state {}", state.tick))?;
-        out.push(answers.wait_for(state.tick, &mut waiting)?);
-    }
-    // A recording that ends without a final state (the plant was lost, or the file was cut)
-    // ends here as a plant ends a run it was asked to stop and has left.
-    if !states.last().is_some_and(PlantStateV2::is_final) {
-        waiting
-            .stand
-            .plant
-            .raise(heartbeat::STOP | heartbeat::FINISHED);
-    }
-    waiting.until_the_controller_ends()?;
-    Ok(out)
-}
-
-/// `rig-controller` on the resolved scenario `config`.
-fn start_controller(config: &ConfigFile, namespace: &Namespace) -> anyhow::Result<Children> {
-    let mut process = Children::new();
-    process
-        .spawn(
-            CONTROLLER,
-            Command::new(binary(CONTROLLER)?)
-                .arg("--config")
-                .arg(&config.path)
-                .arg("--namespace")
-                .arg(namespace.as_str())
-                .arg("--start-timeout")
-                .arg("30")
-                .stdin(Stdio::null()),
-        )
-        .context("starting rig-controller")?;
-    Ok(process)
-}
-
-/// What every wait for the controller watches: the controller's process, the heartbeats of the
-/// roles this process plays, and the stop flag.
-struct Waiting<'a> {
-    process: &'a mut Children,
-    stand: &'a mut Stand,
-    stop: &'a AtomicBool,
-}
-
-impl Waiting<'_> {
-    /// An error if the controller was lost or has exited (`before` what was awaited), or a
-    /// stop was asked for (while waiting for `awaited`).
-    fn check(&mut self, before: &str, awaited: &str) -> anyhow::Result<()> {
-        self.stand.beat()?;
-        self.process.poll()?;
-        if let Some(status) = self.process.status(CONTROLLER) {
-            bail!("rig-controller exited ({status}) before {before}");
-        }
-        if self.stop.load(Ordering::Relaxed) {
-            bail!("interrupted while waiting for {awaited}");
-        }
-        Ok(())
-    }
-
-    /// Waits until `ready` (the controller connected), for up to 30 s.
-    fn until(&mut self, ready: &dyn Fn() -> bool) -> anyhow::Result<()> {
-        let started = Instant::now();
-        loop {
-            self.check("it connected", "rig-controller")?;
-            if ready() {
-                return Ok(());
-            }
-            if started.elapsed() > Duration::from_secs(30) {
-                bail!("rig-controller did not connect within 30 s");
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-    }
-
-    /// Beats until the controller has ended (the peers are alive to it until then), for up
-    /// to [`ENDING_LIMIT`]; an error if it failed.
-    fn until_the_controller_ends(&mut self) -> anyhow::Result<()> {
-        let started = Instant::now();
-        while self.process.status(CONTROLLER).is_none() && started.elapsed() < ENDING_LIMIT {
-            self.stand.beat()?;
-            self.process.poll()?;
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        self.process.finish(Duration::ZERO)?;
-        match self.process.status(CONTROLLER) {
-            Some(status) if !status.success() => {
-                bail!("rig-controller failed ({status}) after answering every state")
-            }
-            _ => Ok(()),
-        }
-    }
-}
-
-/// How long the controller may take to end after its last answer: its linger after a stop
-/// request is 1 s ([`controller::process::LINGER_NS`]).
-const ENDING_LIMIT: Duration = Duration::from_secs(10);
-
-const CONTROLLER: &str = "rig-controller";
-
-/// The heartbeats of the two roles this process plays for the controller, beating from their
-/// own threads whatever this one waits for.
-struct Stand {
-    plant: PeerThread,
-    recorder: PeerThread,
-}
-
-impl Stand {
-    /// Drains what the two roles heard; a lost controller is an error.
-    fn beat(&mut self) -> anyhow::Result<()> {
-        let now = monotonic_ns();
-        for peers in [&mut self.plant, &mut self.recorder] {
-            while let Some(event) = peers.poll(now, 0)? {
-                if let PeerEvent::Lost(l) = event
-                    && l.role == Role::Controller
-                {
-                    bail!("{l}");
-                }
-            }
-        }
-        Ok(())
-    }
-}
-
-impl Drop for Stand {
-    fn drop(&mut self) {
-        for peers in [&mut self.plant, &mut self.recorder] {
-            peers.leave(heartbeat::FINISHED);
-        }
-    }
-}
-
-struct Answers {
-    commands: RigSubscriber<CommandV3>,
-    commands_as_plant: RigSubscriber<CommandV3>,
-    diagnostics: RigSubscriber<DiagnosticsV2>,
-}
-
-impl Answers {
-    fn wait_for(
-        &self,
-        k: u64,
-        waiting: &mut Waiting<'_>,
-    ) -> anyhow::Result<(CommandV3, DiagnosticsV2)> {
-        let mut backoff = Backoff::lockstep();
-        let mut clock = MonotonicClock;
-        let started = Instant::now();
-        let (mut command, mut diagnostics) = (None, None);
-        let mut polls = 0u64;
-        loop {
-            while ports::take(&self.commands_as_plant)?.is_some() {}
-            if command.is_none() {
-                command = answer(&self.commands, k, "command")?;
-            }
-            if diagnostics.is_none() {
-                diagnostics = answer(&self.diagnostics, k, "diagnostics")?;
-            }
-            if let (Some(c), Some(d)) = (command, diagnostics) {
-                return Ok((c, d));
-            }
-            polls += 1;
-            if polls.is_multiple_of(256) {
-                waiting.check(
-                    &format!("answering state {k}"),
-                    &format!("the answer to state {k}"),
-                )?;
-                if started.elapsed() > STALL_LIMIT {
-                    bail!(
-                        "rig-controller did not answer state {k} within {} s",
-                        STALL_LIMIT.as_secs()
-                    );
-                }
-            }
-            backoff.snooze(&mut clock);
-        }
-    }
-}
-
-/// The answer to state `k` on `port` if it has come; an answer to another state is an error.
-fn answer<T: bus::wire::Sample>(
-    port: &RigSubscriber<T>,
-    k: u64,
-    what: &str,
-) -> anyhow::Result<Option<T>> {
-    match ports::take(port)? {
-        Some(t) if t.tick() != k => {
-            bail!("rig-controller answered state {k} with {what} {}", t.tick())
-        }
-        taken => Ok(taken),
     }
 }

@@ -35,12 +35,10 @@ use launch::{self as run, RunOptions, say};
 use runtime::BadInput;
 
 use crate as replay;
+use crate::rerecord;
 pub use diff::{diff_of_recordings, first_difference, write_diff};
 use suite::Suite;
 use summary::{Counts, junit, result, table};
-
-/// The channels a closed-loop rerun is compared on; a controller replay has the last two.
-const CHANNELS: [&str; 3] = [channels::STATE, channels::COMMAND, channels::DIAGNOSTICS];
 
 /// What `rig regress` was asked for.
 #[derive(Debug, Clone, Default)]
@@ -277,7 +275,7 @@ fn replay_one(
     };
     let replayed = if reruns_closed_loop(scenario, &input.states) {
         if options.in_process {
-            closed_loop_in_process(scenario)?
+            closed_loop_in_process(scenario, &input.recording)?
         } else {
             closed_loop_through_rig(scenario, &namespace()?, index)?
         }
@@ -287,7 +285,7 @@ fn replay_one(
         } else {
             Some(namespace()?)
         };
-        controller_replay(scenario, &input.states, bus)?
+        controller_replay(scenario, &input.recording, &input.states, bus)?
     };
     let mut comparisons = Vec::with_capacity(replayed.channels.len());
     for (channel, ours) in &replayed.channels {
@@ -359,31 +357,7 @@ fn reruns_closed_loop(scenario: &Scenario, states: &[StateRecord]) -> bool {
         })
 }
 
-/// States, commands and diagnostics as the recorder writes them; a value it would refuse is
-/// left out, as the recorder leaves it out.
-fn encode(
-    period: f64,
-    states: &[PlantStateV2],
-    answers: &[(bus::wire::CommandV3, bus::wire::DiagnosticsV2)],
-) -> anyhow::Result<Channels> {
-    let (commands, diagnostics, _refused) = replay::encode_answers(answers, period)?;
-    let mut out = Vec::with_capacity(3);
-    if !states.is_empty() {
-        let mut encoded = Vec::with_capacity(states.len());
-        for r in states
-            .iter()
-            .filter_map(|s| StateRecord::from_wire(s, period).ok())
-        {
-            encoded.push(serde_json::to_vec(&r)?);
-        }
-        out.push((channels::STATE, encoded));
-    }
-    out.push((channels::COMMAND, commands));
-    out.push((channels::DIAGNOSTICS, diagnostics));
-    Ok(out)
-}
-
-fn closed_loop_in_process(scenario: &Scenario) -> anyhow::Result<Replayed> {
+fn closed_loop_in_process(scenario: &Scenario, recorded: &Recording) -> anyhow::Result<Replayed> {
     let mut trace = Trace::default();
     closed_loop::run(scenario, &mut trace);
     let answers: Vec<_> = trace
@@ -392,9 +366,11 @@ fn closed_loop_in_process(scenario: &Scenario) -> anyhow::Result<Replayed> {
         .copied()
         .zip(trace.diagnostics.iter().copied())
         .collect();
+    let all = [answers.len(); 2];
+    let ours = rerecord::run(scenario, &trace.states, &answers, all, recorded)?;
     Ok(Replayed {
         how: "closed loop in-process",
-        channels: encode(scenario.period, &trace.states, &answers)?,
+        channels: rerecord::channels_of(&ours, &bus::topics::ALL),
     })
 }
 
@@ -425,14 +401,13 @@ fn closed_loop_through_rig(
     {
         anyhow::bail!("the rerun through the rig failed: {e}");
     }
-    let rerun = Recording::open_only(&output, &CHANNELS)?;
+    let rerun = Recording::open(&output)?;
     Ok(Replayed {
         how: "closed loop through the bus",
-        channels: CHANNELS
-            .iter()
+        channels: rerecord::compared(&bus::topics::ALL)
             .map(|c| {
                 (
-                    *c,
+                    c,
                     rerun.messages(c).iter().map(|m| m.data.clone()).collect(),
                 )
             })
@@ -444,6 +419,7 @@ fn closed_loop_through_rig(
 /// `namespace`.
 fn controller_replay(
     scenario: &Scenario,
+    recorded: &Recording,
     states: &[StateRecord],
     namespace: Option<Namespace>,
 ) -> anyhow::Result<Replayed> {
@@ -461,8 +437,10 @@ fn controller_replay(
             "rig-controller through the bus",
         ),
     };
+    let all = [answers.len(); 2];
+    let ours = rerecord::run(scenario, &wire, &answers, all, recorded)?;
     Ok(Replayed {
         how,
-        channels: encode(scenario.period, &[], &answers)?,
+        channels: rerecord::channels_of(&ours, &[bus::COMMAND.name(), bus::DIAGNOSTICS.name()]),
     })
 }

@@ -67,6 +67,13 @@ fn assert_replays_identically(path: &Path, what: &str) {
     let states = rec.messages(channels::STATE).len();
     let commands = rec.messages(channels::COMMAND).len().min(states);
     let diagnostics = rec.messages(channels::DIAGNOSTICS).len().min(states);
+    // The replay records its answers as the recorder does: the 3D ghost of the answered
+    // states, and the recorder's events and log (the peer events carried over) come out too.
+    let answered =
+        channels::Context::new(&rec.scenario().unwrap()).log_time(commands.max(diagnostics) as u64);
+    let nominal = rec.messages(channels::SCENE_NOMINAL);
+    let nominal = nominal.iter().filter(|m| m.log_time < answered).count();
+    let events = rec.messages(channels::EVENTS).len();
     let p = path.to_str().unwrap();
     let ns = namespace("replay");
     for args in [
@@ -88,6 +95,12 @@ fn assert_replays_identically(path: &Path, what: &str) {
                 format!(
                     "{}: identical ({diagnostics} messages)",
                     channels::DIAGNOSTICS
+                ),
+                format!("{}: identical ({events} messages)", channels::EVENTS),
+                format!("{}: identical ({events} messages)", channels::LOG),
+                format!(
+                    "{}: identical ({nominal} messages)",
+                    channels::SCENE_NOMINAL
                 ),
             ],
             "{what}: rig {args:?}:\n{stdout}"

@@ -54,6 +54,44 @@ fn assert_identical(out: &Output, what: &str, expected_channels: &[&str], n: usi
     }
 }
 
+/// Asserts a replay succeeded with every listed channel identical, `n` messages each, and the
+/// channels the recorder makes of them identical too: the events and the log, and the 3D scene
+/// of the states (`/tf`, `/scene`) or of the diagnostics (`/scene/nominal`).
+fn assert_replayed(out: &Output, what: &str, expected_channels: &[&str], n: usize) {
+    let (stdout, stderr) = text(out);
+    assert!(
+        out.status.success(),
+        "{what} failed ({}):\n{stdout}\n{stderr}",
+        out.status
+    );
+    let mut also = vec![channels::EVENTS, channels::LOG];
+    if expected_channels.contains(&channels::STATE) {
+        also.extend([channels::TRANSFORMS, channels::SCENE]);
+    }
+    if expected_channels.contains(&channels::DIAGNOSTICS) {
+        also.push(channels::SCENE_NOMINAL);
+    }
+    let mut lines = channel_lines(&stdout);
+    for channel in expected_channels {
+        let line = format!("{channel}: identical ({n} messages)");
+        assert!(
+            lines.contains(&line.as_str()),
+            "{what}: no `{line}`:\n{stdout}"
+        );
+        lines.retain(|l| *l != line);
+    }
+    let mut named: Vec<&str> = lines
+        .iter()
+        .map(|l| {
+            assert!(l.contains(": identical ("), "{what}:\n{stdout}");
+            l.split(':').next().unwrap_or_default()
+        })
+        .collect();
+    named.sort();
+    also.sort();
+    assert_eq!(named, also, "{what}:\n{stdout}");
+}
+
 fn states_in(path: &Path) -> usize {
     Recording::open(path)
         .unwrap()
@@ -85,7 +123,7 @@ fn check_replay(name: &str, how: Replay) {
         Replay::Plant => (vec!["replay", p, "--plant"], &[channels::STATE]),
     };
     let out = rig(&args);
-    assert_identical(&out, &format!("{how:?} replay of {name}"), expected, n);
+    assert_replayed(&out, &format!("{how:?} replay of {name}"), expected, n);
     if let Replay::InProcess = how {
         let (stdout, _) = text(&out);
         assert!(
@@ -221,7 +259,7 @@ fn goldens_are_complete_current_and_small() {
         for disturbed in [false, true] {
             assert!(
                 covered.contains(&(law, !disturbed)),
-                "no golden for {} {}",
+                "no golden for {} {}: `tests/golden/regenerate.sh --new-law {0}` writes and records both",
                 law.as_str(),
                 if disturbed {
                     "disturbed"
@@ -236,15 +274,18 @@ fn goldens_are_complete_current_and_small() {
     assert!(trajectory, "no golden on another trajectory");
     assert!(startup, "no golden with other RFPT start-up cycles");
     assert!(robust, "no golden with the RFPT robustness set");
-    // 15 goldens of 1 s at about 0.45 MB each: 6.8 MB. The limit keeps the repository from
-    // growing by accident (zstd data does not delta-compress in git); it was 5 MB for the
-    // first ten, 6.5 MB since the five configurations above were added, and is 7 MB since
-    // format hilrig-recording/2: each file repeats the Foxglove schemas uncompressed in its
-    // summary (25 KB, compact) and holds the 3D scene. A higher zstd level would fit 6.5 MB
-    // but halves the recorder's lockstep throughput.
+    // Goldens of 1 s at about 0.45 MB each (15 of them: 6.8 MB). The limit keeps the
+    // repository from growing by accident (zstd data does not delta-compress in git), per
+    // golden so that a new law's two goldens are no accident: it was 5 MB for the first ten,
+    // 6.5 MB since the five configurations above were added, and is 7 MB for 15 (0.467 MB
+    // each) since format hilrig-recording/2: each file repeats the Foxglove schemas
+    // uncompressed in its summary (25 KB, compact) and holds the 3D scene. A higher zstd level
+    // would fit 6.5 MB but halves the recorder's lockstep throughput.
+    let limit = 7_000_000 * GOLDENS.len() as u64 / 15;
     assert!(
-        total < 7_000_000,
-        "golden recordings take {total} bytes; keep them under 7 MB"
+        total < limit,
+        "{} golden recordings take {total} bytes; keep them under {limit} (7 MB per 15)",
+        GOLDENS.len()
     );
 }
 
@@ -319,7 +360,7 @@ fn realtime_run_is_lockstep_when_no_deadline_is_missed_and_always_replays() {
         );
 
         // The plant: the recording says which command was applied at each tick.
-        assert_identical(
+        assert_replayed(
             &rig(&["replay", rt, "--plant"]),
             "plant replay of a realtime run",
             &[channels::STATE],
@@ -328,7 +369,7 @@ fn realtime_run_is_lockstep_when_no_deadline_is_missed_and_always_replays() {
         // The controller answers states, whatever their timing: unless it lost some (a gap).
         let controller = rig(&["replay", rt, "--in-process"]);
         if gaps == 0 {
-            assert_identical(
+            assert_replayed(
                 &controller,
                 "controller replay of a realtime run",
                 &[channels::COMMAND, channels::DIAGNOSTICS],
@@ -536,13 +577,13 @@ fn plant_replay_saturates_the_recorded_commands_again() {
         .count();
     assert!(saturated > 0, "the test must saturate the plant");
     let p = out.to_str().unwrap();
-    assert_identical(
+    assert_replayed(
         &rig(&["replay", p, "--plant"]),
         "plant replay with saturation",
         &[channels::STATE],
         states.len(),
     );
-    assert_identical(
+    assert_replayed(
         &rig(&["replay", p, "--in-process"]),
         "controller replay",
         &[channels::COMMAND, channels::DIAGNOSTICS],
@@ -707,7 +748,7 @@ fn a_faithful_copy_by_another_writer_replays_identically() {
     rewrite(&golden("pd-disturbed"), &copy, true, FORMAT);
     let n = states_in(&copy);
     let c = copy.to_str().unwrap();
-    assert_identical(
+    assert_replayed(
         &rig(&["replay", c, "--in-process"]),
         "replay of a copy",
         &[channels::COMMAND, channels::DIAGNOSTICS],
@@ -715,6 +756,50 @@ fn a_faithful_copy_by_another_writer_replays_identically() {
     );
     let out = rig(&["compare", golden("pd-disturbed").to_str().unwrap(), c]);
     assert!(out.status.success(), "{}", text(&out).0);
+}
+
+/// The channels the recorder makes of the replayed samples are compared, not only the
+/// samples: a copy whose 3D ghost and start event were changed replays as different, on those
+/// two channels and the log of the event, through the library and through the process.
+#[test]
+fn a_changed_scene_or_event_is_a_difference_of_that_channel() {
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("changed.mcap");
+    rewrite_with(
+        &golden("pd-disturbed"),
+        &copy,
+        true,
+        FORMAT,
+        |channel, data| {
+            let text = String::from_utf8_lossy(data);
+            match channel {
+                channels::SCENE_NOMINAL => text.replace("\"id\":\"nominal\"", "\"id\":\"ghost\""),
+                channels::EVENTS => text.replace("first state received", "first state seen"),
+                _ => text.into_owned(),
+            }
+            .into_bytes()
+        },
+    );
+    let c = copy.to_str().unwrap();
+    let ns = namespace("changed");
+    for args in [
+        vec!["replay", c, "--in-process"],
+        vec!["replay", c, "--namespace", &ns],
+    ] {
+        let out = rig(&args);
+        let (stdout, stderr) = text(&out);
+        assert_eq!(out.status.code(), Some(1), "{args:?}:\n{stdout}{stderr}");
+        let differing: Vec<&str> = channel_lines(&stdout)
+            .into_iter()
+            .filter(|l| !l.contains(": identical ("))
+            .map(|l| l.split(':').next().unwrap_or_default())
+            .collect();
+        assert_eq!(
+            differing,
+            [channels::EVENTS, channels::SCENE_NOMINAL],
+            "{args:?}:\n{stdout}"
+        );
+    }
 }
 
 #[test]

@@ -7,8 +7,6 @@ use recording::compare::Tolerance;
 use runtime::BadInput;
 use serde::Deserialize;
 
-use super::CHANNELS;
-
 /// The suite file: tolerances per channel or field, files to skip.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -66,10 +64,12 @@ impl Suite {
                 continue;
             }
             let (channel, field) = key.split_once('.').unwrap_or((key, ""));
-            if !CHANNELS.contains(&channel) {
+            // The channels regress compares: those of logical time.
+            let known: Vec<&str> = crate::rerecord::compared(&bus::topics::ALL).collect();
+            if !known.contains(&channel) {
                 return Err(bad(format!(
                     "tolerance `{key}`: not `default`, a channel ({}) or `channel.field`",
-                    CHANNELS.join(", ")
+                    known.join(", ")
                 ))
                 .into());
             }

@@ -6,8 +6,9 @@ use std::process::ExitCode;
 use anyhow::bail;
 use bus::Role;
 use bus::wire::{heartbeat, status};
-use plant::emulator::{self, BusPorts};
-use runtime::{MonotonicClock, ProcessArgs, Watch};
+use plant::Machine;
+use plant::emulator::{self, PlantError};
+use runtime::{ProcessArgs, Watch};
 
 /// The plant emulator of the rig: a wheel with a spring-held mass on a spoke, driven by one
 /// CiA 402 drive per axis.
@@ -26,24 +27,15 @@ fn run() -> anyhow::Result<()> {
     let mut p = runtime::cli::parse::<Args>("rig-plant")
         .process
         .start(Role::Plant)?;
-    // Agree on the scenario first: the topics' quality of service depends on its mode.
-    if !p.wait_for_peers(|_| true)? {
-        return Ok(());
-    }
-    let mut ports = BusPorts::open(&p.node, &p.scenario, p.stop.clone(), p.peer_timeout)?;
-    p.peers.raise(heartbeat::READY);
-    if !p.wait_for_peers(|peers| ports.peers_ready(peers))? {
-        return Ok(());
-    }
-    p.use_realtime_scheduling(p.scenario.realtime.plant_cpu);
-    let stop = p.stop.clone();
-    let last = emulator::run(
-        &p.scenario,
-        &mut ports,
-        &mut p.peers,
-        &mut MonotonicClock,
-        &|| stop.load(std::sync::atomic::Ordering::Relaxed),
-    );
+    let mut machine = Machine::new(&p.scenario);
+    let ticks = p.scenario.ticks();
+    let last = match emulator::serve(&mut p, &mut machine, ticks) {
+        Ok(None) => return Ok(()),
+        // Refused or interrupted before the run: the handshake has said goodbye.
+        Err(PlantError::Start(e)) => return Err(e.into()),
+        Ok(Some(last)) => Ok(last),
+        Err(e) => Err(e),
+    };
     let aborted = matches!(&last, Ok(s) if s.status & status::ABORTED != 0) || last.is_err();
     p.leave(if aborted {
         heartbeat::ABORTED
