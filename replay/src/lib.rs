@@ -169,6 +169,7 @@ pub fn replay(args: &Request) -> anyhow::Result<bool> {
         &input.recording,
     )?;
     let replayed = [bus::COMMAND.name(), bus::DIAGNOSTICS.name()];
+    note_not_replayed(bus::Role::Controller, &replayed);
     let results = compare_replayed(
         &input.recording,
         &ours,
@@ -231,6 +232,16 @@ fn compare_replayed(
         )?);
     }
     Ok(results)
+}
+
+/// Names the channels of `role`'s topics the replay did not make (see
+/// [`rerecord::not_replayed`]).
+fn note_not_replayed(role: bus::Role, replayed: &[bus::TopicName]) {
+    for channel in rerecord::not_replayed(role, replayed) {
+        say(&format!(
+            "note: {channel}: not replayed (this replay does not make it; `rig regress` reruns the loop and compares it)"
+        ));
+    }
 }
 
 fn report(results: &[ChannelComparison], speed: &Speed) -> bool {
@@ -300,6 +311,7 @@ fn replay_plant(args: &Request, tolerance: Tolerance) -> anyhow::Result<bool> {
         None,
         tolerance,
     )?;
+    note_not_replayed(bus::Role::Plant, &[bus::PLANT_STATE.name()]);
     Ok(report(
         &results,
         &Speed::plant(produced.len(), elapsed, input.decode),

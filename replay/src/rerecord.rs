@@ -169,6 +169,23 @@ pub fn compared(replayed: &[TopicName]) -> impl Iterator<Item = &'static str> {
         .map(|c| c.name)
 }
 
+/// The channels of logical time fed by a topic of `role` (its topics are `role/...`) that a
+/// replay of the `replayed` topics does not make: a new topic the replay has not learnt, which
+/// it names rather than skip in silence.
+pub fn not_replayed(role: bus::Role, replayed: &[TopicName]) -> Vec<&'static str> {
+    let of_role = |t: TopicName| {
+        t.suffix()
+            .strip_prefix(role.suffix())
+            .is_some_and(|rest| rest.starts_with('/'))
+    };
+    CHANNELS
+        .iter()
+        .filter(|c| c.time_base == TimeBase::Logical)
+        .filter(|c| matches!(c.source, Source::Topic(t) if of_role(t) && !replayed.contains(&t)))
+        .map(|c| c.name)
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -238,5 +255,16 @@ mod tests {
         let names: Vec<_> = compared(&[bus::PLANT_STATE.name()]).collect();
         assert!(names.contains(&recording::channels::TRANSFORMS));
         assert!(!names.contains(&recording::channels::COMMAND));
+        // Today each replay makes every channel of its role's topics.
+        let controller = [bus::COMMAND.name(), bus::DIAGNOSTICS.name()];
+        assert!(not_replayed(bus::Role::Controller, &controller).is_empty());
+        assert!(not_replayed(bus::Role::Plant, &[bus::PLANT_STATE.name()]).is_empty());
+        assert_eq!(
+            not_replayed(bus::Role::Controller, &[bus::COMMAND.name()]),
+            [
+                recording::channels::DIAGNOSTICS,
+                recording::channels::SCENE_NOMINAL
+            ]
+        );
     }
 }
