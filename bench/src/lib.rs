@@ -70,7 +70,7 @@ pub enum BenchError {
     #[error(transparent)]
     Config(#[from] scenario::ConfigError),
     #[error(transparent)]
-    Read(#[from] recording::ReadError),
+    Read(#[from] recording::RecordingError),
     #[error("{what}: {detail}")]
     Iceoryx { what: String, detail: String },
     #[error("{what}: {cause}")]

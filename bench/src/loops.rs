@@ -18,8 +18,9 @@ use bus::wire::heartbeat;
 use bus::{BusError, Namespace, RigNode, Role};
 use controller::Controller;
 use recorder::assemble::{Assembler, Sink};
+use recording::RecordingError;
 use recording::channels::Sample;
-use recording::writer::{RecordingWriter, WriteError};
+use recording::writer::RecordingWriter;
 use runtime::peers::{PeerEvent, Peers, Watch};
 use runtime::{Clock, MonotonicClock, Publish};
 use scenario::{Mode, Scenario};
@@ -213,7 +214,7 @@ struct Marked<'a, W: std::io::Write + std::io::Seek> {
 }
 
 impl<W: std::io::Write + std::io::Seek> Sink for Marked<'_, W> {
-    fn sample(&mut self, sample: &Sample) -> Result<(), WriteError> {
+    fn sample(&mut self, sample: &Sample) -> Result<(), RecordingError> {
         if let Sample::State(s) = sample {
             self.tally.borrow_mut().mark(s.tick);
         }
@@ -227,7 +228,7 @@ impl<W: std::io::Write + std::io::Seek> Sink for Marked<'_, W> {
         result
     }
 
-    fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), WriteError> {
+    fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), RecordingError> {
         self.writer.write_event(tick, kind, detail)
     }
 }

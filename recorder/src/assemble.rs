@@ -9,23 +9,23 @@ use bus::TopicName;
 use bus::cia402::{DriveState, error_code};
 use bus::wire::{NO_COMMAND, PlantStateV2, status};
 
+use recording::RecordingError;
 use recording::channels::Sample;
-use recording::records::NonFinite;
-use recording::writer::{RecordingWriter, WriteError};
+use recording::writer::RecordingWriter;
 
 /// Where the assembled records go.
 pub trait Sink {
-    /// The records of one sample; a value that cannot be recorded is a [`WriteError::NonFinite`].
-    fn sample(&mut self, sample: &Sample) -> Result<(), WriteError>;
-    fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), WriteError>;
+    /// The records of one sample; a value that cannot be recorded is a [`RecordingError::NonFinite`].
+    fn sample(&mut self, sample: &Sample) -> Result<(), RecordingError>;
+    fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), RecordingError>;
 }
 
 impl<W: std::io::Write + std::io::Seek> Sink for RecordingWriter<W> {
-    fn sample(&mut self, sample: &Sample) -> Result<(), WriteError> {
+    fn sample(&mut self, sample: &Sample) -> Result<(), RecordingError> {
         self.write_sample(sample)
     }
 
-    fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), WriteError> {
+    fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), RecordingError> {
         self.write_event(tick, kind, detail)
     }
 }
@@ -62,7 +62,7 @@ impl Assembler {
     }
 
     /// Records one sample and what it implies.
-    pub fn sample(&mut self, sample: &Sample, out: &mut impl Sink) -> Result<(), WriteError> {
+    pub fn sample(&mut self, sample: &Sample, out: &mut impl Sink) -> Result<(), RecordingError> {
         let (topic, tick) = (sample.topic(), sample.tick());
         let i = slot(topic);
         if tick > self.expected[i] {
@@ -83,7 +83,7 @@ impl Assembler {
         }
         match out.sample(sample) {
             // Non-finite values are refused by the writer; they become a `fault` event.
-            Err(WriteError::NonFinite(e)) => self.fault(tick, &e, out)?,
+            Err(e @ RecordingError::NonFinite { .. }) => self.fault(tick, &e, out)?,
             Err(e) => return Err(e),
             Ok(()) => {
                 if let Sample::Diagnostics(d) = sample {
@@ -103,12 +103,21 @@ impl Assembler {
         Ok(())
     }
 
-    fn fault(&mut self, tick: u64, e: &NonFinite, out: &mut impl Sink) -> Result<(), WriteError> {
+    fn fault(
+        &mut self,
+        tick: u64,
+        e: &RecordingError,
+        out: &mut impl Sink,
+    ) -> Result<(), RecordingError> {
         self.faults += 1;
         out.event(tick, "fault", e.to_string())
     }
 
-    fn state_events(&mut self, s: &PlantStateV2, out: &mut impl Sink) -> Result<(), WriteError> {
+    fn state_events(
+        &mut self,
+        s: &PlantStateV2,
+        out: &mut impl Sink,
+    ) -> Result<(), RecordingError> {
         if s.tick == 0 {
             out.event(0, "start", "first state received".into())?;
         }
@@ -165,7 +174,7 @@ impl Assembler {
     }
 
     /// Writes the `stop` event: why the recording ends, which it returns.
-    pub fn finish(&self, reason: &str, out: &mut impl Sink) -> Result<String, WriteError> {
+    pub fn finish(&self, reason: &str, out: &mut impl Sink) -> Result<String, RecordingError> {
         let last = self.last_state.map_or(0, |s| s.tick);
         let detail = match self.last_state {
             Some(s) if s.status & status::STOPPED != 0 => "stopped early by request".to_string(),
@@ -235,7 +244,7 @@ fn drive_events(
     prev: &PlantStateV2,
     s: &PlantStateV2,
     out: &mut impl Sink,
-) -> Result<(), WriteError> {
+) -> Result<(), RecordingError> {
     let (was, now) = (prev.drive(axis), s.drive(axis));
     if was == now {
         return Ok(());
@@ -271,21 +280,21 @@ mod tests {
     struct Lines(Vec<String>);
 
     impl Sink for Lines {
-        fn sample(&mut self, s: &Sample) -> Result<(), WriteError> {
+        fn sample(&mut self, s: &Sample) -> Result<(), RecordingError> {
             if let Sample::Command(c) = s
                 && !c.force[0].is_finite()
             {
-                return Err(WriteError::NonFinite(NonFinite {
+                return Err(RecordingError::NonFinite {
                     channel: "/controller/command",
                     tick: c.tick,
                     field: "force",
                     value: c.force[0],
-                }));
+                });
             }
             self.0.push(format!("{:?} {}", s.topic(), s.tick()));
             Ok(())
         }
-        fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), WriteError> {
+        fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), RecordingError> {
             self.0.push(format!("event {kind} {tick}: {detail}"));
             Ok(())
         }

@@ -8,8 +8,11 @@
 //! the rig runs. This crate never publishes on the bus and never links the plant.
 
 pub mod assemble;
+mod error;
 pub mod live;
 pub mod process;
 pub mod session;
 pub mod sources;
 pub mod summary;
+
+pub use error::RecorderError;

@@ -30,22 +30,10 @@ use scenario::Scenario;
 use recording::channels::CHANNELS;
 use recording::writer::Mirror;
 
+use crate::RecorderError;
+
 /// Where `--live` serves without an address.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
-
-#[derive(Debug, thiserror::Error)]
-pub enum LiveError {
-    #[error("live view on {addr}: cannot start the Foxglove WebSocket server: {cause}")]
-    Start {
-        addr: SocketAddr,
-        cause: foxglove::FoxgloveError,
-    },
-    #[error("live view: cannot create channel `{channel}`: {cause}")]
-    Channel {
-        channel: &'static str,
-        cause: foxglove::FoxgloveError,
-    },
-}
 
 /// The channels, per row of [`CHANNELS`], and the latest message of each.
 #[derive(Default)]
@@ -123,7 +111,7 @@ impl core::fmt::Debug for LiveView {
 impl LiveView {
     /// Serves every channel of [`CHANNELS`] for a run of `scenario` on `addr` (port 0: any free
     /// port, see [`LiveView::url`]).
-    pub fn start(addr: SocketAddr, scenario: &Scenario, name: &str) -> Result<Self, LiveError> {
+    pub fn start(addr: SocketAddr, scenario: &Scenario, name: &str) -> Result<Self, RecorderError> {
         let shared = Shared::default();
         let ctx = Context::new();
         let server = WebSocketServer::new()
@@ -132,7 +120,7 @@ impl LiveView {
             .context(&ctx)
             .listener(Arc::new(Latch(shared.clone())))
             .start_blocking()
-            .map_err(|cause| LiveError::Start { addr, cause })?;
+            .map_err(|cause| RecorderError::LiveStart { addr, cause })?;
         let addr = SocketAddr::new(addr.ip(), server.port());
         let mut channels = Vec::with_capacity(CHANNELS.len());
         for c in &CHANNELS {
@@ -145,7 +133,7 @@ impl LiveView {
                     (c.schema)(scenario),
                 ))
                 .build_raw()
-                .map_err(|cause| LiveError::Channel {
+                .map_err(|cause| RecorderError::LiveChannel {
                     channel: c.name,
                     cause,
                 })?;

@@ -13,9 +13,9 @@ use bus::wire::heartbeat;
 use bus::{BusError, RigNode, Role};
 use runtime::{Backoff, Clock, Pause, PeerEvent, Watch};
 
+use crate::RecorderError;
 use crate::assemble::{Assembler, Sink};
 use crate::sources::{self, OpenTopic, SampleSource};
-use recording::writer::WriteError;
 
 /// After a stop request, or once the peers are gone, the recorder drains this long, then
 /// finishes [ns].
@@ -47,14 +47,6 @@ impl Outcome {
             Outcome::PlantLost => "rig-plant was lost before the final tick",
         }
     }
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum RecorderError {
-    #[error(transparent)]
-    Bus(#[from] BusError),
-    #[error(transparent)]
-    Write(#[from] WriteError),
 }
 
 /// Every topic the recorder reads, opened on the bus, in [`bus::topics::ALL`] order.
@@ -229,6 +221,7 @@ mod tests {
     use super::*;
     use crate::sources::Typed;
     use bus::wire::status;
+    use recording::RecordingError;
     use recording::channels::Sample;
     use runtime::memory::{Publisher, Topic as MemoryTopic};
     use runtime::{Publish, SimulatedClock};
@@ -240,11 +233,11 @@ mod tests {
     }
 
     impl Sink for Kept {
-        fn sample(&mut self, s: &Sample) -> Result<(), WriteError> {
+        fn sample(&mut self, s: &Sample) -> Result<(), RecordingError> {
             self.samples.push(*s);
             Ok(())
         }
-        fn event(&mut self, tick: u64, kind: &str, _: String) -> Result<(), WriteError> {
+        fn event(&mut self, tick: u64, kind: &str, _: String) -> Result<(), RecordingError> {
             self.events.push((tick, kind.to_string()));
             Ok(())
         }

@@ -13,18 +13,19 @@ use std::io::{BufWriter, Seek, Write};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
-use bus::BusError;
 use bus::wire::heartbeat;
-use runtime::{LostPeer, MonotonicClock, Process, StartError, Watch};
+use runtime::{LostPeer, MonotonicClock, Process, Watch};
 
 use crate::assemble::{Assembler, Sink};
-use crate::live::{LiveError, LiveView};
-use crate::process::{self, Options, Outcome, RecorderError};
+use crate::error::RecorderError;
+use crate::live::LiveView;
+use crate::process::{self, Options, Outcome};
 use crate::sources::OpenTopic;
-use crate::summary::{RunSummary, SummaryError};
+use crate::summary::RunSummary;
+use recording::RecordingError;
 use recording::channels::{COMMAND, DIAGNOSTICS, STATE, Sample};
-use recording::output::{Output, OutputError};
-use recording::writer::{RecordingWriter, WriteError};
+use recording::output::Output;
+use recording::writer::RecordingWriter;
 
 /// What to record and where.
 #[derive(Debug, Clone)]
@@ -41,60 +42,6 @@ pub struct Request {
     /// Once the recording is finished, keep serving the live view this long, or until a stop
     /// request [ns].
     pub live_linger_ns: u64,
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum SessionError {
-    #[error(transparent)]
-    Output(#[from] OutputError),
-    #[error(transparent)]
-    Start(#[from] StartError),
-    #[error(transparent)]
-    Bus(#[from] BusError),
-    #[error(transparent)]
-    Write(#[from] WriteError),
-    #[error(transparent)]
-    Summary(#[from] SummaryError),
-    #[error(transparent)]
-    Live(#[from] LiveError),
-    #[error("no state arrived from rig-plant within the peer timeout on namespace `{namespace}`")]
-    NoPeers { namespace: String },
-    #[error(
-        "the recording is incomplete: it ends at tick {last_tick}, the plant and controller went away before the final tick"
-    )]
-    Incomplete { last_tick: u64 },
-    #[error("the recording ends at tick {last_tick}: {lost}")]
-    PeersLost { last_tick: u64, lost: String },
-    #[error(
-        "{path}: {lost} samples were lost in {gaps} gaps, and this run must record every sample ({why})"
-    )]
-    Lossy {
-        path: PathBuf,
-        lost: u64,
-        gaps: u64,
-        why: &'static str,
-    },
-}
-
-impl SessionError {
-    /// The error for a binary: an output that must not or cannot be written (it exists, is not
-    /// a regular file, its folder is missing) is bad input (exit code 2).
-    pub fn into_error(self) -> anyhow::Error {
-        match self {
-            SessionError::Output(e) => runtime::BadInput(e.to_string()).into(),
-            SessionError::Start(e) => e.into(),
-            e => e.into(),
-        }
-    }
-}
-
-impl From<RecorderError> for SessionError {
-    fn from(e: RecorderError) -> Self {
-        match e {
-            RecorderError::Bus(e) => SessionError::Bus(e),
-            RecorderError::Write(e) => SessionError::Write(e),
-        }
-    }
 }
 
 /// A finished recording.
@@ -129,10 +76,10 @@ impl Recorded {
     }
 
     /// Whether the run recorded what it had to: every tick, from peers that were there.
-    pub fn verdict(&self) -> Result<(), SessionError> {
+    pub fn verdict(&self) -> Result<(), RecorderError> {
         let s = &self.summary;
         if s.lost_too_much() {
-            return Err(SessionError::Lossy {
+            return Err(RecorderError::Lossy {
                 path: s.output.clone(),
                 lost: s.lost_samples,
                 gaps: s.gaps,
@@ -146,16 +93,16 @@ impl Recorded {
         // A controller lost and replaced is no error: the run went on.
         if !self.lost.is_empty() && (self.aborted || self.outcome == Outcome::PlantLost) {
             let lost: Vec<String> = self.lost.iter().map(|l| l.to_string()).collect();
-            return Err(SessionError::PeersLost {
+            return Err(RecorderError::PeersLost {
                 last_tick: self.last_tick,
                 lost: lost.join("; "),
             });
         }
         match self.outcome {
-            Outcome::NoPeers => Err(SessionError::NoPeers {
+            Outcome::NoPeers => Err(RecorderError::NoPeers {
                 namespace: self.namespace.clone(),
             }),
-            Outcome::PeersGone | Outcome::PlantLost => Err(SessionError::Incomplete {
+            Outcome::PeersGone | Outcome::PlantLost => Err(RecorderError::Incomplete {
                 last_tick: self.last_tick,
             }),
             Outcome::Completed | Outcome::Interrupted => Ok(()),
@@ -172,18 +119,20 @@ struct Starting<'a, W: Write + Seek> {
 }
 
 impl<W: Write + Seek> Sink for Starting<'_, W> {
-    fn sample(&mut self, sample: &Sample) -> Result<(), WriteError> {
+    fn sample(&mut self, sample: &Sample) -> Result<(), RecordingError> {
         if !self.started && matches!(sample, Sample::State(_)) {
-            self.output.start().map_err(|cause| WriteError::Replace {
-                path: self.output.path().to_path_buf(),
-                cause,
-            })?;
+            self.output
+                .start()
+                .map_err(|cause| RecordingError::Replace {
+                    path: self.output.path().to_path_buf(),
+                    cause,
+                })?;
             self.started = true;
         }
         self.writer.write_sample(sample)
     }
 
-    fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), WriteError> {
+    fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), RecordingError> {
         self.writer.write_event(tick, kind, detail)
     }
 }
@@ -204,7 +153,7 @@ fn start_live<W: Write + Seek>(
     request: &Request,
     p: &Process,
     writer: &mut RecordingWriter<W>,
-) -> Result<Option<LiveView>, SessionError> {
+) -> Result<Option<LiveView>, RecorderError> {
     let Some(addr) = request.live else {
         return Ok(None);
     };
@@ -263,7 +212,7 @@ impl Drop for Abandoning {
 }
 
 /// Records one run of `p`'s scenario on its namespace.
-pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, SessionError> {
+pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, RecorderError> {
     let (output, file) = Output::create(&request.output, request.force)?;
     let mut output = Abandoning {
         output,
@@ -346,7 +295,7 @@ fn summarise<W: Write + Seek>(
 }
 
 /// Every topic, opened once every publisher exists; `None`: interrupted while waiting.
-fn wait_for_topics(p: &mut Process) -> Result<Option<Vec<Box<dyn OpenTopic>>>, SessionError> {
+fn wait_for_topics(p: &mut Process) -> Result<Option<Vec<Box<dyn OpenTopic>>>, RecorderError> {
     // Agree on the scenario before opening the topics (their quality of service depends on
     // its mode), then wait for every publisher.
     if !p.wait_for_peers(|_| true)? {
@@ -366,7 +315,7 @@ fn record_run<W: Write + Seek>(
     assembler: &mut Assembler,
     writer: &mut RecordingWriter<W>,
     output: &mut Output,
-) -> Result<(Outcome, bool), SessionError> {
+) -> Result<(Outcome, bool), RecorderError> {
     let mut sources = process::subscribe(topics, p.node.qos().recorder_buffer())?;
     p.peers.raise(heartbeat::READY);
     let options = Options {
@@ -404,7 +353,6 @@ fn record_run<W: Write + Seek>(
         Ok(outcome) => Ok((outcome, started)),
         Err(e) => {
             // The file keeps its complete chunks; nothing more can be written to it.
-            let e = SessionError::from(e);
             if let Some(path) = &request.summary {
                 summarise(assembler, sink.writer, request, &p.scenario, &e.to_string())
                     .write(path)?;

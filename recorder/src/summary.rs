@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::RecorderError;
 use crate::assemble::Assembler;
 
 /// The run as the recorder saw it.
@@ -36,25 +37,6 @@ pub struct RunSummary {
     /// Whether a lost sample fails the run: always in lockstep, and in realtime when the
     /// scenario asks for lossless recording.
     pub lossless: bool,
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum SummaryError {
-    #[error("{path}: cannot write the run's summary: {cause}")]
-    Write {
-        path: PathBuf,
-        cause: std::io::Error,
-    },
-    #[error("{path}: cannot read the run's summary: {cause}")]
-    Read {
-        path: PathBuf,
-        cause: std::io::Error,
-    },
-    #[error("{path}: not a run summary: {cause}")]
-    Parse {
-        path: PathBuf,
-        cause: serde_json::Error,
-    },
 }
 
 impl RunSummary {
@@ -93,8 +75,8 @@ impl RunSummary {
 
     /// Writes the summary to `path` (a temporary name, then a rename: a reader never sees
     /// half of it).
-    pub fn write(&self, path: &Path) -> Result<(), SummaryError> {
-        let err = |cause| SummaryError::Write {
+    pub fn write(&self, path: &Path) -> Result<(), RecorderError> {
+        let err = |cause| RecorderError::WriteSummary {
             path: path.to_path_buf(),
             cause,
         };
@@ -105,12 +87,12 @@ impl RunSummary {
         std::fs::rename(&tmp, path).map_err(err)
     }
 
-    pub fn read(path: &Path) -> Result<Self, SummaryError> {
-        let text = std::fs::read(path).map_err(|cause| SummaryError::Read {
+    pub fn read(path: &Path) -> Result<Self, RecorderError> {
+        let text = std::fs::read(path).map_err(|cause| RecorderError::ReadSummary {
             path: path.to_path_buf(),
             cause,
         })?;
-        serde_json::from_slice(&text).map_err(|cause| SummaryError::Parse {
+        serde_json::from_slice(&text).map_err(|cause| RecorderError::ParseSummary {
             path: path.to_path_buf(),
             cause,
         })

@@ -15,12 +15,13 @@ use std::path::{Path, PathBuf};
 use std::rc::Rc;
 
 use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, status};
+use recorder::RecorderError;
 use recorder::assemble::Assembler;
-use recorder::process::{self, Options, RecorderError};
+use recorder::process::{self, Options};
 use recording::channels::{self, Sample};
 use recording::recover;
 use recording::stream::{self, Item, ReadOptions};
-use recording::{Recording, RecordingWriter, WriteError};
+use recording::{Recording, RecordingError, RecordingWriter};
 use runtime::SimulatedClock;
 use scenario::Scenario;
 
@@ -71,7 +72,7 @@ fn every_cut_of_a_golden_recovers_to_an_exact_prefix() {
         std::fs::write(&damaged, &bytes[..cut]).unwrap();
         let report = match recover::recover(&damaged, &fixed) {
             Ok(r) => r,
-            Err(recover::RecoverError::Nothing { .. }) => {
+            Err(RecordingError::Nothing { .. }) => {
                 assert!(!fixed.exists());
                 continue;
             }
@@ -106,7 +107,7 @@ fn every_cut_of_a_golden_recovers_to_an_exact_prefix() {
     // The output is never overwritten.
     let damaged = dir.path().join("cut-11.mcap");
     let e = recover::recover(&damaged, &dir.path().join("cut-11.fixed.mcap")).unwrap_err();
-    assert!(matches!(e, recover::RecoverError::Create { .. }), "{e}");
+    assert!(matches!(e, RecordingError::CreateRecovered { .. }), "{e}");
 }
 
 /// A disk of `capacity` bytes: writes beyond it fail with `StorageFull` after filling it, as
@@ -225,7 +226,7 @@ fn a_full_disk_stops_the_recording_in_plain_words_and_leaves_a_recoverable_file(
     let msg = e.to_string();
     eprintln!("{msg}");
     assert!(
-        matches!(e, RecorderError::Write(WriteError::Full { .. })),
+        matches!(e, RecorderError::Recording(RecordingError::Full { .. })),
         "{msg}"
     );
     assert!(

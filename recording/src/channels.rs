@@ -17,8 +17,9 @@
 use bus::{PLANT_STATE, TopicName};
 use serde::Serialize;
 
+use crate::RecordingError;
 use crate::records::{
-    self, CommandRecord, DiagnosticsJson, EventRecord, NonFinite, StateRecord, TimingRecord,
+    self, CommandRecord, DiagnosticsJson, EventRecord, StateRecord, TimingRecord,
 };
 use crate::scene;
 
@@ -74,7 +75,7 @@ pub struct Channel {
     pub schema: fn(&scenario::Scenario) -> Vec<u8>,
     /// The message of this channel for `input`, into `out`; `Ok(false)` if the input feeds
     /// another channel.
-    pub encode: fn(Input<'_>, &Context, &mut Vec<u8>) -> Result<bool, NonFinite>,
+    pub encode: fn(Input<'_>, &Context, &mut Vec<u8>) -> Result<bool, RecordingError>,
 }
 
 /// What a channel's message is made of.
@@ -263,7 +264,7 @@ pub const CHANNELS: [Channel; 9] = [
     },
 ];
 
-fn json<T: Serialize>(record: &T, out: &mut Vec<u8>) -> Result<bool, NonFinite> {
+fn json<T: Serialize>(record: &T, out: &mut Vec<u8>) -> Result<bool, RecordingError> {
     out.clear();
     // Records hold only numbers, strings and arrays: serialising into memory cannot fail.
     serde_json::to_writer(&mut *out, record).unwrap_or_default();

@@ -20,7 +20,7 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 use crate::reader::ChannelMessages;
-use crate::{ReadError, Recording, channels};
+use crate::{Recording, RecordingError, channels};
 
 /// How close two floats must be to count as the same.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,32 +28,14 @@ pub struct Tolerance {
     relative: f64,
 }
 
-/// A comparison could not be made.
-#[derive(Debug, thiserror::Error)]
-pub enum CompareError {
-    #[error("tolerance {given}: must be a finite number from 0 to 1")]
-    BadTolerance { given: f64 },
-    #[error("{side}: channel `{channel}` message {index} is not valid JSON: {detail}")]
-    InvalidJson {
-        side: String,
-        channel: String,
-        index: usize,
-        detail: String,
-    },
-    #[error("channel `{channel}` is in neither recording (they have: {known})")]
-    UnknownChannel { channel: String, known: String },
-    #[error(transparent)]
-    Read(#[from] ReadError),
-}
-
 impl Tolerance {
     /// Bit-identical floats.
     pub const EXACT: Tolerance = Tolerance { relative: 0.0 };
 
     /// Accept relative deviations up to `relative` (0 = bit-identical).
-    pub fn relative(relative: f64) -> Result<Self, CompareError> {
+    pub fn relative(relative: f64) -> Result<Self, RecordingError> {
         if !relative.is_finite() || !(0.0..=1.0).contains(&relative) {
-            return Err(CompareError::BadTolerance { given: relative });
+            return Err(RecordingError::BadTolerance { given: relative });
         }
         Ok(Self { relative })
     }
@@ -196,7 +178,7 @@ pub fn compare_messages(
     a: impl IntoIterator<Item = impl AsRef<[u8]>>,
     b: impl IntoIterator<Item = impl AsRef<[u8]>>,
     tolerance: Tolerance,
-) -> Result<ChannelComparison, CompareError> {
+) -> Result<ChannelComparison, RecordingError> {
     compare_messages_per_field(channel, sides, a, b, tolerance, &[])
 }
 
@@ -210,7 +192,7 @@ pub fn compare_messages_per_field(
     b: impl IntoIterator<Item = impl AsRef<[u8]>>,
     tolerance: Tolerance,
     fields: &[(String, Tolerance)],
-) -> Result<ChannelComparison, CompareError> {
+) -> Result<ChannelComparison, RecordingError> {
     compare_timed(
         channel,
         sides,
@@ -235,7 +217,7 @@ pub fn compare_timed(
     b: impl IntoIterator<Item = (Option<u64>, impl AsRef<[u8]>)>,
     tolerance: Tolerance,
     fields: &[(String, Tolerance)],
-) -> Result<ChannelComparison, CompareError> {
+) -> Result<ChannelComparison, RecordingError> {
     let mut out = ChannelComparison {
         channel: channel.to_string(),
         len_a: 0,
@@ -249,7 +231,7 @@ pub fn compare_timed(
     };
     let (mut a, mut b) = (a.into_iter(), b.into_iter());
     let parse = |side: &str, index: usize, bytes: &[u8]| {
-        serde_json::from_slice::<Value>(bytes).map_err(|e| CompareError::InvalidJson {
+        serde_json::from_slice::<Value>(bytes).map_err(|e| RecordingError::InvalidJson {
             side: side.to_string(),
             channel: channel.to_string(),
             index,
@@ -478,7 +460,7 @@ fn tick_in(data: &[u8]) -> Result<u64, serde_json::Error> {
 }
 
 /// Checks that the tick-carrying channels among `names` have no gaps, in the kept messages.
-pub fn check_ticks(rec: &Recording, names: &[String]) -> Result<(), CompareError> {
+pub fn check_ticks(rec: &Recording, names: &[String]) -> Result<(), RecordingError> {
     for name in names {
         if !channels::cyclic().any(|c| c == name) {
             continue;
@@ -488,14 +470,14 @@ pub fn check_ticks(rec: &Recording, names: &[String]) -> Result<(), CompareError
             .iter()
             .enumerate()
             .map(|(index, m)| {
-                tick_in(&m.data).map_err(|e| ReadError::BadMessage {
+                tick_in(&m.data).map_err(|e| RecordingError::BadMessage {
                     path: rec.path.clone(),
                     channel: name.clone(),
                     index,
                     detail: e.to_string(),
                 })
             })
-            .collect::<Result<Vec<u64>, ReadError>>()?;
+            .collect::<Result<Vec<u64>, RecordingError>>()?;
         rec.check_contiguous(name, ticks)?;
     }
     Ok(())
@@ -510,11 +492,11 @@ struct Checked {
     cyclic: bool,
     next_tick: u64,
     index: usize,
-    error: Option<ReadError>,
+    error: Option<RecordingError>,
 }
 
 impl Checked {
-    fn open(path: &Path, channel: &str) -> Result<Self, ReadError> {
+    fn open(path: &Path, channel: &str) -> Result<Self, RecordingError> {
         Ok(Self {
             messages: ChannelMessages::open(path, channel)?,
             path: path.to_path_buf(),
@@ -528,7 +510,7 @@ impl Checked {
 
     /// Reads what is left (so that the file's end-of-file checks run) and returns the first
     /// problem met.
-    fn finish(mut self) -> Result<(), ReadError> {
+    fn finish(mut self) -> Result<(), RecordingError> {
         while self.next().is_some() {}
         self.error.map_or(Ok(()), Err)
     }
@@ -551,13 +533,13 @@ impl Iterator for Checked {
         };
         if self.cyclic {
             let fail = match tick_in(&m.data) {
-                Err(e) => Some(ReadError::BadMessage {
+                Err(e) => Some(RecordingError::BadMessage {
                     path: self.path.clone(),
                     channel: self.channel.clone(),
                     index: self.index,
                     detail: e.to_string(),
                 }),
-                Ok(tick) if tick != self.next_tick => Some(ReadError::Gap {
+                Ok(tick) if tick != self.next_tick => Some(RecordingError::Gap {
                     path: self.path.clone(),
                     channel: self.channel.clone(),
                     after: self.next_tick.saturating_sub(1),
@@ -588,7 +570,7 @@ pub fn compare_recordings(
     b: &Recording,
     names: &[String],
     tolerance: Tolerance,
-) -> Result<Vec<ChannelComparison>, CompareError> {
+) -> Result<Vec<ChannelComparison>, RecordingError> {
     for name in names {
         if !a.declared.contains_key(name) && !b.declared.contains_key(name) {
             let mut all: Vec<String> = a
@@ -599,7 +581,7 @@ pub fn compare_recordings(
                 .collect();
             all.sort();
             all.dedup();
-            return Err(CompareError::UnknownChannel {
+            return Err(RecordingError::UnknownChannel {
                 channel: name.clone(),
                 known: all.join(", "),
             });
@@ -619,7 +601,7 @@ pub fn compare_recordings(
 
 /// The first difference between two recordings' scenarios, if any (as `field: a vs b`).
 /// Informational: two scenarios may differ in name or mode and still produce the same messages.
-pub fn scenario_difference(a: &Recording, b: &Recording) -> Result<Option<String>, CompareError> {
+pub fn scenario_difference(a: &Recording, b: &Recording) -> Result<Option<String>, RecordingError> {
     if a.config == b.config {
         return Ok(None);
     }

@@ -15,13 +15,13 @@
 
 use std::collections::BTreeMap;
 use std::io::{BufWriter, Seek, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use mcap::records::{MessageHeader, Metadata};
 use serde_json::{Map, Value};
 
-use crate::WriteError;
-use crate::output::{Output, OutputError};
+use crate::RecordingError;
+use crate::output::Output;
 use crate::records::{EventRecord, json_schema};
 
 /// Ticks of each channel before the first difference that the diff recording keeps.
@@ -46,21 +46,6 @@ pub struct FirstDifference {
     pub tick: u64,
     /// What differs there, e.g. `/plant/state force[0]: recorded 1.0 vs replayed 1.5`.
     pub detail: String,
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum DiffError {
-    #[error(transparent)]
-    Output(#[from] OutputError),
-    #[error(transparent)]
-    Write(#[from] WriteError),
-    #[error("{path}: channel `{channel}` message {index} is not JSON: {detail}")]
-    Json {
-        path: PathBuf,
-        channel: String,
-        index: usize,
-        detail: String,
-    },
 }
 
 /// The field-wise difference `replayed - recorded` of two messages: numbers only, `tick` and
@@ -173,7 +158,7 @@ pub fn write(
     sides: (&str, &str),
     channels: &[DiffChannel<'_>],
     first: Option<&FirstDifference>,
-) -> Result<u64, DiffError> {
+) -> Result<u64, RecordingError> {
     let (mut output, file) = Output::create(path, replace)?;
     let result = write_to(
         BufWriter::new(file),
@@ -185,7 +170,7 @@ pub fn write(
     );
     match result {
         Ok(n) => {
-            output.start().map_err(|cause| WriteError::Replace {
+            output.start().map_err(|cause| RecordingError::Replace {
                 path: path.to_path_buf(),
                 cause,
             })?;
@@ -227,9 +212,9 @@ fn declare_channels<W: Write + Seek>(
     writer: &mut mcap::Writer<W>,
     path: &Path,
     channels: &[DiffChannel<'_>],
-) -> Result<(Vec<Ids>, u16), DiffError> {
-    let mcap_err = |cause| DiffError::Write(WriteError::of(path, 0, cause));
-    let json_err = |channel: &str, e: serde_json::Error| DiffError::Json {
+) -> Result<(Vec<Ids>, u16), RecordingError> {
+    let mcap_err = |cause| RecordingError::of(path, 0, cause);
+    let json_err = |channel: &str, e: serde_json::Error| RecordingError::Json {
         path: path.to_path_buf(),
         channel: channel.to_string(),
         index: 0,
@@ -283,9 +268,9 @@ fn write_to<W: Write + Seek>(
     sides: (&str, &str),
     channels: &[DiffChannel<'_>],
     first: Option<&FirstDifference>,
-) -> Result<u64, DiffError> {
-    let mcap_err = |cause| DiffError::Write(WriteError::of(path, 0, cause));
-    let json_err = |channel: &str, index: usize, e: serde_json::Error| DiffError::Json {
+) -> Result<u64, RecordingError> {
+    let mcap_err = |cause| RecordingError::of(path, 0, cause);
+    let json_err = |channel: &str, index: usize, e: serde_json::Error| RecordingError::Json {
         path: path.to_path_buf(),
         channel: channel.to_string(),
         index,
@@ -323,7 +308,7 @@ fn write_to<W: Write + Seek>(
     let mut event_written = first.is_none();
     for i in 0..longest {
         for (c, id) in channels.iter().zip(&ids) {
-            let parse = |side: &[&[u8]]| -> Result<Option<Value>, DiffError> {
+            let parse = |side: &[&[u8]]| -> Result<Option<Value>, RecordingError> {
                 side.get(i)
                     .map(|m| serde_json::from_slice::<Value>(m).map_err(|e| json_err(c.name, i, e)))
                     .transpose()

@@ -25,6 +25,7 @@
 pub mod channels;
 pub mod compare;
 pub mod diff;
+mod error;
 pub mod output;
 pub mod reader;
 pub mod records;
@@ -33,11 +34,11 @@ pub mod scene;
 pub mod stream;
 pub mod writer;
 
-pub use compare::{ChannelComparison, CompareError, Tolerance};
-pub use reader::{ChannelMessages, ReadError, Recording};
+pub use compare::{ChannelComparison, Tolerance};
+pub use error::RecordingError;
+pub use reader::{ChannelMessages, Recording};
 pub use records::{CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, TimingRecord};
-pub use stream::StreamError;
-pub use writer::{RecordingWriter, WriteError};
+pub use writer::RecordingWriter;
 
 /// Format of the recordings this build writes, in the `rig` metadata record.
 ///

@@ -17,17 +17,7 @@ use std::fs::File;
 use std::io;
 use std::path::{Path, PathBuf};
 
-#[derive(Debug, thiserror::Error)]
-pub enum OutputError {
-    #[error("{path}: the file exists; a recording never replaces a file unless asked to (--force)")]
-    Exists { path: PathBuf },
-    #[error("{path}: is a directory, not a recording")]
-    Directory { path: PathBuf },
-    #[error("{path}: {cause}; a recording replaces nothing but a regular file, even with --force")]
-    NotRegular { path: PathBuf, cause: io::Error },
-    #[error("{path}: cannot create: {cause}")]
-    Create { path: PathBuf, cause: io::Error },
-}
+use crate::RecordingError;
 
 /// The file a recording is being written to.
 #[derive(Debug)]
@@ -40,15 +30,15 @@ pub struct Output {
 
 impl Output {
     /// Creates the file to write the recording of `path` into (see the module docs).
-    pub fn create(path: &Path, force: bool) -> Result<(Self, File), OutputError> {
+    pub fn create(path: &Path, force: bool) -> Result<(Self, File), RecordingError> {
         let create = |p: &Path| {
-            File::create_new(p).map_err(|cause| OutputError::Create {
+            File::create_new(p).map_err(|cause| RecordingError::Create {
                 path: p.to_path_buf(),
                 cause,
             })
         };
         if path.is_dir() {
-            return Err(OutputError::Directory {
+            return Err(RecordingError::Directory {
                 path: path.to_path_buf(),
             });
         }
@@ -66,19 +56,19 @@ impl Output {
             Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
                 // A device, a FIFO, a socket or a link to nothing is never replaced.
                 if let Err(cause) = scenario::files::replaceable(path) {
-                    return Err(OutputError::NotRegular {
+                    return Err(RecordingError::NotRegular {
                         path: path.to_path_buf(),
                         cause,
                     });
                 }
                 if !force {
-                    return Err(OutputError::Exists {
+                    return Err(RecordingError::Exists {
                         path: path.to_path_buf(),
                     });
                 }
             }
             Err(cause) => {
-                return Err(OutputError::Create {
+                return Err(RecordingError::Create {
                     path: path.to_path_buf(),
                     cause,
                 });
@@ -149,7 +139,7 @@ mod tests {
         let path = dir.path().join("old.mcap");
         std::fs::write(&path, "old").unwrap();
         let e = Output::create(&path, false).unwrap_err();
-        assert!(matches!(e, OutputError::Exists { .. }), "{e}");
+        assert!(matches!(e, RecordingError::Exists { .. }), "{e}");
         assert!(e.to_string().contains("--force"), "{e}");
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "old");
         // Two writers of one new file: the second is refused.
@@ -157,7 +147,7 @@ mod tests {
         let (mut first, _) = Output::create(&fresh, false).unwrap();
         assert!(matches!(
             Output::create(&fresh, false),
-            Err(OutputError::Exists { .. })
+            Err(RecordingError::Exists { .. })
         ));
         // A new output of a run that never started is removed again.
         assert!(first.abandon());
@@ -205,7 +195,7 @@ mod tests {
         ] {
             for force in [false, true] {
                 let e = Output::create(path, force).unwrap_err();
-                assert!(matches!(e, OutputError::NotRegular { .. }), "{e}");
+                assert!(matches!(e, RecordingError::NotRegular { .. }), "{e}");
                 assert!(e.to_string().contains(what), "{e}");
             }
         }

@@ -4,7 +4,7 @@
 //! A file is never loaded whole: [`Recording::open_only`] keeps the messages of the channels
 //! asked for and only counts the others, and [`ChannelMessages`] hands out one channel's
 //! messages a chunk at a time. Every read verifies the chunk, data-section, summary and
-//! attachment checksums, so a damaged file is a [`ReadError`] (exit code 2 in the tools),
+//! attachment checksums, so a damaged file is a [`RecordingError`] (exit code 2 in the tools),
 //! never a recording that compares as different. Anything wrong names the file and what is
 //! wrong; corrupt or truncated input never panics (a property test feeds it garbage).
 
@@ -17,62 +17,10 @@ use std::path::{Path, PathBuf};
 use scenario::Scenario;
 use serde::de::DeserializeOwned;
 
+use crate::RecordingError;
 use crate::records::{CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, TimingRecord};
-use crate::stream::{Item, Progress, ReadOptions, Reader, StreamError, Visitor};
+use crate::stream::{Item, Progress, ReadOptions, Reader, Visitor};
 use crate::{CONFIG_ATTACHMENT, METADATA_NAME, OLD_FORMATS, READABLE_FORMATS, channels};
-
-#[derive(Debug, thiserror::Error)]
-pub enum ReadError {
-    /// The file is missing, not MCAP, cut off, damaged (a checksum failed) or malformed.
-    #[error(transparent)]
-    Stream(#[from] StreamError),
-    #[error(
-        "{path}: no `{CONFIG_ATTACHMENT}` attachment: not a recording of this rig, or written by a tool that dropped it"
-    )]
-    MissingConfig { path: PathBuf },
-    #[error("{path}: no `{METADATA_NAME}` metadata record: not a recording of this rig")]
-    MissingMetadata { path: PathBuf },
-    #[error(
-        "{path}: recording format `{found}` is too old for this build (it reads {known}): record it again from its scenario (its `{CONFIG_ATTACHMENT}` attachment) with `rig run`"
-    )]
-    OldFormat {
-        path: PathBuf,
-        found: String,
-        known: String,
-    },
-    #[error("{path}: recording format `{found}` is not one this build reads ({known})")]
-    UnknownFormat {
-        path: PathBuf,
-        found: String,
-        known: String,
-    },
-    #[error(
-        "{path}: channel `{channel}` has schema `{schema}` ({encoding}), expected `{expected}` (json)"
-    )]
-    UnknownSchema {
-        path: PathBuf,
-        channel: String,
-        schema: String,
-        encoding: String,
-        expected: &'static str,
-    },
-    #[error("{path}: channel `{channel}` message {index}: {detail}")]
-    BadMessage {
-        path: PathBuf,
-        channel: String,
-        index: usize,
-        detail: String,
-    },
-    #[error("{path}: embedded config: {detail}")]
-    BadConfig { path: PathBuf, detail: String },
-    #[error("{path}: channel `{channel}` has a gap: tick {after} is followed by tick {next}")]
-    Gap {
-        path: PathBuf,
-        channel: String,
-        after: u64,
-        next: u64,
-    },
-}
 
 /// One recorded message, undecoded.
 #[derive(Debug, Clone, PartialEq)]
@@ -112,7 +60,7 @@ struct Collect<'a> {
     metadata: Option<BTreeMap<String, String>>,
     declared: BTreeMap<String, u64>,
     channels: BTreeMap<String, Vec<Message>>,
-    error: Option<ReadError>,
+    error: Option<RecordingError>,
 }
 
 impl Collect<'_> {
@@ -120,7 +68,7 @@ impl Collect<'_> {
         self.keep.is_none_or(|k| k.contains(&topic))
     }
 
-    fn fail(&mut self, e: ReadError) -> ControlFlow<()> {
+    fn fail(&mut self, e: RecordingError) -> ControlFlow<()> {
         self.error = Some(e);
         ControlFlow::Break(())
     }
@@ -147,7 +95,7 @@ impl Visitor for Collect<'_> {
                         || encoding != "jsonschema"
                         || message_encoding != "json")
                 {
-                    return self.fail(ReadError::UnknownSchema {
+                    return self.fail(RecordingError::UnknownSchema {
                         path: self.path.to_path_buf(),
                         channel: topic.to_string(),
                         schema,
@@ -192,13 +140,13 @@ impl Visitor for Collect<'_> {
 impl Recording {
     /// Reads a whole recording, every channel's messages kept (for tests and small files;
     /// tools keep only what they need with [`Recording::open_only`]).
-    pub fn open(path: &Path) -> Result<Self, ReadError> {
+    pub fn open(path: &Path) -> Result<Self, RecordingError> {
         Self::read(Reader::open(path, &ReadOptions::default())?, path, None)
     }
 
     /// Reads and checks a whole recording, keeping only the messages of `channels` (none for
     /// `&[]`: the scenario, the metadata and the channels' message counts).
-    pub fn open_only(path: &Path, channels: &[&str]) -> Result<Self, ReadError> {
+    pub fn open_only(path: &Path, channels: &[&str]) -> Result<Self, RecordingError> {
         Self::read(
             Reader::open(path, &ReadOptions::default())?,
             path,
@@ -207,7 +155,7 @@ impl Recording {
     }
 
     /// A recording held in memory (tests); `path` names it in errors.
-    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, ReadError> {
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, RecordingError> {
         Self::read(
             Reader::new(bytes, path, &ReadOptions::default()),
             path,
@@ -219,7 +167,7 @@ impl Recording {
         mut reader: Reader<R>,
         path: &Path,
         keep: Option<&[&str]>,
-    ) -> Result<Self, ReadError> {
+    ) -> Result<Self, RecordingError> {
         let mut collect = Collect {
             path,
             keep,
@@ -238,17 +186,17 @@ impl Recording {
         let path = path.to_path_buf();
         let metadata = collect
             .metadata
-            .ok_or_else(|| ReadError::MissingMetadata { path: path.clone() })?;
+            .ok_or_else(|| RecordingError::MissingMetadata { path: path.clone() })?;
         let format = metadata.get("format").cloned().unwrap_or_default();
         if OLD_FORMATS.contains(&format.as_str()) {
-            return Err(ReadError::OldFormat {
+            return Err(RecordingError::OldFormat {
                 path,
                 found: format,
                 known: READABLE_FORMATS.join(", "),
             });
         }
         if !READABLE_FORMATS.contains(&format.as_str()) {
-            return Err(ReadError::UnknownFormat {
+            return Err(RecordingError::UnknownFormat {
                 path,
                 found: format,
                 known: READABLE_FORMATS.join(", "),
@@ -256,7 +204,7 @@ impl Recording {
         }
         let config = collect
             .config
-            .ok_or_else(|| ReadError::MissingConfig { path: path.clone() })?;
+            .ok_or_else(|| RecordingError::MissingConfig { path: path.clone() })?;
         Ok(Self {
             path,
             config,
@@ -267,10 +215,12 @@ impl Recording {
     }
 
     /// The scenario the recording was made with.
-    pub fn scenario(&self) -> Result<Scenario, ReadError> {
-        Scenario::from_toml(&self.config, CONFIG_ATTACHMENT).map_err(|e| ReadError::BadConfig {
-            path: self.path.clone(),
-            detail: e.to_string(),
+    pub fn scenario(&self) -> Result<Scenario, RecordingError> {
+        Scenario::from_toml(&self.config, CONFIG_ATTACHMENT).map_err(|e| {
+            RecordingError::BadConfig {
+                path: self.path.clone(),
+                detail: e.to_string(),
+            }
         })
     }
 
@@ -283,14 +233,17 @@ impl Recording {
     ///
     /// Long channels are decoded in parallel, one contiguous share of the messages per core;
     /// the result is in message order and the first bad message (by index) is the error.
-    pub fn decode<T: DeserializeOwned + Send>(&self, channel: &str) -> Result<Vec<T>, ReadError> {
+    pub fn decode<T: DeserializeOwned + Send>(
+        &self,
+        channel: &str,
+    ) -> Result<Vec<T>, RecordingError> {
         let messages = self.messages(channel);
-        let decode = |offset: usize, share: &[Message]| -> Result<Vec<T>, ReadError> {
+        let decode = |offset: usize, share: &[Message]| -> Result<Vec<T>, RecordingError> {
             share
                 .iter()
                 .enumerate()
                 .map(|(i, m)| {
-                    serde_json::from_slice(&m.data).map_err(|e| ReadError::BadMessage {
+                    serde_json::from_slice(&m.data).map_err(|e| RecordingError::BadMessage {
                         path: self.path.clone(),
                         channel: channel.to_string(),
                         index: offset + i,
@@ -304,7 +257,7 @@ impl Recording {
             return decode(0, messages);
         }
         let share = messages.len().div_ceil(threads);
-        let parts: Vec<Result<Vec<T>, ReadError>> = std::thread::scope(|scope| {
+        let parts: Vec<Result<Vec<T>, RecordingError>> = std::thread::scope(|scope| {
             let handles: Vec<_> = messages
                 .chunks(share)
                 .enumerate()
@@ -322,19 +275,19 @@ impl Recording {
         Ok(out)
     }
 
-    pub fn states(&self) -> Result<Vec<StateRecord>, ReadError> {
+    pub fn states(&self) -> Result<Vec<StateRecord>, RecordingError> {
         self.decode(channels::STATE)
     }
-    pub fn commands(&self) -> Result<Vec<CommandRecord>, ReadError> {
+    pub fn commands(&self) -> Result<Vec<CommandRecord>, RecordingError> {
         self.decode(channels::COMMAND)
     }
-    pub fn diagnostics(&self) -> Result<Vec<DiagnosticsRecord>, ReadError> {
+    pub fn diagnostics(&self) -> Result<Vec<DiagnosticsRecord>, RecordingError> {
         self.decode(channels::DIAGNOSTICS)
     }
-    pub fn timing(&self) -> Result<Vec<TimingRecord>, ReadError> {
+    pub fn timing(&self) -> Result<Vec<TimingRecord>, RecordingError> {
         self.decode(channels::TIMING)
     }
-    pub fn events(&self) -> Result<Vec<EventRecord>, ReadError> {
+    pub fn events(&self) -> Result<Vec<EventRecord>, RecordingError> {
         self.decode(channels::EVENTS)
     }
 
@@ -343,12 +296,12 @@ impl Recording {
         &self,
         channel: &str,
         ticks: impl IntoIterator<Item = u64>,
-    ) -> Result<(), ReadError> {
+    ) -> Result<(), RecordingError> {
         let mut prev: Option<u64> = None;
         for tick in ticks {
             let expected = prev.map_or(0, |p| p + 1);
             if tick != expected {
-                return Err(ReadError::Gap {
+                return Err(RecordingError::Gap {
                     path: self.path.clone(),
                     channel: channel.to_string(),
                     after: prev.unwrap_or(0),
@@ -402,7 +355,7 @@ impl Visitor for Pull<'_> {
 }
 
 impl ChannelMessages {
-    pub fn open(path: &Path, channel: &str) -> Result<Self, ReadError> {
+    pub fn open(path: &Path, channel: &str) -> Result<Self, RecordingError> {
         Ok(Self {
             reader: Reader::open(path, &ReadOptions::default())?,
             channel: channel.to_string(),
@@ -413,7 +366,7 @@ impl ChannelMessages {
 }
 
 impl Iterator for ChannelMessages {
-    type Item = Result<Message, ReadError>;
+    type Item = Result<Message, RecordingError>;
 
     fn next(&mut self) -> Option<Self::Item> {
         loop {
@@ -433,7 +386,7 @@ impl Iterator for ChannelMessages {
                 Err(e) => {
                     self.done = true;
                     self.queue.clear();
-                    return Some(Err(e.into()));
+                    return Some(Err(e));
                 }
             }
         }
@@ -497,16 +450,13 @@ mod tests {
     #[test]
     fn rejects_non_mcap_and_truncated_files() {
         let e = Recording::from_bytes(b"hello world", Path::new("x")).unwrap_err();
-        assert!(
-            matches!(e, ReadError::Stream(StreamError::NotMcap { .. })),
-            "{e}"
-        );
+        assert!(matches!(e, RecordingError::NotMcap { .. }), "{e}");
         let bytes = sample_recording();
         let e = Recording::from_bytes(&bytes[..bytes.len() / 2], Path::new("x")).unwrap_err();
         assert!(
             matches!(
                 e,
-                ReadError::Stream(StreamError::Truncated { .. } | StreamError::Unfinished { .. })
+                RecordingError::Truncated { .. } | RecordingError::Unfinished { .. }
             ),
             "{e}"
         );

@@ -12,24 +12,16 @@ use serde::ser::{SerializeMap, Serializer};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
 
-/// A value that JSON cannot carry exactly (NaN or infinity) was about to be recorded.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{channel} tick {tick}: field `{field}` is {value}, which a recording cannot hold")]
-pub struct NonFinite {
-    pub channel: &'static str,
-    pub tick: u64,
-    pub field: &'static str,
-    pub value: f64,
-}
+use crate::RecordingError;
 
 fn check(
     channel: &'static str,
     tick: u64,
     fields: &[(&'static str, &[f64])],
-) -> Result<(), NonFinite> {
+) -> Result<(), RecordingError> {
     for (field, xs) in fields {
         if let Some(&value) = xs.iter().find(|x| !x.is_finite()) {
-            return Err(NonFinite {
+            return Err(RecordingError::NonFinite {
                 channel,
                 tick,
                 field,
@@ -96,7 +88,7 @@ impl StateRecord {
     /// `applied_command` before the first command.
     pub const NO_COMMAND: i64 = -1;
 
-    pub fn from_wire(s: &PlantStateV2, period: f64) -> Result<Self, NonFinite> {
+    pub fn from_wire(s: &PlantStateV2, period: f64) -> Result<Self, RecordingError> {
         check(
             Self::CHANNEL,
             s.tick,
@@ -187,7 +179,7 @@ pub struct CommandRecord {
 impl CommandRecord {
     pub const CHANNEL: &'static str = "/controller/command";
 
-    pub fn from_wire(c: &CommandV3, period: f64) -> Result<Self, NonFinite> {
+    pub fn from_wire(c: &CommandV3, period: f64) -> Result<Self, RecordingError> {
         check(Self::CHANNEL, c.tick, &[("force", &c.force)])?;
         Ok(Self {
             tick: c.tick,
@@ -283,7 +275,7 @@ pub struct DiagnosticsJson<'a> {
 impl DiagnosticsJson<'_> {
     pub const CHANNEL: &'static str = "/controller/diagnostics";
 
-    pub fn new(d: &DiagnosticsV2, period: f64) -> Result<DiagnosticsJson<'_>, NonFinite> {
+    pub fn new(d: &DiagnosticsV2, period: f64) -> Result<DiagnosticsJson<'_>, RecordingError> {
         let spec = laws::spec_by_id(d.law);
         let used = spec.map_or(0, LawSpec::values);
         check(
@@ -543,11 +535,15 @@ mod tests {
 
     #[test]
     fn non_finite_values_are_refused() {
+        let field_tick = |e: RecordingError| match e {
+            RecordingError::NonFinite { field, tick, .. } => (field, tick),
+            other => panic!("not a non-finite value: {other}"),
+        };
         let e = StateRecord::from_wire(&state(f64::NAN), 1e-3).unwrap_err();
-        assert_eq!((e.field, e.tick), ("q", 7));
+        assert_eq!(field_tick(e), ("q", 7));
         let c = CommandV3::at(3, [1.0, f64::INFINITY]);
         assert_eq!(
-            CommandRecord::from_wire(&c, 1e-3).unwrap_err().field,
+            field_tick(CommandRecord::from_wire(&c, 1e-3).unwrap_err()).0,
             "force"
         );
         let mut d = DiagnosticsV2 {
@@ -557,7 +553,7 @@ mod tests {
         };
         d.law_values[7] = f64::NAN; // the Lyapunov function, after S (2) and p^ (5)
         let e = DiagnosticsJson::new(&d, 1e-3).err().unwrap();
-        assert_eq!((e.field, e.tick), ("lyapunov", 4));
+        assert_eq!(field_tick(e), ("lyapunov", 4));
     }
 
     /// A law's declared fields come out under their names, in order, flags as booleans, and

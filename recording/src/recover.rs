@@ -21,12 +21,13 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{self, BufReader, BufWriter};
 use std::ops::ControlFlow;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, McapError, WriteOptions, Writer};
 
-use crate::stream::{self, Item, Pump, ReadOptions, State, StreamError};
+use crate::RecordingError;
+use crate::stream::{self, Item, Pump, ReadOptions, State};
 
 /// What a recovery saved.
 #[derive(Debug)]
@@ -42,7 +43,7 @@ pub struct RecoverReport {
     /// Bytes of the damaged file read before reading stopped.
     pub bytes_read: u64,
     /// Why reading stopped before the end; `None` when the input was a complete, valid file.
-    pub stopped_by: Option<StreamError>,
+    pub stopped_by: Option<RecordingError>,
     /// Channels that no saved message uses and that could not be written without a chunk of
     /// their own (topics).
     pub channels_left_out: Vec<String>,
@@ -62,22 +63,6 @@ impl RecoverReport {
             .min()
             .unwrap_or(0)
     }
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum RecoverError {
-    #[error("{path}: cannot open the damaged recording: {cause}")]
-    Open { path: PathBuf, cause: io::Error },
-    #[error("{path}: cannot create the recovered file (it must not exist yet): {cause}")]
-    Create { path: PathBuf, cause: io::Error },
-    #[error(
-        "{path}: the disk is full: the recovered file could not be written; free some space or write it to another disk"
-    )]
-    DiskFull { path: PathBuf },
-    #[error("{path}: writing the recovered file failed: {cause}")]
-    Write { path: PathBuf, cause: McapError },
-    #[error("{path}: nothing could be recovered: {cause}")]
-    Nothing { path: PathBuf, cause: StreamError },
 }
 
 /// True when an MCAP write failed because the disk (or quota) is full.
@@ -100,7 +85,7 @@ pub fn default_write_options() -> WriteOptions {
 }
 
 /// Recovers `damaged` into `fixed` (which must not exist) with [`default_write_options`].
-pub fn recover(damaged: &Path, fixed: &Path) -> Result<RecoverReport, RecoverError> {
+pub fn recover(damaged: &Path, fixed: &Path) -> Result<RecoverReport, RecordingError> {
     recover_with(damaged, fixed, default_write_options())
 }
 
@@ -110,11 +95,14 @@ pub fn recover_with(
     damaged: &Path,
     fixed: &Path,
     options: WriteOptions,
-) -> Result<RecoverReport, RecoverError> {
+) -> Result<RecoverReport, RecordingError> {
     let result = recover_inner(damaged, fixed, options);
     if let Err(e) = &result {
         // Never leave a half-written output behind (it was created by this call).
-        if !matches!(e, RecoverError::Open { .. } | RecoverError::Create { .. }) {
+        if !matches!(
+            e,
+            RecordingError::Open { .. } | RecordingError::CreateRecovered { .. }
+        ) {
             let _ = std::fs::remove_file(fixed);
         }
     }
@@ -125,22 +113,22 @@ fn recover_inner(
     damaged: &Path,
     fixed: &Path,
     options: WriteOptions,
-) -> Result<RecoverReport, RecoverError> {
-    let input = scenario::files::open_input(damaged).map_err(|cause| RecoverError::Open {
+) -> Result<RecoverReport, RecordingError> {
+    let input = scenario::files::open_input(damaged).map_err(|cause| RecordingError::Open {
         path: damaged.to_path_buf(),
         cause,
     })?;
-    let output = File::create_new(fixed).map_err(|cause| RecoverError::Create {
+    let output = File::create_new(fixed).map_err(|cause| RecordingError::CreateRecovered {
         path: fixed.to_path_buf(),
         cause,
     })?;
     let write_err = |cause: McapError| {
         if is_storage_full(&cause) {
-            RecoverError::DiskFull {
+            RecordingError::DiskFull {
                 path: fixed.to_path_buf(),
             }
         } else {
-            RecoverError::Write {
+            RecordingError::WriteRecovered {
                 path: fixed.to_path_buf(),
                 cause,
             }
@@ -168,12 +156,12 @@ fn recover_inner(
     let stopped_by = why_reading_stopped(outcome, &state, pump.fed, damaged, &read_options);
     if sink.writer.is_none() {
         // Not even a header: nothing to write.
-        return Err(RecoverError::Nothing {
+        return Err(RecordingError::Nothing {
             path: damaged.to_path_buf(),
-            cause: stopped_by.unwrap_or(StreamError::Truncated {
+            cause: Box::new(stopped_by.unwrap_or(RecordingError::Truncated {
                 path: damaged.to_path_buf(),
                 read_up_to: pump.fed,
-            }),
+            })),
         });
     }
     // A damaged file whose damage comes before its first message: a copy would hold no
@@ -181,9 +169,9 @@ fn recover_inner(
     if sink.messages.is_empty()
         && let Some(cause) = stopped_by
     {
-        return Err(RecoverError::Nothing {
+        return Err(RecordingError::Nothing {
             path: damaged.to_path_buf(),
-            cause,
+            cause: Box::new(cause),
         });
     }
     let channels_left_out = sink.finish_file().map_err(write_err)?;
@@ -201,19 +189,19 @@ fn recover_inner(
 
 /// Why reading the damaged file stopped before its footer, or `None` if it did not.
 fn why_reading_stopped(
-    outcome: Result<ControlFlow<()>, stream::PumpError<StreamError>>,
+    outcome: Result<ControlFlow<()>, stream::PumpError<RecordingError>>,
     state: &State,
     read_up_to: u64,
     damaged: &Path,
     read_options: &ReadOptions,
-) -> Option<StreamError> {
+) -> Option<RecordingError> {
     match outcome {
         Ok(_) if state.saw_footer => None,
-        Ok(_) => Some(StreamError::Truncated {
+        Ok(_) => Some(RecordingError::Truncated {
             path: damaged.to_path_buf(),
             read_up_to,
         }),
-        Err(stream::PumpError::Source(cause)) => Some(StreamError::Io {
+        Err(stream::PumpError::Source(cause)) => Some(RecordingError::Io {
             path: damaged.to_path_buf(),
             cause,
         }),

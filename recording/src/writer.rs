@@ -26,9 +26,10 @@ use mcap::McapError;
 use mcap::records::{MessageHeader, Metadata};
 use scenario::Scenario;
 
+use crate::RecordingError;
 use crate::channels::{CHANNELS, Context, Input, Rate, Sample, Source};
-use crate::output::{Output, OutputError};
-use crate::records::{EventRecord, NonFinite};
+use crate::output::Output;
+use crate::records::EventRecord;
 use crate::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME};
 
 /// The recorder closes and flushes its chunk at least this often, in logical time [ns].
@@ -39,60 +40,26 @@ pub const FLUSH_EVERY_NS: u64 = 1_000_000_000;
 /// scenario (the period goes down to 1 µs) stays a few MB in memory until it is written.
 pub const CHUNK_SIZE: u64 = 4 * 1024 * 1024;
 
-#[derive(Debug, thiserror::Error)]
-pub enum WriteError {
-    #[error(transparent)]
-    Output(#[from] OutputError),
-    /// The disk (or the quota, or the file size limit) is full: the file holds every chunk
-    /// completed before.
-    #[error(
-        "{path}: {what}: recording stopped at tick {tick}. The file keeps every chunk completed \
-         before that; `rig recover {path} -o FIXED.mcap` (to a disk with free space) makes it a \
-         complete recording"
-    )]
-    Full {
-        path: PathBuf,
-        tick: u64,
-        what: &'static str,
-    },
-    #[error("{path}: writing failed at tick {tick}: {cause}")]
-    Io {
-        path: PathBuf,
-        tick: u64,
-        cause: io::Error,
-    },
-    #[error("{path}: MCAP write failed at tick {tick}: {cause}")]
-    Mcap {
-        path: PathBuf,
-        tick: u64,
-        cause: McapError,
-    },
-    #[error("{path}: cannot put the new recording in place of the old one: {cause}")]
-    Replace { path: PathBuf, cause: io::Error },
-    #[error(transparent)]
-    NonFinite(#[from] NonFinite),
-}
-
-impl WriteError {
+impl RecordingError {
     /// The error of a failed MCAP write, in plain words where the cause is known.
     pub fn of(path: &Path, tick: u64, cause: McapError) -> Self {
         let path = path.to_path_buf();
         match cause {
             McapError::Io(io) => match full(&io) {
-                Some(what) => WriteError::Full { path, tick, what },
-                None => WriteError::Io {
+                Some(what) => RecordingError::Full { path, tick, what },
+                None => RecordingError::WriteIo {
                     path,
                     tick,
                     cause: io,
                 },
             },
-            cause => WriteError::Mcap { path, tick, cause },
+            cause => RecordingError::Mcap { path, tick, cause },
         }
     }
 
     /// Whether the storage filled up (the disk, the quota or the file size limit).
     pub fn is_full(&self) -> bool {
-        matches!(self, WriteError::Full { .. })
+        matches!(self, RecordingError::Full { .. })
     }
 }
 
@@ -154,7 +121,7 @@ impl RecordingWriter<BufWriter<File>> {
         path: &Path,
         scenario: &Scenario,
         extra: &BTreeMap<String, String>,
-    ) -> Result<Self, WriteError> {
+    ) -> Result<Self, RecordingError> {
         let (_, file) = Output::create(path, false)?;
         Self::new(BufWriter::new(file), path, scenario, extra)
     }
@@ -192,9 +159,9 @@ impl<W: Write + Seek> RecordingWriter<W> {
         path: &Path,
         scenario: &Scenario,
         extra: &BTreeMap<String, String>,
-    ) -> Result<Self, WriteError> {
+    ) -> Result<Self, RecordingError> {
         let path = path.to_path_buf();
-        let err = |cause| WriteError::of(&path, 0, cause);
+        let err = |cause| RecordingError::of(&path, 0, cause);
         let mut writer = start(out, scenario).map_err(err)?;
         let mut metadata = BTreeMap::from([
             ("format".to_string(), FORMAT.to_string()),
@@ -249,12 +216,12 @@ impl<W: Write + Seek> RecordingWriter<W> {
         self.mirror = Some(mirror);
     }
 
-    fn fail(&mut self, tick: u64, cause: McapError) -> WriteError {
+    fn fail(&mut self, tick: u64, cause: McapError) -> RecordingError {
         self.failed = true;
-        WriteError::of(&self.path, tick, cause)
+        RecordingError::of(&self.path, tick, cause)
     }
 
-    fn write(&mut self, channel: usize, tick: u64, live: bool) -> Result<(), WriteError> {
+    fn write(&mut self, channel: usize, tick: u64, live: bool) -> Result<(), RecordingError> {
         if self.failed {
             return Err(self.fail(tick, McapError::AttemptedWriteAfterFailure));
         }
@@ -301,7 +268,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
     /// Writes the message of every channel `sample` feeds. A value JSON cannot hold leaves
     /// that channel's message out; the others are written, and the first such value is the
     /// error.
-    pub fn write_sample(&mut self, sample: &Sample) -> Result<(), WriteError> {
+    pub fn write_sample(&mut self, sample: &Sample) -> Result<(), RecordingError> {
         self.context.observe(sample);
         let tick = sample.tick();
         let live = self.context.takes(Rate::Viewer, tick);
@@ -316,7 +283,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
                 Err(e) => refused = refused.or(Some(e)),
             }
         }
-        refused.map_or(Ok(()), |e| Err(e.into()))
+        refused.map_or(Ok(()), Err)
     }
 
     pub fn write_event(
@@ -324,7 +291,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
         tick: u64,
         kind: &str,
         detail: impl Into<String>,
-    ) -> Result<(), WriteError> {
+    ) -> Result<(), RecordingError> {
         let event = EventRecord {
             tick,
             t: tick as f64 * self.context.period,
@@ -347,7 +314,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
     }
 
     /// Writes the summary and footer. Must be called: dropping the writer loses its error.
-    pub fn finish(mut self) -> Result<W, WriteError> {
+    pub fn finish(mut self) -> Result<W, RecordingError> {
         let tick = self.last_tick;
         if self.failed {
             return Err(self.fail(tick, McapError::AttemptedWriteAfterFailure));
@@ -355,7 +322,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
         self.writer.finish().map_err(|e| self.fail(tick, e))?;
         let mut out = self.writer.into_inner();
         out.flush()
-            .map_err(|e| WriteError::of(&self.path, tick, McapError::Io(e)))?;
+            .map_err(|e| RecordingError::of(&self.path, tick, McapError::Io(e)))?;
         Ok(out)
     }
 

@@ -8,7 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
-use recording::{ChannelMessages, ReadError, Recording, channels};
+use recording::{ChannelMessages, Recording, channels};
 
 fn golden(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../tests/golden/{name}.mcap"))
@@ -38,9 +38,9 @@ fn crafted_files_are_refused_without_allocating_their_claims() {
         let path = crafted(name);
         let e = Recording::open(&path).unwrap_err();
         let msg = e.to_string();
-        match &e {
-            ReadError::Stream(s) => assert_eq!(s.kind(), kind, "{name}: {msg}"),
-            other => panic!("{name}: not a stream error: {other}"),
+        match e.kind() {
+            Some(k) => assert_eq!(k, kind, "{name}: {msg}"),
+            None => panic!("{name}: not a stream error: {e}"),
         }
         assert!(msg.contains(needle) && msg.contains(name), "{name}: {msg}");
     }

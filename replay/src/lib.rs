@@ -29,8 +29,9 @@ use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, status};
 use bus::{Namespace, Qos, RigNode, Role};
 use controller::Controller;
 use plant::Machine;
+use recording::RecordingError;
 use recording::compare::{self, ChannelComparison, Tolerance};
-use recording::records::{DiagnosticsJson, NonFinite};
+use recording::records::DiagnosticsJson;
 use recording::{CommandRecord, Recording, StateRecord, channels};
 use runtime::clock::monotonic_ns;
 use runtime::supervise::Children;
@@ -213,7 +214,7 @@ fn answered_states(states: &[StateRecord], recorded: [usize; 2]) -> Vec<PlantSta
 }
 
 /// Encoded commands, encoded diagnostics and the values the recorder would refuse.
-pub(crate) type Encoded = (Vec<Vec<u8>>, Vec<Vec<u8>>, Vec<NonFinite>);
+pub(crate) type Encoded = (Vec<Vec<u8>>, Vec<Vec<u8>>, Vec<RecordingError>);
 
 /// The answers as the recorder writes them, in tick order: one contiguous share of the ticks
 /// per core.

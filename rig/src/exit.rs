@@ -5,26 +5,17 @@
 
 use std::process::ExitCode;
 
-use recording::recover::RecoverError;
-use recording::{CompareError, ReadError, StreamError};
+use recording::RecordingError;
 
 pub use runtime::BadInput;
 
-/// Whether the error is a bad-input error of the recording libraries (a damaged recording, a
-/// file that cannot be opened or created); the processes' own are [`runtime::is_bad_input`].
+/// Whether the error is a bad-input error of the recording library (a damaged recording, a
+/// file that cannot be opened or created: [`RecordingError::is_bad_input`]); the processes'
+/// own are [`runtime::is_bad_input`].
 fn is_bad_recording(e: &anyhow::Error) -> bool {
     e.chain().any(|err| {
-        err.is::<ReadError>()
-            || err.is::<StreamError>()
-            || err.is::<CompareError>()
-            || matches!(
-                err.downcast_ref::<RecoverError>(),
-                Some(
-                    RecoverError::Open { .. }
-                        | RecoverError::Create { .. }
-                        | RecoverError::Nothing { .. }
-                )
-            )
+        err.downcast_ref::<RecordingError>()
+            .is_some_and(RecordingError::is_bad_input)
     })
 }
 

@@ -44,8 +44,9 @@ mod pump;
 mod reader;
 mod records;
 
+use crate::RecordingError;
+pub use error::Checksum;
 pub(crate) use error::map_mcap_error;
-pub use error::{Checksum, StreamError};
 pub(crate) use pump::{Pump, PumpError};
 pub use reader::{Progress, Reader, Visitor};
 pub(crate) use records::State;
@@ -181,7 +182,7 @@ pub fn read_stream(
     path: &Path,
     options: &ReadOptions,
     on_item: impl FnMut(Item<'_>) -> ControlFlow<()>,
-) -> Result<ReadSummary, StreamError> {
+) -> Result<ReadSummary, RecordingError> {
     Reader::open(path, options)?.read_to_end(on_item)
 }
 
@@ -191,6 +192,6 @@ pub fn read_from(
     path: &Path,
     options: &ReadOptions,
     on_item: impl FnMut(Item<'_>) -> ControlFlow<()>,
-) -> Result<ReadSummary, StreamError> {
+) -> Result<ReadSummary, RecordingError> {
     Reader::new(source, path, options).read_to_end(on_item)
 }

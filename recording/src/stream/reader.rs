@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 use super::error::map_mcap_error;
 use super::pump::{Pump, PumpError};
 use super::records::State;
-use super::{Item, ReadOptions, ReadSummary, StreamError};
+use super::{Item, ReadOptions, ReadSummary};
+use crate::RecordingError;
 
 /// Where a [`Reader`] is after [`Reader::read_until`].
 #[derive(Debug)]
@@ -59,8 +60,8 @@ impl<R> std::fmt::Debug for Reader<R> {
 impl Reader<BufReader<File>> {
     /// Opens `path` for a checked read; only a regular file is opened
     /// ([`scenario::files::open_input`]).
-    pub fn open(path: &Path, options: &ReadOptions) -> Result<Self, StreamError> {
-        let file = scenario::files::open_input(path).map_err(|cause| StreamError::Io {
+    pub fn open(path: &Path, options: &ReadOptions) -> Result<Self, RecordingError> {
+        let file = scenario::files::open_input(path).map_err(|cause| RecordingError::Io {
             path: path.to_path_buf(),
             cause,
         })?;
@@ -84,11 +85,11 @@ impl<R: Read> Reader<R> {
     pub fn read_to_end(
         &mut self,
         on_item: impl FnMut(Item<'_>) -> ControlFlow<()>,
-    ) -> Result<ReadSummary, StreamError> {
+    ) -> Result<ReadSummary, RecordingError> {
         match self.read_until(&mut FnVisitor(on_item))? {
             Progress::End(summary) => Ok(summary),
             // FnVisitor never pauses.
-            Progress::Paused => Err(StreamError::Corrupt {
+            Progress::Paused => Err(RecordingError::Corrupt {
                 path: self.path.clone(),
                 read_up_to: self.pump.fed,
                 detail: "the read paused without being asked to".into(),
@@ -98,10 +99,10 @@ impl<R: Read> Reader<R> {
 
     /// Reads records into `visitor` until it asks to pause or the file ends. After an error
     /// or the end, every further call returns an error.
-    pub fn read_until(&mut self, visitor: &mut impl Visitor) -> Result<Progress, StreamError> {
+    pub fn read_until(&mut self, visitor: &mut impl Visitor) -> Result<Progress, RecordingError> {
         let path = &self.path;
         if self.ended {
-            return Err(StreamError::Corrupt {
+            return Err(RecordingError::Corrupt {
                 path: path.clone(),
                 read_up_to: self.pump.fed,
                 detail: "read past the end of the checked read".into(),
@@ -115,7 +116,7 @@ impl<R: Read> Reader<R> {
                 .record(opcode, body, &mut |item| visitor.item(item))
                 .map_err(|e| e.into_read_error(path, read_up_to))?;
             stopped = flow.is_break();
-            Ok::<_, StreamError>(if stopped || visitor.pause() {
+            Ok::<_, RecordingError>(if stopped || visitor.pause() {
                 ControlFlow::Break(())
             } else {
                 ControlFlow::Continue(())
@@ -128,7 +129,7 @@ impl<R: Read> Reader<R> {
             Err(e) => {
                 self.ended = true;
                 return Err(match e {
-                    PumpError::Source(cause) => StreamError::Io {
+                    PumpError::Source(cause) => RecordingError::Io {
                         path: path.clone(),
                         cause,
                     },
@@ -153,7 +154,7 @@ impl<R: Read> Reader<R> {
         if !state.saw_data_end || !state.saw_footer {
             // The crate requires the end magic, so this means a footer-less file that still
             // ended with the magic: treat it as cut off.
-            return Err(StreamError::Truncated {
+            return Err(RecordingError::Truncated {
                 path: path.clone(),
                 read_up_to: self.pump.fed,
             });
@@ -161,7 +162,7 @@ impl<R: Read> Reader<R> {
         if self.options.check_statistics {
             state
                 .check_statistics()
-                .map_err(|detail| StreamError::Statistics {
+                .map_err(|detail| RecordingError::Statistics {
                     path: path.clone(),
                     detail,
                 })?;

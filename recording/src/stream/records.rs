@@ -14,9 +14,10 @@ use mcap::records::{
 
 use super::checks::precheck;
 use super::chunk::ChunkTally;
-use super::{Checksum, Item, ReadOptions, StreamError};
+use super::{Checksum, Item, ReadOptions};
+use crate::RecordingError;
 
-/// A problem found while handling one record (turned into a [`StreamError`] with the path).
+/// A problem found while handling one record (turned into a [`RecordingError`] with the path).
 #[derive(Debug)]
 pub(crate) enum RecordError {
     Mcap(McapError),
@@ -25,15 +26,15 @@ pub(crate) enum RecordError {
 }
 
 impl RecordError {
-    pub(crate) fn into_read_error(self, path: &Path, read_up_to: u64) -> StreamError {
+    pub(crate) fn into_read_error(self, path: &Path, read_up_to: u64) -> RecordingError {
         match self {
-            RecordError::Mcap(e) => StreamError::from_mcap(path, read_up_to, e),
-            RecordError::Structure(detail) => StreamError::Corrupt {
+            RecordError::Mcap(e) => RecordingError::from_mcap(path, read_up_to, e),
+            RecordError::Structure(detail) => RecordingError::Corrupt {
                 path: path.to_path_buf(),
                 read_up_to,
                 detail,
             },
-            RecordError::MissingCrc(what) => StreamError::MissingCrc {
+            RecordError::MissingCrc(what) => RecordingError::MissingCrc {
                 path: path.to_path_buf(),
                 what,
             },

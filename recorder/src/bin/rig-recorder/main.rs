@@ -60,7 +60,8 @@ fn run() -> anyhow::Result<()> {
         live: args.live,
         live_linger_ns: (args.live_linger * 1e9) as u64,
     };
-    let recorded = session::record(&mut p, &request).map_err(session::SessionError::into_error)?;
+    let recorded =
+        session::record(&mut p, &request).map_err(recorder::RecorderError::into_error)?;
     eprintln!("rig-recorder: {}", recorded.line());
     recorded.verdict()?;
     Ok(())
