@@ -66,8 +66,6 @@ pub enum BenchError {
     #[error(transparent)]
     Bus(#[from] BusError),
     #[error(transparent)]
-    Namespace(#[from] bus::NamespaceError),
-    #[error(transparent)]
     Config(#[from] scenario::ConfigError),
     #[error(transparent)]
     Read(#[from] recording::RecordingError),

@@ -16,7 +16,7 @@ pub mod topics;
 pub mod wire;
 
 pub use ports::{BusError, Qos, RigNode};
-pub use topics::{AnySample, Namespace, NamespaceError, Role, Topic, TopicName};
+pub use topics::{AnySample, Namespace, Role, Topic, TopicName};
 pub use wire::topic::*;
 pub use wire::{CommandV3, DiagnosticsV2, HeartbeatV1, PlantStateV2, ScenarioV1};
 

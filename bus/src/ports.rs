@@ -20,7 +20,7 @@ use iceoryx2::service::builder::publish_subscribe::{
 };
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
-use crate::topics::{self, Namespace, Role, Topic, TopicName};
+use crate::topics::{self, MAX_NAMESPACE_LEN, Namespace, Role, Topic, TopicName};
 use crate::wire::Wire;
 
 pub type Ipc = ipc::Service;
@@ -39,6 +39,10 @@ pub const STALL_LIMIT: Duration = Duration::from_secs(10);
 /// Why the bus could not be used. Each message says what to do about it.
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {
+    #[error(
+        "namespace `{given}`: {why} (allowed: 1 to {MAX_NAMESPACE_LEN} ASCII letters, digits, `-`, `_`, starting with a letter or a digit)"
+    )]
+    Namespace { given: String, why: &'static str },
     #[error(
         "namespace `{namespace}` is already in use by another rig (a second {role} tried to join); stop it or pick another --namespace"
     )]
@@ -72,6 +76,13 @@ pub enum BusError {
     Undelivered,
     #[error("{what}: {detail}")]
     Iceoryx { what: String, detail: String },
+}
+
+impl BusError {
+    /// Whether the error is in what the user gave (exit code 2): a namespace that is not one.
+    pub fn is_bad_input(&self) -> bool {
+        matches!(self, BusError::Namespace { .. })
+    }
 }
 
 fn iceoryx(what: impl Into<String>, e: impl Debug) -> BusError {

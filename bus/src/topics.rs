@@ -4,6 +4,7 @@
 use core::fmt;
 use core::marker::PhantomData;
 
+use crate::BusError;
 use crate::wire::Sample;
 
 /// Longest namespace accepted; iceoryx2 service names are bounded.
@@ -14,18 +15,10 @@ pub const MAX_NAMESPACE_LEN: usize = 64;
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct Namespace(String);
 
-#[derive(Debug, thiserror::Error)]
-#[error(
-    "namespace `{given}`: {why} (allowed: 1 to {MAX_NAMESPACE_LEN} ASCII letters, digits, `-`, `_`, starting with a letter or a digit)"
-)]
-pub struct NamespaceError {
-    pub given: String,
-    pub why: &'static str,
-}
-
 impl Namespace {
-    pub fn new(name: &str) -> Result<Self, NamespaceError> {
-        let fail = |why| NamespaceError {
+    /// The namespace `name`, or [`BusError::Namespace`] saying why it is not one.
+    pub fn new(name: &str) -> Result<Self, BusError> {
+        let fail = |why| BusError::Namespace {
             given: name.to_string(),
             why,
         };
@@ -65,7 +58,7 @@ impl Namespace {
 }
 
 impl core::str::FromStr for Namespace {
-    type Err = NamespaceError;
+    type Err = BusError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         Namespace::new(s)
     }

@@ -32,7 +32,7 @@ pub const LINGER_NS: u64 = 1_000_000_000;
 #[derive(Debug, thiserror::Error)]
 pub enum ControllerError {
     #[error(transparent)]
-    Start(#[from] runtime::StartError),
+    Start(#[from] runtime::RuntimeError),
     #[error("expected state {expected}, received state {received}: samples were lost")]
     Lost { expected: u64, received: u64 },
     #[error("rig-plant went away after tick {after} without a final state")]

@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use bus::Role;
 use bus::wire::{CommandV3, DiagnosticsV2, heartbeat};
-use runtime::{Clock, MonotonicClock, Process, ProcessArgs, StartError, Watch};
+use runtime::{Clock, MonotonicClock, Process, ProcessArgs, RuntimeError, Watch};
 use scenario::Scenario;
 
 use crate::process::{Answering, BusPorts, ControllerError, Next, Outcome};
@@ -65,7 +65,7 @@ pub enum Finished {
 impl Session {
     /// Joins the bus as the controller of `args`' scenario and namespace: claims the role and
     /// starts beating. `stop` ends the session cleanly when raised.
-    pub fn start(args: &ProcessArgs, stop: Arc<AtomicBool>) -> Result<Self, StartError> {
+    pub fn start(args: &ProcessArgs, stop: Arc<AtomicBool>) -> Result<Self, RuntimeError> {
         Ok(Self {
             process: args.start_with(Role::Controller, stop)?,
             phase: Phase::Joining,
@@ -75,7 +75,7 @@ impl Session {
     }
 
     /// [`Session::start`] with the stop flag that Ctrl-C, SIGTERM and SIGHUP raise.
-    pub fn start_with_signals(args: &ProcessArgs) -> Result<Self, StartError> {
+    pub fn start_with_signals(args: &ProcessArgs) -> Result<Self, RuntimeError> {
         Self::start(args, runtime::signals::stop_flag())
     }
 
@@ -124,7 +124,7 @@ impl Session {
                     Some(true) => {
                         let ports =
                             BusPorts::open(&p.node, &p.scenario, p.stop.clone(), p.peer_timeout)
-                                .map_err(StartError::from)?;
+                                .map_err(RuntimeError::from)?;
                         p.peers.raise(heartbeat::READY);
                         self.phase = Phase::Connecting(ports);
                     }

@@ -14,7 +14,7 @@ use controller::process::{Next, Outcome};
 use controller::session::{Finished, Session as BusSession};
 use controller::{ExternalLaw, Reference};
 use nalgebra::Vector2;
-use runtime::{ProcessArgs, StartError};
+use runtime::{ProcessArgs, RuntimeError};
 
 /// How to open a session.
 #[derive(Debug, Clone, Default)]
@@ -97,7 +97,7 @@ impl Session {
             Arc::new(AtomicBool::new(false))
         };
         let bus = BusSession::start(&args, stop.clone()).map_err(|e| match e {
-            StartError::Bus(_) => Error::Run(e.to_string()),
+            RuntimeError::Bus(ref b) if !b.is_bad_input() => Error::Run(e.to_string()),
             e => Error::Invalid(e.to_string()),
         })?;
         let law = ExternalLaw::new(bus.scenario());

@@ -30,7 +30,7 @@ use anyhow::{Context, bail};
 use bus::{Namespace, RigNode};
 use nix::sys::signal::Signal;
 use recorder::summary::RunSummary;
-use runtime::BadInput;
+use runtime::RuntimeError::BadInput;
 use runtime::supervise::{Children, sibling_binary};
 use scenario::{Mode, Scenario};
 

@@ -11,7 +11,7 @@ use bus::Namespace;
 use scenario::{LawName, Mode, Scenario};
 
 use report::{Metrics, Run};
-use runtime::BadInput;
+use runtime::RuntimeError::BadInput;
 
 use crate::{self as run, RunOptions};
 

@@ -7,14 +7,14 @@ use std::path::PathBuf;
 
 use bus::BusError;
 use recording::RecordingError;
-use runtime::StartError;
+use runtime::RuntimeError;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RecorderError {
     #[error(transparent)]
     Bus(#[from] BusError),
     #[error(transparent)]
-    Start(#[from] StartError),
+    Start(#[from] RuntimeError),
     /// The output cannot be created, or writing the recording failed.
     #[error(transparent)]
     Recording(#[from] RecordingError),
@@ -72,7 +72,7 @@ impl RecorderError {
                 | RecordingError::Directory { .. }
                 | RecordingError::NotRegular { .. }
                 | RecordingError::Create { .. }),
-            ) => runtime::BadInput(e.to_string()).into(),
+            ) => RuntimeError::BadInput(e.to_string()).into(),
             RecorderError::Start(e) => e.into(),
             e => e.into(),
         }

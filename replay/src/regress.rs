@@ -32,7 +32,7 @@ use scenario::{Mode, Scenario};
 use sweep::closed_loop::{self, Trace};
 
 use launch::{self as run, RunOptions, say};
-use runtime::BadInput;
+use runtime::RuntimeError::BadInput;
 
 use crate as replay;
 pub use diff::{diff_of_recordings, first_difference, write_diff};

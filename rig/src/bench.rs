@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
-use crate::exit::BadInput;
+use runtime::RuntimeError::BadInput;
 
 pub fn run(args: bench::BenchArgs) -> anyhow::Result<ExitCode> {
     // A JSON file that cannot be written is bad input, found before minutes of measuring.

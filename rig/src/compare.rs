@@ -9,7 +9,7 @@ use recording::{ChannelComparison, Recording};
 use replay::tolerance;
 
 use crate::cli::CompareArgs;
-use crate::exit::BadInput;
+use runtime::RuntimeError::BadInput;
 
 /// Exit codes: 0 identical (or within the tolerance), 1 different, 2 could not compare.
 pub fn run(args: CompareArgs) -> anyhow::Result<ExitCode> {

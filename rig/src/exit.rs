@@ -7,8 +7,6 @@ use std::process::ExitCode;
 
 use recording::RecordingError;
 
-pub use runtime::BadInput;
-
 /// Whether the error is a bad-input error of the recording library (a damaged recording, a
 /// file that cannot be opened or created: [`RecordingError::is_bad_input`]); the processes'
 /// own are [`runtime::is_bad_input`].

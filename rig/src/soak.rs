@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
-use crate::exit::BadInput;
+use runtime::RuntimeError::BadInput;
 
 pub fn run(args: bench::soak::SoakArgs) -> anyhow::Result<ExitCode> {
     // A JSON file that cannot be written is bad input, found before the hour of running.

@@ -18,10 +18,10 @@ use recording::{CommandRecord, Recording, StateRecord, channels};
 use scenario::{LawName, Scenario};
 use sha2::{Digest, Sha256};
 use sweep::closed_loop::{self, End, Trace};
-use sweep::execute::{self, Interrupted};
+use sweep::execute;
 use sweep::request::{CellRequest, Runs};
 use sweep::results::{self, MANIFEST, REPORT, RESULTS};
-use sweep::{Grid, Manifest, Progress, Results, Shard, Sweep};
+use sweep::{Grid, Manifest, Progress, Results, Shard, Sweep, SweepError};
 
 use crate::cli::{MergeArgs, SweepArgs, SweepCommand};
 use launch::{self as run, RunOptions};
@@ -73,10 +73,17 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
     let wall = started.elapsed();
     let rows = match rows {
         Ok(rows) => rows,
-        Err(Interrupted { done, total }) => {
+        Err(SweepError::Interrupted { done, total }) => {
             eprintln!("sweep: interrupted after {done} of {total} runs; nothing written");
-            return Ok(ExitCode::from(130));
+            // Only a stop signal interrupts a sweep: its code (130 SIGINT, 143 SIGTERM).
+            let signal = runtime::signals::received();
+            return Ok(ExitCode::from(runtime::exit::classify(
+                signal,
+                false,
+                runtime::exit::FAILURE,
+            )));
         }
+        Err(e) => return Err(e.into()),
     };
     let ticks: u64 = rows
         .iter()
@@ -196,7 +203,7 @@ fn merge(args: MergeArgs) -> anyhow::Result<ExitCode> {
                 let _ = std::fs::remove_dir(&out);
             }
             return Err(match e {
-                results::MergeError::Config(c) => anyhow::Error::new(c),
+                SweepError::Config(c) => anyhow::Error::new(c),
                 other => anyhow::Error::new(other),
             });
         }

@@ -10,23 +10,16 @@
 
 use std::process::ExitCode;
 
-use bus::NamespaceError;
+use bus::BusError;
 use nix::sys::signal::Signal;
 use scenario::ConfigError;
 
-use crate::peers::Loss;
-use crate::process::StartError;
+use crate::RuntimeError;
 
 /// The exit code of bad input.
 pub const BAD_INPUT: u8 = 2;
 /// The exit code of a failed run or a difference.
 pub const FAILURE: u8 = 1;
-
-/// An error in what the user gave (a file, a flag, a key), not in the run: exit code 2. Tools
-/// wrap their own refusals in it; scenario and namespace errors count as bad input already.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct BadInput(pub String);
 
 /// The exit code of a command that ended with `otherwise` (its own code: 0, 1, or 2 for a
 /// comparison that could not be made), `bad_input` when it refused what it was given, after
@@ -49,20 +42,12 @@ pub fn of_signal(signal: Signal) -> u8 {
 /// user gave that cannot be used.
 pub fn is_bad_input(e: &anyhow::Error) -> bool {
     e.chain().any(|err| {
-        matches!(
-            err.downcast_ref::<StartError>(),
-            Some(
-                StartError::Config(_)
-                    | StartError::Namespace(_)
-                    | StartError::BadTimeout { .. }
-                    | StartError::Mismatch { .. }
-            )
-        ) || matches!(
-            err.downcast_ref::<StartError>(),
-            Some(StartError::PeerLost(l)) if l.loss == Loss::Refused
-        ) || err.is::<ConfigError>()
-            || err.is::<NamespaceError>()
-            || err.is::<BadInput>()
+        err.downcast_ref::<RuntimeError>()
+            .is_some_and(RuntimeError::is_bad_input)
+            || err.is::<ConfigError>()
+            || err
+                .downcast_ref::<BusError>()
+                .is_some_and(BusError::is_bad_input)
     })
 }
 
@@ -108,16 +93,18 @@ mod tests {
 
     #[test]
     fn start_errors_in_what_the_user_gave_are_bad_input() {
-        let timeout = anyhow::Error::new(StartError::BadTimeout {
+        let timeout = anyhow::Error::new(RuntimeError::BadTimeout {
             flag: "peer-timeout",
             given: -1.0,
         });
         assert!(is_bad_input(&timeout.context("starting")));
-        let interrupted = anyhow::Error::new(StartError::Interrupted {
+        let interrupted = anyhow::Error::new(RuntimeError::Interrupted {
             waiting_for: "the plant".into(),
         });
         assert!(!is_bad_input(&interrupted));
-        assert!(is_bad_input(&anyhow::Error::new(BadInput("x".into()))));
+        assert!(is_bad_input(&anyhow::Error::new(RuntimeError::BadInput(
+            "x".into()
+        ))));
         assert!(!is_bad_input(&anyhow::anyhow!("the plant exited with 1")));
     }
 }

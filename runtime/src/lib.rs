@@ -13,6 +13,7 @@
 
 pub mod cli;
 pub mod clock;
+mod error;
 pub mod exit;
 pub mod memory;
 pub mod peer_thread;
@@ -24,8 +25,9 @@ pub mod supervise;
 pub mod transport;
 
 pub use clock::{Backoff, Clock, MonotonicClock, Pause, SimulatedClock, TickSchedule};
-pub use exit::{BadInput, exit, is_bad_input};
+pub use error::RuntimeError;
+pub use exit::{exit, is_bad_input};
 pub use peer_thread::PeerThread;
 pub use peers::{Alone, LostPeer, PeerEvent, Peers, Watch};
-pub use process::{Process, ProcessArgs, StartError};
+pub use process::{Process, ProcessArgs};
 pub use transport::{Inbox, Outbox, Publish, Subscribe};

@@ -6,12 +6,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use bus::wire::heartbeat;
-use bus::{BusError, Namespace, NamespaceError, Qos, RigNode, Role};
-use scenario::{ConfigError, Mode, Scenario};
+use bus::{Namespace, Qos, RigNode, Role};
+use scenario::{Mode, Scenario};
 
+use crate::RuntimeError;
 use crate::clock::{Clock, MonotonicClock};
 use crate::peer_thread::PeerThread;
-use crate::peers::{DEFAULT_PEER_TIMEOUT, LostPeer, PeerEvent, Watch};
+use crate::peers::{DEFAULT_PEER_TIMEOUT, PeerEvent, Watch};
 
 /// The arguments every process takes.
 #[derive(Debug, Clone, clap::Args)]
@@ -31,41 +32,6 @@ pub struct ProcessArgs {
     /// it. Given, it also bounds the wait for peers to appear unless `--start-timeout` is given.
     #[arg(long, value_name = "SECONDS", value_parser = crate::cli::seconds, allow_hyphen_values = true)]
     pub peer_timeout: Option<f64>,
-}
-
-/// Why a process could not start or find its peers.
-#[derive(Debug, thiserror::Error)]
-pub enum StartError {
-    #[error(transparent)]
-    Config(#[from] ConfigError),
-    #[error(transparent)]
-    Namespace(#[from] NamespaceError),
-    #[error(transparent)]
-    Bus(#[from] BusError),
-    #[error("interrupted while waiting for {waiting_for}")]
-    Interrupted { waiting_for: String },
-    #[error("--{flag} {given}: must be a positive number of seconds")]
-    BadTimeout { flag: &'static str, given: f64 },
-    #[error(
-        "{peer} (pid {pid}) runs another scenario: first difference at `{key}`: {mine} here vs {theirs} there; start all three with the same scenario"
-    )]
-    Mismatch {
-        peer: Role,
-        pid: u32,
-        key: String,
-        mine: String,
-        theirs: String,
-    },
-    #[error("{0}")]
-    PeerLost(LostPeer),
-    #[error("{waiting_for} {what} on namespace `{namespace}` within {seconds} s")]
-    PeersMissing {
-        waiting_for: String,
-        /// `did not appear`, or how far the peers got.
-        what: &'static str,
-        namespace: String,
-        seconds: f64,
-    },
 }
 
 /// The bus's quality of service for a run in `mode`.
@@ -95,25 +61,25 @@ pub struct Process {
     waiting: Option<(u64, u64)>,
 }
 
-fn seconds(flag: &'static str, given: f64) -> Result<Duration, StartError> {
+fn seconds(flag: &'static str, given: f64) -> Result<Duration, RuntimeError> {
     if given.is_finite() && given > 0.0 && given < 1e9 {
         Ok(Duration::from_secs_f64(given))
     } else {
-        Err(StartError::BadTimeout { flag, given })
+        Err(RuntimeError::BadTimeout { flag, given })
     }
 }
 
 impl ProcessArgs {
     /// Validates the scenario, namespace and timeouts before touching shared memory, then joins
     /// the bus as `role`: claims the role on the namespace and starts beating.
-    pub fn start(&self, role: Role) -> Result<Process, StartError> {
+    pub fn start(&self, role: Role) -> Result<Process, RuntimeError> {
         self.start_with(role, crate::signals::stop_flag())
     }
 
     /// As [`ProcessArgs::start`], with a stop flag of the caller's instead of the one the stop
     /// signals raise: a library inside another program (the C API, Python) leaves that
     /// program's signals alone.
-    pub fn start_with(&self, role: Role, stop: Arc<AtomicBool>) -> Result<Process, StartError> {
+    pub fn start_with(&self, role: Role, stop: Arc<AtomicBool>) -> Result<Process, RuntimeError> {
         let scenario = Scenario::load(&self.config)?;
         let namespace = Namespace::new(&self.namespace)?;
         let peer_timeout = seconds(
@@ -189,7 +155,7 @@ impl Process {
     pub fn wait_for_peers(
         &mut self,
         ready: impl FnMut(&PeerThread) -> bool,
-    ) -> Result<bool, StartError> {
+    ) -> Result<bool, RuntimeError> {
         let waited = self.wait_for_peers_until(ready, None)?;
         Ok(waited.unwrap_or_else(|| unreachable!("no deadline was given")))
     }
@@ -201,7 +167,7 @@ impl Process {
         &mut self,
         mut ready: impl FnMut(&PeerThread) -> bool,
         until_ns: Option<u64>,
-    ) -> Result<Option<bool>, StartError> {
+    ) -> Result<Option<bool>, RuntimeError> {
         let clock = MonotonicClock;
         let (start, _) = *self.waiting.get_or_insert((clock.now_ns(), 1_000_000_000));
         loop {
@@ -217,7 +183,7 @@ impl Process {
                     } => {
                         self.peers.leave(heartbeat::REFUSED);
                         self.until_refused_back();
-                        return Err(StartError::Mismatch {
+                        return Err(RuntimeError::Mismatch {
                             peer: role,
                             pid,
                             key,
@@ -226,7 +192,7 @@ impl Process {
                         });
                     }
                     PeerEvent::Lost(lost) if lost.loss == crate::peers::Loss::Refused => {
-                        return Err(StartError::PeerLost(lost));
+                        return Err(RuntimeError::PeerLost(lost));
                     }
                     _ => {}
                 }
@@ -247,7 +213,7 @@ impl Process {
                 && waited > limit
             {
                 let (waiting_for, what) = self.waiting_for();
-                return Err(StartError::PeersMissing {
+                return Err(RuntimeError::PeersMissing {
                     waiting_for,
                     what,
                     namespace: self.namespace.to_string(),

@@ -6,6 +6,7 @@
 
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 
+use crate::SweepError;
 use crate::cell::{self, Row};
 use crate::spec::Sweep;
 
@@ -28,20 +29,11 @@ impl Shard {
     }
 }
 
-/// Why `I/N` is not a shard.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error(
-    "`{text}` is not a shard: write I/N with 0 <= I < N (0-based, as Kubernetes' JOB_COMPLETION_INDEX)"
-)]
-pub struct BadShard {
-    pub text: String,
-}
-
 impl std::str::FromStr for Shard {
-    type Err = BadShard;
+    type Err = SweepError;
 
-    fn from_str(text: &str) -> Result<Self, BadShard> {
-        let bad = || BadShard {
+    fn from_str(text: &str) -> Result<Self, SweepError> {
+        let bad = || SweepError::BadShard {
             text: text.to_string(),
         };
         let (i, n) = text.split_once('/').ok_or_else(bad)?;
@@ -115,14 +107,6 @@ pub struct Progress {
     pub ticks: AtomicU64,
 }
 
-/// The sweep was interrupted before every run finished.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-#[error("interrupted after {done} of {total} runs")]
-pub struct Interrupted {
-    pub done: usize,
-    pub total: usize,
-}
-
 /// Runs every cell of `shard` for every law of the sweep on `jobs` threads; the rows come
 /// back in cell order, and within a cell in the sweep's order of laws. `stop` ends the sweep
 /// early (checked between runs).
@@ -132,7 +116,7 @@ pub fn run(
     jobs: usize,
     progress: &Progress,
     stop: &AtomicBool,
-) -> Result<Vec<Row>, Interrupted> {
+) -> Result<Vec<Row>, SweepError> {
     let grid = Grid::of(sweep);
     let cells: Vec<usize> = (0..grid.cells()).filter(|c| shard.contains(*c)).collect();
     let laws = &sweep.file.laws;
@@ -172,7 +156,7 @@ pub fn run(
         all.into_iter().map(|(_, r)| r).collect()
     });
     if rows.len() < total {
-        return Err(Interrupted {
+        return Err(SweepError::Interrupted {
             done: rows.len(),
             total,
         });
@@ -187,7 +171,10 @@ mod tests {
 
     #[test]
     fn shards_parse_and_partition_the_cells() {
-        assert_eq!("2/4".parse::<Shard>(), Ok(Shard { index: 2, count: 4 }));
+        assert_eq!(
+            "2/4".parse::<Shard>().unwrap(),
+            Shard { index: 2, count: 4 }
+        );
         for bad in ["4/4", "1", "a/2", "0/0", "-1/3"] {
             assert!(bad.parse::<Shard>().is_err(), "{bad}");
         }

@@ -15,6 +15,7 @@ pub mod cell;
 pub mod closed_loop;
 pub mod csv;
 pub mod docs;
+mod error;
 pub mod execute;
 pub mod keys;
 pub mod merge;
@@ -23,6 +24,7 @@ pub mod results;
 pub mod spec;
 
 pub use cell::{Outcome, Row};
+pub use error::SweepError;
 pub use execute::{Grid, Progress, Shard};
 pub use results::{Manifest, Results};
 pub use spec::{Sweep, SweepFile};

@@ -4,22 +4,12 @@ use std::path::{Path, PathBuf};
 
 use scenario::{ConfigError, LawName};
 
+use crate::SweepError;
 use crate::csv::{Record, check_header, header, record};
 use crate::execute::Grid;
 use crate::execute::Shard;
 use crate::results::{MANIFEST, Manifest, RESULTS, Results, Run};
 use crate::spec::{Sweep, SweepFile};
-
-/// Why shards do not merge.
-#[derive(Debug, thiserror::Error)]
-pub enum MergeError {
-    #[error(transparent)]
-    Config(#[from] ConfigError),
-    #[error("no folder to merge")]
-    Nothing,
-    #[error("writing the merged {RESULTS}: {0}")]
-    Write(std::io::Error),
-}
 
 /// One shard's `results.csv`, read a line at a time.
 struct ShardRows {
@@ -68,7 +58,7 @@ impl ShardRows {
         shard: Shard,
         cell: usize,
         law: LawName,
-    ) -> Result<(String, Record), MergeError> {
+    ) -> Result<(String, Record), SweepError> {
         let Some(text) = self.next()? else {
             return Err(invalid(
                 &self.dir,
@@ -111,7 +101,7 @@ impl ShardRows {
 /// `csv` as it goes. Every shard of one sweep, computed by one build, must be there exactly
 /// once, and every cell's rows must be present. Streams: the shards' rows are read in cell
 /// order, one line at a time from each shard's file, and only a [`Run`] per row is kept.
-pub fn merge(dirs: &[PathBuf], csv: &mut dyn std::io::Write) -> Result<Results, MergeError> {
+pub fn merge(dirs: &[PathBuf], csv: &mut dyn std::io::Write) -> Result<Results, SweepError> {
     let (first, sweep, shards) = shards(dirs)?;
     let mut readers = shards
         .iter()
@@ -136,7 +126,7 @@ fn invalid(dir: &Path, key: &str, message: String) -> ConfigError {
 
 /// The folders' manifests, checked to be the shards of one sweep by one build, each once and
 /// none missing: the first manifest, the sweep, and shard `i`'s folder at `i`.
-fn shards(dirs: &[PathBuf]) -> Result<(Manifest, Sweep, Vec<PathBuf>), MergeError> {
+fn shards(dirs: &[PathBuf]) -> Result<(Manifest, Sweep, Vec<PathBuf>), SweepError> {
     let mut parts: Vec<(PathBuf, Manifest, Shard)> = Vec::new();
     let mut sweep = None;
     for dir in dirs {
@@ -146,7 +136,7 @@ fn shards(dirs: &[PathBuf]) -> Result<(Manifest, Sweep, Vec<PathBuf>), MergeErro
     }
     let (Some((first_dir, first, first_shard)), Some(sweep)) = (parts.first().cloned(), sweep)
     else {
-        return Err(MergeError::Nothing);
+        return Err(SweepError::Nothing);
     };
     let count = first_shard.count;
     let mut seen = vec![None::<PathBuf>; count];
@@ -212,7 +202,7 @@ fn stream(
     sweep: &Sweep,
     readers: &mut [ShardRows],
     csv: &mut dyn std::io::Write,
-) -> Result<Vec<Run>, MergeError> {
+) -> Result<Vec<Run>, SweepError> {
     let count = readers.len();
     let grid = Grid::of(sweep);
     let laws = &sweep.file.laws;
@@ -220,7 +210,7 @@ fn stream(
     let write = |csv: &mut dyn std::io::Write, text: &str| {
         csv.write_all(text.as_bytes())
             .and_then(|()| csv.write_all(b"\n"))
-            .map_err(MergeError::Write)
+            .map_err(SweepError::Write)
     };
     write(csv, &header(&sweep.file))?;
     let mut runs = Vec::with_capacity(grid.cells() * laws.len());
@@ -255,6 +245,6 @@ fn stream(
             .into());
         }
     }
-    csv.flush().map_err(MergeError::Write)?;
+    csv.flush().map_err(SweepError::Write)?;
     Ok(runs)
 }

@@ -19,7 +19,7 @@ use crate::cell::Row;
 pub use crate::csv::*;
 use crate::execute::{Grid, Shard};
 use crate::keys::axis_key;
-pub use crate::merge::{MergeError, merge};
+pub use crate::merge::merge;
 use crate::spec::{Sweep, SweepFile};
 
 pub const RESULTS: &str = "results.csv";
@@ -72,7 +72,7 @@ impl Manifest {
         let shard: Shard = manifest
             .shard
             .parse()
-            .map_err(|e: crate::execute::BadShard| invalid("shard", e.to_string()))?;
+            .map_err(|e: crate::SweepError| invalid("shard", e.to_string()))?;
         let base = Scenario::from_toml(&manifest.base_scenario, &format!("{file} base-scenario"))?;
         // The sweep file's own checks, again: a manifest is input like any other.
         let sweep_file = SweepFile::from_toml(&manifest.sweep.to_toml(), &file)?;

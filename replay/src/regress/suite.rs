@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use recording::compare::Tolerance;
-use runtime::BadInput;
+use runtime::RuntimeError::BadInput;
 use serde::Deserialize;
 
 use super::CHANNELS;
