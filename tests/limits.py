@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
-"""The size limits of the rig's code: no function over 100 lines, no file over 700.
+"""The size limits of the rig's code: no function over 100 lines, no file over 700, and at most
+one public error type (a `#[derive(..., Error)]` `pub enum` or `pub struct`) per library crate.
 
-Tests (`#[cfg(test)]` items, `tests/` folders) and build scripts are not counted. Run from the
-repository's root; exit 1 and one line per excess if a limit is broken, `--list N` to show the
-N longest functions and files whatever the limits.
+Tests (`#[cfg(test)]` items, `tests/` folders) and build scripts are not counted, nor are a
+crate's binaries (`src/main.rs`, `src/bin/`). Run from the repository's root; exit 1 and one
+line per excess if a limit is broken, `--list N` to show the N longest functions and files
+whatever the limits.
 """
 import argparse
 import pathlib
@@ -12,10 +14,15 @@ import sys
 
 MAX_FUNCTION = 100
 MAX_FILE = 700
+MAX_ERRORS = 1
 SKIP_PARTS = {"target", "tests", "node_modules", ".git"}
 
 FN = re.compile(r"\bfn\s+([A-Za-z_][A-Za-z0-9_]*)")
 CFG_TEST = re.compile(r"#\[cfg\(test\)\]")
+# A derive naming `Error` (`thiserror::Error`, `Error`), the attributes after it, then the item.
+ERROR_TYPE = re.compile(
+    r"#\[derive\(([^)]*)\)\]\s*(?:#\[[^\]]*\]\s*)*pub\s+(?:enum|struct)\s+([A-Za-z_][A-Za-z0-9_]*)"
+)
 
 
 def blank_literals(text):
@@ -76,7 +83,7 @@ def matching_brace(code, start):
 
 
 def measure(path):
-    """(lines outside tests, [(function, lines, first line)]) of one file."""
+    """(lines outside tests, [(function, lines, first line)], [public error types]) of one file."""
     code = blank_literals(path.read_text())
     test_spans = []
     for m in CFG_TEST.finditer(code):
@@ -96,7 +103,25 @@ def measure(path):
         end = matching_brace(code, brace)
         first = code.count("\n", 0, m.start()) + 1
         functions.append((m.group(1), code.count("\n", m.start(), end) + 1, first))
-    return code.count("\n") + 1 - test_lines, functions
+    errors = [
+        m.group(2)
+        for m in ERROR_TYPE.finditer(code)
+        if re.search(r"\bError\b", m.group(1)) and not in_tests(m.start())
+    ]
+    return code.count("\n") + 1 - test_lines, functions, errors
+
+
+def library_crate(rel):
+    """The folder of the library crate whose code `rel` is, or None (a binary, no crate)."""
+    parts = rel.parts
+    if "src" not in parts:
+        return None
+    src = parts.index("src")
+    inside = parts[src + 1:]
+    if inside[:1] == ("bin",) or inside == ("main.rs",):
+        return None
+    crate = pathlib.Path(*parts[:src])
+    return str(crate) if (crate / "src" / "lib.rs").is_file() else None
 
 
 def sources(root):
@@ -112,11 +137,13 @@ def main():
     parser.add_argument("--list", type=int, metavar="N", help="show the N longest of each")
     args = parser.parse_args()
     root = pathlib.Path(".")
-    files, functions = [], []
+    files, functions, errors = [], [], {}
     for rel, path in sources(root):
-        lines, fns = measure(path)
+        lines, fns, errs = measure(path)
         files.append((lines, str(rel)))
         functions += [(n, f"{rel}:{first} {name}") for name, n, first in fns]
+        if errs and (crate := library_crate(rel)):
+            errors.setdefault(crate, []).extend(errs)
     files.sort(reverse=True)
     functions.sort(reverse=True)
     if args.list:
@@ -128,9 +155,18 @@ def main():
         return 0
     excess = [f"{where}: a function of {n} lines (at most {MAX_FUNCTION})" for n, where in functions if n > MAX_FUNCTION]
     excess += [f"{where}: {n} lines outside tests (at most {MAX_FILE})" for n, where in files if n > MAX_FILE]
+    excess += [
+        f"{crate}/: {len(names)} public error types ({', '.join(names)}), at most {MAX_ERRORS} per library crate"
+        for crate, names in sorted(errors.items())
+        if len(names) > MAX_ERRORS
+    ]
     for line in excess:
         print(line)
-    print(f"limits: {len(functions)} functions in {len(files)} files, {len(excess)} over the limits")
+    print(
+        f"limits: {len(functions)} functions in {len(files)} files, "
+        f"{sum(map(len, errors.values()))} public error types in {len(errors)} library crates, "
+        f"{len(excess)} over the limits"
+    )
     return 1 if excess else 0
 
 
