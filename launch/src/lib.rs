@@ -18,6 +18,7 @@ pub fn say(line: &str) {
     say!("{line}");
 }
 
+mod error;
 pub mod paper;
 
 use std::net::SocketAddr;
@@ -26,13 +27,17 @@ use std::process::{Command, ExitCode, ExitStatus, Stdio};
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, bail};
 use bus::{Namespace, RigNode};
 use nix::sys::signal::Signal;
 use recorder::summary::RunSummary;
 use runtime::RuntimeError::BadInput;
 use runtime::supervise::{Children, sibling_binary};
 use scenario::{Mode, Scenario};
+
+pub use error::LaunchError;
+
+/// The result of the launcher's functions.
+pub type Result<T> = std::result::Result<T, LaunchError>;
 
 /// The scenario `rig run` uses without a config file.
 pub const DEFAULT_SCENARIO: &str = include_str!("../../configs/paper/rfpt-disturbed.toml");
@@ -58,7 +63,7 @@ pub struct Request {
 }
 
 /// `rig run`: runs the request's scenario, prints the summary; the exit code of the run.
-pub fn run(args: Request) -> anyhow::Result<ExitCode> {
+pub fn run(args: Request) -> Result<ExitCode> {
     let mut scenario = match &args.config {
         Some(path) => Scenario::load(path)?,
         None => Scenario::from_toml(DEFAULT_SCENARIO, "<embedded rfpt-disturbed.toml>")?,
@@ -109,7 +114,7 @@ pub fn run(args: Request) -> anyhow::Result<ExitCode> {
         if outcome.refused {
             return Err(BadInput(failed).into());
         }
-        bail!(failed);
+        return Err(LaunchError::Failed(failed));
     }
     // Ctrl-C after a completed run (the live view lingering) interrupted nothing.
     let completed = outcome
@@ -127,7 +132,7 @@ pub fn run(args: Request) -> anyhow::Result<ExitCode> {
 /// Refuses an output that would destroy a file: the scenario itself, anything but a regular
 /// file (a device, a FIFO, a socket, a directory), even with `--force`, and any existing file
 /// without `--force`.
-fn check_output(output: &Path, config: Option<&Path>, force: bool) -> anyhow::Result<()> {
+fn check_output(output: &Path, config: Option<&Path>, force: bool) -> Result<()> {
     if let Some(config) = config
         && let (Ok(a), Ok(b)) = (output.canonicalize(), config.canonicalize())
         && a == b
@@ -231,13 +236,13 @@ fn free_name(s: &Scenario) -> PathBuf {
 const PROCESSES: [&str; 3] = ["rig-recorder", "rig-controller", "rig-plant"];
 
 /// Where a process binary is, with an error that says how to build it.
-pub fn binary(name: &str) -> anyhow::Result<PathBuf> {
+pub fn binary(name: &str) -> Result<PathBuf> {
     Ok(sibling_binary(name)?)
 }
 
 /// Runs one scenario through the three real processes and waits until all have ended. A
 /// process that fails stops the others; the outcome says which and what it said.
-pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result<Outcome> {
+pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Outcome> {
     // Checked before anything starts, whoever built the options.
     let peer_timeout = runtime::cli::seconds_in_range(options.peer_timeout)
         .map_err(|e| BadInput(format!("--peer-timeout {}: {e}", options.peer_timeout)))?;
@@ -282,19 +287,19 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> anyhow::Result
 
 /// Refuses a namespace another rig uses. Creating a node cleans up after dead rigs, so a
 /// service that still exists then is live.
-fn refuse_a_namespace_in_use(namespace: &Namespace, mode: Mode) -> anyhow::Result<()> {
+fn refuse_a_namespace_in_use(namespace: &Namespace, mode: Mode) -> Result<()> {
     let node = RigNode::new(namespace, "rig", runtime::process::qos(mode))?;
     if node.namespace_in_use()? {
-        bail!(
-            "namespace `{namespace}` is already in use by another rig; stop it or pick another --namespace"
-        );
+        return Err(LaunchError::NamespaceInUse {
+            namespace: namespace.clone(),
+        });
     }
     Ok(())
 }
 
 /// Starts the processes of the run on the resolved scenario `config`; the recorder writes its
 /// summary to `summary`.
-fn start(config: &Path, summary: &Path, options: &RunOptions) -> anyhow::Result<Children> {
+fn start(config: &Path, summary: &Path, options: &RunOptions) -> Result<Children> {
     let mut children = Children::new();
     for name in PROCESSES {
         if name == "rig-controller" && options.external_controller {
@@ -307,18 +312,13 @@ fn start(config: &Path, summary: &Path, options: &RunOptions) -> anyhow::Result<
         } else {
             children.spawn(name, &mut cmd)
         };
-        spawned.with_context(|| format!("starting {name}"))?;
+        spawned.map_err(|cause| LaunchError::file(format!("starting {name}"), cause))?;
     }
     Ok(children)
 }
 
 /// The command line of the process `name`.
-fn command(
-    name: &str,
-    config: &Path,
-    summary: &Path,
-    options: &RunOptions,
-) -> anyhow::Result<Command> {
+fn command(name: &str, config: &Path, summary: &Path, options: &RunOptions) -> Result<Command> {
     let mut cmd = Command::new(binary(name)?);
     cmd.arg("--config")
         .arg(config)
@@ -356,7 +356,7 @@ struct Watched {
 /// Waits until every process has ended: forwards a stop signal to them, stops the others at
 /// once when one refuses its input, and kills what still runs `peer_timeout` + 5 s after a
 /// failure.
-fn watch(children: &mut Children, quiet: bool, peer_timeout: f64) -> anyhow::Result<Watched> {
+fn watch(children: &mut Children, quiet: bool, peer_timeout: f64) -> Result<Watched> {
     let stop = runtime::signals::stop_flag();
     let mut watched = Watched::default();
     let mut give_up: Option<Instant> = None;
@@ -436,11 +436,11 @@ pub struct ConfigFile {
 }
 
 impl ConfigFile {
-    pub fn write(scenario: &Scenario, namespace: &Namespace) -> anyhow::Result<Self> {
+    pub fn write(scenario: &Scenario, namespace: &Namespace) -> Result<Self> {
         let path =
             std::env::temp_dir().join(format!("hilrig-{}-{}.toml", namespace, std::process::id()));
         std::fs::write(&path, scenario.to_toml())
-            .with_context(|| format!("writing {}", path.display()))?;
+            .map_err(|cause| LaunchError::file(format!("writing {}", path.display()), cause))?;
         Ok(Self { path })
     }
 }
@@ -556,7 +556,7 @@ mod tests {
             (&existing, false, "the file exists"),
         ] {
             let e = check_output(output, Some(&config), force).unwrap_err();
-            assert!(runtime::is_bad_input(&e), "{e}");
+            assert!(e.is_bad_input(), "{e}");
             assert!(e.to_string().contains(needle), "{e}");
         }
         check_output(&existing, Some(&config), true).unwrap();
@@ -602,7 +602,7 @@ mod tests {
                 external_controller: false,
             };
             let e = run_scenario(&Scenario::default(), &options).unwrap_err();
-            assert!(runtime::is_bad_input(&e), "{bad}: {e}");
+            assert!(e.is_bad_input(), "{bad}: {e}");
             assert!(e.to_string().starts_with("--peer-timeout"), "{bad}: {e}");
         }
     }

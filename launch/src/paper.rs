@@ -6,14 +6,13 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::{Context, bail};
 use bus::Namespace;
 use scenario::{LawName, Mode, Scenario};
 
 use report::{Metrics, Run};
 use runtime::RuntimeError::BadInput;
 
-use crate::{self as run, RunOptions};
+use crate::{self as run, LaunchError, Result, RunOptions};
 
 /// What `rig paper` was asked for.
 #[derive(Debug, Clone)]
@@ -29,11 +28,11 @@ pub struct Request {
 }
 
 /// `rig paper`: every scenario through the rig, then the report.
-pub fn run(args: Request) -> anyhow::Result<ExitCode> {
+pub fn run(args: Request) -> Result<ExitCode> {
     let started = Instant::now();
     let scenarios = load_all(&args.configs)?;
     std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+        .map_err(|cause| LaunchError::file(format!("creating {}", args.out.display()), cause))?;
     if !args.force {
         // Refuse before the first run, not after some of them.
         for (stem, _) in &scenarios {
@@ -78,17 +77,17 @@ pub fn run(args: Request) -> anyhow::Result<ExitCode> {
             if outcome.refused {
                 return Err(BadInput(format!("{stem}: {failed}")).into());
             }
-            bail!("{stem}: {failed}");
+            return Err(LaunchError::Failed(format!("{stem}: {failed}")));
         }
         let run = Run::load(&options.output)?;
         // A run cut short (Ctrl-C reaches the children directly) must not enter the table.
         let expected = scenario.ticks() as usize + 1;
         if run.t.len() != expected {
-            bail!(
-                "{}: {} of {expected} ticks recorded; the run did not complete",
-                options.output.display(),
-                run.t.len()
-            );
+            return Err(LaunchError::Incomplete {
+                path: options.output.clone(),
+                recorded: run.t.len(),
+                expected,
+            });
         }
         say!(
             "paper: [{}/{}] {stem}: {} ticks in {:.2} s wall -> {}",
@@ -117,20 +116,25 @@ pub fn run(args: Request) -> anyhow::Result<ExitCode> {
 
 /// Every `*.toml` in `dir`, validated, in the paper's order: by law (PD, VS/SM, Slotine-Li,
 /// RFPT), undisturbed before disturbed, then by file name.
-fn load_all(dir: &Path) -> anyhow::Result<Vec<(String, Scenario)>> {
-    let entries = std::fs::read_dir(dir)
-        .with_context(|| format!("{}: cannot read the scenario folder", dir.display()))?;
+fn load_all(dir: &Path) -> Result<Vec<(String, Scenario)>> {
+    let unreadable = |cause| {
+        LaunchError::file(
+            format!("{}: cannot read the scenario folder", dir.display()),
+            cause,
+        )
+    };
+    let entries = std::fs::read_dir(dir).map_err(unreadable)?;
     let mut files: Vec<PathBuf> = Vec::new();
     for entry in entries {
-        let path = entry
-            .with_context(|| format!("{}: cannot read the scenario folder", dir.display()))?
-            .path();
+        let path = entry.map_err(unreadable)?.path();
         if path.extension().is_some_and(|e| e == "toml") {
             files.push(path);
         }
     }
     if files.is_empty() {
-        bail!("{}: no scenario (*.toml) in this folder", dir.display());
+        return Err(LaunchError::NoScenario {
+            path: dir.to_path_buf(),
+        });
     }
     let mut scenarios = Vec::with_capacity(files.len());
     for path in files {
@@ -140,10 +144,7 @@ fn load_all(dir: &Path) -> anyhow::Result<Vec<(String, Scenario)>> {
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
         if Namespace::new(&stem).is_err() {
-            bail!(
-                "{}: the file name must be ASCII letters, digits, `-` or `_` (it names the run's namespace)",
-                path.display()
-            );
+            return Err(LaunchError::BadFileName { path });
         }
         scenarios.push((stem, scenario));
     }

@@ -9,12 +9,11 @@
 use std::path::Path;
 use std::sync::OnceLock;
 
-use anyhow::{Context, bail};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
-use super::{LawSeries, Run};
+use super::{LawSeries, ReportError, Run};
 
 const WIDTH: u32 = 1400;
 const ROW_HEIGHT: u32 = 420;
@@ -98,13 +97,16 @@ impl Panel {
 }
 
 /// Draws the figure of one run into `path` (PNG).
-pub fn draw(run: &Run, path: &Path) -> anyhow::Result<()> {
+pub fn draw(run: &Run, path: &Path) -> crate::Result<()> {
     register_fonts()?;
     let rows = panels(run);
     let height = TITLE_HEIGHT + ROW_HEIGHT * rows.len() as u32;
     let root = BitMapBackend::new(path, (WIDTH, height)).into_drawing_area();
-    let context = || format!("drawing {}", path.display());
-    root.fill(&WHITE).with_context(context)?;
+    let context = |e: DrawingAreaErrorKind<_>| ReportError::Draw {
+        path: path.to_path_buf(),
+        cause: e.to_string(),
+    };
+    root.fill(&WHITE).map_err(context)?;
     let disturbance = if run.disturbed() {
         "with disturbance"
     } else {
@@ -116,25 +118,25 @@ pub fn draw(run: &Run, path: &Path) -> anyhow::Result<()> {
         run.law().as_str(),
         run.scenario.duration
     );
-    let body = root.titled(&title, (FONT, 28)).with_context(context)?;
+    let body = root.titled(&title, (FONT, 28)).map_err(context)?;
     let row_areas = body.split_evenly((rows.len(), 1));
     for (row, area) in rows.iter().zip(&row_areas) {
         for (panel, cell) in row.iter().zip(area.split_evenly((1, row.len()))) {
-            draw_panel(&cell, panel).with_context(context)?;
+            draw_panel(&cell, panel).map_err(context)?;
         }
     }
-    root.present().with_context(context)?;
+    root.present().map_err(context)?;
     Ok(())
 }
 
-pub fn register_fonts() -> anyhow::Result<()> {
+pub fn register_fonts() -> crate::Result<()> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
         register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok()
             && register_font(FONT, FontStyle::Bold, dejavu::sans::bold()).is_ok()
     });
     if !ok {
-        bail!("the embedded DejaVu Sans font does not load");
+        return Err(ReportError::Fonts);
     }
     Ok(())
 }

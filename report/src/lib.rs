@@ -6,15 +6,20 @@
 //! diagnostics (paired with the states by tick) and the embedded scenario. A file that is not a
 //! readable recording is one error line naming the file, never a panic.
 
+mod error;
 pub mod figures;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
 use controller::laws::{self, Field};
 use recording::{Recording, channels};
 use scenario::{LawName, Scenario};
+
+pub use error::ReportError;
+
+/// The result of the report's functions.
+pub type Result<T> = std::result::Result<T, ReportError>;
 
 /// The start-up transient the "settled" columns leave out [s]. RFPT's whole-run RMS is
 /// dominated by its first few hundred milliseconds, so both windows are reported.
@@ -22,11 +27,11 @@ pub const SETTLE_TIME: f64 = 2.0;
 
 /// `rig report`: the table of `recordings`, and with `out` the report and its figures there;
 /// what `rig report` prints.
-pub fn run(recordings: &[PathBuf], out: Option<&Path>) -> anyhow::Result<String> {
+pub fn run(recordings: &[PathBuf], out: Option<&Path>) -> Result<String> {
     let runs = recordings
         .iter()
         .map(|p| Run::load(p))
-        .collect::<anyhow::Result<Vec<_>>>()?;
+        .collect::<Result<Vec<_>>>()?;
     let metrics: Vec<Metrics> = runs.iter().map(Metrics::of).collect();
     let mut said = table(&metrics);
     if let Some(out) = out {
@@ -49,10 +54,10 @@ pub struct Written {
 }
 
 /// Writes `out/report.md` and `out/figures/<recording>.png` for every run.
-pub fn write(runs: &[Run], metrics: &[Metrics], out: &Path) -> anyhow::Result<Written> {
+pub fn write(runs: &[Run], metrics: &[Metrics], out: &Path) -> Result<Written> {
     let figures_dir = out.join("figures");
     std::fs::create_dir_all(&figures_dir)
-        .with_context(|| format!("creating {}", figures_dir.display()))?;
+        .map_err(|cause| ReportError::io(format!("creating {}", figures_dir.display()), cause))?;
     let mut figures = Vec::new();
     for run in runs {
         let path = free_path(&figures_dir, &run.stem(), "png", &figures);
@@ -61,7 +66,7 @@ pub fn write(runs: &[Run], metrics: &[Metrics], out: &Path) -> anyhow::Result<Wr
     }
     let report = out.join("report.md");
     std::fs::write(&report, markdown(runs, metrics, &figures, out))
-        .with_context(|| format!("writing {}", report.display()))?;
+        .map_err(|cause| ReportError::io(format!("writing {}", report.display()), cause))?;
     Ok(Written { report, figures })
 }
 
@@ -112,18 +117,18 @@ pub struct Run {
 
 impl Run {
     /// Reads a recording; every error names the file.
-    pub fn load(path: &Path) -> anyhow::Result<Self> {
+    pub fn load(path: &Path) -> Result<Self> {
         let rec = Recording::open_only(path, &[channels::STATE, channels::DIAGNOSTICS])?;
         Self::of(&rec)
     }
 
-    pub fn of(rec: &Recording) -> anyhow::Result<Self> {
+    pub fn of(rec: &Recording) -> Result<Self> {
         let path = rec.path.clone();
         let scenario = rec.scenario()?;
         let states = rec.states()?;
         let diagnostics = rec.diagnostics()?;
         let Some(last) = states.last() else {
-            bail!("{}: the recording holds no plant state", path.display());
+            return Err(ReportError::NoState { path });
         };
         let mut run = Run {
             path: path.clone(),
@@ -172,22 +177,18 @@ impl Run {
             run.qd_nominal.push(diag.qd_nominal);
             for series in &mut run.law_series {
                 let Some(values) = diag.values(series.field.name) else {
-                    bail!(
-                        "{}: diagnostics of tick {} lack `{}`, which the {} law declares",
-                        path.display(),
-                        diag.tick,
-                        series.field.name,
-                        run.scenario.controller.law.as_str()
-                    );
+                    return Err(ReportError::MissingDiagnostic {
+                        path,
+                        tick: diag.tick,
+                        field: series.field.name,
+                        law: run.scenario.controller.law.as_str(),
+                    });
                 };
                 series.values.push(values);
             }
         }
         if run.t.is_empty() {
-            bail!(
-                "{}: no plant state has controller diagnostics of the same tick",
-                path.display()
-            );
+            return Err(ReportError::Unpaired { path });
         }
         Ok(run)
     }

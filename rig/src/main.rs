@@ -36,7 +36,7 @@ fn main() -> ExitCode {
 
 fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
-        cli::Command::Run(args) => launch::run(args.into()),
+        cli::Command::Run(args) => Ok(launch::run(args.into())?),
         cli::Command::Report(args) => {
             say!(
                 "{}",
@@ -44,7 +44,7 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
-        cli::Command::Paper(args) => launch::paper::run(args.into()),
+        cli::Command::Paper(args) => Ok(launch::paper::run(args.into())?),
         cli::Command::Replay(args) => Ok(compare::exit(replay::replay(&args.into()))),
         cli::Command::Compare(args) => compare::run(args),
         cli::Command::Regress(args) => replay::regress::run(args.into()),
