@@ -14,6 +14,7 @@
 //! saturation bit and the measurements are checked, not copied. Only what the bus alone knows
 //! is carried over: `late_commands` and the FINAL, STOPPED and ABORTED bits.
 
+mod error;
 pub mod regress;
 
 use std::collections::HashMap;
@@ -22,7 +23,6 @@ use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, bail};
 use bus::ports::{self, RigSubscriber, STALL_LIMIT};
 use bus::wire::heartbeat;
 use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, status};
@@ -35,10 +35,15 @@ use recording::records::DiagnosticsJson;
 use recording::{CommandRecord, Recording, StateRecord, channels};
 use runtime::clock::monotonic_ns;
 use runtime::supervise::Children;
-use runtime::{Backoff, MonotonicClock, PeerEvent, PeerThread, Watch};
+use runtime::{Backoff, MonotonicClock, PeerEvent, PeerThread, RuntimeError, Watch};
 use scenario::{Mode, Scenario};
 
-use launch::{ConfigFile, binary, say};
+use launch::{ConfigFile, LaunchError, binary, say};
+
+pub use error::ReplayError;
+
+/// The result of the replay's functions.
+pub type Result<T> = std::result::Result<T, ReplayError>;
 
 /// What `rig replay` was asked for.
 #[derive(Debug, Clone, Default)]
@@ -56,7 +61,7 @@ pub struct Request {
 }
 
 /// `--tolerance`: absent means bit-identical.
-pub fn tolerance(given: Option<f64>) -> anyhow::Result<Tolerance> {
+pub fn tolerance(given: Option<f64>) -> Result<Tolerance> {
     Ok(match given {
         None => Tolerance::EXACT,
         Some(t) => Tolerance::relative(t)?,
@@ -72,7 +77,7 @@ pub(crate) struct Input {
     decode: Duration,
 }
 
-pub(crate) fn load(path: &Path, answers_needed: &[&str]) -> anyhow::Result<Input> {
+pub(crate) fn load(path: &Path, answers_needed: &[&str]) -> Result<Input> {
     let started = Instant::now();
     // The states to feed and the recorded answers to compare with; nothing else is kept.
     let recording = Recording::open_only(
@@ -83,11 +88,10 @@ pub(crate) fn load(path: &Path, answers_needed: &[&str]) -> anyhow::Result<Input
     let states = recording.states()?;
     let decode = started.elapsed();
     if states.is_empty() {
-        bail!(
-            "{}: no messages on {}: nothing to replay",
-            path.display(),
-            channels::STATE
-        );
+        return Err(ReplayError::NoStates {
+            path: path.to_path_buf(),
+            channel: channels::STATE,
+        });
     }
     recording.check_contiguous(channels::STATE, states.iter().map(|s| s.tick))?;
     let names: Vec<String> = answers_needed.iter().map(|s| s.to_string()).collect();
@@ -101,7 +105,7 @@ pub(crate) fn load(path: &Path, answers_needed: &[&str]) -> anyhow::Result<Input
 }
 
 /// `rig replay`: whether every compared channel passes; the results are printed.
-pub fn replay(args: &Request) -> anyhow::Result<bool> {
+pub fn replay(args: &Request) -> Result<bool> {
     let tolerance = tolerance(args.tolerance)?;
     if args.plant {
         return replay_plant(args, tolerance);
@@ -221,30 +225,31 @@ pub(crate) type Encoded = (Vec<Vec<u8>>, Vec<Vec<u8>>, Vec<RecordingError>);
 pub(crate) fn encode_answers(
     answers: &[(CommandV3, DiagnosticsV2)],
     period: f64,
-) -> anyhow::Result<Encoded> {
-    let encode = |share: &[(CommandV3, DiagnosticsV2)]| -> Result<Encoded, serde_json::Error> {
-        let mut out: Encoded = (
-            Vec::with_capacity(share.len()),
-            Vec::with_capacity(share.len()),
-            Vec::new(),
-        );
-        for (command, diag) in share {
-            match CommandRecord::from_wire(command, period) {
-                Ok(r) => out.0.push(serde_json::to_vec(&r)?),
-                Err(e) => out.2.push(e),
+) -> Result<Encoded> {
+    let encode =
+        |share: &[(CommandV3, DiagnosticsV2)]| -> std::result::Result<Encoded, serde_json::Error> {
+            let mut out: Encoded = (
+                Vec::with_capacity(share.len()),
+                Vec::with_capacity(share.len()),
+                Vec::new(),
+            );
+            for (command, diag) in share {
+                match CommandRecord::from_wire(command, period) {
+                    Ok(r) => out.0.push(serde_json::to_vec(&r)?),
+                    Err(e) => out.2.push(e),
+                }
+                match DiagnosticsJson::new(diag, period) {
+                    Ok(r) => out.1.push(serde_json::to_vec(&r)?),
+                    Err(e) => out.2.push(e),
+                }
             }
-            match DiagnosticsJson::new(diag, period) {
-                Ok(r) => out.1.push(serde_json::to_vec(&r)?),
-                Err(e) => out.2.push(e),
-            }
-        }
-        Ok(out)
-    };
+            Ok(out)
+        };
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     if threads < 2 || answers.len() < 4096 {
         return Ok(encode(answers)?);
     }
-    let parts: Vec<Result<Encoded, serde_json::Error>> = std::thread::scope(|scope| {
+    let parts: Vec<std::result::Result<Encoded, serde_json::Error>> = std::thread::scope(|scope| {
         let handles: Vec<_> = answers
             .chunks(answers.len().div_ceil(threads))
             .map(|share| scope.spawn(move || encode(share)))
@@ -275,7 +280,7 @@ fn compare_channel(
     replayed: &[Vec<u8>],
     ticks: usize,
     tolerance: Tolerance,
-) -> anyhow::Result<ChannelComparison> {
+) -> Result<ChannelComparison> {
     Ok(compare::compare_messages(
         channel,
         ("recorded", "replayed"),
@@ -297,7 +302,7 @@ fn report(results: &[ChannelComparison], speed: &Speed) -> bool {
     results.iter().all(ChannelComparison::passes)
 }
 
-fn replay_plant(args: &Request, tolerance: Tolerance) -> anyhow::Result<bool> {
+fn replay_plant(args: &Request, tolerance: Tolerance) -> Result<bool> {
     // Commands may have gaps (a realtime controller that lost states never answered them);
     // only the ones the plant applied are needed.
     let input = load(&args.recording, &[])?;
@@ -326,12 +331,14 @@ fn replay_plant(args: &Request, tolerance: Tolerance) -> anyhow::Result<bool> {
             None => None,
             Some(j) => match commands.get(&j) {
                 Some(c) => Some(c),
-                None => bail!(
-                    "{}: state {} says command {j} was applied, but {} has no command {j}",
-                    args.recording.display(),
-                    next.tick,
-                    channels::COMMAND
-                ),
+                None => {
+                    return Err(ReplayError::MissingCommand {
+                        path: args.recording.clone(),
+                        tick: next.tick,
+                        applied: j,
+                        channel: channels::COMMAND,
+                    });
+                }
             },
         };
         let mut state = machine.cycle(command, Some(next.disturbance));
@@ -445,15 +452,16 @@ pub(crate) fn through_process(
     scenario: &Scenario,
     namespace: &Namespace,
     states: &[PlantStateV2],
-) -> anyhow::Result<Vec<(CommandV3, DiagnosticsV2)>> {
+) -> Result<Vec<(CommandV3, DiagnosticsV2)>> {
     let mut scenario = scenario.clone();
     scenario.mode = Mode::Lockstep;
     let stop = runtime::signals::stop_flag();
     let node = RigNode::new(namespace, "rig-replay", Qos::Lockstep)?;
     if node.namespace_in_use()? {
-        bail!(
-            "namespace `{namespace}` is already in use by another rig; stop it or pick another --namespace"
-        );
+        return Err(LaunchError::NamespaceInUse {
+            namespace: namespace.clone(),
+        }
+        .into());
     }
     let state_topic = node.topic(bus::PLANT_STATE)?;
     let command_topic = node.topic(bus::COMMAND)?;
@@ -487,8 +495,10 @@ pub(crate) fn through_process(
     waiting.until(&|| state_topic.subscribers() >= 1)?;
     let mut out = Vec::with_capacity(states.len());
     for state in states {
-        ports::publish(&publisher, *state)
-            .with_context(|| format!("publishing state {}", state.tick))?;
+        ports::publish(&publisher, *state).map_err(|cause| ReplayError::Publish {
+            tick: state.tick,
+            cause,
+        })?;
         out.push(answers.wait_for(state.tick, &mut waiting)?);
     }
     // A recording that ends without a final state (the plant was lost, or the file was cut)
@@ -504,7 +514,7 @@ pub(crate) fn through_process(
 }
 
 /// `rig-controller` on the resolved scenario `config`.
-fn start_controller(config: &ConfigFile, namespace: &Namespace) -> anyhow::Result<Children> {
+fn start_controller(config: &ConfigFile, namespace: &Namespace) -> Result<Children> {
     let mut process = Children::new();
     process
         .spawn(
@@ -518,7 +528,7 @@ fn start_controller(config: &ConfigFile, namespace: &Namespace) -> anyhow::Resul
                 .arg("30")
                 .stdin(Stdio::null()),
         )
-        .context("starting rig-controller")?;
+        .map_err(|cause| ReplayError::file("starting rig-controller".into(), cause))?;
     Ok(process)
 }
 
@@ -533,20 +543,26 @@ struct Waiting<'a> {
 impl Waiting<'_> {
     /// An error if the controller was lost or has exited (`before` what was awaited), or a
     /// stop was asked for (while waiting for `awaited`).
-    fn check(&mut self, before: &str, awaited: &str) -> anyhow::Result<()> {
+    fn check(&mut self, before: &str, awaited: &str) -> Result<()> {
         self.stand.beat()?;
         self.process.poll()?;
         if let Some(status) = self.process.status(CONTROLLER) {
-            bail!("rig-controller exited ({status}) before {before}");
+            return Err(ReplayError::ControllerExited {
+                status,
+                before: before.to_string(),
+            });
         }
         if self.stop.load(Ordering::Relaxed) {
-            bail!("interrupted while waiting for {awaited}");
+            return Err(RuntimeError::Interrupted {
+                waiting_for: awaited.to_string(),
+            }
+            .into());
         }
         Ok(())
     }
 
     /// Waits until `ready` (the controller connected), for up to 30 s.
-    fn until(&mut self, ready: &dyn Fn() -> bool) -> anyhow::Result<()> {
+    fn until(&mut self, ready: &dyn Fn() -> bool) -> Result<()> {
         let started = Instant::now();
         loop {
             self.check("it connected", "rig-controller")?;
@@ -554,7 +570,7 @@ impl Waiting<'_> {
                 return Ok(());
             }
             if started.elapsed() > Duration::from_secs(30) {
-                bail!("rig-controller did not connect within 30 s");
+                return Err(ReplayError::NotConnected);
             }
             std::thread::sleep(Duration::from_millis(2));
         }
@@ -562,7 +578,7 @@ impl Waiting<'_> {
 
     /// Beats until the controller has ended (the peers are alive to it until then), for up
     /// to [`ENDING_LIMIT`]; an error if it failed.
-    fn until_the_controller_ends(&mut self) -> anyhow::Result<()> {
+    fn until_the_controller_ends(&mut self) -> Result<()> {
         let started = Instant::now();
         while self.process.status(CONTROLLER).is_none() && started.elapsed() < ENDING_LIMIT {
             self.stand.beat()?;
@@ -571,9 +587,7 @@ impl Waiting<'_> {
         }
         self.process.finish(Duration::ZERO)?;
         match self.process.status(CONTROLLER) {
-            Some(status) if !status.success() => {
-                bail!("rig-controller failed ({status}) after answering every state")
-            }
+            Some(status) if !status.success() => Err(ReplayError::ControllerFailed { status }),
             _ => Ok(()),
         }
     }
@@ -594,14 +608,14 @@ struct Stand {
 
 impl Stand {
     /// Drains what the two roles heard; a lost controller is an error.
-    fn beat(&mut self) -> anyhow::Result<()> {
+    fn beat(&mut self) -> Result<()> {
         let now = monotonic_ns();
         for peers in [&mut self.plant, &mut self.recorder] {
             while let Some(event) = peers.poll(now, 0)? {
                 if let PeerEvent::Lost(l) = event
                     && l.role == Role::Controller
                 {
-                    bail!("{l}");
+                    return Err(ReplayError::ControllerLost(l));
                 }
             }
         }
@@ -624,11 +638,7 @@ struct Answers {
 }
 
 impl Answers {
-    fn wait_for(
-        &self,
-        k: u64,
-        waiting: &mut Waiting<'_>,
-    ) -> anyhow::Result<(CommandV3, DiagnosticsV2)> {
+    fn wait_for(&self, k: u64, waiting: &mut Waiting<'_>) -> Result<(CommandV3, DiagnosticsV2)> {
         let mut backoff = Backoff::lockstep();
         let mut clock = MonotonicClock;
         let started = Instant::now();
@@ -652,10 +662,10 @@ impl Answers {
                     &format!("the answer to state {k}"),
                 )?;
                 if started.elapsed() > STALL_LIMIT {
-                    bail!(
-                        "rig-controller did not answer state {k} within {} s",
-                        STALL_LIMIT.as_secs()
-                    );
+                    return Err(ReplayError::NoAnswer {
+                        tick: k,
+                        seconds: STALL_LIMIT.as_secs(),
+                    });
                 }
             }
             backoff.snooze(&mut clock);
@@ -664,15 +674,13 @@ impl Answers {
 }
 
 /// The answer to state `k` on `port` if it has come; an answer to another state is an error.
-fn answer<T: bus::wire::Sample>(
-    port: &RigSubscriber<T>,
-    k: u64,
-    what: &str,
-) -> anyhow::Result<Option<T>> {
+fn answer<T: bus::wire::Sample>(port: &RigSubscriber<T>, k: u64, what: &str) -> Result<Option<T>> {
     match ports::take(port)? {
-        Some(t) if t.tick() != k => {
-            bail!("rig-controller answered state {k} with {what} {}", t.tick())
-        }
+        Some(t) if t.tick() != k => Err(ReplayError::WrongAnswer {
+            tick: k,
+            what: what.to_string(),
+            answered: t.tick(),
+        }),
         taken => Ok(taken),
     }
 }

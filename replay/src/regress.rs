@@ -21,7 +21,6 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
-use anyhow::Context as _;
 use bus::Namespace;
 use bus::wire::{PlantStateV2, status};
 use controller::Controller;
@@ -35,6 +34,7 @@ use launch::{self as run, RunOptions, say};
 use runtime::RuntimeError::BadInput;
 
 use crate as replay;
+use crate::{ReplayError, Result};
 pub use diff::{diff_of_recordings, first_difference, write_diff};
 use suite::Suite;
 use summary::{Counts, junit, result, table};
@@ -62,7 +62,7 @@ pub struct Request {
 }
 
 /// `rig regress`: 0 every recording passes, 1 one differs, 2 one could not be replayed.
-pub fn run(args: Request) -> anyhow::Result<ExitCode> {
+pub fn run(args: Request) -> Result<ExitCode> {
     let started = Instant::now();
     let suite = match &args.suite {
         Some(path) => Suite::load(path, args.tolerance)?,
@@ -70,7 +70,8 @@ pub fn run(args: Request) -> anyhow::Result<ExitCode> {
     };
     let files = recordings(&args.paths)?;
     if let Some(dir) = &args.diff_out {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .map_err(|cause| ReplayError::file(format!("creating {}", dir.display()), cause))?;
     }
     let threads = args
         .jobs
@@ -110,7 +111,7 @@ pub fn run(args: Request) -> anyhow::Result<ExitCode> {
     }
     if let Some(path) = &args.junit {
         std::fs::write(path, junit(&outcomes, wall)?)
-            .with_context(|| format!("writing {}", path.display()))?;
+            .map_err(|cause| ReplayError::file(format!("writing {}", path.display()), cause))?;
         say!("rig regress: JUnit report {}", path.display());
     }
     Ok(if errors > 0 {
@@ -123,12 +124,14 @@ pub fn run(args: Request) -> anyhow::Result<ExitCode> {
 }
 
 /// The recordings named: files as given, folders by their `*.mcap` files in name order.
-fn recordings(paths: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+fn recordings(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for p in paths {
         if p.is_dir() {
             let mut found: Vec<PathBuf> = std::fs::read_dir(p)
-                .with_context(|| format!("reading the folder {}", p.display()))?
+                .map_err(|cause| {
+                    ReplayError::file(format!("reading the folder {}", p.display()), cause)
+                })?
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|f| f.extension().is_some_and(|x| x == "mcap") && f.is_file())
                 .collect();
@@ -260,12 +263,7 @@ fn one(file: &Path, index: usize, suite: &Suite, options: &Options) -> Outcome {
     outcome
 }
 
-fn replay_one(
-    file: &Path,
-    index: usize,
-    suite: &Suite,
-    options: &Options,
-) -> anyhow::Result<Outcome> {
+fn replay_one(file: &Path, index: usize, suite: &Suite, options: &Options) -> Result<Outcome> {
     let input = replay::load(file, &[channels::COMMAND, channels::DIAGNOSTICS])?;
     let scenario = &input.scenario;
     let namespace = || {
@@ -365,7 +363,7 @@ fn encode(
     period: f64,
     states: &[PlantStateV2],
     answers: &[(bus::wire::CommandV3, bus::wire::DiagnosticsV2)],
-) -> anyhow::Result<Channels> {
+) -> Result<Channels> {
     let (commands, diagnostics, _refused) = replay::encode_answers(answers, period)?;
     let mut out = Vec::with_capacity(3);
     if !states.is_empty() {
@@ -383,7 +381,7 @@ fn encode(
     Ok(out)
 }
 
-fn closed_loop_in_process(scenario: &Scenario) -> anyhow::Result<Replayed> {
+fn closed_loop_in_process(scenario: &Scenario) -> Result<Replayed> {
     let mut trace = Trace::default();
     closed_loop::run(scenario, &mut trace);
     let answers: Vec<_> = trace
@@ -403,7 +401,7 @@ fn closed_loop_through_rig(
     scenario: &Scenario,
     namespace: &Namespace,
     index: usize,
-) -> anyhow::Result<Replayed> {
+) -> Result<Replayed> {
     let output =
         std::env::temp_dir().join(format!("rig-regress-{}-{index}.mcap", std::process::id()));
     struct Remove<'p>(&'p Path);
@@ -416,14 +414,14 @@ fn closed_loop_through_rig(
     let options = RunOptions::quiet(namespace.clone(), output.clone());
     let outcome = run::run_scenario(scenario, &options)?;
     if outcome.interrupted.is_some() {
-        anyhow::bail!("interrupted");
+        return Err(ReplayError::RerunInterrupted);
     }
     // rig-plant ends a run whose state became non-finite with an error, after the recording
     // is complete: the comparison tells whether the recorded run did the same.
     if let Some(e) = outcome.failed
         && !output.exists()
     {
-        anyhow::bail!("the rerun through the rig failed: {e}");
+        return Err(ReplayError::RerunFailed(e));
     }
     let rerun = Recording::open_only(&output, &CHANNELS)?;
     Ok(Replayed {
@@ -446,7 +444,7 @@ fn controller_replay(
     scenario: &Scenario,
     states: &[StateRecord],
     namespace: Option<Namespace>,
-) -> anyhow::Result<Replayed> {
+) -> Result<Replayed> {
     let wire: Vec<PlantStateV2> = states.iter().map(StateRecord::to_wire).collect();
     let (answers, how) = match namespace {
         None => {

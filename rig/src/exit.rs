@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 use launch::LaunchError;
 use recording::RecordingError;
+use replay::ReplayError;
 use report::ReportError;
 
 /// Whether the error is a bad-input error of the libraries the commands run (a damaged
@@ -22,6 +23,9 @@ fn is_bad_input_of_a_library(e: &anyhow::Error) -> bool {
             || err
                 .downcast_ref::<LaunchError>()
                 .is_some_and(LaunchError::is_bad_input)
+            || err
+                .downcast_ref::<ReplayError>()
+                .is_some_and(ReplayError::is_bad_input)
     })
 }
 

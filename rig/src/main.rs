@@ -45,9 +45,11 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         cli::Command::Paper(args) => Ok(launch::paper::run(args.into())?),
-        cli::Command::Replay(args) => Ok(compare::exit(replay::replay(&args.into()))),
+        cli::Command::Replay(args) => Ok(compare::exit(
+            replay::replay(&args.into()).map_err(anyhow::Error::from),
+        )),
         cli::Command::Compare(args) => compare::run(args),
-        cli::Command::Regress(args) => replay::regress::run(args.into()),
+        cli::Command::Regress(args) => Ok(replay::regress::run(args.into())?),
         cli::Command::Sweep(args) => sweep::run(args),
         cli::Command::Recover(args) => recover::run(args),
         cli::Command::Bench(args) => bench::run(args),

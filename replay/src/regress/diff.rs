@@ -51,7 +51,7 @@ pub fn write_diff(
     recorded: &Recording,
     replayed: &[(&str, Vec<Vec<u8>>)],
     first: Option<&FirstDifference>,
-) -> anyhow::Result<u64> {
+) -> crate::Result<u64> {
     let mut list = Vec::with_capacity(replayed.len());
     for (name, ours) in replayed {
         let Some(c) = channels::channel(name) else {
@@ -79,7 +79,7 @@ pub fn diff_of_recordings(
     names: &[String],
     results: &[ChannelComparison],
     output: &Path,
-) -> anyhow::Result<u64> {
+) -> crate::Result<u64> {
     let cyclic: Vec<&str> = names
         .iter()
         .map(String::as_str)

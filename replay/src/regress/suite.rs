@@ -41,7 +41,7 @@ pub(super) struct Suite {
 }
 
 impl Suite {
-    pub(super) fn plain(tolerance: Option<f64>) -> anyhow::Result<Self> {
+    pub(super) fn plain(tolerance: Option<f64>) -> crate::Result<Self> {
         Ok(Self {
             default: crate::tolerance(tolerance)?,
             channels: BTreeMap::new(),
@@ -49,7 +49,7 @@ impl Suite {
         })
     }
 
-    pub(super) fn load(path: &Path, tolerance: Option<f64>) -> anyhow::Result<Self> {
+    pub(super) fn load(path: &Path, tolerance: Option<f64>) -> crate::Result<Self> {
         let bad = |m: String| BadInput(format!("{}: {m}", path.display()));
         let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
         let file: SuiteFile = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
@@ -118,7 +118,7 @@ impl Suite {
 mod tests {
     use super::*;
 
-    fn suite(toml: &str) -> (tempfile::TempDir, anyhow::Result<Suite>) {
+    fn suite(toml: &str) -> (tempfile::TempDir, crate::Result<Suite>) {
         let dir = tempfile::tempdir().unwrap();
         std::fs::write(dir.path().join("a.mcap"), b"").unwrap();
         let path = dir.path().join("suite.toml");
@@ -178,7 +178,7 @@ mod tests {
             ("tolerances = 1\n", "unknown field"),
         ] {
             let e = suite(toml).1.unwrap_err();
-            assert!(runtime::is_bad_input(&e), "{toml}: {e}");
+            assert!(e.is_bad_input(), "{toml}: {e}");
             assert!(e.to_string().contains(needle), "{toml}: {e}");
         }
     }

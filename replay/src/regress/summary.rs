@@ -65,7 +65,7 @@ impl Counts {
 
 /// The JUnit XML report: one testsuite, one testcase per recording, in the form of Jenkins'
 /// `junit-10.xsd` (the schema GitHub's, GitLab's and Jenkins' JUnit readers accept).
-pub(super) fn junit(outcomes: &[Outcome], wall: Duration) -> anyhow::Result<Vec<u8>> {
+pub(super) fn junit(outcomes: &[Outcome], wall: Duration) -> crate::Result<Vec<u8>> {
     let counts = Counts::of(outcomes);
     let [tests, failures, errors, skipped] = [
         outcomes.len(),
