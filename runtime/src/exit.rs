@@ -66,11 +66,21 @@ pub fn of_error(
 /// Ends a process: prints the error and its causes on one line and picks the exit code
 /// ([`classify`]): a clean end after a stop signal is 128 + its number too.
 pub fn exit(name: &str, result: anyhow::Result<()>) -> ExitCode {
+    exit_with(name, result, |_| false)
+}
+
+/// As [`exit`], where `also_bad_input` names the errors of the process's own libraries that
+/// are bad input too ([`of_error`]).
+pub fn exit_with(
+    name: &str,
+    result: anyhow::Result<()>,
+    also_bad_input: impl Fn(&anyhow::Error) -> bool,
+) -> ExitCode {
     match result {
         Ok(()) => ExitCode::from(classify(crate::signals::received(), false, 0)),
         Err(e) => {
             eprintln!("{name}: {e:#}");
-            of_error(&e, |_| false, FAILURE)
+            of_error(&e, also_bad_input, FAILURE)
         }
     }
 }

@@ -36,15 +36,12 @@ struct Args {
 
 fn main() -> ExitCode {
     runtime::signals::install();
-    let result = run();
-    if let Err(e) = &result
-        && let Some(b) = e.downcast_ref::<bridge::BridgeError>()
-        && b.is_bad_input()
-    {
-        eprintln!("rig-bridge: {e:#}");
-        return ExitCode::from(2);
-    }
-    runtime::exit("rig-bridge", result)
+    runtime::exit::exit_with("rig-bridge", run(), |e| {
+        e.chain().any(|err| {
+            err.downcast_ref::<bridge::BridgeError>()
+                .is_some_and(bridge::BridgeError::is_bad_input)
+        })
+    })
 }
 
 fn run() -> anyhow::Result<()> {
