@@ -66,7 +66,7 @@ pub enum BenchError {
     #[error(transparent)]
     Bus(#[from] BusError),
     #[error(transparent)]
-    Config(#[from] scenario::ConfigError),
+    Config(#[from] scenario::ScenarioError),
     #[error(transparent)]
     Read(#[from] recording::RecordingError),
     #[error("{what}: {detail}")]

@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use bus::wire::{LAW_VALUES, PlantStateV2};
 
-use crate::session::{Error, Event, Options, Session};
+use crate::session::{Event, FfiError, Options, Session};
 
 /// What a call did. Every function returns one.
 #[repr(C)]
@@ -172,11 +172,11 @@ fn fail(status: HilrigStatus, message: &str) -> HilrigStatus {
     status
 }
 
-fn from_error(e: &Error) -> HilrigStatus {
+fn from_error(e: &FfiError) -> HilrigStatus {
     let status = match e {
-        Error::Invalid(_) => HilrigStatus::InvalidArgument,
-        Error::LostPeer(_) => HilrigStatus::LostPeer,
-        Error::Run(_) => HilrigStatus::Error,
+        FfiError::Invalid(_) => HilrigStatus::InvalidArgument,
+        FfiError::LostPeer(_) => HilrigStatus::LostPeer,
+        FfiError::Run(_) => HilrigStatus::Error,
     };
     fail(status, &e.to_string())
 }

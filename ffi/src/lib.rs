@@ -19,4 +19,4 @@
 pub mod c_api;
 mod session;
 
-pub use session::{Error, Event, Options, Session};
+pub use session::{Event, FfiError, Options, Session};

@@ -37,7 +37,7 @@ pub struct Options {
 
 /// Why a call failed.
 #[derive(Debug, thiserror::Error)]
-pub enum Error {
+pub enum FfiError {
     /// The scenario, the namespace, a timeout or the diagnostic names are not usable.
     #[error("{0}")]
     Invalid(String),
@@ -84,7 +84,7 @@ fn value_fields(spec: &controller::LawSpec) -> Vec<&'static str> {
 impl Session {
     /// Joins the rig on `options.namespace` as its controller. The start handshake happens
     /// in the first [`Session::wait`] calls.
-    pub fn open(options: &Options) -> Result<Self, Error> {
+    pub fn open(options: &Options) -> Result<Self, FfiError> {
         let args = ProcessArgs {
             config: options.config.clone(),
             namespace: options.namespace.clone(),
@@ -97,14 +97,14 @@ impl Session {
             Arc::new(AtomicBool::new(false))
         };
         let bus = BusSession::start(&args, stop.clone()).map_err(|e| match e {
-            RuntimeError::Bus(ref b) if !b.is_bad_input() => Error::Run(e.to_string()),
-            e => Error::Invalid(e.to_string()),
+            RuntimeError::Bus(ref b) if !b.is_bad_input() => FfiError::Run(e.to_string()),
+            e => FfiError::Invalid(e.to_string()),
         })?;
         let law = ExternalLaw::new(bus.scenario());
         let spec = controller::laws::spec(law.law());
         let declared = value_fields(spec);
         if !options.diagnostics.is_empty() && options.diagnostics != declared {
-            return Err(Error::Invalid(format!(
+            return Err(FfiError::Invalid(format!(
                 "diagnostic names {:?}: the scenario's law `{}` declares {:?}; the recording names the values by the law's declaration, so give those or none",
                 options.diagnostics,
                 spec.name.as_str(),
@@ -138,12 +138,12 @@ impl Session {
     }
 
     /// Waits for the next state, at most `timeout` (`None`: until one comes or the run ends).
-    pub fn wait(&mut self, timeout: Option<Duration>) -> Result<Event, Error> {
+    pub fn wait(&mut self, timeout: Option<Duration>) -> Result<Event, FfiError> {
         if self.over {
             return Ok(Event::Stop);
         }
         if let Some(state) = self.bus().pending() {
-            return Err(Error::Run(format!(
+            return Err(FfiError::Run(format!(
                 "state {} has not been answered: send its command before waiting for the next",
                 state.tick
             )));
@@ -160,11 +160,11 @@ impl Session {
             Err(e) => {
                 self.over = true;
                 Err(match e {
-                    ControllerError::Start(e) => Error::Invalid(e.to_string()),
+                    ControllerError::Start(e) => FfiError::Invalid(e.to_string()),
                     e @ (ControllerError::PlantLost(_)
                     | ControllerError::PlantGone { .. }
-                    | ControllerError::RecorderStalled { .. }) => Error::LostPeer(e.to_string()),
-                    e => Error::Run(e.to_string()),
+                    | ControllerError::RecorderStalled { .. }) => FfiError::LostPeer(e.to_string()),
+                    e => FfiError::Run(e.to_string()),
                 })
             }
         }
@@ -172,16 +172,16 @@ impl Session {
 
     /// Answers the state [`Session::wait`] returned last: the force per axis (sent as zero
     /// until both drives are operation-enabled) and the declared diagnostic values.
-    pub fn send(&mut self, force: [f64; 2], diagnostics: &[f64]) -> Result<(), Error> {
+    pub fn send(&mut self, force: [f64; 2], diagnostics: &[f64]) -> Result<(), FfiError> {
         if diagnostics.len() != self.values {
-            return Err(Error::Invalid(format!(
+            return Err(FfiError::Invalid(format!(
                 "{} diagnostic values given; the session was opened for {}",
                 diagnostics.len(),
                 self.values
             )));
         }
         let Some(state) = self.bus().pending().copied() else {
-            return Err(Error::Run(
+            return Err(FfiError::Run(
                 "no state to answer: wait for the next state first".into(),
             ));
         };
@@ -194,7 +194,7 @@ impl Session {
             }
             Err(e) => {
                 self.over = true;
-                Err(Error::LostPeer(e.to_string()))
+                Err(FfiError::LostPeer(e.to_string()))
             }
         }
     }
@@ -238,7 +238,7 @@ impl Session {
     /// Ends the run as Ctrl-C does, for a caller whose law will not run again (Python's
     /// KeyboardInterrupt): asks the run to stop and answers every state that still comes,
     /// the final one included, with zero force, until the run is over.
-    pub fn stop_and_drain(&mut self) -> Result<(), Error> {
+    pub fn stop_and_drain(&mut self) -> Result<(), FfiError> {
         self.request_stop();
         let zeros = [0.0; LAW_VALUES];
         if self.bus().pending().is_some() {
@@ -257,7 +257,7 @@ impl Session {
     /// as a controller that crashed: the drives' watchdog faults them, as on a real bus.
     /// Closed while the run goes on otherwise, it asks the run to stop. The error names what
     /// ended the run early.
-    pub fn close(mut self) -> Result<(), Error> {
+    pub fn close(mut self) -> Result<(), FfiError> {
         let Some(bus) = self.bus.take() else {
             return Ok(());
         };
@@ -268,7 +268,7 @@ impl Session {
         match bus.finish() {
             Ok(Finished::Run(Outcome::Completed { .. } | Outcome::Interrupted { .. }))
             | Ok(Finished::BeforeStart) => Ok(()),
-            Err(e) => Err(Error::Run(e)),
+            Err(e) => Err(FfiError::Run(e)),
         }
     }
 }

@@ -7,12 +7,12 @@ use bus::{BusError, Namespace};
 use recorder::RecorderError;
 use report::ReportError;
 use runtime::RuntimeError;
-use scenario::ConfigError;
+use scenario::ScenarioError;
 
 #[derive(Debug, thiserror::Error)]
 pub enum LaunchError {
     #[error(transparent)]
-    Config(#[from] ConfigError),
+    Config(#[from] ScenarioError),
     #[error(transparent)]
     Bus(#[from] BusError),
     /// Bad input of the command line ([`RuntimeError::BadInput`]), among others.

@@ -3,14 +3,14 @@
 //! [`crate::exit`]).
 
 use bus::{BusError, Role};
-use scenario::ConfigError;
+use scenario::ScenarioError;
 
 use crate::peers::{Loss, LostPeer};
 
 #[derive(Debug, thiserror::Error)]
 pub enum RuntimeError {
     #[error(transparent)]
-    Config(#[from] ConfigError),
+    Config(#[from] ScenarioError),
     #[error(transparent)]
     Bus(#[from] BusError),
     #[error("interrupted while waiting for {waiting_for}")]

@@ -12,7 +12,7 @@ use std::process::ExitCode;
 
 use bus::BusError;
 use nix::sys::signal::Signal;
-use scenario::ConfigError;
+use scenario::ScenarioError;
 
 use crate::RuntimeError;
 
@@ -44,7 +44,7 @@ pub fn is_bad_input(e: &anyhow::Error) -> bool {
     e.chain().any(|err| {
         err.downcast_ref::<RuntimeError>()
             .is_some_and(RuntimeError::is_bad_input)
-            || err.is::<ConfigError>()
+            || err.is::<ScenarioError>()
             || err
                 .downcast_ref::<BusError>()
                 .is_some_and(BusError::is_bad_input)

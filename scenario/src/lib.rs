@@ -46,7 +46,7 @@ use serde::{Deserialize, Serialize};
 
 /// A scenario could not be used. `Display` is the one line a user sees.
 #[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
+pub enum ScenarioError {
     #[error("{file}: cannot read: {cause}")]
     Read { file: String, cause: std::io::Error },
     #[error(
@@ -167,12 +167,12 @@ pub const MAX_TRAJECTORY_AMPLITUDE: f64 = 1e6;
 impl Scenario {
     /// Reads and validates a scenario file (through [`toml_file::read`]: a regular file of at
     /// most [`toml_file::MAX_TOML_BYTES`], in UTF-8).
-    pub fn load(path: &Path) -> Result<Scenario, ConfigError> {
+    pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
         Self::from_toml(&toml_file::read(path)?, &path.display().to_string())
     }
 
     /// Parses and validates scenario text; `file` names it in errors.
-    pub fn from_toml(text: &str, file: &str) -> Result<Scenario, ConfigError> {
+    pub fn from_toml(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
         let scenario: Scenario = toml_file::parse(text, file)?;
         scenario.validate(file)?;
         Ok(scenario)

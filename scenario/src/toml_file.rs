@@ -12,16 +12,16 @@ use std::path::Path;
 
 use serde::de::DeserializeOwned;
 
-use crate::ConfigError;
+use crate::ScenarioError;
 
 /// Largest TOML file read [bytes]: the paper's scenarios are about 1 KiB, a sweep file less,
 /// a sweep manifest (the sweep file and its base scenario) a few KiB.
 pub const MAX_TOML_BYTES: u64 = 1024 * 1024;
 
 /// The text of the TOML file `path`: a regular file of at most [`MAX_TOML_BYTES`], in UTF-8.
-pub fn read(path: &Path) -> Result<String, ConfigError> {
+pub fn read(path: &Path) -> Result<String, ScenarioError> {
     let file = path.display().to_string();
-    let read = |cause| ConfigError::Read {
+    let read = |cause| ScenarioError::Read {
         file: file.clone(),
         cause,
     };
@@ -32,7 +32,7 @@ pub fn read(path: &Path) -> Result<String, ConfigError> {
         .read_to_end(&mut bytes)
         .map_err(read)?;
     if bytes.len() as u64 > MAX_TOML_BYTES {
-        return Err(ConfigError::TooLarge {
+        return Err(ScenarioError::TooLarge {
             file,
             limit: MAX_TOML_BYTES,
         });
@@ -46,7 +46,7 @@ pub fn read(path: &Path) -> Result<String, ConfigError> {
 }
 
 /// Parses TOML `text` into a `T` (without validating its values); `file` names it in errors.
-pub fn parse<T: DeserializeOwned>(text: &str, file: &str) -> Result<T, ConfigError> {
+pub fn parse<T: DeserializeOwned>(text: &str, file: &str) -> Result<T, ScenarioError> {
     let de = toml::Deserializer::parse(text).map_err(|e| {
         let line = line_of(text, e.span());
         let message = line
@@ -75,8 +75,8 @@ fn line_of(text: &str, span: Option<Range<usize>>) -> Option<usize> {
     span.map(|s| 1 + text[..s.start.min(text.len())].matches('\n').count())
 }
 
-fn parse_error(file: &str, line: Option<usize>, message: &str) -> ConfigError {
-    ConfigError::Parse {
+fn parse_error(file: &str, line: Option<usize>, message: &str) -> ScenarioError {
+    ScenarioError::Parse {
         file: file.to_string(),
         line: line.map(|n| format!(":{n}")).unwrap_or_default(),
         message: message.trim().replace('\n', " "),

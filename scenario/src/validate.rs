@@ -5,13 +5,13 @@
 use model::{ModelParameters, Sine};
 
 use crate::{
-    ConfigError, ControllerConfig, LawName, MAX_DELAY, MAX_TICKS, MAX_TRAJECTORY_AMPLITUDE,
-    Scenario, Trajectory,
+    ControllerConfig, LawName, MAX_DELAY, MAX_TICKS, MAX_TRAJECTORY_AMPLITUDE, Scenario,
+    ScenarioError, Trajectory,
 };
 
 impl Scenario {
     /// Checks every number; the first problem found is returned.
-    pub fn validate(&self, file: &str) -> Result<(), ConfigError> {
+    pub fn validate(&self, file: &str) -> Result<(), ScenarioError> {
         let mut v = Validator::new(file);
         self.check(&mut v);
         v.first.map_or(Ok(()), Err)
@@ -191,7 +191,7 @@ impl Scenario {
 pub struct Validator<'a> {
     file: &'a str,
     /// The first failure.
-    pub first: Option<ConfigError>,
+    pub first: Option<ScenarioError>,
     /// Every rule checked, `(key, rule)`, for the documentation.
     pub rules: Vec<(String, String)>,
 }
@@ -240,7 +240,7 @@ impl<'a> Validator<'a> {
 
     pub fn fail(&mut self, key: &str, message: String) {
         if self.first.is_none() {
-            self.first = Some(ConfigError::Invalid {
+            self.first = Some(ScenarioError::Invalid {
                 file: self.file.to_string(),
                 key: key.to_string(),
                 message,

@@ -101,7 +101,7 @@ pub fn scenario(sweep: &Sweep, values: &[f64], law: LawName) -> Result<Scenario,
         (key.apply)(&mut s, *x);
     }
     s.validate("cell").map_err(|e| match e {
-        scenario::ConfigError::Invalid { key, message, .. } => format!("`{key}` {message}"),
+        scenario::ScenarioError::Invalid { key, message, .. } => format!("`{key}` {message}"),
         other => other.to_string(),
     })?;
     Ok(s)

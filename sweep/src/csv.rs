@@ -4,7 +4,7 @@
 
 use std::fmt::Write as _;
 
-use scenario::{ConfigError, LawName};
+use scenario::{LawName, ScenarioError};
 
 use crate::cell::{Outcome, Row, Stats};
 use crate::spec::SweepFile;
@@ -271,8 +271,13 @@ fn split(line: &str) -> Vec<std::borrow::Cow<'_, str>> {
 
 /// Reads one line of `results.csv` of `sweep`; `file` and `at` (the line number) name it in
 /// errors.
-pub fn record(sweep: &SweepFile, line: &str, file: &str, at: usize) -> Result<Record, ConfigError> {
-    let bad = |message: String| ConfigError::Parse {
+pub fn record(
+    sweep: &SweepFile,
+    line: &str,
+    file: &str,
+    at: usize,
+) -> Result<Record, ScenarioError> {
+    let bad = |message: String| ScenarioError::Parse {
         file: file.to_string(),
         line: format!(":{at}"),
         message,
@@ -283,7 +288,7 @@ pub fn record(sweep: &SweepFile, line: &str, file: &str, at: usize) -> Result<Re
     if f.len() != width {
         return Err(bad(format!("{} fields; expected {width}", f.len())));
     }
-    let num = |s: &str| -> Result<Option<f64>, ConfigError> {
+    let num = |s: &str| -> Result<Option<f64>, ScenarioError> {
         if s.is_empty() {
             return Ok(None);
         }
@@ -320,11 +325,11 @@ pub(crate) fn check_header(
     sweep: &SweepFile,
     first: Option<&str>,
     file: &str,
-) -> Result<(), ConfigError> {
+) -> Result<(), ScenarioError> {
     let expected = header(sweep);
     match first {
         Some(h) if h == expected => Ok(()),
-        other => Err(ConfigError::Parse {
+        other => Err(ScenarioError::Parse {
             file: file.to_string(),
             line: ":1".into(),
             message: format!(

@@ -1,7 +1,7 @@
 //! The one error type of the crate, [`SweepError`]: a shard that is not one, a sweep that was
 //! interrupted, shards that do not merge.
 
-use scenario::ConfigError;
+use scenario::ScenarioError;
 
 use crate::results::RESULTS;
 
@@ -9,7 +9,7 @@ use crate::results::RESULTS;
 pub enum SweepError {
     /// A sweep file, manifest or shard's results that cannot be used.
     #[error(transparent)]
-    Config(#[from] ConfigError),
+    Config(#[from] ScenarioError),
     /// `I/N` is not a shard.
     #[error(
         "`{text}` is not a shard: write I/N with 0 <= I < N (0-based, as Kubernetes' JOB_COMPLETION_INDEX)"

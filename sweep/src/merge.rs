@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use scenario::{ConfigError, LawName};
+use scenario::{LawName, ScenarioError};
 
 use crate::SweepError;
 use crate::csv::{Record, check_header, header, record};
@@ -20,10 +20,10 @@ struct ShardRows {
 }
 
 impl ShardRows {
-    fn open(dir: &Path, sweep: &SweepFile) -> Result<Self, ConfigError> {
+    fn open(dir: &Path, sweep: &SweepFile) -> Result<Self, ScenarioError> {
         let path = dir.join(RESULTS);
         let file = path.display().to_string();
-        let read = |cause| ConfigError::Read {
+        let read = |cause| ScenarioError::Read {
             file: file.clone(),
             cause,
         };
@@ -39,12 +39,12 @@ impl ShardRows {
         })
     }
 
-    fn next(&mut self) -> Result<Option<String>, ConfigError> {
+    fn next(&mut self) -> Result<Option<String>, ScenarioError> {
         self.at += 1;
         self.lines
             .next()
             .transpose()
-            .map_err(|cause| ConfigError::Read {
+            .map_err(|cause| ScenarioError::Read {
                 file: self.file.clone(),
                 cause,
             })
@@ -88,8 +88,8 @@ impl ShardRows {
     }
 
     /// A row's error, naming the line and the row's cell.
-    fn bad(&self, cell: usize, message: String) -> ConfigError {
-        ConfigError::Invalid {
+    fn bad(&self, cell: usize, message: String) -> ScenarioError {
+        ScenarioError::Invalid {
             file: format!("{}:{}", self.file, self.at),
             key: format!("cell {cell}"),
             message,
@@ -116,8 +116,8 @@ pub fn merge(dirs: &[PathBuf], csv: &mut dyn std::io::Write) -> Result<Results, 
     })
 }
 
-fn invalid(dir: &Path, key: &str, message: String) -> ConfigError {
-    ConfigError::Invalid {
+fn invalid(dir: &Path, key: &str, message: String) -> ScenarioError {
+    ScenarioError::Invalid {
         file: dir.join(MANIFEST).display().to_string(),
         key: key.to_string(),
         message,
@@ -234,7 +234,7 @@ fn stream(
     }
     for (index, rows) in readers.iter_mut().enumerate() {
         if rows.next()?.is_some() {
-            return Err(ConfigError::Invalid {
+            return Err(ScenarioError::Invalid {
                 file: format!("{}:{}", rows.file, rows.at),
                 key: "results".into(),
                 message: format!(

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use scenario::{ConfigError, LawName, Mode, Scenario};
+use scenario::{LawName, Mode, Scenario, ScenarioError};
 
 use crate::execute::{Grid, Shard};
 use crate::spec::{MAX_RUNS, Sweep};
@@ -20,8 +20,8 @@ pub struct Runs {
 }
 
 /// An error in the command line (not in the sweep file).
-fn flag(key: &str, message: String) -> ConfigError {
-    ConfigError::Invalid {
+fn flag(key: &str, message: String) -> ScenarioError {
+    ScenarioError::Invalid {
         file: "command line".into(),
         key: key.into(),
         message,
@@ -30,7 +30,7 @@ fn flag(key: &str, message: String) -> ConfigError {
 
 impl Runs {
     /// The runs of `shard`: at most [`MAX_RUNS`], else the error names the shards it takes.
-    pub fn of(sweep: &Sweep, shard: Shard) -> Result<Runs, ConfigError> {
+    pub fn of(sweep: &Sweep, shard: Shard) -> Result<Runs, ScenarioError> {
         let grid = Grid::of(sweep);
         let laws = sweep.file.laws.len();
         let cells = (0..grid.cells()).filter(|c| shard.contains(*c)).count();
@@ -66,7 +66,7 @@ pub struct CellRequest {
 
 impl CellRequest {
     /// Cell `cell` of `sweep` for `law` (absent: every law of the sweep), checked.
-    pub fn new(sweep: &Sweep, cell: usize, law: Option<LawName>) -> Result<Self, ConfigError> {
+    pub fn new(sweep: &Sweep, cell: usize, law: Option<LawName>) -> Result<Self, ScenarioError> {
         let grid = Grid::of(sweep);
         if cell >= grid.cells() {
             return Err(flag(

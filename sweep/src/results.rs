@@ -12,7 +12,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use scenario::{ConfigError, LawName, Scenario};
+use scenario::{LawName, Scenario, ScenarioError};
 use serde::{Deserialize, Serialize};
 
 use crate::cell::Row;
@@ -59,12 +59,12 @@ impl Manifest {
     }
 
     /// Reads a folder's manifest and rebuilds its sweep.
-    pub fn load(dir: &Path) -> Result<(Manifest, Sweep, Shard), ConfigError> {
+    pub fn load(dir: &Path) -> Result<(Manifest, Sweep, Shard), ScenarioError> {
         let path = dir.join(MANIFEST);
         let file = path.display().to_string();
         let text = scenario::toml_file::read(&path)?;
         let manifest: Manifest = scenario::toml_file::parse(&text, &file)?;
-        let invalid = |key: &str, message: String| ConfigError::Invalid {
+        let invalid = |key: &str, message: String| ScenarioError::Invalid {
             file: file.clone(),
             key: key.to_string(),
             message,

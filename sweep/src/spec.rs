@@ -3,12 +3,12 @@
 //! `configs/sweeps/README.md` is generated from these comments ([`crate::docs`]).
 //!
 //! Unknown keys are errors; every number is checked when the file loads. Errors are one line
-//! naming the file and the key ([`scenario::ConfigError`], so the rig exits with code 2).
+//! naming the file and the key ([`scenario::ScenarioError`], so the rig exits with code 2).
 //! Whether a cell's scenario is valid is the scenario's own validation, per cell.
 
 use std::path::{Path, PathBuf};
 
-use scenario::{ConfigError, LawName, Scenario, Validator};
+use scenario::{LawName, Scenario, ScenarioError, Validator};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -132,7 +132,7 @@ pub struct Sweep {
 
 impl Sweep {
     /// Reads a sweep file and its base scenario, and checks both.
-    pub fn load(path: &Path) -> Result<Sweep, ConfigError> {
+    pub fn load(path: &Path) -> Result<Sweep, ScenarioError> {
         let file = path.display().to_string();
         let text = scenario::toml_file::read(path)?;
         let mut sweep = SweepFile::from_toml(&text, &file)?;
@@ -147,7 +147,7 @@ impl Sweep {
     }
 
     /// A sweep from its parts; `path` names it in errors.
-    pub fn new(file: SweepFile, base: Scenario, path: &Path) -> Result<Sweep, ConfigError> {
+    pub fn new(file: SweepFile, base: Scenario, path: &Path) -> Result<Sweep, ScenarioError> {
         let name = path.display().to_string();
         file.check_against(&base, &name)?;
         Ok(Sweep {
@@ -165,7 +165,7 @@ impl Sweep {
 
 impl SweepFile {
     /// Parses and checks sweep text (without its base scenario); `file` names it in errors.
-    pub fn from_toml(text: &str, file: &str) -> Result<SweepFile, ConfigError> {
+    pub fn from_toml(text: &str, file: &str) -> Result<SweepFile, ScenarioError> {
         let sweep: SweepFile = scenario::toml_file::parse(text, file)?;
         let mut v = Validator::new(file);
         sweep.check(&mut v);
@@ -298,7 +298,7 @@ impl SweepFile {
     }
 
     /// The checks that need the base scenario.
-    fn check_against(&self, base: &Scenario, file: &str) -> Result<(), ConfigError> {
+    fn check_against(&self, base: &Scenario, file: &str) -> Result<(), ScenarioError> {
         let mut v = Validator::new(file);
         self.check(&mut v);
         let duration = self.duration.unwrap_or(base.duration);

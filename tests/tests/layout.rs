@@ -1,7 +1,7 @@
 //! The README's Layout section and the code's size limits, held by the tests so that neither
 //! goes stale silently: every workspace crate has a row, each row's "depends on" column is what
-//! `cargo metadata` says, and `tests/limits.py` finds no function over 100 lines and no file
-//! over 700.
+//! `cargo metadata` says, and `tests/limits.py` finds no function over 100 lines, no file
+//! over 700 and no library crate with more than one public error type.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -152,7 +152,7 @@ fn the_readme_layout_names_every_crate_and_what_it_depends_on() {
 }
 
 #[test]
-fn no_function_over_100_lines_and_no_file_over_700() {
+fn no_function_over_100_lines_no_file_over_700_and_one_error_type_per_library() {
     let out = Command::new("python3")
         .arg("tests/limits.py")
         .current_dir(root())

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use bus::wire::PlantStateV2;
-use hilrig::{Error, Event, Options, Session};
+use hilrig::{Event, FfiError, Options, Session};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyKeyboardInterrupt, PyTypeError};
 use pyo3::prelude::*;
@@ -36,11 +36,11 @@ create_exception!(
     "The scenario, the namespace, a timeout or the diagnostic names cannot be used."
 );
 
-fn to_py(e: Error) -> PyErr {
+fn to_py(e: FfiError) -> PyErr {
     match e {
-        Error::Invalid(m) => ConfigError::new_err(m),
-        Error::LostPeer(m) => LostPeerError::new_err(m),
-        Error::Run(m) => HilrigError::new_err(m),
+        FfiError::Invalid(m) => ConfigError::new_err(m),
+        FfiError::LostPeer(m) => LostPeerError::new_err(m),
+        FfiError::Run(m) => HilrigError::new_err(m),
     }
 }
 
