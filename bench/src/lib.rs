@@ -66,11 +66,9 @@ pub enum BenchError {
     #[error(transparent)]
     Bus(#[from] BusError),
     #[error(transparent)]
-    Namespace(#[from] bus::NamespaceError),
+    Config(#[from] scenario::ScenarioError),
     #[error(transparent)]
-    Config(#[from] scenario::ConfigError),
-    #[error(transparent)]
-    Read(#[from] recording::ReadError),
+    Read(#[from] recording::RecordingError),
     #[error("{what}: {detail}")]
     Iceoryx { what: String, detail: String },
     #[error("{what}: {cause}")]

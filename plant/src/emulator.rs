@@ -27,8 +27,8 @@ use bus::wire::heartbeat;
 use bus::wire::{CommandV3, PlantStateV2, status};
 use bus::{BusError, RigNode, Role};
 use runtime::{
-    Clock, Inbox, LostPeer, MonotonicClock, Outbox, Pause, PeerEvent, Process, Publish, StartError,
-    Subscribe, TickSchedule, Watch,
+    Clock, Inbox, LostPeer, MonotonicClock, Outbox, Pause, PeerEvent, Process, Publish,
+    RuntimeError, Subscribe, TickSchedule, Watch,
 };
 use scenario::{Mode, Scenario, WaitStrategy};
 
@@ -55,7 +55,7 @@ pub enum PlantError {
     Bus(#[from] BusError),
     /// The start handshake failed (the scenario refused, the peers missing, interrupted).
     #[error(transparent)]
-    Start(#[from] StartError),
+    Start(#[from] RuntimeError),
 }
 
 fn lost_list(lost: &[LostPeer]) -> String {

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::RecorderError;
 use crate::assemble::Assembler;
 
 /// The run as the recorder saw it.
@@ -42,25 +43,6 @@ pub struct RunSummary {
 pub struct ChannelCount {
     pub channel: String,
     pub messages: u64,
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum SummaryError {
-    #[error("{path}: cannot write the run's summary: {cause}")]
-    Write {
-        path: PathBuf,
-        cause: std::io::Error,
-    },
-    #[error("{path}: cannot read the run's summary: {cause}")]
-    Read {
-        path: PathBuf,
-        cause: std::io::Error,
-    },
-    #[error("{path}: not a run summary: {cause}")]
-    Parse {
-        path: PathBuf,
-        cause: serde_json::Error,
-    },
 }
 
 impl RunSummary {
@@ -120,8 +102,8 @@ impl RunSummary {
 
     /// Writes the summary to `path` (a temporary name, then a rename: a reader never sees
     /// half of it).
-    pub fn write(&self, path: &Path) -> Result<(), SummaryError> {
-        let err = |cause| SummaryError::Write {
+    pub fn write(&self, path: &Path) -> Result<(), RecorderError> {
+        let err = |cause| RecorderError::WriteSummary {
             path: path.to_path_buf(),
             cause,
         };
@@ -132,12 +114,12 @@ impl RunSummary {
         std::fs::rename(&tmp, path).map_err(err)
     }
 
-    pub fn read(path: &Path) -> Result<Self, SummaryError> {
-        let text = std::fs::read(path).map_err(|cause| SummaryError::Read {
+    pub fn read(path: &Path) -> Result<Self, RecorderError> {
+        let text = std::fs::read(path).map_err(|cause| RecorderError::ReadSummary {
             path: path.to_path_buf(),
             cause,
         })?;
-        serde_json::from_slice(&text).map_err(|cause| SummaryError::Parse {
+        serde_json::from_slice(&text).map_err(|cause| RecorderError::ParseSummary {
             path: path.to_path_buf(),
             cause,
         })

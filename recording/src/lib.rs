@@ -25,6 +25,7 @@
 pub mod channels;
 pub mod compare;
 pub mod diff;
+mod error;
 pub mod messages;
 pub mod output;
 pub mod reader;
@@ -34,12 +35,12 @@ pub mod scene;
 pub mod stream;
 pub mod writer;
 
-pub use compare::{ChannelComparison, CompareError, Tolerance};
+pub use compare::{ChannelComparison, Tolerance};
+pub use error::RecordingError;
 pub use messages::Messages;
-pub use reader::{ChannelMessages, ReadError, Recording};
+pub use reader::{ChannelMessages, Recording};
 pub use records::{CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, TimingRecord};
-pub use stream::StreamError;
-pub use writer::{RecordingWriter, WriteError};
+pub use writer::RecordingWriter;
 
 /// Format of the recordings this build writes, in the `rig` metadata record.
 ///

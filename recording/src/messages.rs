@@ -4,8 +4,9 @@
 
 use scenario::Scenario;
 
+use crate::RecordingError;
 use crate::channels::{self, CHANNELS, Context, Input, Sample};
-use crate::records::{EventRecord, NonFinite};
+use crate::records::EventRecord;
 
 /// Every channel's messages, in [`CHANNELS`] order.
 #[derive(Debug)]
@@ -27,7 +28,7 @@ impl Messages {
 
     /// Adds the message of every channel `sample` feeds; a value JSON cannot hold leaves that
     /// channel's message out, as the writer does, and is the error.
-    pub fn sample(&mut self, sample: &Sample) -> Result<(), NonFinite> {
+    pub fn sample(&mut self, sample: &Sample) -> Result<(), RecordingError> {
         self.context.observe(sample);
         self.add(Input::Sample(sample))
     }
@@ -38,7 +39,7 @@ impl Messages {
         let _ = self.add(Input::Event(event));
     }
 
-    fn add(&mut self, input: Input<'_>) -> Result<(), NonFinite> {
+    fn add(&mut self, input: Input<'_>) -> Result<(), RecordingError> {
         let Self {
             context,
             buffer,
@@ -46,7 +47,7 @@ impl Messages {
         } = self;
         channels::encode(input, context, buffer, |i, message| {
             channels[i].push(message.to_vec());
-            Ok::<(), NonFinite>(())
+            Ok::<(), RecordingError>(())
         })
     }
 

@@ -17,6 +17,7 @@
 //! Either way, what comes out is recorded by the recorder's own code ([`rerecord`]) and every
 //! channel of logical time it feeds is compared, with the recorder's events and log.
 
+mod error;
 pub mod regress;
 pub mod rerecord;
 mod through;
@@ -27,7 +28,6 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use anyhow::bail;
 use bus::Namespace;
 use bus::wire::{CommandV3, PlantStateV2, status};
 use controller::Controller;
@@ -40,6 +40,11 @@ use scenario::Scenario;
 
 use launch::say;
 use rerecord::Rerecording;
+
+pub use error::ReplayError;
+
+/// The result of the replay's functions.
+pub type Result<T> = std::result::Result<T, ReplayError>;
 
 /// What `rig replay` was asked for.
 #[derive(Debug, Clone, Default)]
@@ -57,7 +62,7 @@ pub struct Request {
 }
 
 /// `--tolerance`: absent means bit-identical.
-pub fn tolerance(given: Option<f64>) -> anyhow::Result<Tolerance> {
+pub fn tolerance(given: Option<f64>) -> Result<Tolerance> {
     Ok(match given {
         None => Tolerance::EXACT,
         Some(t) => Tolerance::relative(t)?,
@@ -73,18 +78,17 @@ pub(crate) struct Input {
     decode: Duration,
 }
 
-pub(crate) fn load(path: &Path, answers_needed: &[&str]) -> anyhow::Result<Input> {
+pub(crate) fn load(path: &Path, answers_needed: &[&str]) -> Result<Input> {
     let started = Instant::now();
     let recording = Recording::open(path)?;
     let scenario = recording.scenario()?;
     let states = recording.states()?;
     let decode = started.elapsed();
     if states.is_empty() {
-        bail!(
-            "{}: no messages on {}: nothing to replay",
-            path.display(),
-            channels::STATE
-        );
+        return Err(ReplayError::NoStates {
+            path: path.to_path_buf(),
+            channel: channels::STATE,
+        });
     }
     recording.check_contiguous(channels::STATE, states.iter().map(|s| s.tick))?;
     let names: Vec<String> = answers_needed.iter().map(|s| s.to_string()).collect();
@@ -98,7 +102,7 @@ pub(crate) fn load(path: &Path, answers_needed: &[&str]) -> anyhow::Result<Input
 }
 
 /// `rig replay`: whether every compared channel passes; the results are printed.
-pub fn replay(args: &Request) -> anyhow::Result<bool> {
+pub fn replay(args: &Request) -> Result<bool> {
     let tolerance = tolerance(args.tolerance)?;
     if args.plant {
         return replay_plant(args, tolerance);
@@ -211,7 +215,7 @@ fn compare_replayed(
     replayed: &[bus::TopicName],
     until_ns: Option<u64>,
     tolerance: Tolerance,
-) -> anyhow::Result<Vec<ChannelComparison>> {
+) -> Result<Vec<ChannelComparison>> {
     let mut results = Vec::new();
     for name in rerecord::compared(replayed) {
         let of_topic = matches!(
@@ -252,7 +256,7 @@ fn report(results: &[ChannelComparison], speed: &Speed) -> bool {
     results.iter().all(ChannelComparison::passes)
 }
 
-fn replay_plant(args: &Request, tolerance: Tolerance) -> anyhow::Result<bool> {
+fn replay_plant(args: &Request, tolerance: Tolerance) -> Result<bool> {
     // Commands may have gaps (a realtime controller that lost states never answered them);
     // only the ones the plant applied are needed.
     let input = load(&args.recording, &[])?;
@@ -280,12 +284,14 @@ fn replay_plant(args: &Request, tolerance: Tolerance) -> anyhow::Result<bool> {
             None => None,
             Some(j) => match commands.get(&j) {
                 Some(c) => Some(c),
-                None => bail!(
-                    "{}: state {} says command {j} was applied, but {} has no command {j}",
-                    args.recording.display(),
-                    next.tick,
-                    channels::COMMAND
-                ),
+                None => {
+                    return Err(ReplayError::MissingCommand {
+                        path: args.recording.clone(),
+                        tick: next.tick,
+                        applied: j,
+                        channel: channels::COMMAND,
+                    });
+                }
             },
         };
         let mut state = machine.cycle(command, Some(next.disturbance));

@@ -11,8 +11,8 @@
 use bus::TopicName;
 use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2};
 use recorder::assemble::{Assembler, Sink};
+use recording::RecordingError;
 use recording::channels::{CHANNELS, Sample, Source, TimeBase};
-use recording::writer::WriteError;
 use recording::{EventRecord, Messages, Recording};
 use scenario::Scenario;
 
@@ -34,11 +34,11 @@ struct Collect {
 }
 
 impl Sink for Collect {
-    fn sample(&mut self, sample: &Sample) -> Result<(), WriteError> {
-        Ok(self.messages.sample(sample)?)
+    fn sample(&mut self, sample: &Sample) -> Result<(), RecordingError> {
+        self.messages.sample(sample)
     }
 
-    fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), WriteError> {
+    fn event(&mut self, tick: u64, kind: &str, detail: String) -> Result<(), RecordingError> {
         let period = self.messages.period();
         self.events
             .push(EventRecord::new(tick, period, kind, detail));
@@ -59,7 +59,7 @@ impl Rerecording {
     }
 
     /// One sample, in the order the recorder would receive it (state k, then its answers).
-    pub fn sample(&mut self, sample: &Sample) -> anyhow::Result<()> {
+    pub fn sample(&mut self, sample: &Sample) -> crate::Result<()> {
         if !self.fed.contains(&sample.topic()) {
             self.fed.push(sample.topic());
         }
@@ -68,7 +68,7 @@ impl Rerecording {
 
     /// The messages, with the recorder's events merged with what only the bus knew of the
     /// `recorded` run.
-    pub fn finish(mut self, recorded: &Recording) -> anyhow::Result<Messages> {
+    pub fn finish(mut self, recorded: &Recording) -> crate::Result<Messages> {
         let recorded = recorded.events()?;
         if let Some(stop) = recorded.iter().rev().find(|e| e.kind == "stop") {
             self.assembler.finish(&stop.detail, &mut self.sink)?;
@@ -91,7 +91,7 @@ pub fn run(
     answers: &[(CommandV3, DiagnosticsV2)],
     limits: [usize; 2],
     recorded: &Recording,
-) -> anyhow::Result<Messages> {
+) -> crate::Result<Messages> {
     let mut rerecording = Rerecording::new(scenario);
     for (k, state) in states.iter().enumerate() {
         rerecording.sample(&Sample::State(*state))?;

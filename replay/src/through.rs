@@ -9,19 +9,20 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use anyhow::{Context, bail};
 use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2, heartbeat};
 use bus::{Namespace, Qos, RigNode, Role};
-use launch::{ConfigFile, binary};
+use launch::{ConfigFile, LaunchError, binary};
 use plant::emulator::{self, States};
 use recorder::assemble::{Assembler, Sink};
 use recorder::process::Outcome;
 use recorder::session;
+use recording::RecordingError;
 use recording::channels::Sample;
-use recording::writer::WriteError;
 use runtime::supervise::Children;
 use runtime::{Process, ProcessArgs};
 use scenario::{Mode, Scenario};
+
+use crate::{ReplayError, Result};
 
 /// The recorded states, one per cycle whatever the command: the plant's loop publishes them as
 /// it would publish its machine's.
@@ -47,7 +48,7 @@ struct Answers {
 }
 
 impl Sink for Answers {
-    fn sample(&mut self, sample: &Sample) -> Result<(), WriteError> {
+    fn sample(&mut self, sample: &Sample) -> std::result::Result<(), RecordingError> {
         match sample {
             Sample::Command(c) => self.commands.push(*c),
             Sample::Diagnostics(d) => self.diagnostics.push(*d),
@@ -56,7 +57,7 @@ impl Sink for Answers {
         Ok(())
     }
 
-    fn event(&mut self, _: u64, _: &str, _: String) -> Result<(), WriteError> {
+    fn event(&mut self, _: u64, _: &str, _: String) -> std::result::Result<(), RecordingError> {
         Ok(())
     }
 }
@@ -66,16 +67,17 @@ pub(crate) fn through_process(
     scenario: &Scenario,
     namespace: &Namespace,
     states: &[PlantStateV2],
-) -> anyhow::Result<Vec<(CommandV3, DiagnosticsV2)>> {
+) -> Result<Vec<(CommandV3, DiagnosticsV2)>> {
     let Some(last) = states.last() else {
         return Ok(Vec::new());
     };
     let mut scenario = scenario.clone();
     scenario.mode = Mode::Lockstep;
     if RigNode::new(namespace, "rig-replay", Qos::Lockstep)?.namespace_in_use()? {
-        bail!(
-            "namespace `{namespace}` is already in use by another rig; stop it or pick another --namespace"
-        );
+        return Err(LaunchError::NamespaceInUse {
+            namespace: namespace.clone(),
+        }
+        .into());
     }
     let config = ConfigFile::write(&scenario, namespace)?;
     let args = ProcessArgs {
@@ -116,16 +118,19 @@ pub(crate) fn through_process(
         .status(CONTROLLER)
         .filter(|status| !status.success());
     let ended = |what: &str| match failed {
-        Some(status) => anyhow::anyhow!("rig-controller exited ({status}) {what}"),
-        None => anyhow::anyhow!("rig-controller ended {what}"),
+        Some(status) => ReplayError::ControllerEnded {
+            status,
+            what: what.to_string(),
+        },
+        None => ReplayError::ControllerLeft {
+            what: what.to_string(),
+        },
     };
     if runtime::signals::stop_flag().load(Ordering::Relaxed) {
-        bail!("interrupted while replaying through rig-controller");
+        return Err(ReplayError::Interrupted);
     }
-    match published {
-        Ok(Some(_)) => {}
-        Ok(None) => return Err(ended("before it connected")),
-        Err(e) => return Err(anyhow::Error::new(e).context("the replay's plant")),
+    if published?.is_none() {
+        return Err(ended("before it connected"));
     }
     let (outcome, answers) = received?;
     if outcome != Outcome::Completed {
@@ -135,7 +140,7 @@ pub(crate) fn through_process(
         )));
     }
     if let Some(status) = failed {
-        bail!("rig-controller failed ({status}) after answering every state");
+        return Err(ReplayError::ControllerFailed { status });
     }
     let answered: Vec<_> = answers
         .commands
@@ -144,18 +149,18 @@ pub(crate) fn through_process(
         .collect();
     for (k, (command, diagnostics)) in answered.iter().enumerate() {
         if command.tick != k as u64 || diagnostics.tick != k as u64 {
-            bail!(
-                "rig-controller answered state {k} with command {} and diagnostics {}",
-                command.tick,
-                diagnostics.tick
-            );
+            return Err(ReplayError::Misanswered {
+                tick: k as u64,
+                command: command.tick,
+                diagnostics: diagnostics.tick,
+            });
         }
     }
     Ok(answered)
 }
 
 /// The recorder's part: its handshake and loop, the answers kept.
-fn receive(p: &mut Process) -> anyhow::Result<(Outcome, Answers)> {
+fn receive(p: &mut Process) -> Result<(Outcome, Answers)> {
     let mut answers = Answers::default();
     let outcome = match session::wait_for_topics(p)? {
         Some(topics) => {
@@ -181,7 +186,7 @@ fn watch(controller: &mut Children, stop: &AtomicBool, done: impl Fn() -> bool) 
 }
 
 /// `rig-controller` on the resolved scenario `config`.
-fn start_controller(config: &ConfigFile, namespace: &Namespace) -> anyhow::Result<Children> {
+fn start_controller(config: &ConfigFile, namespace: &Namespace) -> Result<Children> {
     let mut process = Children::new();
     process
         .spawn(
@@ -195,7 +200,7 @@ fn start_controller(config: &ConfigFile, namespace: &Namespace) -> anyhow::Resul
                 .arg("30")
                 .stdin(Stdio::null()),
         )
-        .context("starting rig-controller")?;
+        .map_err(|cause| ReplayError::file("starting rig-controller".into(), cause))?;
     Ok(process)
 }
 

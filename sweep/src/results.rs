@@ -12,14 +12,14 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use scenario::{ConfigError, LawName, Scenario};
+use scenario::{LawName, Scenario, ScenarioError};
 use serde::{Deserialize, Serialize};
 
 use crate::cell::Row;
 pub use crate::csv::*;
 use crate::execute::{Grid, Shard};
 use crate::keys::axis_key;
-pub use crate::merge::{MergeError, merge};
+pub use crate::merge::merge;
 use crate::spec::{Sweep, SweepFile};
 
 pub const RESULTS: &str = "results.csv";
@@ -59,12 +59,12 @@ impl Manifest {
     }
 
     /// Reads a folder's manifest and rebuilds its sweep.
-    pub fn load(dir: &Path) -> Result<(Manifest, Sweep, Shard), ConfigError> {
+    pub fn load(dir: &Path) -> Result<(Manifest, Sweep, Shard), ScenarioError> {
         let path = dir.join(MANIFEST);
         let file = path.display().to_string();
         let text = scenario::toml_file::read(&path)?;
         let manifest: Manifest = scenario::toml_file::parse(&text, &file)?;
-        let invalid = |key: &str, message: String| ConfigError::Invalid {
+        let invalid = |key: &str, message: String| ScenarioError::Invalid {
             file: file.clone(),
             key: key.to_string(),
             message,
@@ -72,7 +72,7 @@ impl Manifest {
         let shard: Shard = manifest
             .shard
             .parse()
-            .map_err(|e: crate::execute::BadShard| invalid("shard", e.to_string()))?;
+            .map_err(|e: crate::SweepError| invalid("shard", e.to_string()))?;
         let base = Scenario::from_toml(&manifest.base_scenario, &format!("{file} base-scenario"))?;
         // The sweep file's own checks, again: a manifest is input like any other.
         let sweep_file = SweepFile::from_toml(&manifest.sweep.to_toml(), &file)?;
