@@ -40,3 +40,49 @@ pub fn code(e: &anyhow::Error) -> ExitCode {
 pub fn cannot_compare(e: &anyhow::Error) -> ExitCode {
     runtime::exit::of_error(e, is_bad_input_of_a_library, runtime::exit::BAD_INPUT)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn damaged() -> RecordingError {
+        RecordingError::NotMcap {
+            path: "damaged.mcap".into(),
+        }
+    }
+
+    fn full() -> RecordingError {
+        RecordingError::Full {
+            path: "out.mcap".into(),
+            tick: 3,
+            what: "no space left on the device",
+        }
+    }
+
+    /// The libraries wrap the errors of the crates they call transparently, which hides them
+    /// from an error's chain: each wrapper's `is_bad_input` must still find them.
+    #[test]
+    fn bad_input_is_found_however_a_library_wraps_it() {
+        let report = || ReportError::from(damaged());
+        for e in [
+            anyhow::Error::new(damaged()),
+            anyhow::Error::new(report()),
+            anyhow::Error::new(ReplayError::from(damaged())),
+            anyhow::Error::new(LaunchError::from(report())),
+            anyhow::Error::new(ReplayError::from(LaunchError::from(report()))).context("replaying"),
+            anyhow::Error::new(LaunchError::from(bus::Namespace::new("-x").unwrap_err())),
+            anyhow::Error::new(ReplayError::from(runtime::RuntimeError::BadInput(
+                "x".into(),
+            ))),
+        ] {
+            assert!(is_bad_input_of_a_library(&e), "{e:#}");
+        }
+        for e in [
+            anyhow::Error::new(full()),
+            anyhow::Error::new(ReplayError::from(full())),
+            anyhow::Error::new(LaunchError::Failed("rig-plant failed".into())),
+        ] {
+            assert!(!is_bad_input_of_a_library(&e), "{e:#}");
+        }
+    }
+}
