@@ -23,6 +23,7 @@ pub mod link;
 pub mod raw;
 pub mod relay;
 pub mod routes;
+pub mod stages;
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -38,6 +39,7 @@ use zenoh::Wait;
 
 use relay::{In, Inbound, LinkStats, Out, Outbound, Summary};
 use routes::{Direction, Service, Side};
+use stages::Stages;
 
 /// Why a bridge could not run.
 #[derive(Debug, thiserror::Error)]
@@ -96,6 +98,8 @@ pub struct Bridge {
     pub scenario: Scenario,
     /// Names the link in messages (the endpoints).
     pub link: String,
+    /// Where the ticks' time went on this side (stamped in realtime).
+    pub stages: Arc<Stages>,
 }
 
 /// How long the bridge's sending half waits for a local sample at most.
@@ -114,20 +118,42 @@ impl Bridge {
         self.scenario.mode == Mode::Realtime && self.scenario.realtime.wait != WaitStrategy::Spin
     }
 
+    /// In a realtime run, moves the calling thread to `SCHED_FIFO` at `priority` (default: one
+    /// above the scenario's), before the zenoh session opens, so that every thread started
+    /// after it (the bridge's and zenoh's, which inherit the policy) runs so too; warns and
+    /// goes on where not permitted.
+    pub fn use_realtime_scheduling(&self, priority: Option<u8>) {
+        let scenario = self.scenario.realtime.priority;
+        let priority = priority.unwrap_or(if scenario == 0 {
+            0
+        } else {
+            scenario.saturating_add(1).min(99)
+        });
+        if self.scenario.mode != Mode::Realtime || priority == 0 {
+            return;
+        }
+        if let Err(e) = runtime::sched::use_realtime_scheduling(priority) {
+            eprintln!(
+                "rig-bridge: cannot use SCHED_FIFO priority {priority} ({e}); normal scheduling, expect later commands"
+            );
+        }
+    }
+
     fn deadline_ns(&self) -> u64 {
         (self.scenario.realtime.command_deadline * self.scenario.period * 1e9) as u64
     }
 
     /// Runs until `stop` is raised or the link fails; on the plant's side returns the link's
-    /// figures.
+    /// figures. In realtime every relayed tick is stamped in [`Bridge::stages`].
     pub fn run(
         &self,
         session: &zenoh::Session,
         stop: Arc<AtomicBool>,
     ) -> Result<Option<Summary>, BridgeError> {
         let stats = Arc::new(LinkStats::new(self.deadline_ns()));
+        let stages = self.stages.clone();
         let failed = Arc::new(AtomicBool::new(false));
-        let (tx, rx) = mpsc::sync_channel::<(String, Vec<u8>, String)>(bus::ports::MAX_BUFFER);
+        let (tx, rx) = mpsc::sync_channel::<Arrival>(bus::ports::MAX_BUFFER);
         let mut subscribers = Vec::new();
         for role in self.side.remote_roles() {
             let tx = tx.clone();
@@ -135,6 +161,7 @@ impl Bridge {
             let sub = session
                 .declare_subscriber(key)
                 .callback(move |s| {
+                    let at = monotonic_ns();
                     let name = s
                         .attachment()
                         .and_then(|a| a.try_to_string().ok().map(|c| c.into_owned()))
@@ -143,6 +170,7 @@ impl Bridge {
                         s.key_expr().as_str().to_string(),
                         s.payload().to_bytes().into_owned(),
                         name,
+                        at,
                     ));
                 })
                 .wait()
@@ -154,12 +182,13 @@ impl Bridge {
             let me = BridgeParts::of(self);
             let stop = stop.clone();
             let stats = stats.clone();
+            let stages = stages.clone();
             std::thread::Builder::new()
                 .name("bridge-in".into())
-                .spawn(move || me.receive(rx, stop, stats))
+                .spawn(move || me.receive(rx, stop, stats, stages))
                 .map_err(|e| BridgeError::Receiver(e.to_string()))?
         };
-        let sent = self.send(session, &stop, &stats, &failed, &receiver);
+        let sent = self.send(session, &stop, &stats, &stages, &failed, &receiver);
         stop.store(true, Ordering::Relaxed);
         let received = receiver
             .join()
@@ -178,6 +207,7 @@ impl Bridge {
         session: &zenoh::Session,
         stop: &AtomicBool,
         stats: &Arc<LinkStats>,
+        stages: &Arc<Stages>,
         failed: &Arc<AtomicBool>,
         receiver: &std::thread::JoinHandle<Result<(), BridgeError>>,
     ) -> Result<(), BridgeError> {
@@ -206,23 +236,29 @@ impl Bridge {
                                     failed.clone(),
                                 )
                             });
-                            outs.push(Box::new(out::<PlantStateV2>(
-                                node.topic(PLANT_STATE)?,
+                            outs.push(Box::new(
+                                out::<PlantStateV2>(
+                                    node.topic(PLANT_STATE)?,
+                                    key,
+                                    stand_ins,
+                                    publisher,
+                                    0,
+                                    inspect,
+                                )?
+                                .timed(realtime.then(|| relay::state_timing(stages, true))),
+                            ));
+                        }
+                        t if t == COMMAND.name() => outs.push(Box::new(
+                            out::<CommandV3>(
+                                node.topic(COMMAND)?,
                                 key,
                                 stand_ins,
                                 publisher,
                                 0,
-                                inspect,
-                            )?));
-                        }
-                        t if t == COMMAND.name() => outs.push(Box::new(out::<CommandV3>(
-                            node.topic(COMMAND)?,
-                            key,
-                            stand_ins,
-                            publisher,
-                            0,
-                            None,
-                        )?)),
+                                None,
+                            )?
+                            .timed(realtime.then(|| relay::command_timing(stages, true))),
+                        )),
                         t if t == DIAGNOSTICS.name() => outs.push(Box::new(out::<DiagnosticsV2>(
                             node.topic(DIAGNOSTICS)?,
                             key,
@@ -270,6 +306,9 @@ impl Bridge {
     }
 }
 
+/// A sample from zenoh: its key, its bytes, its wire type's name and when it arrived [ns].
+type Arrival = (String, Vec<u8>, String, u64);
+
 /// What the receiving half needs, sendable to its thread.
 #[derive(Debug)]
 struct BridgeParts {
@@ -292,10 +331,12 @@ impl BridgeParts {
     /// The receiving half: what zenoh brings, published locally.
     fn receive(
         self,
-        rx: mpsc::Receiver<(String, Vec<u8>, String)>,
+        rx: mpsc::Receiver<Arrival>,
         stop: Arc<AtomicBool>,
         stats: Arc<LinkStats>,
+        stages: Arc<Stages>,
     ) -> Result<(), BridgeError> {
+        let timed = self.qos == Qos::Realtime;
         let node = RigNode::new(&self.namespace, "rig-bridge-in", self.qos)?;
         let never = Arc::new(AtomicBool::new(false));
         let mut ins: HashMap<String, Box<dyn Inbound>> = HashMap::new();
@@ -317,18 +358,21 @@ impl BridgeParts {
                             publisher: node.topic(PLANT_STATE)?.publisher(stop.clone())?,
                             notifier,
                             seen: None,
+                            timing: timed.then(|| relay::state_timing(&stages, false)),
                         }),
                         t if t == COMMAND.name() => Box::new(In::<CommandV3> {
                             key: key.clone(),
                             publisher: node.topic(COMMAND)?.publisher(stop.clone())?,
                             notifier,
-                            seen: Some(relay::on_command(stats.clone())),
+                            seen: Some(relay::on_command(stats.clone(), stages.clone())),
+                            timing: timed.then(|| relay::command_timing(&stages, false)),
                         }),
                         t if t == DIAGNOSTICS.name() => Box::new(In::<DiagnosticsV2> {
                             key: key.clone(),
                             publisher: node.topic(DIAGNOSTICS)?.publisher(stop.clone())?,
                             notifier,
                             seen: None,
+                            timing: None,
                         }),
                         t => unreachable!("the routes name no other topic: {t}"),
                     }
@@ -338,21 +382,23 @@ impl BridgeParts {
                     publisher: node.heartbeat(role)?.publisher(never.clone())?,
                     notifier: None,
                     seen: None,
+                    timing: None,
                 }),
                 Service::Scenario(role) => Box::new(In::<ScenarioV1> {
                     key: key.clone(),
                     publisher: node.scenario(role)?.publisher(never.clone())?,
                     notifier: None,
                     seen: None,
+                    timing: None,
                 }),
             };
             ins.insert(key, inbound);
         }
         while !stop.load(Ordering::Relaxed) {
             match rx.recv_timeout(Duration::from_millis(100)) {
-                Ok((key, bytes, name)) => {
+                Ok((key, bytes, name, at)) => {
                     if let Some(i) = ins.get_mut(&key) {
-                        i.deliver(&bytes, &name, monotonic_ns())?;
+                        i.deliver(&bytes, &name, at)?;
                     }
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {}
@@ -387,6 +433,7 @@ fn out<T: Sample>(
         repeat_ns,
         last: None,
         inspect,
+        timing: None,
     })
 }
 
@@ -402,5 +449,6 @@ pub fn prepare(
         namespace: Namespace::new(namespace)?,
         scenario,
         link: endpoints.join(", "),
+        stages: Arc::default(),
     })
 }

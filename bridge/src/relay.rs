@@ -9,12 +9,14 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use bus::cia402::error_code;
 use bus::ports::{self, RigNotifier, RigPublisher, RigSubscriber};
 use bus::wire::{CommandV3, PlantStateV2, Sample};
+use runtime::clock::monotonic_ns;
 use zenoh::Wait;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
 
 use crate::BridgeError;
 use crate::raw::{bytes_of, from_bytes};
+use crate::stages::{Point, Stages};
 
 /// What the plant's side learns about the link from the samples it relays: when each command
 /// came back after its state, and whether the drives' watchdog faulted.
@@ -116,6 +118,53 @@ pub struct Out<T: Sample> {
     pub repeat_ns: u64,
     pub last: Option<(T, u64)>,
     pub inspect: Option<Inspect<T>>,
+    pub timing: Option<Timing<T>>,
+}
+
+/// Stamps a relayed sample before and after a hop ([`Stages`]).
+#[derive(Debug)]
+pub struct Timing<T> {
+    pub stages: Arc<Stages>,
+    /// The publication of the tick's state, from the sample [ns].
+    pub origin: fn(&T) -> u64,
+    pub before: Point,
+    pub after: Point,
+}
+
+impl<T> Timing<T> {
+    fn stamp(&self, point: Point, sample: &T, now_ns: u64) {
+        self.stages.stamp(point, (self.origin)(sample), now_ns);
+    }
+}
+
+/// The timing of the state on its way out of the plant's host and into the controller's.
+pub fn state_timing(stages: &Arc<Stages>, side_out: bool) -> Timing<PlantStateV2> {
+    let (before, after) = if side_out {
+        (Point::StateTaken, Point::StatePut)
+    } else {
+        (Point::StateArrived, Point::StatePublished)
+    };
+    Timing {
+        stages: stages.clone(),
+        origin: |s| s.published_ns,
+        before,
+        after,
+    }
+}
+
+/// The timing of the command on its way out of the controller's host and into the plant's.
+pub fn command_timing(stages: &Arc<Stages>, side_out: bool) -> Timing<CommandV3> {
+    let (before, after) = if side_out {
+        (Point::CommandTaken, Point::CommandPut)
+    } else {
+        (Point::CommandArrived, Point::CommandPublished)
+    };
+    Timing {
+        stages: stages.clone(),
+        origin: |c| c.state_published_ns,
+        before,
+        after,
+    }
 }
 
 impl<T: Sample> core::fmt::Debug for Out<T> {
@@ -125,6 +174,12 @@ impl<T: Sample> core::fmt::Debug for Out<T> {
 }
 
 impl<T: Sample> Out<T> {
+    /// With `timing` stamped around each put.
+    pub fn timed(mut self, timing: Option<Timing<T>>) -> Self {
+        self.timing = timing;
+        self
+    }
+
     fn put(&self, sample: &T) -> Result<(), BridgeError> {
         self.publisher
             .put(bytes_of(sample).to_vec())
@@ -142,10 +197,16 @@ impl<T: Sample> Outbound for Out<T> {
         let mut n = 0;
         let (first, others) = self.stand_ins.split_at(1);
         while let Some(sample) = ports::take(&first[0])? {
+            if let Some(t) = &self.timing {
+                t.stamp(t.before, &sample, monotonic_ns());
+            }
             if let Some(inspect) = &mut self.inspect {
                 inspect(&sample, now_ns)?;
             }
             self.put(&sample)?;
+            if let Some(t) = &self.timing {
+                t.stamp(t.after, &sample, monotonic_ns());
+            }
             self.last = Some((sample, now_ns));
             n += 1;
         }
@@ -177,6 +238,7 @@ pub struct In<T: Sample> {
     /// The topic's event, for local peers that block on it.
     pub notifier: Option<RigNotifier>,
     pub seen: Option<Seen<T>>,
+    pub timing: Option<Timing<T>>,
 }
 
 impl<T: Sample> core::fmt::Debug for In<T> {
@@ -202,9 +264,15 @@ impl<T: Sample> Inbound for In<T> {
         if let Some(seen) = &self.seen {
             seen(&sample, now_ns);
         }
+        if let Some(t) = &self.timing {
+            t.stamp(t.before, &sample, now_ns);
+        }
         ports::publish(&self.publisher, sample)?;
         if let Some(n) = &self.notifier {
             ports::notify(n)?;
+        }
+        if let Some(t) = &self.timing {
+            t.stamp(t.after, &sample, monotonic_ns());
         }
         Ok(())
     }
@@ -238,9 +306,22 @@ pub fn zenoh_publisher(
         })
 }
 
-/// Records each arriving command's latency.
-pub fn on_command(stats: Arc<LinkStats>) -> Seen<CommandV3> {
-    Box::new(move |c, now| stats.command(c, now))
+/// Records each arriving command's latency, and when the controller received the state and
+/// published the command.
+pub fn on_command(stats: Arc<LinkStats>, stages: Arc<Stages>) -> Seen<CommandV3> {
+    Box::new(move |c, now| {
+        stats.command(c, now);
+        stages.stamp(
+            Point::ControllerReceived,
+            c.state_published_ns,
+            c.state_received_ns,
+        );
+        stages.stamp(
+            Point::ControllerPublished,
+            c.state_published_ns,
+            c.published_ns,
+        );
+    })
 }
 
 /// Fails the bridge when a relayed state shows the watchdog fault of drives whose commands

@@ -32,6 +32,11 @@ struct Args {
     /// A zenoh configuration file (JSON5), applied before --listen and --connect.
     #[arg(long, value_name = "FILE")]
     zenoh_config: Option<PathBuf>,
+    /// `SCHED_FIFO` priority of the bridge's threads and zenoh's in a realtime run (1-99);
+    /// 0 keeps normal scheduling. Default: one above the scenario's `realtime.priority` (0
+    /// when that is 0), so that a loop spinning for its input does not hold the link back.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=99))]
+    priority: Option<u8>,
 }
 
 fn main() -> ExitCode {
@@ -54,6 +59,8 @@ fn run() -> anyhow::Result<()> {
     endpoints.extend(args.connect.iter().cloned());
     let b = bridge::prepare(args.side, &args.namespace, scenario, &endpoints)?;
     let config = bridge::link::config(args.zenoh_config.as_deref(), &args.listen, &args.connect)?;
+    // Before the session opens: zenoh's threads inherit the policy.
+    b.use_realtime_scheduling(args.priority);
     let session = bridge::link::open(config)?;
     eprintln!(
         "rig-bridge: {} side of namespace `{}` on {}",
@@ -67,6 +74,9 @@ fn run() -> anyhow::Result<()> {
         .with_context(|| format!("{} side", args.side.name()));
     if let Ok(Some(s)) = &summary {
         eprintln!("rig-bridge: link {}: {s}", b.link);
+    }
+    if b.scenario.mode == scenario::Mode::Realtime {
+        eprintln!("rig-bridge: {} side: {}", args.side.name(), b.stages);
     }
     summary.map(drop)
 }
