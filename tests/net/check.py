@@ -5,6 +5,7 @@
                                                 (both recordings finished; figures not asserted)
     check.py slow FILE.mcap                     misses, late commands and the watchdog fault counted
     check.py cut FILE.mcap [PERIOD_MS]          the drives fault at zero torque within the watchdog
+    check.py back FILE.mcap                     after the fault, commands are applied again to the end
     check.py shm A.txt B.txt                    the node names of each host's iceoryx2 (find output)
 
 Exit 1 with one line naming what failed.
@@ -16,6 +17,8 @@ import sys
 from mcap.reader import make_reader
 
 WATCHDOG = 0x8130
+ENABLED = "operation-enabled"
+ABORTED = 1 << 6  # bus::wire::status::ABORTED
 
 
 def fail(what):
@@ -93,7 +96,21 @@ def cut(path, period_ms="1"):
     if torque:
         fail(f"link cut: torque {torque[0]['force']} at tick {torque[0]['tick']} after the fault")
     print(f"check.py: link cut: last command applied at tick {fresh}, watchdog fault at tick {first} "
-          f"({cycles} cycles, {cycles * period:g} ms), zero torque for the {len(after)} states after it")
+          f"({cycles} cycles, {cycles * period:g} ms), zero torque for the {len(after)} states after it; "
+          f"the last state {(states[-1]['tick'] - fresh) * period:g} ms after the last command")
+
+
+def back(path):
+    states, first, _ = cut_fault(path)
+    later = [s for s in states if s["tick"] > first]
+    enabled = [s for s in later if s["applied_command"] == s["tick"] - 1
+               and all(d == ENABLED for d in s["drive_state"])]
+    if not enabled:
+        fail("controller back: no command applied with the drives enabled after the fault")
+    if states[-1]["status"] & ABORTED:
+        fail("controller back: the run was aborted")
+    print(f"check.py: controller back: watchdog fault at tick {first}, commands applied with the drives "
+          f"enabled again from tick {enabled[0]['tick']}, run completed at tick {states[-1]['tick']}")
 
 
 def shm(a, b):
@@ -110,7 +127,7 @@ def main():
     if len(sys.argv) < 3:
         fail(__doc__)
     what, args = sys.argv[1], sys.argv[2:]
-    {"realtime": realtime, "slow": slow, "cut": cut, "shm": shm}[what](*args)
+    {"realtime": realtime, "slow": slow, "cut": cut, "back": back, "shm": shm}[what](*args)
 
 
 if __name__ == "__main__":

@@ -14,12 +14,17 @@
 #   * a slow link (tests/net/relay.py: 1 ms delay, 5 % loss): misses and late commands counted,
 #     the watchdog faults, rig-bridge ends with an error naming the link and the latency, the
 #     recording is finished;
-#   * the link cut (`ip link set ... down`) in realtime: the drives fault at zero torque within
-#     the watchdog's 10 cycles, and the run ends naming the remote controller;
+#   * the link cut (`ip link set ... down`) in realtime at 1 kHz: the drives fault at zero torque
+#     within the watchdog's 10 cycles, and the run ends naming the remote controller;
+#   * the controller back within --peer-timeout (the link restored; host B's controller and
+#     bridge restarted): the drives are enabled again and its commands applied to the end.
 # Removes its namespaces, veths and processes however it ends. Needs root, ip, unshare,
 # nsenter, python3 with the `mcap` package, and the release binaries (CI builds them before).
-# Usage: tests/net/two-hosts.sh
+# Usage: tests/net/two-hosts.sh [SECTION...]  (bad-input lockstep realtime slow cut takeover;
+# all without arguments)
 set -euo pipefail
+sections=" ${*:-bad-input lockstep realtime slow cut takeover} "
+want() { [[ $sections == *" $1 "* ]]; }
 cd "$(dirname "$0")/../.."
 bin=$PWD/target/release
 config_src=$PWD/configs/paper/rfpt-disturbed.toml
@@ -96,6 +101,11 @@ on() { # on A|B COMMAND...: runs COMMAND on that host
   shift
   local pid=$holder_a
   [[ $h == B ]] && pid=$holder_b
+  # In a subshell (`on A ... &`) the subshell becomes the command, so that `$!` is its pid:
+  # a signal to it reaches the process, not a shell that would leave it running.
+  if [[ $BASHPID != "$$" ]]; then
+    exec nsenter -t "$pid" -m -n -- "$@"
+  fi
   nsenter -t "$pid" -m -n -- "$@"
 }
 for h in A B; do
@@ -117,22 +127,24 @@ scenario() {
 }
 
 # --- Bad input ---------------------------------------------------------------------------------
-bad_input() { # bad_input WHAT ARGS...: rig-bridge ARGS must exit 2 with one line
-  local what=$1
-  shift
-  local status=0
-  on A "$bin/rig-bridge" --side plant --config "$config_src" --namespace bad "$@" >"$work/bad.out" 2>"$work/bad.err" || status=$?
-  [[ $status -eq 2 ]] || fail "$what: exit $status, not 2: $(cat "$work/bad.err")"
-  [[ $(wc -l <"$work/bad.err") -eq 1 ]] || fail "$what: not one line: $(cat "$work/bad.err")"
-  grep -q -e "zenoh" "$work/bad.err" || fail "$what: the error does not name zenoh: $(cat "$work/bad.err")"
-  say "$what: exit 2: $(cat "$work/bad.err")"
-}
-bad_input "an endpoint without a protocol" --listen "$addr_a:$port"
-bad_input "an endpoint of another transport" --connect "udp/$addr_b:$port"
-bad_input "an endpoint of no interface of this host" --listen "tcp/10.77.0.9:$port"
-printf '{ mode: "peer", listen: { endpoints: [ 42 ] } }\n' >"$work/bad.json5"
-bad_input "a bad zenoh configuration" --zenoh-config "$work/bad.json5"
-bad_input "a missing zenoh configuration" --zenoh-config "$work/missing.json5"
+if want bad-input; then
+  bad_input() { # bad_input WHAT ARGS...: rig-bridge ARGS must exit 2 with one line
+    local what=$1
+    shift
+    local status=0
+    on A "$bin/rig-bridge" --side plant --config "$config_src" --namespace bad "$@" >"$work/bad.out" 2>"$work/bad.err" || status=$?
+    [[ $status -eq 2 ]] || fail "$what: exit $status, not 2: $(cat "$work/bad.err")"
+    [[ $(wc -l <"$work/bad.err") -eq 1 ]] || fail "$what: not one line: $(cat "$work/bad.err")"
+    grep -q -e "zenoh" "$work/bad.err" || fail "$what: the error does not name zenoh: $(cat "$work/bad.err")"
+    say "$what: exit 2: $(cat "$work/bad.err")"
+  }
+  bad_input "an endpoint without a protocol" --listen "$addr_a:$port"
+  bad_input "an endpoint of another transport" --connect "udp/$addr_b:$port"
+  bad_input "an endpoint of no interface of this host" --listen "tcp/10.77.0.9:$port"
+  printf '{ mode: "peer", listen: { endpoints: [ 42 ] } }\n' >"$work/bad.json5"
+  bad_input "a bad zenoh configuration" --zenoh-config "$work/bad.json5"
+  bad_input "a missing zenoh configuration" --zenoh-config "$work/missing.json5"
+fi
 
 # --- One run across the hosts ------------------------------------------------------------------
 # run_across NAME CONFIG [PEER_TIMEOUT] [BRIDGE_A_CONNECT]: starts the bridges, the recorder and
@@ -188,97 +200,152 @@ wait_running() {
 ms_since() { echo $((($(date +%s%N) - $1) / 1000000)); }
 
 # --- Lockstep: the same recording as a local run -----------------------------------------------
-lockstep=$(scenario lockstep 2.0 lockstep)
-"$bin/rig" run "$lockstep" --namespace "local-ls-$id" --output "$work/local-lockstep.mcap" >"$work/local-lockstep.out" 2>&1 ||
-  { cat "$work/local-lockstep.out"; fail "the local lockstep run failed"; }
-started=$(date +%s%N)
-start_across "ls-$id" "$lockstep"
-status_of "$pa_plant"; plant=$st
-wall_ms=$(ms_since "$started")
-status_of "$pa_recorder"; recorder=$st
-status_of "$pb_controller"; controller=$st
-stop_bridges
-show "ls-$id"
-[[ $plant$recorder$controller == 000 ]] || fail "lockstep across hosts: plant $plant, recorder $recorder, controller $controller"
-"$bin/rig" compare "$work/local-lockstep.mcap" "$work/ls-$id.mcap" >"$work/compare.out" 2>&1 ||
-  { cat "$work/compare.out"; fail "lockstep across hosts differs from the local run"; }
-say "lockstep across hosts: identical to the local run on every deterministic channel: $(tail -n 1 "$work/compare.out")"
-say "lockstep across hosts: 2001 ticks in $wall_ms ms from process start to plant exit"
+if want lockstep; then
+  lockstep=$(scenario lockstep 2.0 lockstep)
+  "$bin/rig" run "$lockstep" --namespace "local-ls-$id" --output "$work/local-lockstep.mcap" >"$work/local-lockstep.out" 2>&1 ||
+    { cat "$work/local-lockstep.out"; fail "the local lockstep run failed"; }
+  started=$(date +%s%N)
+  start_across "ls-$id" "$lockstep"
+  status_of "$pa_plant"; plant=$st
+  wall_ms=$(ms_since "$started")
+  status_of "$pa_recorder"; recorder=$st
+  status_of "$pb_controller"; controller=$st
+  stop_bridges
+  show "ls-$id"
+  [[ $plant$recorder$controller == 000 ]] || fail "lockstep across hosts: plant $plant, recorder $recorder, controller $controller"
+  "$bin/rig" compare "$work/local-lockstep.mcap" "$work/ls-$id.mcap" >"$work/compare.out" 2>&1 ||
+    { cat "$work/compare.out"; fail "lockstep across hosts differs from the local run"; }
+  say "lockstep across hosts: identical to the local run on every deterministic channel: $(tail -n 1 "$work/compare.out")"
+  say "lockstep across hosts: 2001 ticks in $wall_ms ms from process start to plant exit"
+fi
 
 # --- Realtime at 1 kHz: across the veth pair and locally ---------------------------------------
-realtime=$(scenario realtime 5.0 realtime)
-"$bin/rig" run "$realtime" --namespace "local-rt-$id" --output "$work/local-realtime.mcap" >"$work/local-realtime.out" 2>&1 ||
-  { cat "$work/local-realtime.out"; fail "the local realtime run failed"; }
-start_across "rt-$id" "$realtime"
-# Nothing of one host in the other's shared memory: each host's iceoryx2 nodes, while they run.
-wait_running "rt-$id" 100000
-for h in A B; do
-  on "$h" sh -c 'grep -raoh "rig-[a-z-]*" /tmp/iceoryx2 /dev/shm | sort -u' >"$work/shm-$h.txt" 2>&1 || true
-done
-python3 "$repo"/tests/net/check.py shm "$work/shm-A.txt" "$work/shm-B.txt" || fail "shared memory crossed the hosts"
-status_of "$pa_plant"; plant=$st
-status_of "$pa_recorder"; recorder=$st
-status_of "$pb_controller"; controller=$st
-stop_bridges
-show "rt-$id"
-# Whether the link meets the deadline on this machine is measured, not asserted: either the run
-# completed, or the bridge on A ended it naming the link and its latency.
-if [[ $plant$recorder$controller != 000 ]]; then
-  [[ $bridge_a_status -eq 1 ]] && grep -q "link tcp/$addr_a:[0-9]* too slow" "$work/rt-$id.bridge-a.err" ||
-    fail "realtime across hosts: plant $plant, recorder $recorder, controller $controller, and no link named"
-  say "realtime across hosts: the link missed the deadline on this machine (the bridge ended the run)"
+if want realtime; then
+  realtime=$(scenario realtime 5.0 realtime)
+  "$bin/rig" run "$realtime" --namespace "local-rt-$id" --output "$work/local-realtime.mcap" >"$work/local-realtime.out" 2>&1 ||
+    { cat "$work/local-realtime.out"; fail "the local realtime run failed"; }
+  start_across "rt-$id" "$realtime"
+  # Nothing of one host in the other's shared memory: each host's iceoryx2 nodes, while they run.
+  wait_running "rt-$id" 100000
+  for h in A B; do
+    on "$h" sh -c 'grep -raoh "rig-[a-z-]*" /tmp/iceoryx2 /dev/shm | sort -u' >"$work/shm-$h.txt" 2>&1 || true
+  done
+  python3 "$repo"/tests/net/check.py shm "$work/shm-A.txt" "$work/shm-B.txt" || fail "shared memory crossed the hosts"
+  status_of "$pa_plant"; plant=$st
+  status_of "$pa_recorder"; recorder=$st
+  status_of "$pb_controller"; controller=$st
+  stop_bridges
+  show "rt-$id"
+  # Whether the link meets the deadline on this machine is measured, not asserted: either the run
+  # completed, or the bridge on A ended it naming the link and its latency.
+  if [[ $plant$recorder$controller != 000 ]]; then
+    [[ $bridge_a_status -eq 1 ]] && grep -q "link tcp/$addr_a:[0-9]* too slow" "$work/rt-$id.bridge-a.err" ||
+      fail "realtime across hosts: plant $plant, recorder $recorder, controller $controller, and no link named"
+    say "realtime across hosts: the link missed the deadline on this machine (the bridge ended the run)"
+  fi
+  python3 "$repo"/tests/net/check.py realtime "$work/local-realtime.mcap" "$work/rt-$id.mcap"
+  say "realtime: load average $(cut -d' ' -f1-3 /proc/loadavg) after both runs"
+  say "realtime across hosts, the bridge's figures: $(grep -o 'link .*' "$work/rt-$id.bridge-a.err" | tail -n 1)"
+  for h in a b; do
+    say "realtime across hosts, where the time went: $(grep -o '[a-z]* side: after .*' "$work/rt-$id.bridge-$h.err" | tail -n 1)"
+  done
 fi
-python3 "$repo"/tests/net/check.py realtime "$work/local-realtime.mcap" "$work/rt-$id.mcap"
-say "realtime across hosts, the bridge's figures: $(grep -o 'link .*' "$work/rt-$id.bridge-a.err" | tail -n 1)"
 
 # --- A slow link: 1 ms delay and 5 % loss through a relay on A -----------------------------------
-slow=$(scenario realtime 5.0 slow)
-on A python3 "$repo"/tests/net/relay.py "$addr_a:$((port + 3))" "$addr_a:$((port + 2))" --delay-ms 1 --loss 0.05 \
-  >"$work/relay.out" 2>&1 &
-relay=$!
-pids+=("$relay")
-for _ in $(seq 100); do
-  grep -q 'relay.py: ' "$work/relay.out" && break
-  sleep 0.05
-done
-start_across "slow-$id" "$slow" 1 "tcp/$addr_a:$((port + 3))"
-status_of "$pa_bridge"; bridge_a_status=$st
-status_of "$pa_plant"; plant=$st
-status_of "$pa_recorder"; recorder=$st
-status_of "$pb_controller"; controller=$st
-kill -TERM "$pb_bridge" 2>/dev/null || true
-status_of "$pb_bridge"
-kill -TERM "$relay" 2>/dev/null || true
-status_of "$relay"
-show "slow-$id"
-sed 's/^/  /' "$work/relay.out"
-[[ $bridge_a_status -eq 1 ]] || fail "slow link: rig-bridge on A exited $bridge_a_status, not 1"
-grep -q "link tcp/$addr_a:[0-9]* too slow: the drives' watchdog faulted.*p99 [0-9]* µs" "$work/slow-$id.bridge-a.err" ||
-  fail "slow link: rig-bridge's error does not name the link and the latency"
-[[ $plant -eq 1 && $recorder -eq 1 ]] || fail "slow link: plant $plant, recorder $recorder (1 expected: the controller's bridge went away)"
-grep -q "rig-controller" "$work/slow-$id.plant.err" || fail "slow link: the plant does not name rig-controller"
-python3 "$repo"/tests/net/check.py slow "$work/slow-$id.mcap"
+if want slow; then
+  slow=$(scenario realtime 5.0 slow)
+  on A python3 "$repo"/tests/net/relay.py "$addr_a:$((port + 3))" "$addr_a:$((port + 2))" --delay-ms 1 --loss 0.05 \
+    >"$work/relay.out" 2>&1 &
+  relay=$!
+  pids+=("$relay")
+  for _ in $(seq 100); do
+    grep -q 'relay.py: ' "$work/relay.out" && break
+    sleep 0.05
+  done
+  start_across "slow-$id" "$slow" 1 "tcp/$addr_a:$((port + 3))"
+  status_of "$pa_bridge"; bridge_a_status=$st
+  status_of "$pa_plant"; plant=$st
+  status_of "$pa_recorder"; recorder=$st
+  status_of "$pb_controller"; controller=$st
+  kill -TERM "$pb_bridge" 2>/dev/null || true
+  status_of "$pb_bridge"
+  kill -TERM "$relay" 2>/dev/null || true
+  status_of "$relay"
+  show "slow-$id"
+  sed 's/^/  /' "$work/relay.out"
+  [[ $bridge_a_status -eq 1 ]] || fail "slow link: rig-bridge on A exited $bridge_a_status, not 1"
+  grep -q "link tcp/$addr_a:[0-9]* too slow: the drives' watchdog faulted.*p99 [0-9]* µs" "$work/slow-$id.bridge-a.err" ||
+    fail "slow link: rig-bridge's error does not name the link and the latency"
+  [[ $plant -eq 1 && $recorder -eq 1 ]] || fail "slow link: plant $plant, recorder $recorder (1 expected: the controller's bridge went away)"
+  grep -q "rig-controller" "$work/slow-$id.plant.err" || fail "slow link: the plant does not name rig-controller"
+  python3 "$repo"/tests/net/check.py slow "$work/slow-$id.mcap"
+fi
 
-# --- The link cut in realtime ------------------------------------------------------------------
-# The fault paths at a 4 ms period (2 ms deadline; the watchdog stays 10 ms): what they check
-# must not depend on whether this machine meets the 1 kHz deadline across the link.
-cut=$(scenario realtime 20.0 cut 0.004)
-start_across "cut-$id" "$cut" 1
-wait_running "cut-$id" 100000
-cut_at=$(date +%s%N)
-ip -n "$nsa" link set "$veth_a" down
-status_of "$pa_plant"; plant=$st
-ended_ms=$(ms_since "$cut_at")
-status_of "$pa_recorder"; recorder=$st
-status_of "$pb_controller"; controller=$st
-ip -n "$nsa" link set "$veth_a" up
-stop_bridges
-show "cut-$id"
-[[ $plant -eq 1 && $recorder -eq 1 ]] || fail "link cut: plant $plant, recorder $recorder, not 1"
-grep -q "rig-controller (pid $pb_controller" "$work/cut-$id.plant.err" ||
-  grep -q "rig-controller (pid [0-9]*) stopped responding" "$work/cut-$id.plant.err" ||
-  fail "link cut: the plant does not name the remote controller"
-say "link cut: the plant's run ended $ended_ms ms after the cut (--peer-timeout 1 s)"
-python3 "$repo"/tests/net/check.py cut "$work/cut-$id.mcap" 4
+# --- The link cut in realtime at 1 kHz ----------------------------------------------------------
+if want cut; then
+  cut=$(scenario realtime 20.0 cut)
+  start_across "cut-$id" "$cut" 1
+  wait_running "cut-$id" 200000
+  cut_at=$(date +%s%N)
+  ip -n "$nsa" link set "$veth_a" down
+  status_of "$pa_plant"; plant=$st
+  ended_ms=$(ms_since "$cut_at")
+  status_of "$pa_recorder"; recorder=$st
+  status_of "$pb_controller"; controller=$st
+  ip -n "$nsa" link set "$veth_a" up
+  stop_bridges
+  show "cut-$id"
+  [[ $plant -eq 1 && $recorder -eq 1 ]] || fail "link cut: plant $plant, recorder $recorder, not 1"
+  grep -q "rig-controller (pid $pb_controller" "$work/cut-$id.plant.err" ||
+    grep -q "rig-controller (pid [0-9]*) stopped responding" "$work/cut-$id.plant.err" ||
+    fail "link cut: the plant does not name the remote controller"
+  say "link cut: the plant's process ended $ended_ms ms after the cut (--peer-timeout 1 s; measured, not asserted)"
+  python3 "$repo"/tests/net/check.py cut "$work/cut-$id.mcap" 1
+fi
+
+# --- The controller back within the peer timeout: it takes over -------------------------------
+# Two ways back, each within the 3 s peer timeout: the link restored after an outage, and host
+# B's controller and bridge killed and started again (a restarted controller host). Either
+# way the watchdog faults the drives, and the controller (the same one, or the new one, which
+# the plant names as joined) enables them again and its commands are applied to the end.
+if want takeover; then
+  back=$(scenario realtime 6.0 back)
+  start_across "back-$id" "$back" 3
+  wait_running "back-$id" 200000
+  ip -n "$nsa" link set "$veth_a" down
+  sleep 0.5 # the outage
+  ip -n "$nsa" link set "$veth_a" up
+  status_of "$pa_plant"; plant=$st
+  status_of "$pa_recorder"; recorder=$st
+  status_of "$pb_controller"; controller=$st
+  stop_bridges
+  show "back-$id"
+  [[ $plant$recorder$controller == 000 ]] || fail "link restored: plant $plant, recorder $recorder, controller $controller"
+  python3 "$repo"/tests/net/check.py back "$work/back-$id.mcap"
+
+  again=$(scenario realtime 6.0 again)
+  start_across "again-$id" "$again" 3
+  wait_running "again-$id" 200000
+  kill -KILL "$pb_controller" "$pb_bridge"
+  status_of "$pb_controller"
+  status_of "$pb_bridge"
+  first_controller=$pb_controller
+  on B "$bin/rig-bridge" --side controller --config "$again" --namespace "again-$id" --connect "tcp/$addr_a:$port" \
+    >>"$work/again-$id.bridge-b.err" 2>&1 &
+  pb_bridge=$!
+  on B "$bin/rig-controller" --config "$again" --namespace "again-$id" --peer-timeout 3 \
+    >"$work/again-$id.controller.out" 2>>"$work/again-$id.controller.err" &
+  pb_controller=$!
+  pids+=("$pb_bridge" "$pb_controller")
+  status_of "$pa_plant"; plant=$st
+  status_of "$pa_recorder"; recorder=$st
+  status_of "$pb_controller"; controller=$st
+  stop_bridges
+  show "again-$id"
+  [[ $plant$recorder$controller == 000 ]] || fail "controller host restarted: plant $plant, recorder $recorder, new controller $controller"
+  grep -q "joined at tick" "$work/again-$id.plant.err" ||
+    fail "controller host restarted: the plant does not name the new controller (pid $pb_controller, was $first_controller) as joined"
+  python3 "$repo"/tests/net/check.py back "$work/again-$id.mcap"
+fi
 
 say "passed"
