@@ -26,9 +26,8 @@ pub mod routes;
 pub mod stages;
 
 use std::collections::HashMap;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use bus::wire::{CommandV3, DiagnosticsV2, HeartbeatV1, PlantStateV2, Sample, ScenarioV1};
@@ -71,8 +70,6 @@ pub enum BridgeError {
         late: u64,
         summary: Option<Summary>,
     },
-    #[error("the link's receiving thread ended: {0}")]
-    Receiver(String),
     #[error(transparent)]
     Bus(#[from] BusError),
 }
@@ -145,57 +142,66 @@ impl Bridge {
 
     /// Runs until `stop` is raised or the link fails; on the plant's side returns the link's
     /// figures. In realtime every relayed tick is stamped in [`Bridge::stages`].
+    ///
+    /// What zenoh brings is published locally from the subscribers' callbacks, on zenoh's
+    /// receiving threads (no hop to a thread of ours); the local samples are put on zenoh from
+    /// the calling thread, which wakes on the local publishers' events.
     pub fn run(
         &self,
         session: &zenoh::Session,
         stop: Arc<AtomicBool>,
     ) -> Result<Option<Summary>, BridgeError> {
         let stats = Arc::new(LinkStats::new(self.deadline_ns()));
-        let stages = self.stages.clone();
         let failed = Arc::new(AtomicBool::new(false));
-        let (tx, rx) = mpsc::sync_channel::<Arrival>(bus::ports::MAX_BUFFER);
+        let receiving = Arc::new(Mutex::new(Some(self.receiving(&stop, &stats)?)));
+        let fault: Arc<Mutex<Option<BridgeError>>> = Arc::default();
+        let in_failed = Arc::new(AtomicBool::new(false));
         let mut subscribers = Vec::new();
         for role in self.side.remote_roles() {
-            let tx = tx.clone();
             let key = format!("rig/{}/{}/**", self.namespace, role.suffix());
+            let (receiving, fault, in_failed) =
+                (receiving.clone(), fault.clone(), in_failed.clone());
             let sub = session
                 .declare_subscriber(key)
                 .callback(move |s| {
                     let at = monotonic_ns();
+                    let Ok(mut guard) = receiving.lock() else {
+                        return;
+                    };
+                    let Some(r) = guard.as_mut() else {
+                        return;
+                    };
+                    let Some(inbound) = r.ins.get_mut(s.key_expr().as_str()) else {
+                        return;
+                    };
                     let name = s
                         .attachment()
-                        .and_then(|a| a.try_to_string().ok().map(|c| c.into_owned()))
+                        .and_then(|a| a.try_to_string().ok())
                         .unwrap_or_default();
-                    let _ = tx.send((
-                        s.key_expr().as_str().to_string(),
-                        s.payload().to_bytes().into_owned(),
-                        name,
-                        at,
-                    ));
+                    if in_failed.load(Ordering::Relaxed) {
+                        return;
+                    }
+                    if let Err(e) = inbound.deliver(&s.payload().to_bytes(), &name, at) {
+                        in_failed.store(true, Ordering::Relaxed);
+                        if let Ok(mut f) = fault.lock() {
+                            f.get_or_insert(e);
+                        }
+                    }
                 })
                 .wait()
                 .map_err(|e| BridgeError::Open(link::one_line(&e.to_string())))?;
             subscribers.push(sub);
         }
-        drop(tx);
-        let receiver = {
-            let me = BridgeParts::of(self);
-            let stop = stop.clone();
-            let stats = stats.clone();
-            let stages = stages.clone();
-            std::thread::Builder::new()
-                .name("bridge-in".into())
-                .spawn(move || me.receive(rx, stop, stats, stages))
-                .map_err(|e| BridgeError::Receiver(e.to_string()))?
-        };
-        let sent = self.send(session, &stop, &stats, &stages, &failed, &receiver);
+        let sent = self.send(session, &stop, &stats, &failed, &in_failed);
         stop.store(true, Ordering::Relaxed);
-        let received = receiver
-            .join()
-            .unwrap_or_else(|_| Err(BridgeError::Receiver("panicked".into())));
         drop(subscribers);
+        // The ports are closed here, on the thread that opened them, once no callback runs.
+        let ports = receiving.lock().ok().and_then(|mut r| r.take());
+        drop(ports);
         sent?;
-        received?;
+        if let Some(e) = fault.lock().ok().and_then(|mut f| f.take()) {
+            return Err(e);
+        }
         Ok((self.side == Side::Plant)
             .then(|| stats.summary())
             .flatten())
@@ -207,10 +213,10 @@ impl Bridge {
         session: &zenoh::Session,
         stop: &AtomicBool,
         stats: &Arc<LinkStats>,
-        stages: &Arc<Stages>,
         failed: &Arc<AtomicBool>,
-        receiver: &std::thread::JoinHandle<Result<(), BridgeError>>,
+        in_failed: &AtomicBool,
     ) -> Result<(), BridgeError> {
+        let stages = &self.stages;
         let node = RigNode::new(&self.namespace, "rig-bridge-out", self.qos())?;
         let mut outs: Vec<Box<dyn Outbound>> = Vec::new();
         let mut listener = None;
@@ -288,7 +294,7 @@ impl Bridge {
                 )?)),
             }
         }
-        while !stop.load(Ordering::Relaxed) && !receiver.is_finished() {
+        while !stop.load(Ordering::Relaxed) && !in_failed.load(Ordering::Relaxed) {
             let mut moved = 0;
             for o in &mut outs {
                 moved += o.pump(monotonic_ns())?;
@@ -306,38 +312,33 @@ impl Bridge {
     }
 }
 
-/// A sample from zenoh: its key, its bytes, its wire type's name and when it arrived [ns].
-type Arrival = (String, Vec<u8>, String, u64);
-
-/// What the receiving half needs, sendable to its thread.
-#[derive(Debug)]
-struct BridgeParts {
-    side: Side,
-    namespace: Namespace,
-    qos: Qos,
-    events: bool,
+/// The receiving half's ports by zenoh key, and their node.
+///
+/// zenoh calls the subscribers' callbacks on its own threads, so these ports are used from
+/// several threads, one at a time (behind a mutex), though iceoryx2's local ports are not
+/// `Send`: their shared state is in `Rc`s of `Send` data, whose every clone is in this value
+/// (one node, its ports), which moves between threads only whole.
+struct Receiving {
+    ins: HashMap<String, Box<dyn Inbound>>,
+    /// Dropped after the ports.
+    _node: RigNode,
 }
 
-impl BridgeParts {
-    fn of(b: &Bridge) -> Self {
-        Self {
-            side: b.side,
-            namespace: b.namespace.clone(),
-            qos: b.qos(),
-            events: b.uses_events(),
-        }
-    }
+// SAFETY: see the type's documentation: every `Rc` clone is inside the value and the value is
+// only reached through a mutex, so no two threads touch a reference count at once.
+#[allow(unsafe_code)]
+unsafe impl Send for Receiving {}
 
-    /// The receiving half: what zenoh brings, published locally.
-    fn receive(
-        self,
-        rx: mpsc::Receiver<Arrival>,
-        stop: Arc<AtomicBool>,
-        stats: Arc<LinkStats>,
-        stages: Arc<Stages>,
-    ) -> Result<(), BridgeError> {
-        let timed = self.qos == Qos::Realtime;
-        let node = RigNode::new(&self.namespace, "rig-bridge-in", self.qos)?;
+impl Bridge {
+    /// The receiving half's ports: what zenoh brings, published locally.
+    fn receiving(
+        &self,
+        stop: &Arc<AtomicBool>,
+        stats: &Arc<LinkStats>,
+    ) -> Result<Receiving, BridgeError> {
+        let timed = self.scenario.mode == Mode::Realtime;
+        let stages = &self.stages;
+        let node = RigNode::new(&self.namespace, "rig-bridge-in", self.qos())?;
         let never = Arc::new(AtomicBool::new(false));
         let mut ins: HashMap<String, Box<dyn Inbound>> = HashMap::new();
         for route in routes::routes() {
@@ -347,7 +348,7 @@ impl BridgeParts {
             let key = route.key(&self.namespace);
             let inbound: Box<dyn Inbound> = match route.service {
                 Service::Topic(topic) => {
-                    let notifier = if self.events && topic != DIAGNOSTICS.name() {
+                    let notifier = if self.uses_events() && topic != DIAGNOSTICS.name() {
                         Some(node.event(topic)?.notifier()?)
                     } else {
                         None
@@ -358,14 +359,14 @@ impl BridgeParts {
                             publisher: node.topic(PLANT_STATE)?.publisher(stop.clone())?,
                             notifier,
                             seen: None,
-                            timing: timed.then(|| relay::state_timing(&stages, false)),
+                            timing: timed.then(|| relay::state_timing(stages, false)),
                         }),
                         t if t == COMMAND.name() => Box::new(In::<CommandV3> {
                             key: key.clone(),
                             publisher: node.topic(COMMAND)?.publisher(stop.clone())?,
                             notifier,
                             seen: Some(relay::on_command(stats.clone(), stages.clone())),
-                            timing: timed.then(|| relay::command_timing(&stages, false)),
+                            timing: timed.then(|| relay::command_timing(stages, false)),
                         }),
                         t if t == DIAGNOSTICS.name() => Box::new(In::<DiagnosticsV2> {
                             key: key.clone(),
@@ -394,18 +395,7 @@ impl BridgeParts {
             };
             ins.insert(key, inbound);
         }
-        while !stop.load(Ordering::Relaxed) {
-            match rx.recv_timeout(Duration::from_millis(100)) {
-                Ok((key, bytes, name, at)) => {
-                    if let Some(i) = ins.get_mut(&key) {
-                        i.deliver(&bytes, &name, at)?;
-                    }
-                }
-                Err(mpsc::RecvTimeoutError::Timeout) => {}
-                Err(mpsc::RecvTimeoutError::Disconnected) => break,
-            }
-        }
-        Ok(())
+        Ok(Receiving { ins, _node: node })
     }
 }
 

@@ -38,8 +38,9 @@ pub fn check_endpoint(endpoint: &str) -> Result<(), BridgeError> {
     Ok(())
 }
 
-/// The session's configuration: a zenoh configuration file if given, then peer mode, no
-/// multicast scouting (the endpoints are explicit) and the endpoints to listen on and connect to.
+/// The session's configuration: a zenoh configuration file if given, else peer mode, no
+/// multicast scouting (the endpoints are explicit) and the low-latency transport; then the
+/// endpoints to listen on and connect to.
 pub fn config(
     file: Option<&Path>,
     listen: &[String],
@@ -67,6 +68,11 @@ pub fn config(
     if file.is_none() {
         set(&mut config, "mode", "\"peer\"".into())?;
         set(&mut config, "scouting/multicast/enabled", "false".into())?;
+        // zenoh's low-latency transport: a put is written to the socket by the caller, not
+        // queued for a transmitting task (half the link's latency across a veth pair). It
+        // has no QoS priorities, so QoS is off; both bridges must agree (same build).
+        set(&mut config, "transport/unicast/lowlatency", "true".into())?;
+        set(&mut config, "transport/unicast/qos/enabled", "false".into())?;
     }
     if !listen.is_empty() {
         set(&mut config, "listen/endpoints", json(listen))?;

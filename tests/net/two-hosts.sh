@@ -158,13 +158,13 @@ start_across() {
   on B "$bin/rig-bridge" --side controller --config "$config" --namespace "$name" --connect "$connect" \
     >"$work/$name.bridge-b.out" 2>"$work/$name.bridge-b.err" &
   pb_bridge=$!
-  on A "$bin/rig-recorder" --config "$config" --namespace "$name" --peer-timeout "$timeout" --output "$work/$name.mcap" \
+  on A "$bin/rig-recorder" --config "$config" --namespace "$name" --peer-timeout "$timeout" --start-timeout 30 --output "$work/$name.mcap" \
     >"$work/$name.recorder.out" 2>"$work/$name.recorder.err" &
   pa_recorder=$!
-  on B "$bin/rig-controller" --config "$config" --namespace "$name" --peer-timeout "$timeout" \
+  on B "$bin/rig-controller" --config "$config" --namespace "$name" --peer-timeout "$timeout" --start-timeout 30 \
     >"$work/$name.controller.out" 2>"$work/$name.controller.err" &
   pb_controller=$!
-  on A "$bin/rig-plant" --config "$config" --namespace "$name" --peer-timeout "$timeout" \
+  on A "$bin/rig-plant" --config "$config" --namespace "$name" --peer-timeout "$timeout" --start-timeout 30 \
     >"$work/$name.plant.out" 2>"$work/$name.plant.err" &
   pa_plant=$!
   pids+=("$pa_bridge" "$pb_bridge" "$pa_recorder" "$pb_controller" "$pa_plant")
@@ -333,7 +333,7 @@ if want takeover; then
   on B "$bin/rig-bridge" --side controller --config "$again" --namespace "again-$id" --connect "tcp/$addr_a:$port" \
     >>"$work/again-$id.bridge-b.err" 2>&1 &
   pb_bridge=$!
-  on B "$bin/rig-controller" --config "$again" --namespace "again-$id" --peer-timeout 3 \
+  on B "$bin/rig-controller" --config "$again" --namespace "again-$id" --peer-timeout 3 --start-timeout 30 \
     >"$work/again-$id.controller.out" 2>>"$work/again-$id.controller.err" &
   pb_controller=$!
   pids+=("$pb_bridge" "$pb_controller")
