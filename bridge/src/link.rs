@@ -70,7 +70,9 @@ pub fn config(
         set(&mut config, "scouting/multicast/enabled", "false".into())?;
         // zenoh's low-latency transport: a put is written to the socket by the caller, not
         // queued for a transmitting task (half the link's latency across a veth pair). It
-        // has no QoS priorities, so QoS is off; both bridges must agree (same build).
+        // has no QoS priorities, so QoS is off; both bridges must agree (same build). While
+        // the link is down a put waits for the socket, so the states relayed after an outage
+        // are stale (see `relay::watch_states`).
         set(&mut config, "transport/unicast/lowlatency", "true".into())?;
         set(&mut config, "transport/unicast/qos/enabled", "false".into())?;
     }

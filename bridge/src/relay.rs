@@ -137,31 +137,36 @@ impl<T> Timing<T> {
     }
 }
 
-/// The timing of the state on its way out of the plant's host and into the controller's.
-pub fn state_timing(stages: &Arc<Stages>, side_out: bool) -> Timing<PlantStateV2> {
-    let (before, after) = if side_out {
+/// The timing of the state on its way out of the plant's host (`out`) or into the
+/// controller's.
+pub fn state_timing(stages: &Arc<Stages>, out: bool) -> Timing<PlantStateV2> {
+    let points = if out {
         (Point::StateTaken, Point::StatePut)
     } else {
         (Point::StateArrived, Point::StatePublished)
     };
-    Timing {
-        stages: stages.clone(),
-        origin: |s| s.published_ns,
-        before,
-        after,
-    }
+    timing(stages, |s| s.published_ns, points)
 }
 
-/// The timing of the command on its way out of the controller's host and into the plant's.
-pub fn command_timing(stages: &Arc<Stages>, side_out: bool) -> Timing<CommandV3> {
-    let (before, after) = if side_out {
+/// The timing of the command on its way out of the controller's host (`out`) or into the
+/// plant's.
+pub fn command_timing(stages: &Arc<Stages>, out: bool) -> Timing<CommandV3> {
+    let points = if out {
         (Point::CommandTaken, Point::CommandPut)
     } else {
         (Point::CommandArrived, Point::CommandPublished)
     };
+    timing(stages, |c| c.state_published_ns, points)
+}
+
+fn timing<T>(
+    stages: &Arc<Stages>,
+    origin: fn(&T) -> u64,
+    (before, after): (Point, Point),
+) -> Timing<T> {
     Timing {
         stages: stages.clone(),
-        origin: |c| c.state_published_ns,
+        origin,
         before,
         after,
     }
@@ -326,7 +331,8 @@ pub fn on_command(stats: Arc<LinkStats>, stages: Arc<Stages>) -> Seen<CommandV3>
 
 /// Fails the bridge when a relayed state shows the watchdog fault of drives whose commands
 /// still arrive (the last one less than the watchdog's time ago): the link is too slow for the
-/// deadline. A cut link (no command at all) is left to the peers' timeout.
+/// deadline. A cut link (no command at all, or states held up by the link) is left to the
+/// peers' timeout.
 pub fn watch_states(
     stats: Arc<LinkStats>,
     link: String,
@@ -339,7 +345,10 @@ pub fn watch_states(
         let rising = fault && !faulted;
         faulted = fault;
         let last = stats.last_command_ns.load(Ordering::Relaxed);
-        if rising && last != 0 && now_ns.saturating_sub(last) < watchdog_ns {
+        // A state relayed a watchdog's time after its publication was held up by the link
+        // itself (down, then back: the put waited): not a link too slow for the deadline.
+        let fresh = now_ns.saturating_sub(s.published_ns) < watchdog_ns;
+        if rising && fresh && last != 0 && now_ns.saturating_sub(last) < watchdog_ns {
             failed.store(true, Ordering::Relaxed);
             return Err(BridgeError::TooSlow {
                 link: link.clone(),

@@ -178,6 +178,14 @@ stop_bridges() {
   status_of "$pa_bridge"; bridge_a_status=$st
   status_of "$pb_bridge"; bridge_b_status=$st
 }
+end_run() { # end_run NAME: waits for the plant, the recorder and the controller (their exit
+  # statuses in plant, recorder, controller), stops the bridges, shows every process's messages
+  status_of "$pa_plant"; plant=$st
+  status_of "$pa_recorder"; recorder=$st
+  status_of "$pb_controller"; controller=$st
+  stop_bridges
+  show "$1"
+}
 show() { # show NAME: every process's messages
   for f in "$work/$1".*.err; do
     [[ -s $f ]] && sed "s|^|  $(basename "$f" .err): |" "$f"
@@ -231,11 +239,7 @@ if want realtime; then
     on "$h" sh -c 'grep -raoh "rig-[a-z-]*" /tmp/iceoryx2 /dev/shm | sort -u' >"$work/shm-$h.txt" 2>&1 || true
   done
   python3 "$repo"/tests/net/check.py shm "$work/shm-A.txt" "$work/shm-B.txt" || fail "shared memory crossed the hosts"
-  status_of "$pa_plant"; plant=$st
-  status_of "$pa_recorder"; recorder=$st
-  status_of "$pb_controller"; controller=$st
-  stop_bridges
-  show "rt-$id"
+  end_run "rt-$id"
   # Whether the link meets the deadline on this machine is measured, not asserted: either the run
   # completed, or the bridge on A ended it naming the link and its latency.
   if [[ $plant$recorder$controller != 000 ]]; then
@@ -254,6 +258,9 @@ fi
 # --- A slow link: 1 ms delay and 5 % loss through a relay on A -----------------------------------
 if want slow; then
   slow=$(scenario realtime 5.0 slow)
+  # A lost chunk stalls the link for the relay's 10 ms retransmission; a 30 ms watchdog lets the
+  # late commands behind a stall at the start be counted before the drives fault.
+  printf '\n[drive]\nwatchdog = 0.03\n' >>"$slow"
   on A python3 "$repo"/tests/net/relay.py "$addr_a:$((port + 3))" "$addr_a:$((port + 2))" --delay-ms 1 --loss 0.05 \
     >"$work/relay.out" 2>&1 &
   relay=$!
@@ -315,11 +322,7 @@ if want takeover; then
   ip -n "$nsa" link set "$veth_a" down
   sleep 0.5 # the outage
   ip -n "$nsa" link set "$veth_a" up
-  status_of "$pa_plant"; plant=$st
-  status_of "$pa_recorder"; recorder=$st
-  status_of "$pb_controller"; controller=$st
-  stop_bridges
-  show "back-$id"
+  end_run "back-$id"
   [[ $plant$recorder$controller == 000 ]] || fail "link restored: plant $plant, recorder $recorder, controller $controller"
   python3 "$repo"/tests/net/check.py back "$work/back-$id.mcap"
 
@@ -337,11 +340,7 @@ if want takeover; then
     >"$work/again-$id.controller.out" 2>>"$work/again-$id.controller.err" &
   pb_controller=$!
   pids+=("$pb_bridge" "$pb_controller")
-  status_of "$pa_plant"; plant=$st
-  status_of "$pa_recorder"; recorder=$st
-  status_of "$pb_controller"; controller=$st
-  stop_bridges
-  show "again-$id"
+  end_run "again-$id"
   [[ $plant$recorder$controller == 000 ]] || fail "controller host restarted: plant $plant, recorder $recorder, new controller $controller"
   grep -q "joined at tick" "$work/again-$id.plant.err" ||
     fail "controller host restarted: the plant does not name the new controller (pid $pb_controller, was $first_controller) as joined"
