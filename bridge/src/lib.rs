@@ -151,7 +151,10 @@ impl Bridge {
         session: &zenoh::Session,
         stop: Arc<AtomicBool>,
     ) -> Result<Option<Summary>, BridgeError> {
-        let stats = Arc::new(LinkStats::new(self.deadline_ns()));
+        let stats = Arc::new(LinkStats::new(
+            self.deadline_ns(),
+            (self.scenario.drive.watchdog * 1e9) as u64,
+        ));
         let failed = Arc::new(AtomicBool::new(false));
         let receiving = Arc::new(Mutex::new(Some(self.receiving(&stop, &stats)?)));
         let fault: Arc<Mutex<Option<BridgeError>>> = Arc::default();

@@ -25,23 +25,29 @@ pub struct LinkStats {
     /// State-to-command latency of every command relayed, as the plant's host measures it:
     /// arrival of command k here minus publication of state k (one clock) [ns].
     pub latencies: Mutex<Vec<u64>>,
-    /// When the last command arrived [ns, monotonic clock]; 0 before the first.
+    /// When the last command arrived less than `stale_ns` after its state [ns, monotonic
+    /// clock]; 0 before the first. Older ones (held up by an outage) do not count as arriving.
     pub last_command_ns: AtomicU64,
     /// The command deadline after the state [ns].
     pub deadline_ns: u64,
+    /// A command this long after its state is stale: the drives' watchdog [ns].
+    pub stale_ns: u64,
 }
 
 impl LinkStats {
-    pub fn new(deadline_ns: u64) -> Self {
+    pub fn new(deadline_ns: u64, stale_ns: u64) -> Self {
         Self {
             latencies: Mutex::new(Vec::with_capacity(1 << 16)),
             last_command_ns: AtomicU64::new(0),
             deadline_ns,
+            stale_ns,
         }
     }
 
     fn command(&self, c: &CommandV3, now_ns: u64) {
-        self.last_command_ns.store(now_ns, Ordering::Relaxed);
+        if now_ns.saturating_sub(c.state_published_ns) < self.stale_ns {
+            self.last_command_ns.store(now_ns, Ordering::Relaxed);
+        }
         if c.state_published_ns != 0
             && now_ns >= c.state_published_ns
             && let Ok(mut l) = self.latencies.lock()
