@@ -23,11 +23,11 @@ pub mod link;
 pub mod raw;
 pub mod relay;
 pub mod routes;
+pub mod stages;
 
 use std::collections::HashMap;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use bus::wire::{CommandV3, DiagnosticsV2, HeartbeatV1, PlantStateV2, Sample, ScenarioV1};
@@ -38,6 +38,7 @@ use zenoh::Wait;
 
 use relay::{In, Inbound, LinkStats, Out, Outbound, Summary};
 use routes::{Direction, Service, Side};
+use stages::Stages;
 
 /// Why a bridge could not run.
 #[derive(Debug, thiserror::Error)]
@@ -69,8 +70,6 @@ pub enum BridgeError {
         late: u64,
         summary: Option<Summary>,
     },
-    #[error("the link's receiving thread ended: {0}")]
-    Receiver(String),
     #[error(transparent)]
     Bus(#[from] BusError),
 }
@@ -96,6 +95,8 @@ pub struct Bridge {
     pub scenario: Scenario,
     /// Names the link in messages (the endpoints).
     pub link: String,
+    /// Where the ticks' time went on this side (stamped in realtime).
+    pub stages: Arc<Stages>,
 }
 
 /// How long the bridge's sending half waits for a local sample at most.
@@ -114,59 +115,96 @@ impl Bridge {
         self.scenario.mode == Mode::Realtime && self.scenario.realtime.wait != WaitStrategy::Spin
     }
 
+    /// In a realtime run, moves the calling thread to `SCHED_FIFO` at `priority` (default: one
+    /// above the scenario's), before the zenoh session opens, so that every thread started
+    /// after it (the bridge's and zenoh's, which inherit the policy) runs so too; warns and
+    /// goes on where not permitted.
+    pub fn use_realtime_scheduling(&self, priority: Option<u8>) {
+        let scenario = self.scenario.realtime.priority;
+        let priority = priority.unwrap_or(if scenario == 0 {
+            0
+        } else {
+            scenario.saturating_add(1).min(99)
+        });
+        if self.scenario.mode != Mode::Realtime || priority == 0 {
+            return;
+        }
+        if let Err(e) = runtime::sched::use_realtime_scheduling(priority) {
+            eprintln!(
+                "rig-bridge: cannot use SCHED_FIFO priority {priority} ({e}); normal scheduling, expect later commands"
+            );
+        }
+    }
+
     fn deadline_ns(&self) -> u64 {
         (self.scenario.realtime.command_deadline * self.scenario.period * 1e9) as u64
     }
 
     /// Runs until `stop` is raised or the link fails; on the plant's side returns the link's
-    /// figures.
+    /// figures. In realtime every relayed tick is stamped in [`Bridge::stages`].
+    ///
+    /// What zenoh brings is published locally from the subscribers' callbacks, on zenoh's
+    /// receiving threads (no hop to a thread of ours); the local samples are put on zenoh from
+    /// the calling thread, which wakes on the local publishers' events.
     pub fn run(
         &self,
         session: &zenoh::Session,
         stop: Arc<AtomicBool>,
     ) -> Result<Option<Summary>, BridgeError> {
-        let stats = Arc::new(LinkStats::new(self.deadline_ns()));
+        let stats = Arc::new(LinkStats::new(
+            self.deadline_ns(),
+            (self.scenario.drive.watchdog * 1e9) as u64,
+        ));
         let failed = Arc::new(AtomicBool::new(false));
-        let (tx, rx) = mpsc::sync_channel::<(String, Vec<u8>, String)>(bus::ports::MAX_BUFFER);
+        let receiving = Arc::new(Mutex::new(Some(self.receiving(&stop, &stats)?)));
+        let fault: Arc<Mutex<Option<BridgeError>>> = Arc::default();
+        let in_failed = Arc::new(AtomicBool::new(false));
         let mut subscribers = Vec::new();
         for role in self.side.remote_roles() {
-            let tx = tx.clone();
             let key = format!("rig/{}/{}/**", self.namespace, role.suffix());
+            let (receiving, fault, in_failed) =
+                (receiving.clone(), fault.clone(), in_failed.clone());
             let sub = session
                 .declare_subscriber(key)
                 .callback(move |s| {
+                    let at = monotonic_ns();
+                    let Ok(mut guard) = receiving.lock() else {
+                        return;
+                    };
+                    let Some(r) = guard.as_mut() else {
+                        return;
+                    };
+                    let Some(inbound) = r.ins.get_mut(s.key_expr().as_str()) else {
+                        return;
+                    };
                     let name = s
                         .attachment()
-                        .and_then(|a| a.try_to_string().ok().map(|c| c.into_owned()))
+                        .and_then(|a| a.try_to_string().ok())
                         .unwrap_or_default();
-                    let _ = tx.send((
-                        s.key_expr().as_str().to_string(),
-                        s.payload().to_bytes().into_owned(),
-                        name,
-                    ));
+                    if in_failed.load(Ordering::Relaxed) {
+                        return;
+                    }
+                    if let Err(e) = inbound.deliver(&s.payload().to_bytes(), &name, at) {
+                        in_failed.store(true, Ordering::Relaxed);
+                        if let Ok(mut f) = fault.lock() {
+                            f.get_or_insert(e);
+                        }
+                    }
                 })
                 .wait()
                 .map_err(|e| BridgeError::Open(link::one_line(&e.to_string())))?;
             subscribers.push(sub);
         }
-        drop(tx);
-        let receiver = {
-            let me = BridgeParts::of(self);
-            let stop = stop.clone();
-            let stats = stats.clone();
-            std::thread::Builder::new()
-                .name("bridge-in".into())
-                .spawn(move || me.receive(rx, stop, stats))
-                .map_err(|e| BridgeError::Receiver(e.to_string()))?
-        };
-        let sent = self.send(session, &stop, &stats, &failed, &receiver);
+        let sent = self.send(session, &stop, &stats, &failed, &in_failed);
         stop.store(true, Ordering::Relaxed);
-        let received = receiver
-            .join()
-            .unwrap_or_else(|_| Err(BridgeError::Receiver("panicked".into())));
         drop(subscribers);
+        // The ports are closed here, on the thread that opened them, once no callback runs.
+        let ports = receiving.lock().ok().and_then(|mut r| r.take());
+        drop(ports);
         sent?;
-        received?;
+        if let Some(e) = fault.lock().ok().and_then(|mut f| f.take()) {
+            return Err(e);
+        }
         Ok((self.side == Side::Plant)
             .then(|| stats.summary())
             .flatten())
@@ -179,8 +217,9 @@ impl Bridge {
         stop: &AtomicBool,
         stats: &Arc<LinkStats>,
         failed: &Arc<AtomicBool>,
-        receiver: &std::thread::JoinHandle<Result<(), BridgeError>>,
+        in_failed: &AtomicBool,
     ) -> Result<(), BridgeError> {
+        let stages = &self.stages;
         let node = RigNode::new(&self.namespace, "rig-bridge-out", self.qos())?;
         let mut outs: Vec<Box<dyn Outbound>> = Vec::new();
         let mut listener = None;
@@ -206,23 +245,29 @@ impl Bridge {
                                     failed.clone(),
                                 )
                             });
-                            outs.push(Box::new(out::<PlantStateV2>(
-                                node.topic(PLANT_STATE)?,
+                            outs.push(Box::new(
+                                out::<PlantStateV2>(
+                                    node.topic(PLANT_STATE)?,
+                                    key,
+                                    stand_ins,
+                                    publisher,
+                                    0,
+                                    inspect,
+                                )?
+                                .timed(realtime.then(|| relay::state_timing(stages, true))),
+                            ));
+                        }
+                        t if t == COMMAND.name() => outs.push(Box::new(
+                            out::<CommandV3>(
+                                node.topic(COMMAND)?,
                                 key,
                                 stand_ins,
                                 publisher,
                                 0,
-                                inspect,
-                            )?));
-                        }
-                        t if t == COMMAND.name() => outs.push(Box::new(out::<CommandV3>(
-                            node.topic(COMMAND)?,
-                            key,
-                            stand_ins,
-                            publisher,
-                            0,
-                            None,
-                        )?)),
+                                None,
+                            )?
+                            .timed(realtime.then(|| relay::command_timing(stages, true))),
+                        )),
                         t if t == DIAGNOSTICS.name() => outs.push(Box::new(out::<DiagnosticsV2>(
                             node.topic(DIAGNOSTICS)?,
                             key,
@@ -252,7 +297,7 @@ impl Bridge {
                 )?)),
             }
         }
-        while !stop.load(Ordering::Relaxed) && !receiver.is_finished() {
+        while !stop.load(Ordering::Relaxed) && !in_failed.load(Ordering::Relaxed) {
             let mut moved = 0;
             for o in &mut outs {
                 moved += o.pump(monotonic_ns())?;
@@ -270,33 +315,33 @@ impl Bridge {
     }
 }
 
-/// What the receiving half needs, sendable to its thread.
-#[derive(Debug)]
-struct BridgeParts {
-    side: Side,
-    namespace: Namespace,
-    qos: Qos,
-    events: bool,
+/// The receiving half's ports by zenoh key, and their node.
+///
+/// zenoh calls the subscribers' callbacks on its own threads, so these ports are used from
+/// several threads, one at a time (behind a mutex), though iceoryx2's local ports are not
+/// `Send`: their shared state is in `Rc`s of `Send` data, whose every clone is in this value
+/// (one node, its ports), which moves between threads only whole.
+struct Receiving {
+    ins: HashMap<String, Box<dyn Inbound>>,
+    /// Dropped after the ports.
+    _node: RigNode,
 }
 
-impl BridgeParts {
-    fn of(b: &Bridge) -> Self {
-        Self {
-            side: b.side,
-            namespace: b.namespace.clone(),
-            qos: b.qos(),
-            events: b.uses_events(),
-        }
-    }
+// SAFETY: see the type's documentation: every `Rc` clone is inside the value and the value is
+// only reached through a mutex, so no two threads touch a reference count at once.
+#[allow(unsafe_code)]
+unsafe impl Send for Receiving {}
 
-    /// The receiving half: what zenoh brings, published locally.
-    fn receive(
-        self,
-        rx: mpsc::Receiver<(String, Vec<u8>, String)>,
-        stop: Arc<AtomicBool>,
-        stats: Arc<LinkStats>,
-    ) -> Result<(), BridgeError> {
-        let node = RigNode::new(&self.namespace, "rig-bridge-in", self.qos)?;
+impl Bridge {
+    /// The receiving half's ports: what zenoh brings, published locally.
+    fn receiving(
+        &self,
+        stop: &Arc<AtomicBool>,
+        stats: &Arc<LinkStats>,
+    ) -> Result<Receiving, BridgeError> {
+        let timed = self.scenario.mode == Mode::Realtime;
+        let stages = &self.stages;
+        let node = RigNode::new(&self.namespace, "rig-bridge-in", self.qos())?;
         let never = Arc::new(AtomicBool::new(false));
         let mut ins: HashMap<String, Box<dyn Inbound>> = HashMap::new();
         for route in routes::routes() {
@@ -306,7 +351,7 @@ impl BridgeParts {
             let key = route.key(&self.namespace);
             let inbound: Box<dyn Inbound> = match route.service {
                 Service::Topic(topic) => {
-                    let notifier = if self.events && topic != DIAGNOSTICS.name() {
+                    let notifier = if self.uses_events() && topic != DIAGNOSTICS.name() {
                         Some(node.event(topic)?.notifier()?)
                     } else {
                         None
@@ -317,18 +362,21 @@ impl BridgeParts {
                             publisher: node.topic(PLANT_STATE)?.publisher(stop.clone())?,
                             notifier,
                             seen: None,
+                            timing: timed.then(|| relay::state_timing(stages, false)),
                         }),
                         t if t == COMMAND.name() => Box::new(In::<CommandV3> {
                             key: key.clone(),
                             publisher: node.topic(COMMAND)?.publisher(stop.clone())?,
                             notifier,
-                            seen: Some(relay::on_command(stats.clone())),
+                            seen: Some(relay::on_command(stats.clone(), stages.clone())),
+                            timing: timed.then(|| relay::command_timing(stages, false)),
                         }),
                         t if t == DIAGNOSTICS.name() => Box::new(In::<DiagnosticsV2> {
                             key: key.clone(),
                             publisher: node.topic(DIAGNOSTICS)?.publisher(stop.clone())?,
                             notifier,
                             seen: None,
+                            timing: None,
                         }),
                         t => unreachable!("the routes name no other topic: {t}"),
                     }
@@ -338,28 +386,19 @@ impl BridgeParts {
                     publisher: node.heartbeat(role)?.publisher(never.clone())?,
                     notifier: None,
                     seen: None,
+                    timing: None,
                 }),
                 Service::Scenario(role) => Box::new(In::<ScenarioV1> {
                     key: key.clone(),
                     publisher: node.scenario(role)?.publisher(never.clone())?,
                     notifier: None,
                     seen: None,
+                    timing: None,
                 }),
             };
             ins.insert(key, inbound);
         }
-        while !stop.load(Ordering::Relaxed) {
-            match rx.recv_timeout(Duration::from_millis(100)) {
-                Ok((key, bytes, name)) => {
-                    if let Some(i) = ins.get_mut(&key) {
-                        i.deliver(&bytes, &name, monotonic_ns())?;
-                    }
-                }
-                Err(mpsc::RecvTimeoutError::Timeout) => {}
-                Err(mpsc::RecvTimeoutError::Disconnected) => break,
-            }
-        }
-        Ok(())
+        Ok(Receiving { ins, _node: node })
     }
 }
 
@@ -387,6 +426,7 @@ fn out<T: Sample>(
         repeat_ns,
         last: None,
         inspect,
+        timing: None,
     })
 }
 
@@ -402,5 +442,6 @@ pub fn prepare(
         namespace: Namespace::new(namespace)?,
         scenario,
         link: endpoints.join(", "),
+        stages: Arc::default(),
     })
 }

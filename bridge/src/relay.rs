@@ -9,12 +9,14 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use bus::cia402::error_code;
 use bus::ports::{self, RigNotifier, RigPublisher, RigSubscriber};
 use bus::wire::{CommandV3, PlantStateV2, Sample};
+use runtime::clock::monotonic_ns;
 use zenoh::Wait;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
 
 use crate::BridgeError;
 use crate::raw::{bytes_of, from_bytes};
+use crate::stages::{Point, Stages};
 
 /// What the plant's side learns about the link from the samples it relays: when each command
 /// came back after its state, and whether the drives' watchdog faulted.
@@ -23,23 +25,29 @@ pub struct LinkStats {
     /// State-to-command latency of every command relayed, as the plant's host measures it:
     /// arrival of command k here minus publication of state k (one clock) [ns].
     pub latencies: Mutex<Vec<u64>>,
-    /// When the last command arrived [ns, monotonic clock]; 0 before the first.
+    /// When the last command arrived less than `stale_ns` after its state [ns, monotonic
+    /// clock]; 0 before the first. Older ones (held up by an outage) do not count as arriving.
     pub last_command_ns: AtomicU64,
     /// The command deadline after the state [ns].
     pub deadline_ns: u64,
+    /// A command this long after its state is stale: the drives' watchdog [ns].
+    pub stale_ns: u64,
 }
 
 impl LinkStats {
-    pub fn new(deadline_ns: u64) -> Self {
+    pub fn new(deadline_ns: u64, stale_ns: u64) -> Self {
         Self {
             latencies: Mutex::new(Vec::with_capacity(1 << 16)),
             last_command_ns: AtomicU64::new(0),
             deadline_ns,
+            stale_ns,
         }
     }
 
     fn command(&self, c: &CommandV3, now_ns: u64) {
-        self.last_command_ns.store(now_ns, Ordering::Relaxed);
+        if now_ns.saturating_sub(c.state_published_ns) < self.stale_ns {
+            self.last_command_ns.store(now_ns, Ordering::Relaxed);
+        }
         if c.state_published_ns != 0
             && now_ns >= c.state_published_ns
             && let Ok(mut l) = self.latencies.lock()
@@ -116,6 +124,58 @@ pub struct Out<T: Sample> {
     pub repeat_ns: u64,
     pub last: Option<(T, u64)>,
     pub inspect: Option<Inspect<T>>,
+    pub timing: Option<Timing<T>>,
+}
+
+/// Stamps a relayed sample before and after a hop ([`Stages`]).
+#[derive(Debug)]
+pub struct Timing<T> {
+    pub stages: Arc<Stages>,
+    /// The publication of the tick's state, from the sample [ns].
+    pub origin: fn(&T) -> u64,
+    pub before: Point,
+    pub after: Point,
+}
+
+impl<T> Timing<T> {
+    fn stamp(&self, point: Point, sample: &T, now_ns: u64) {
+        self.stages.stamp(point, (self.origin)(sample), now_ns);
+    }
+}
+
+/// The timing of the state on its way out of the plant's host (`out`) or into the
+/// controller's.
+pub fn state_timing(stages: &Arc<Stages>, out: bool) -> Timing<PlantStateV2> {
+    let points = if out {
+        (Point::StateTaken, Point::StatePut)
+    } else {
+        (Point::StateArrived, Point::StatePublished)
+    };
+    timing(stages, |s| s.published_ns, points)
+}
+
+/// The timing of the command on its way out of the controller's host (`out`) or into the
+/// plant's.
+pub fn command_timing(stages: &Arc<Stages>, out: bool) -> Timing<CommandV3> {
+    let points = if out {
+        (Point::CommandTaken, Point::CommandPut)
+    } else {
+        (Point::CommandArrived, Point::CommandPublished)
+    };
+    timing(stages, |c| c.state_published_ns, points)
+}
+
+fn timing<T>(
+    stages: &Arc<Stages>,
+    origin: fn(&T) -> u64,
+    (before, after): (Point, Point),
+) -> Timing<T> {
+    Timing {
+        stages: stages.clone(),
+        origin,
+        before,
+        after,
+    }
 }
 
 impl<T: Sample> core::fmt::Debug for Out<T> {
@@ -125,6 +185,12 @@ impl<T: Sample> core::fmt::Debug for Out<T> {
 }
 
 impl<T: Sample> Out<T> {
+    /// With `timing` stamped around each put.
+    pub fn timed(mut self, timing: Option<Timing<T>>) -> Self {
+        self.timing = timing;
+        self
+    }
+
     fn put(&self, sample: &T) -> Result<(), BridgeError> {
         self.publisher
             .put(bytes_of(sample).to_vec())
@@ -142,10 +208,16 @@ impl<T: Sample> Outbound for Out<T> {
         let mut n = 0;
         let (first, others) = self.stand_ins.split_at(1);
         while let Some(sample) = ports::take(&first[0])? {
+            if let Some(t) = &self.timing {
+                t.stamp(t.before, &sample, monotonic_ns());
+            }
             if let Some(inspect) = &mut self.inspect {
                 inspect(&sample, now_ns)?;
             }
             self.put(&sample)?;
+            if let Some(t) = &self.timing {
+                t.stamp(t.after, &sample, monotonic_ns());
+            }
             self.last = Some((sample, now_ns));
             n += 1;
         }
@@ -177,6 +249,7 @@ pub struct In<T: Sample> {
     /// The topic's event, for local peers that block on it.
     pub notifier: Option<RigNotifier>,
     pub seen: Option<Seen<T>>,
+    pub timing: Option<Timing<T>>,
 }
 
 impl<T: Sample> core::fmt::Debug for In<T> {
@@ -202,9 +275,15 @@ impl<T: Sample> Inbound for In<T> {
         if let Some(seen) = &self.seen {
             seen(&sample, now_ns);
         }
+        if let Some(t) = &self.timing {
+            t.stamp(t.before, &sample, now_ns);
+        }
         ports::publish(&self.publisher, sample)?;
         if let Some(n) = &self.notifier {
             ports::notify(n)?;
+        }
+        if let Some(t) = &self.timing {
+            t.stamp(t.after, &sample, monotonic_ns());
         }
         Ok(())
     }
@@ -238,14 +317,28 @@ pub fn zenoh_publisher(
         })
 }
 
-/// Records each arriving command's latency.
-pub fn on_command(stats: Arc<LinkStats>) -> Seen<CommandV3> {
-    Box::new(move |c, now| stats.command(c, now))
+/// Records each arriving command's latency, and when the controller received the state and
+/// published the command.
+pub fn on_command(stats: Arc<LinkStats>, stages: Arc<Stages>) -> Seen<CommandV3> {
+    Box::new(move |c, now| {
+        stats.command(c, now);
+        stages.stamp(
+            Point::ControllerReceived,
+            c.state_published_ns,
+            c.state_received_ns,
+        );
+        stages.stamp(
+            Point::ControllerPublished,
+            c.state_published_ns,
+            c.published_ns,
+        );
+    })
 }
 
 /// Fails the bridge when a relayed state shows the watchdog fault of drives whose commands
 /// still arrive (the last one less than the watchdog's time ago): the link is too slow for the
-/// deadline. A cut link (no command at all) is left to the peers' timeout.
+/// deadline. A cut link (no command at all, or states held up by the link) is left to the
+/// peers' timeout.
 pub fn watch_states(
     stats: Arc<LinkStats>,
     link: String,
@@ -258,7 +351,10 @@ pub fn watch_states(
         let rising = fault && !faulted;
         faulted = fault;
         let last = stats.last_command_ns.load(Ordering::Relaxed);
-        if rising && last != 0 && now_ns.saturating_sub(last) < watchdog_ns {
+        // A state relayed a watchdog's time after its publication was held up by the link
+        // itself (down, then back: the put waited): not a link too slow for the deadline.
+        let fresh = now_ns.saturating_sub(s.published_ns) < watchdog_ns;
+        if rising && fresh && last != 0 && now_ns.saturating_sub(last) < watchdog_ns {
             failed.store(true, Ordering::Relaxed);
             return Err(BridgeError::TooSlow {
                 link: link.clone(),
