@@ -297,22 +297,33 @@ impl Bridge {
                 )?)),
             }
         }
-        while !stop.load(Ordering::Relaxed) && !in_failed.load(Ordering::Relaxed) {
-            let mut moved = 0;
-            for o in &mut outs {
-                moved += o.pump(monotonic_ns())?;
-            }
-            if moved == 0 {
-                match &listener {
-                    Some(l) => {
-                        bus::ports::wait(l, WAKE)?;
-                    }
-                    None => std::thread::sleep(NAP),
+        pump(&mut outs, listener.as_ref(), stop, in_failed)
+    }
+}
+
+/// Relays what `outs` take until `stop` or `in_failed`, waking on `listener` (the local
+/// publishers' events) if there is one, else napping when nothing moved.
+fn pump(
+    outs: &mut [Box<dyn Outbound>],
+    listener: Option<&bus::ports::RigListener>,
+    stop: &AtomicBool,
+    in_failed: &AtomicBool,
+) -> Result<(), BridgeError> {
+    while !stop.load(Ordering::Relaxed) && !in_failed.load(Ordering::Relaxed) {
+        let mut moved = 0;
+        for o in outs.iter_mut() {
+            moved += o.pump(monotonic_ns())?;
+        }
+        if moved == 0 {
+            match listener {
+                Some(l) => {
+                    bus::ports::wait(l, WAKE)?;
                 }
+                None => std::thread::sleep(NAP),
             }
         }
-        Ok(())
     }
+    Ok(())
 }
 
 /// The receiving half's ports by zenoh key, and their node.
