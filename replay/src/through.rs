@@ -52,7 +52,8 @@ impl Sink for Answers {
         match sample {
             Sample::Command(c) => self.commands.push(*c),
             Sample::Diagnostics(d) => self.diagnostics.push(*d),
-            Sample::State(_) => {}
+            // The states are the replay's own; a topic it does not replay is named by its note.
+            _ => {}
         }
         Ok(())
     }
