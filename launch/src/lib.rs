@@ -474,7 +474,7 @@ fn summary_lines(s: &RunSummary, wall: Duration) -> [String; 4] {
     };
     [
         format!(
-            "rig: {}: {} messages over {:.3} s logical in {:.2} s wall",
+            "rig: {}: recorded {} over {:.3} s logical in {:.2} s wall",
             s.stop,
             s.counts(),
             s.logical_duration,

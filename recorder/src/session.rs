@@ -63,7 +63,7 @@ impl Recorded {
     pub fn line(&self) -> String {
         let s = &self.summary;
         format!(
-            "{}: {} messages, {} gaps ({} samples lost), {} faults -> {}",
+            "{}: recorded {}, {} gaps ({} samples lost), {} faults -> {}",
             s.stop,
             s.counts(),
             s.gaps,
