@@ -1,8 +1,8 @@
 //! Opening the rig's topics with the quality of service each kind of run needs.
 //!
 //! [`Qos::Lockstep`] must lose nothing: no safe overflow, and publishers retry until every
-//! subscriber has room (backpressure), giving up only when asked to stop or when a peer stalls
-//! for [`STALL_LIMIT`]. [`Qos::Realtime`] must never block the plant: safe overflow on, and
+//! subscriber has room (backpressure), giving up only when a peer stalls for [`STALL_LIMIT`],
+//! or for [`STOP_GRACE`] once the process is asked to stop. [`Qos::Realtime`] must never block the plant: safe overflow on, and
 //! subscribers detect lost samples from the tick counter.
 
 use core::fmt::Debug;
@@ -35,6 +35,9 @@ pub const ROLE_BUFFER: usize = 4;
 pub const LOCKSTEP_RECORDER_BUFFER: usize = 256;
 /// A lockstep publisher gives up when a subscriber has not made room for this long.
 pub const STALL_LIMIT: Duration = Duration::from_secs(10);
+/// Once asked to stop, a lockstep publisher still waits this long for room, so that the run's
+/// final state reaches a subscriber that is merely behind (a stalled one is not waited for).
+pub const STOP_GRACE: Duration = Duration::from_secs(2);
 
 /// Why the bus could not be used. Each message says what to do about it.
 #[derive(Debug, thiserror::Error)]
@@ -67,8 +70,8 @@ pub enum BusError {
         "topic `{service}`: a peer runs in the other mode (lockstep vs realtime); start all processes with the same scenario"
     )]
     IncompatibleMode { service: String },
-    /// A lockstep publisher gave up: a subscriber had no room for [`STALL_LIMIT`] (or the
-    /// process was asked to stop while it waited).
+    /// A lockstep publisher gave up: a subscriber had no room for [`STALL_LIMIT`] (or for
+    /// [`STOP_GRACE`] after the process was asked to stop).
     #[error(
         "a subscriber took no sample for {} s (lockstep holds the publisher until every subscriber has room)",
         STALL_LIMIT.as_secs()
@@ -386,9 +389,10 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> RigTopic<T> {
     }
 
     /// The single publisher of this topic. In lockstep it blocks while a subscriber is full,
-    /// until `stop` is raised, a subscriber stalls past `stall_limit`, or the node of the
-    /// stuck subscriber is found dead (checked every 10 ms of a stall, never on a healthy
-    /// tick); then the sample is dropped for that subscriber and the send fails.
+    /// until a subscriber stalls past `stall_limit` (past [`STOP_GRACE`] once `stop` is
+    /// raised), or the node of the stuck subscriber is found dead (checked every 10 ms of a
+    /// stall, never on a healthy tick); then the sample is dropped for that subscriber and the
+    /// send fails.
     pub fn publisher_with(
         &self,
         stop: Arc<AtomicBool>,
@@ -406,7 +410,12 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> RigTopic<T> {
                 builder
                     .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
                     .set_backpressure_handler(move |info: &BackpressureInfo| {
-                        if stop.load(Ordering::Relaxed) || info.elapsed_time > stall_limit {
+                        let limit = if stop.load(Ordering::Relaxed) {
+                            stall_limit.min(STOP_GRACE)
+                        } else {
+                            stall_limit
+                        };
+                        if info.elapsed_time > limit {
                             return BackpressureAction::DiscardDataAndFail;
                         }
                         if info.retries == 0 {

@@ -22,7 +22,7 @@
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
-use bus::ports::STALL_LIMIT;
+use bus::ports::{STALL_LIMIT, STOP_GRACE};
 use bus::wire::heartbeat;
 use bus::wire::{CommandV3, PlantStateV2, status};
 use bus::{BusError, RigNode, Role};
@@ -422,7 +422,9 @@ fn wait_for_command(
                 });
             }
             let waited = now - started;
-            if waited > COMMAND_WAIT_LIMIT.as_nanos() as u64 || (stop() && waited > 2_000_000_000) {
+            if waited > COMMAND_WAIT_LIMIT.as_nanos() as u64
+                || (stop() && waited > STOP_GRACE.as_nanos() as u64)
+            {
                 return Err(PlantError::NoCommand {
                     tick: k,
                     seconds: waited as f64 * 1e-9,
