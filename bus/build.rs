@@ -12,12 +12,16 @@
 //! (`offset_of!`, `size_of`), so the build fails if this script's layout and the real one ever
 //! disagree. The version in the name (`V1`, `V2`) stays: it says which layout a human meant.
 //!
+//! The same layout becomes each type's `Wire::FIELDS` (name, scalar type, length, offset), from
+//! which a recording's schemas are made: one description of the fields, checked by the compiler.
+//!
 //! Every wire type of `src/wire_types.rs` with a `tick: u64` field also gets its
 //! `wire::Sample` implementation here (its tick, and the sample for a tick from `Default`).
 //!
-//! Only what the wire types use is understood: named fields of scalar types (`u8` to `u128`,
-//! `i8` to `i128`, `f32`, `f64`, `bool`) and fixed arrays of them, with lengths written as
-//! literals or as `usize` constants declared in the same file. Anything else fails the build.
+//! Only what the wire types use is understood: named fields of scalar types (`u8` to `u64`,
+//! `i8` to `i64`, `f32`, `f64`, `bool`: those a ROS message has too) and fixed arrays of them,
+//! with lengths written as literals or as `usize` constants declared in the same file. Anything
+//! else fails the build.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -58,19 +62,16 @@ fn layout(ty: &str, consts: &BTreeMap<String, usize>) -> Result<(usize, usize, S
             })?,
         };
         let (size, align, canonical) = layout(elem, consts)?;
+        if canonical.starts_with('[') {
+            return Err(format!("`{ty}`: arrays of arrays are not wire fields"));
+        }
         return Ok((size * n, align, format!("[{canonical};{n}]")));
     }
-    let pointer = std::env::var("CARGO_CFG_TARGET_POINTER_WIDTH")
-        .ok()
-        .and_then(|w| w.parse::<usize>().ok())
-        .map_or(8, |bits| bits / 8);
     let (size, align) = match ty {
         "u8" | "i8" | "bool" => (1, 1),
         "u16" | "i16" => (2, 2),
         "u32" | "i32" | "f32" => (4, 4),
         "u64" | "i64" | "f64" => (8, 8),
-        "u128" | "i128" => (16, 16),
-        "usize" | "isize" => (pointer, pointer),
         other => {
             return Err(format!(
                 "field type `{other}` is not one a wire type may use"
@@ -97,6 +98,28 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 struct Field {
     name: String,
     offset: usize,
+    /// The scalar type, as `wire::Scalar` names it (`F64`).
+    scalar: String,
+    /// The array's length; `None` for a scalar.
+    len: Option<usize>,
+}
+
+/// `[f64;2]` -> (`F64`, `Some(2)`), `u32` -> (`U32`, `None`).
+fn scalar_of(canonical: &str) -> (String, Option<usize>) {
+    let (elem, len) = match canonical
+        .strip_prefix('[')
+        .and_then(|t| t.strip_suffix(']'))
+        .and_then(|t| t.split_once(';'))
+    {
+        Some((e, n)) => (e, n.parse().ok()),
+        None => (canonical, None),
+    };
+    let scalar = if elem == "bool" {
+        "Bool".to_string()
+    } else {
+        elem.to_ascii_uppercase()
+    };
+    (scalar, len)
 }
 
 /// A struct being read: its name, its `type_name` as written, its fields `(name, type)`.
@@ -154,9 +177,12 @@ fn generate(source: &str, text: &str) -> Result<String, String> {
                     offset = align_up(offset, align);
                     max_align = max_align.max(align);
                     let _ = write!(canon, "{field}:{spelled}@{offset}+{size};");
+                    let (scalar, len) = scalar_of(&spelled);
                     laid.push(Field {
                         name: field.clone(),
                         offset,
+                        scalar,
+                        len,
                     });
                     offset += size;
                 }
@@ -218,9 +244,17 @@ fn generate(source: &str, text: &str) -> Result<String, String> {
         }
     }
     for w in &wires {
+        let mut fields = String::new();
+        for f in &w.fields {
+            let _ = writeln!(
+                fields,
+                "        crate::wire::WireField {{ name: \"{}\", scalar: crate::wire::Scalar::{}, len: {:?}, offset: {} }},",
+                f.name, f.scalar, f.len, f.offset
+            );
+        }
         let _ = writeln!(
             out,
-            "\nimpl crate::wire::Wire for {} {{\n    const WIRE_NAME: &'static str = \"{}\";\n}}",
+            "\nimpl crate::wire::Wire for {} {{\n    const WIRE_NAME: &'static str = \"{}\";\n    const FIELDS: &'static [crate::wire::WireField] = &[\n{fields}    ];\n}}",
             w.name, w.type_name
         );
         let _ = writeln!(

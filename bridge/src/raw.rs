@@ -1,28 +1,7 @@
 //! The rig's wire samples as bytes: what the bridge puts on zenoh (and the bench's socket
-//! transports send), a copy of the `#[repr(C)]` struct.
+//! transports send), a copy of the `#[repr(C)]` struct, exactly as it is on the bus.
 
-// A byte view of plain-old-data wire types, for the links only.
-#![allow(unsafe_code)]
-
-use bus::wire::Sample;
-
-/// The bytes of `value`.
-pub fn bytes_of<T: Sample>(value: &T) -> &[u8] {
-    // SAFETY: wire types are `#[repr(C)]` structs of integers, floats and arrays of them with
-    // no padding (`bus::wire`'s layout test checks the sizes), so every byte is initialised;
-    // the slice borrows `value` and has its size.
-    unsafe { core::slice::from_raw_parts((value as *const T).cast::<u8>(), size_of::<T>()) }
-}
-
-/// A wire sample from bytes made by [`bytes_of`] of the same type; `None` for a wrong size.
-pub fn from_bytes<T: Sample>(bytes: &[u8]) -> Option<T> {
-    if bytes.len() != size_of::<T>() {
-        return None;
-    }
-    // SAFETY: the length is the type's size, `read_unaligned` needs no alignment, and every
-    // bit pattern is a valid value of the wire types' integer and float fields.
-    Some(unsafe { core::ptr::read_unaligned(bytes.as_ptr().cast::<T>()) })
-}
+pub use bus::wire::{bytes_of, from_bytes};
 
 #[cfg(test)]
 mod tests {

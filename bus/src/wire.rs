@@ -13,11 +13,81 @@
 //! which all processes of one machine share.
 
 use iceoryx2::prelude::ZeroCopySend;
+use zerocopy::{FromBytes, Immutable, IntoBytes, KnownLayout};
 
-/// A type that travels on the bus: its iceoryx2 type name, layout hash included.
+/// A type that travels on the bus: its iceoryx2 type name, layout hash included, and its
+/// fields as laid out in memory.
 pub trait Wire {
     /// `hilrig::<Name><Version>@<layout hash>`, as iceoryx2 compares it.
     const WIRE_NAME: &'static str;
+    /// Every field in memory order, without padding between them (zerocopy's derives check
+    /// that), as `bus/build.rs` laid them out and the compiler confirmed.
+    const FIELDS: &'static [WireField];
+}
+
+/// The scalar type of a wire field: those that a ROS message has too.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scalar {
+    U8,
+    U16,
+    U32,
+    U64,
+    I8,
+    I16,
+    I32,
+    I64,
+    F32,
+    F64,
+    Bool,
+}
+
+impl Scalar {
+    /// Its size [bytes].
+    pub const fn size(self) -> usize {
+        match self {
+            Scalar::U8 | Scalar::I8 | Scalar::Bool => 1,
+            Scalar::U16 | Scalar::I16 => 2,
+            Scalar::U32 | Scalar::I32 | Scalar::F32 => 4,
+            Scalar::U64 | Scalar::I64 | Scalar::F64 => 8,
+        }
+    }
+}
+
+/// One field of a wire type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WireField {
+    pub name: &'static str,
+    pub scalar: Scalar,
+    /// The length of a fixed array; `None` for a scalar.
+    pub len: Option<usize>,
+    /// Its offset in the struct [bytes].
+    pub offset: usize,
+}
+
+impl WireField {
+    /// The bytes it takes in the struct.
+    pub const fn range(&self) -> core::ops::Range<usize> {
+        let n = match self.len {
+            Some(n) => n,
+            None => 1,
+        };
+        self.offset..self.offset + n * self.scalar.size()
+    }
+}
+
+/// The field of `T` called `name`.
+pub fn field<T: Wire>(name: &str) -> Option<&'static WireField> {
+    T::FIELDS.iter().find(|f| f.name == name)
+}
+
+/// The bytes of a wire sample, as they are on the bus.
+pub fn bytes_of<T: IntoBytes + Immutable>(value: &T) -> &[u8] {
+    value.as_bytes()
+}
+
+/// A wire sample from its bytes; `None` for a wrong size. Needs no alignment (a copy).
+pub fn from_bytes<T: FromBytes>(bytes: &[u8]) -> Option<T> {
+    T::read_from_bytes(bytes).ok()
 }
 
 /// Marks "no command" where a command tick is expected (e.g. before the first command).
@@ -25,7 +95,9 @@ pub const NO_COMMAND: u64 = u64::MAX;
 
 /// A wire type and the tick it belongs to. `bus/build.rs` implements it for every wire type
 /// with a `tick: u64` field.
-pub trait Sample: core::fmt::Debug + Copy + ZeroCopySend + Wire + 'static {
+pub trait Sample:
+    core::fmt::Debug + Copy + ZeroCopySend + Wire + IntoBytes + FromBytes + Immutable + 'static
+{
     fn tick(&self) -> u64;
     /// The sample for `tick` with every other field as `Default` has it.
     fn at_tick(tick: u64) -> Self;
@@ -185,6 +257,39 @@ impl Sample for ScenarioV1 {
 mod tests {
     use super::*;
     use core::mem::{align_of, size_of};
+
+    /// The fields' description covers every byte of the type, in order, once: what a schema made
+    /// from it describes is the sample's memory exactly.
+    fn tiles<T: Wire + IntoBytes + Immutable>(value: &T) {
+        let mut next = 0;
+        for f in T::FIELDS {
+            assert_eq!(f.offset, next, "{}: {} does not follow on", T::WIRE_NAME, f.name);
+            next = f.range().end;
+        }
+        assert_eq!(next, size_of::<T>(), "{}", T::WIRE_NAME);
+        assert_eq!(bytes_of(value).len(), next);
+    }
+
+    #[test]
+    fn fields_tile_each_wire_type_and_read_back_its_values() {
+        tiles(&PlantStateV2::ZERO);
+        tiles(&CommandV3::default());
+        tiles(&DiagnosticsV2::default());
+        tiles(&HeartbeatV1::default());
+        tiles(&ScenarioV1::new(1, "mode = 1"));
+        let s = PlantStateV2 {
+            tick: 42,
+            qd: [0.25, -3.5],
+            drive_state: [3, 8],
+            ..PlantStateV2::ZERO
+        };
+        let bytes = bytes_of(&s);
+        let at = |name: &str| &bytes[field::<PlantStateV2>(name).unwrap().range()];
+        assert_eq!(at("tick"), 42u64.to_le_bytes());
+        assert_eq!(at("qd")[8..], (-3.5f64).to_le_bytes());
+        assert_eq!(at("drive_state"), [3, 8]);
+        assert_eq!(from_bytes::<PlantStateV2>(bytes), Some(s));
+    }
 
     // The layout is the contract: a change here must come with a new version in the type name.
     // The sizes are the sums of the fields' sizes, so no padding hides between them.

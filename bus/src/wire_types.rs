@@ -2,7 +2,8 @@
 // `type_name` completed by the hash of the type's layout, and `wire.rs` includes the copy.
 // Change a field, and the name changes with it: peers of the old build get `IncompatibleTypes`.
 // Bump the version in the name too when a change is deliberate, so that a human sees it.
-// (`ZeroCopySend` comes from `wire.rs`'s imports.) A type with a `tick: u64` field is a
+// (`ZeroCopySend` and zerocopy's derives, which check that no padding exists, come from
+// `wire.rs`'s imports.) A type with a `tick: u64` field is a
 // `wire::Sample` (the script implements it) and must implement `Default`.
 
 /// The plant's state at tick `k` (the cycle counter), published at `t_k = k * period`.
@@ -11,7 +12,7 @@
 /// `[t_(k-1), t_k)` that led to it (all zero for `k = 0`). The `*_measured` fields are what the
 /// drive reports and the controller uses: equal to the true values unless the scenario's
 /// sensors quantise, add noise or delay. The drive words are per axis.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, IntoBytes, FromBytes, Immutable, KnownLayout)]
 #[repr(C)]
 #[type_name("hilrig::PlantStateV2")]
 pub struct PlantStateV2 {
@@ -58,7 +59,7 @@ pub struct PlantStateV2 {
 
 /// The controller's command for tick `k`: the force to apply over `[t_k, t_(k+1))` and the
 /// CiA 402 controlword per axis, with the timing of the exchange that produced it.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, IntoBytes, FromBytes, Immutable, KnownLayout)]
 #[repr(C)]
 #[type_name("hilrig::CommandV3")]
 pub struct CommandV3 {
@@ -86,7 +87,7 @@ pub const LAW_VALUES: usize = 16;
 /// The common part is the same for every law. `law_values` holds the law's own values in the
 /// order its declaration lists them, and `flags` its flag bits; [`DiagnosticsV2::law`] says
 /// which law wrote them.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, IntoBytes, FromBytes, Immutable, KnownLayout)]
 #[repr(C)]
 #[type_name("hilrig::DiagnosticsV2")]
 pub struct DiagnosticsV2 {
@@ -110,7 +111,7 @@ pub struct DiagnosticsV2 {
 /// A process's sign of life, published a few times a second by every process of a rig on
 /// `rig/<namespace>/<role>/heartbeat`, whose single publisher is also the role's claim on the
 /// namespace.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, IntoBytes, FromBytes, Immutable, KnownLayout)]
 #[repr(C)]
 #[type_name("hilrig::HeartbeatV1")]
 pub struct HeartbeatV1 {
@@ -132,7 +133,7 @@ pub const SCENARIO_TEXT: usize = 16384;
 
 /// The scenario a process runs, published once on `rig/<namespace>/<role>/scenario` (history 1),
 /// so that a peer with another one can name the first key that differs.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, IntoBytes, FromBytes, Immutable, KnownLayout)]
 #[repr(C)]
 #[type_name("hilrig::ScenarioV1")]
 pub struct ScenarioV1 {
