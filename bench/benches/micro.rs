@@ -80,6 +80,7 @@ fn encode(c: &mut Criterion) {
         period: 1e-3,
         viewer_every: 20,
         origin_ns: Some(0),
+        format: recording::channels::Format::Json,
     };
     let mut g = c.benchmark_group("encode JSON");
     for channel in CHANNELS.iter() {
@@ -106,6 +107,7 @@ fn encoded(channel: &str, t: &Trace) -> Vec<Vec<u8>> {
         period: 1e-3,
         viewer_every: 20,
         origin_ns: Some(0),
+        format: recording::channels::Format::Json,
     };
     samples(t)
         .iter()

@@ -174,6 +174,32 @@ macro_rules! cyclic_topics {
                 }
             }
 
+            /// The sample's bytes, exactly as they are on the bus.
+            pub fn bytes(&self) -> &[u8] {
+                match self {
+                    $(AnySample::$variant(s) => $crate::wire::bytes_of(s),)*
+                }
+            }
+
+            /// A sample of `topic` from its bytes; `None` if `topic` is not cyclic or the
+            /// length is not its wire type's size.
+            pub fn from_bytes(topic: $crate::topics::TopicName, bytes: &[u8]) -> Option<AnySample> {
+                $(if topic == $konst.name() {
+                    return $crate::wire::from_bytes::<$wire>(bytes).map(AnySample::$variant);
+                })*
+                None
+            }
+
+            /// The fields of `topic`'s wire type and its name; `None` if `topic` is not cyclic.
+            pub fn fields(
+                topic: $crate::topics::TopicName,
+            ) -> Option<(&'static str, &'static [$crate::wire::WireField])> {
+                $(if topic == $konst.name() {
+                    return Some((stringify!($wire), <$wire as $crate::wire::Wire>::FIELDS));
+                })*
+                None
+            }
+
             /// A sample of `topic` for `tick` with every other field as its wire type's
             /// `Default` has it (the plant's state with no command applied yet); `None` if
             /// `topic` is not cyclic.

@@ -119,6 +119,16 @@ pub mod status {
     pub const NO_ACCELERATION: u32 = 1 << 5;
     /// The run was ended by the plant because a peer died or stopped responding.
     pub const ABORTED: u32 = 1 << 6;
+    /// Every bit with its name, for the recordings' schemas.
+    pub const NAMES: [(&str, u32); 7] = [
+        ("final", FINAL),
+        ("stopped", STOPPED),
+        ("held", HELD),
+        ("fault", FAULT),
+        ("saturated", SATURATED),
+        ("no_acceleration", NO_ACCELERATION),
+        ("aborted", ABORTED),
+    ];
 }
 
 /// Bits of [`HeartbeatV1::flags`].
@@ -263,7 +273,13 @@ mod tests {
     fn tiles<T: Wire + IntoBytes + Immutable>(value: &T) {
         let mut next = 0;
         for f in T::FIELDS {
-            assert_eq!(f.offset, next, "{}: {} does not follow on", T::WIRE_NAME, f.name);
+            assert_eq!(
+                f.offset,
+                next,
+                "{}: {} does not follow on",
+                T::WIRE_NAME,
+                f.name
+            );
             next = f.range().end;
         }
         assert_eq!(next, size_of::<T>(), "{}", T::WIRE_NAME);

@@ -60,6 +60,8 @@ pub struct Request {
     pub live: Option<Live>,
     /// Start only the plant and the recorder; a controller of the user's attaches.
     pub external_controller: bool,
+    /// The recording's format (`rig-recorder --format`): 2 or 3.
+    pub format: u8,
 }
 
 /// `rig run`: runs the request's scenario, prints the summary; the exit code of the run.
@@ -93,6 +95,7 @@ pub fn run(args: Request) -> Result<ExitCode> {
         force: args.force,
         live: args.live,
         external_controller: args.external_controller,
+        format: args.format,
     };
     if !options.quiet {
         say!(
@@ -172,11 +175,13 @@ pub struct RunOptions {
     pub live: Option<Live>,
     /// Start only the plant and the recorder; a controller of the user's attaches.
     pub external_controller: bool,
+    /// The recording's format: 2 or 3.
+    pub format: u8,
 }
 
 impl RunOptions {
     /// A run of the rig for a tool: quiet, the default peer timeout, no live view, the
-    /// built-in controller, and an output that must not exist.
+    /// built-in controller, format 2, and an output that must not exist.
     pub fn quiet(namespace: Namespace, output: PathBuf) -> Self {
         Self {
             namespace,
@@ -186,6 +191,7 @@ impl RunOptions {
             force: false,
             live: None,
             external_controller: false,
+            format: 2,
         }
     }
 }
@@ -334,6 +340,7 @@ fn command(name: &str, config: &Path, summary: &Path, options: &RunOptions) -> R
     if name == "rig-recorder" {
         cmd.arg("--output").arg(&options.output);
         cmd.arg("--summary").arg(summary);
+        cmd.arg(format!("--format={}", options.format));
         if options.force {
             cmd.arg("--force");
         }
@@ -592,13 +599,11 @@ mod tests {
     fn a_bad_peer_timeout_is_refused_before_anything_starts() {
         for bad in [f64::NAN, -0.5, 0.0, 2e6, f64::NEG_INFINITY] {
             let options = RunOptions {
-                namespace: Namespace::new("peer-timeout-never-used").unwrap(),
-                output: "/nonexistent/never.mcap".into(),
-                quiet: true,
                 peer_timeout: bad,
-                force: false,
-                live: None,
-                external_controller: false,
+                ..RunOptions::quiet(
+                    Namespace::new("peer-timeout-never-used").unwrap(),
+                    "/nonexistent/never.mcap".into(),
+                )
             };
             let e = run_scenario(&Scenario::default(), &options).unwrap_err();
             assert!(e.is_bad_input(), "{bad}: {e}");

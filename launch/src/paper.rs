@@ -60,13 +60,8 @@ pub fn run(args: Request) -> Result<ExitCode> {
         let namespace =
             Namespace::new(&format!("{}-{}-{stem}", args.namespace, std::process::id()))?;
         let options = RunOptions {
-            namespace,
-            output: args.out.join(format!("{stem}.mcap")),
-            quiet: true,
-            peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,
             force: args.force,
-            live: None,
-            external_controller: false,
+            ..RunOptions::quiet(namespace, args.out.join(format!("{stem}.mcap")))
         };
         let outcome = run::run_scenario(&scenario, &options)?;
         if let Some(signal) = outcome.interrupted {

@@ -27,7 +27,7 @@ use foxglove::{
 };
 use scenario::Scenario;
 
-use recording::channels::CHANNELS;
+use recording::channels::{CHANNELS, Format};
 use recording::writer::Mirror;
 
 use crate::RecorderError;
@@ -111,7 +111,12 @@ impl core::fmt::Debug for LiveView {
 impl LiveView {
     /// Serves every channel of [`CHANNELS`] for a run of `scenario` on `addr` (port 0: any free
     /// port, see [`LiveView::url`]).
-    pub fn start(addr: SocketAddr, scenario: &Scenario, name: &str) -> Result<Self, RecorderError> {
+    pub fn start(
+        addr: SocketAddr,
+        scenario: &Scenario,
+        name: &str,
+        format: Format,
+    ) -> Result<Self, RecorderError> {
         let shared = Shared::default();
         let ctx = Context::new();
         let server = WebSocketServer::new()
@@ -124,13 +129,14 @@ impl LiveView {
         let addr = SocketAddr::new(addr.ip(), server.port());
         let mut channels = Vec::with_capacity(CHANNELS.len());
         for c in &CHANNELS {
+            let declared = c.declared(format);
             let chan = ChannelBuilder::new(c.name)
                 .context(&ctx)
-                .message_encoding("json")
+                .message_encoding(declared.message_encoding)
                 .schema(Schema::new(
-                    c.schema_name,
-                    "jsonschema",
-                    (c.schema)(scenario),
+                    declared.schema_name,
+                    declared.schema_encoding,
+                    c.schema_in(format, scenario),
                 ))
                 .build_raw()
                 .map_err(|cause| RecorderError::LiveChannel {

@@ -23,6 +23,7 @@ use crate::process::{self, Options, Outcome};
 use crate::sources::OpenTopic;
 use crate::summary::RunSummary;
 use recording::RecordingError;
+use recording::channels::Format;
 use recording::channels::Sample;
 use recording::output::Output;
 use recording::writer::RecordingWriter;
@@ -42,6 +43,8 @@ pub struct Request {
     /// Once the recording is finished, keep serving the live view this long, or until a stop
     /// request [ns].
     pub live_linger_ns: u64,
+    /// The recording's format.
+    pub format: Format,
 }
 
 /// A finished recording.
@@ -156,7 +159,7 @@ fn start_live<W: Write + Seek>(
         return Ok(None);
     };
     let name = format!("hilrig {} ({})", p.scenario.name, p.namespace);
-    let view = LiveView::start(addr, &p.scenario, &name)?;
+    let view = LiveView::start(addr, &p.scenario, &name, request.format)?;
     eprintln!(
         "rig-recorder: live view on {} (foxglove.sdk.v1)",
         view.url()
@@ -216,11 +219,12 @@ pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, RecorderEr
         output,
         keep: false,
     };
-    let mut writer = RecordingWriter::new(
+    let mut writer = RecordingWriter::in_format(
         BufWriter::new(file),
         output.path(),
         &p.scenario,
         &run_metadata(p),
+        request.format,
     )?;
     let live = start_live(request, p, &mut writer)?;
     let mut assembler = Assembler::new();

@@ -76,6 +76,108 @@ pub struct Channel {
     /// The message of this channel for `input`, into `out`; `Ok(false)` if the input feeds
     /// another channel.
     pub encode: fn(Input<'_>, &Context, &mut Vec<u8>) -> Result<bool, RecordingError>,
+    /// In format 3, a channel of one message per sample holds the samples themselves.
+    pub raw: Option<Raw>,
+}
+
+/// A channel that holds, in format 3, its topic's samples exactly as they were on the bus: a
+/// ROS 1 message of the wire type's fields ([`crate::ros1`]).
+#[derive(Debug)]
+pub struct Raw {
+    pub schema_name: &'static str,
+    /// Its `ros1msg` schema for a run of `scenario`.
+    pub schema: fn(&scenario::Scenario) -> String,
+    /// The sample's fields that hold the machine's clock: never compared (the JSON record,
+    /// which comparison and replay read, leaves them out).
+    pub wall_clock: &'static [&'static str],
+}
+
+/// The recording formats this build writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Format {
+    /// One JSON message per sample and channel ([`crate::FORMAT`]).
+    #[default]
+    Json,
+    /// The samples of the [`Raw`] channels as they were on the bus ([`crate::FORMAT_RAW`]).
+    Raw,
+}
+
+impl Format {
+    /// The name in the `rig` metadata record.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Json => crate::FORMAT,
+            Format::Raw => crate::FORMAT_RAW,
+        }
+    }
+
+    /// The format called `name` (the metadata's, or `2` / `3` on a command line).
+    pub fn from_name(name: &str) -> Option<Format> {
+        match name {
+            crate::FORMAT | "2" => Some(Format::Json),
+            crate::FORMAT_RAW | "3" => Some(Format::Raw),
+            _ => None,
+        }
+    }
+}
+
+/// How a channel is declared in a recording of `format`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Declared {
+    pub schema_name: &'static str,
+    pub schema_encoding: &'static str,
+    pub message_encoding: &'static str,
+}
+
+impl Channel {
+    /// Whether its messages in `format` are the samples' own bytes.
+    pub fn is_raw(&self, format: Format) -> bool {
+        format == Format::Raw && self.raw.is_some()
+    }
+
+    /// Its schema's name and encoding, and its messages' encoding, in `format`.
+    pub fn declared(&self, format: Format) -> Declared {
+        match (&self.raw, format) {
+            (Some(raw), Format::Raw) => Declared {
+                schema_name: raw.schema_name,
+                schema_encoding: "ros1msg",
+                message_encoding: "ros1",
+            },
+            _ => Declared {
+                schema_name: self.schema_name,
+                schema_encoding: "jsonschema",
+                message_encoding: "json",
+            },
+        }
+    }
+
+    /// Its schema in `format` for a run of `scenario`.
+    pub fn schema_in(&self, format: Format, scenario: &scenario::Scenario) -> Vec<u8> {
+        match (&self.raw, format) {
+            (Some(raw), Format::Raw) => (raw.schema)(scenario).into_bytes(),
+            _ => (self.schema)(scenario),
+        }
+    }
+
+    /// The JSON record of a raw message of this channel (format 3): what comparison, replay
+    /// and `rig cat` read, the same as format 2 holds. `None` if it is not a sample of the
+    /// channel's topic.
+    pub fn record_of_raw(
+        &self,
+        data: &[u8],
+        cx: &Context,
+        out: &mut Vec<u8>,
+    ) -> Option<Result<(), RecordingError>> {
+        let Source::Topic(topic) = self.source else {
+            return None;
+        };
+        let sample = Sample::from_bytes(topic, data)?;
+        match (self.encode)(Input::Sample(&sample), cx, out) {
+            Ok(true) => Some(Ok(())),
+            Ok(false) => None,
+            Err(e) => Some(Err(e)),
+        }
+    }
 }
 
 /// What a channel's message is made of.
@@ -95,6 +197,8 @@ pub struct Context {
     /// Publication time of the first state the recorder received, from which `/rig/timing`
     /// counts [ns, monotonic clock]; set by [`Context::observe`].
     pub origin_ns: Option<u64>,
+    /// The format the messages are written in.
+    pub format: Format,
 }
 
 impl Context {
@@ -103,7 +207,13 @@ impl Context {
             period: scenario.period,
             viewer_every: scenario.viewer.every(scenario.period),
             origin_ns: None,
+            format: Format::Json,
         }
+    }
+
+    /// The same, for messages in `format`.
+    pub fn in_format(self, format: Format) -> Self {
+        Self { format, ..self }
     }
 
     /// Takes the timing origin from the first sample that carries a state's publication time.
@@ -148,6 +258,11 @@ pub const CHANNELS: [Channel; 9] = [
             Input::Sample(Sample::State(s)) => json(&StateRecord::from_wire(s, cx.period)?, out),
             _ => Ok(false),
         },
+        raw: Some(Raw {
+            schema_name: "hilrig/PlantStateV2",
+            schema: |_| crate::ros1::plant_state(),
+            wall_clock: &["published_ns", "scheduled_ns"],
+        }),
     },
     Channel {
         name: CommandRecord::CHANNEL,
@@ -163,6 +278,21 @@ pub const CHANNELS: [Channel; 9] = [
             }
             _ => Ok(false),
         },
+        raw: Some(Raw {
+            schema_name: "hilrig/CommandV3",
+            schema: |_| {
+                crate::ros1::plain(
+                    "hilrig CommandV3: the controller's command, as published on the bus",
+                    <bus::CommandV3 as bus::wire::Wire>::FIELDS,
+                )
+            },
+            wall_clock: &[
+                "state_published_ns",
+                "state_scheduled_ns",
+                "state_received_ns",
+                "published_ns",
+            ],
+        }),
     },
     Channel {
         name: DiagnosticsJson::CHANNEL,
@@ -178,6 +308,11 @@ pub const CHANNELS: [Channel; 9] = [
             }
             _ => Ok(false),
         },
+        raw: Some(Raw {
+            schema_name: "hilrig/DiagnosticsV2",
+            schema: |s| crate::ros1::diagnostics(controller::laws::spec(s.controller.law)),
+            wall_clock: &[],
+        }),
     },
     Channel {
         name: TimingRecord::CHANNEL,
@@ -194,6 +329,7 @@ pub const CHANNELS: [Channel; 9] = [
             }
             _ => Ok(false),
         },
+        raw: None,
     },
     Channel {
         name: EventRecord::CHANNEL,
@@ -207,6 +343,7 @@ pub const CHANNELS: [Channel; 9] = [
             Input::Event(e) => json(e, out),
             _ => Ok(false),
         },
+        raw: None,
     },
     Channel {
         name: LOG,
@@ -220,6 +357,7 @@ pub const CHANNELS: [Channel; 9] = [
             Input::Event(e) => json(&scene::log(e, cx.log_time(e.tick)), out),
             _ => Ok(false),
         },
+        raw: None,
     },
     Channel {
         name: TRANSFORMS,
@@ -233,6 +371,7 @@ pub const CHANNELS: [Channel; 9] = [
             Input::Sample(Sample::State(s)) => json(&scene::frames(s, cx.log_time(s.tick)), out),
             _ => Ok(false),
         },
+        raw: None,
     },
     Channel {
         name: SCENE,
@@ -246,6 +385,7 @@ pub const CHANNELS: [Channel; 9] = [
             Input::Sample(Sample::State(s)) => json(&scene::rig(s, cx.log_time(s.tick)), out),
             _ => Ok(false),
         },
+        raw: None,
     },
     Channel {
         name: SCENE_NOMINAL,
@@ -261,6 +401,7 @@ pub const CHANNELS: [Channel; 9] = [
             }
             _ => Ok(false),
         },
+        raw: None,
     },
 ];
 
@@ -281,6 +422,11 @@ pub fn encode<E: From<RecordingError>>(
     let mut refused = None;
     for (i, c) in CHANNELS.iter().enumerate() {
         if c.source != source || !cx.takes(c.rate, tick) {
+            continue;
+        }
+        if let (true, Input::Sample(sample)) = (c.is_raw(cx.format), input) {
+            // The sample as it was on the bus, copied once more: into the chunk.
+            each(i, sample.bytes())?;
             continue;
         }
         match (c.encode)(input, cx, buffer) {

@@ -84,7 +84,7 @@ pub enum RecordingError {
         known: String,
     },
     #[error(
-        "{path}: channel `{channel}` has schema `{schema}` ({encoding}), expected `{expected}` (json)"
+        "{path}: channel `{channel}` has schema `{schema}` ({encoding}), expected `{expected}` ({expected_encoding})"
     )]
     UnknownSchema {
         path: PathBuf,
@@ -92,6 +92,7 @@ pub enum RecordingError {
         schema: String,
         encoding: String,
         expected: &'static str,
+        expected_encoding: &'static str,
     },
     #[error("{path}: channel `{channel}` message {index}: {detail}")]
     BadMessage {

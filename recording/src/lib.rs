@@ -31,6 +31,7 @@ pub mod output;
 pub mod reader;
 pub mod records;
 pub mod recover;
+pub mod ros1;
 pub mod scene;
 pub mod stream;
 pub mod writer;
@@ -48,8 +49,13 @@ pub use writer::RecordingWriter;
 /// `null`), `/rig/timing` holds offsets from the first state instead of clock readings beyond
 /// 2^53, and the 3D scene and log channels on Foxglove's well-known schemas.
 pub const FORMAT: &str = "hilrig-recording/2";
+/// Format `/3`: as `/2`, but `/plant/state`, `/controller/command` and
+/// `/controller/diagnostics` hold each sample's bytes as they were on the bus, a ROS 1 message
+/// with a `ros1msg` schema made from the wire type ([`ros1`]); written on request
+/// ([`channels::Format::Raw`]).
+pub const FORMAT_RAW: &str = "hilrig-recording/3";
 /// Formats this build can read.
-pub const READABLE_FORMATS: [&str; 1] = [FORMAT];
+pub const READABLE_FORMATS: [&str; 2] = [FORMAT, FORMAT_RAW];
 /// Formats of earlier builds: refused with the advice to record again.
 pub const OLD_FORMATS: [&str; 1] = ["hilrig-recording/1"];
 

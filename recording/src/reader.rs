@@ -18,6 +18,7 @@ use scenario::Scenario;
 use serde::de::DeserializeOwned;
 
 use crate::RecordingError;
+use crate::channels::{Channel, Context, Format};
 use crate::records::{CommandRecord, DiagnosticsRecord, EventRecord, StateRecord, TimingRecord};
 use crate::stream::{Item, Progress, ReadOptions, Reader, Visitor};
 use crate::{CONFIG_ATTACHMENT, METADATA_NAME, OLD_FORMATS, READABLE_FORMATS, channels};
@@ -47,8 +48,68 @@ pub struct Recording {
     pub channels: BTreeMap<String, Vec<Message>>,
 }
 
-fn expected_schema(channel: &str) -> Option<&'static str> {
-    channels::channel(channel).map(|c| c.schema_name)
+/// The format a recording's metadata names (format 2 if it names none: refused later).
+fn format_of(metadata: Option<&BTreeMap<String, String>>) -> Format {
+    metadata
+        .and_then(|m| m.get("format"))
+        .and_then(|f| Format::from_name(f))
+        .unwrap_or_default()
+}
+
+/// What reading needs to turn a raw message into its JSON record: the period, for `t`.
+fn reading_context(metadata: Option<&BTreeMap<String, String>>) -> Context {
+    let period = metadata
+        .and_then(|m| m.get("period"))
+        .and_then(|p| p.parse::<f64>().ok())
+        .unwrap_or(0.0);
+    Context {
+        period,
+        viewer_every: 1,
+        origin_ns: None,
+        format: Format::Json,
+    }
+}
+
+/// Raw messages (format 3) as their JSON records, so that every tool reads one shape.
+#[derive(Debug, Default)]
+struct Records {
+    /// The channels whose messages are raw samples.
+    raw: BTreeMap<String, &'static Channel>,
+    cx: Option<Context>,
+    buffer: Vec<u8>,
+}
+
+impl Records {
+    /// Takes note of a channel declared in a recording of `format`.
+    fn declare(&mut self, topic: &str, format: Format) {
+        if let Some(c) = channels::channel(topic)
+            && c.is_raw(format)
+        {
+            self.raw.insert(topic.to_string(), c);
+        }
+    }
+
+    /// `data` as the channel's JSON message.
+    fn message(
+        &mut self,
+        topic: &str,
+        data: &[u8],
+        metadata: Option<&BTreeMap<String, String>>,
+    ) -> Result<Vec<u8>, String> {
+        let Some(c) = self.raw.get(topic) else {
+            return Ok(data.to_vec());
+        };
+        let cx = self.cx.get_or_insert_with(|| reading_context(metadata));
+        match c.record_of_raw(data, cx, &mut self.buffer) {
+            Some(Ok(())) => Ok(self.buffer.clone()),
+            Some(Err(e)) => Err(e.to_string()),
+            None => Err(format!(
+                "{} bytes are not a sample of `{}`",
+                data.len(),
+                c.name
+            )),
+        }
+    }
 }
 
 /// Collects a recording's header records, and the messages of the channels it keeps.
@@ -60,6 +121,7 @@ struct Collect<'a> {
     metadata: Option<BTreeMap<String, String>>,
     declared: BTreeMap<String, u64>,
     channels: BTreeMap<String, Vec<Message>>,
+    records: Records,
     error: Option<RecordingError>,
 }
 
@@ -90,18 +152,23 @@ impl Visitor for Collect<'_> {
                 ..
             } => {
                 let (schema, encoding) = self.schemas.get(&schema_id).cloned().unwrap_or_default();
-                if let Some(expected) = expected_schema(topic)
-                    && (schema != expected
-                        || encoding != "jsonschema"
-                        || message_encoding != "json")
-                {
-                    return self.fail(RecordingError::UnknownSchema {
-                        path: self.path.to_path_buf(),
-                        channel: topic.to_string(),
-                        schema,
-                        encoding: format!("{encoding}/{message_encoding}"),
-                        expected,
-                    });
+                let format = format_of(self.metadata.as_ref());
+                if let Some(c) = channels::channel(topic) {
+                    let expected = c.declared(format);
+                    if schema != expected.schema_name
+                        || encoding != expected.schema_encoding
+                        || message_encoding != expected.message_encoding
+                    {
+                        return self.fail(RecordingError::UnknownSchema {
+                            path: self.path.to_path_buf(),
+                            channel: topic.to_string(),
+                            schema,
+                            encoding: format!("{encoding}/{message_encoding}"),
+                            expected: expected.schema_name,
+                            expected_encoding: expected.message_encoding,
+                        });
+                    }
+                    self.records.declare(topic, format);
                 }
                 self.declared.entry(topic.to_string()).or_insert(0);
                 if self.keeps(topic) {
@@ -114,15 +181,25 @@ impl Visitor for Collect<'_> {
                 data,
                 ..
             } => {
-                *self.declared.entry(topic.to_string()).or_insert(0) += 1;
+                let index = self.declared.entry(topic.to_string()).or_insert(0);
+                let at = *index as usize;
+                *index += 1;
                 if self.keeps(topic) {
+                    let data = match self.records.message(topic, data, self.metadata.as_ref()) {
+                        Ok(d) => d,
+                        Err(detail) => {
+                            return self.fail(RecordingError::BadMessage {
+                                path: self.path.to_path_buf(),
+                                channel: topic.to_string(),
+                                index: at,
+                                detail,
+                            });
+                        }
+                    };
                     self.channels
                         .entry(topic.to_string())
                         .or_default()
-                        .push(Message {
-                            log_time,
-                            data: data.to_vec(),
-                        });
+                        .push(Message { log_time, data });
                 }
             }
             Item::Attachment { name, data, .. } if name == CONFIG_ATTACHMENT => {
@@ -176,6 +253,7 @@ impl Recording {
             metadata: None,
             declared: BTreeMap::new(),
             channels: BTreeMap::new(),
+            records: Records::default(),
             error: None,
         };
         let result = reader.read_until(&mut collect);
@@ -322,29 +400,54 @@ impl Recording {
 pub struct ChannelMessages {
     reader: Reader<BufReader<File>>,
     channel: String,
-    queue: VecDeque<Message>,
+    queue: VecDeque<Result<Message, RecordingError>>,
+    metadata: Option<BTreeMap<String, String>>,
+    records: Records,
+    path: PathBuf,
+    /// Messages of the channel read so far.
+    index: usize,
     done: bool,
 }
 
 struct Pull<'a> {
+    path: &'a Path,
     channel: &'a str,
-    queue: &'a mut VecDeque<Message>,
+    queue: &'a mut VecDeque<Result<Message, RecordingError>>,
+    metadata: &'a mut Option<BTreeMap<String, String>>,
+    records: &'a mut Records,
+    index: &'a mut usize,
 }
 
 impl Visitor for Pull<'_> {
     fn item(&mut self, item: Item<'_>) -> ControlFlow<()> {
-        if let Item::Message {
-            topic,
-            log_time,
-            data,
-            ..
-        } = item
-            && topic == self.channel
-        {
-            self.queue.push_back(Message {
+        match item {
+            Item::Metadata { name, metadata } if name == METADATA_NAME => {
+                *self.metadata = Some(metadata.clone());
+            }
+            Item::Channel { topic, .. } if topic == self.channel => {
+                self.records
+                    .declare(topic, format_of(self.metadata.as_ref()));
+            }
+            Item::Message {
+                topic,
                 log_time,
-                data: data.to_vec(),
-            });
+                data,
+                ..
+            } if topic == self.channel => {
+                let message = self
+                    .records
+                    .message(topic, data, self.metadata.as_ref())
+                    .map(|data| Message { log_time, data })
+                    .map_err(|detail| RecordingError::BadMessage {
+                        path: self.path.to_path_buf(),
+                        channel: topic.to_string(),
+                        index: *self.index,
+                        detail,
+                    });
+                *self.index += 1;
+                self.queue.push_back(message);
+            }
+            _ => {}
         }
         ControlFlow::Continue(())
     }
@@ -360,6 +463,10 @@ impl ChannelMessages {
             reader: Reader::open(path, &ReadOptions::default())?,
             channel: channel.to_string(),
             queue: VecDeque::new(),
+            metadata: None,
+            records: Records::default(),
+            path: path.to_path_buf(),
+            index: 0,
             done: false,
         })
     }
@@ -371,14 +478,22 @@ impl Iterator for ChannelMessages {
     fn next(&mut self) -> Option<Self::Item> {
         loop {
             if let Some(m) = self.queue.pop_front() {
-                return Some(Ok(m));
+                if m.is_err() {
+                    self.done = true;
+                    self.queue.clear();
+                }
+                return Some(m);
             }
             if self.done {
                 return None;
             }
             let mut pull = Pull {
+                path: &self.path,
                 channel: &self.channel,
                 queue: &mut self.queue,
+                metadata: &mut self.metadata,
+                records: &mut self.records,
+                index: &mut self.index,
             };
             match self.reader.read_until(&mut pull) {
                 Ok(Progress::Paused) => {}
@@ -398,23 +513,31 @@ mod tests {
     use super::*;
     use crate::RecordingWriter;
     use crate::channels::Sample;
+    use crate::compare::Tolerance;
     use bus::wire::{CommandV3, DiagnosticsV2, PlantStateV2};
     use proptest::prelude::*;
     use std::io::Cursor;
 
     fn sample_recording() -> Vec<u8> {
+        recording_in(Format::Json)
+    }
+
+    fn recording_in(format: Format) -> Vec<u8> {
         let scenario = Scenario::default();
-        let mut w = RecordingWriter::new(
+        let mut w = RecordingWriter::in_format(
             Cursor::new(Vec::new()),
             Path::new("mem.mcap"),
             &scenario,
             &BTreeMap::new(),
+            format,
         )
         .unwrap();
         for tick in 0..50 {
             let s = PlantStateV2 {
                 tick,
                 q: [tick as f64 * 0.1, 1.0 / 3.0],
+                drive_state: [4, 7],
+                published_ns: 1_000_000 * tick + 17 * (format as u64),
                 ..PlantStateV2::ZERO
             };
             w.write_sample(&Sample::State(s)).unwrap();
@@ -429,6 +552,36 @@ mod tests {
         }
         w.write_event(49, "stop", "completed").unwrap();
         w.finish().unwrap().into_inner()
+    }
+
+    /// Format 3 holds the samples' bytes; read back, its channels are the JSON records format 2
+    /// holds, message for message, and the two compare identical on every deterministic channel.
+    #[test]
+    fn raw_samples_read_back_as_the_records_of_format_2() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |name: &str, format| {
+            let path = dir.path().join(name);
+            std::fs::write(&path, recording_in(format)).unwrap();
+            Recording::open(&path).unwrap()
+        };
+        let (json, raw) = (write("2.mcap", Format::Json), write("3.mcap", Format::Raw));
+        assert_eq!(raw.metadata["format"], crate::FORMAT_RAW);
+        for c in channels::CHANNELS.iter().filter(|c| c.raw.is_some()) {
+            assert_eq!(json.messages(c.name), raw.messages(c.name), "{}", c.name);
+        }
+        assert_eq!(json.states().unwrap(), raw.states().unwrap());
+        assert_eq!(raw.states().unwrap()[2].drive_state[1], "fault");
+        let names = crate::compare::default_channels(&json, &raw);
+        assert!(names.iter().any(|n| n == channels::STATE), "{names:?}");
+        for c in crate::compare::compare_recordings(&json, &raw, &names, Tolerance::EXACT).unwrap()
+        {
+            assert!(c.is_identical(), "{c:?}");
+        }
+        let streamed: Vec<Message> = ChannelMessages::open(&raw.path, channels::STATE)
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap();
+        assert_eq!(streamed, json.messages(channels::STATE));
     }
 
     #[test]

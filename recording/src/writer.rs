@@ -27,10 +27,10 @@ use mcap::records::{MessageHeader, Metadata};
 use scenario::Scenario;
 
 use crate::RecordingError;
-use crate::channels::{self, CHANNELS, Context, Input, Rate, Sample, Source};
+use crate::channels::{self, CHANNELS, Context, Format, Input, Rate, Sample, Source};
 use crate::output::Output;
 use crate::records::EventRecord;
-use crate::{CONFIG_ATTACHMENT, FORMAT, METADATA_NAME};
+use crate::{CONFIG_ATTACHMENT, METADATA_NAME};
 
 /// The recorder closes and flushes its chunk at least this often, in logical time [ns].
 pub const FLUSH_EVERY_NS: u64 = 1_000_000_000;
@@ -160,11 +160,22 @@ impl<W: Write + Seek> RecordingWriter<W> {
         scenario: &Scenario,
         extra: &BTreeMap<String, String>,
     ) -> Result<Self, RecordingError> {
+        Self::in_format(out, path, scenario, extra, Format::default())
+    }
+
+    /// [`RecordingWriter::new`] in `format`.
+    pub fn in_format(
+        out: W,
+        path: &Path,
+        scenario: &Scenario,
+        extra: &BTreeMap<String, String>,
+        format: Format,
+    ) -> Result<Self, RecordingError> {
         let path = path.to_path_buf();
         let err = |cause| RecordingError::of(&path, 0, cause);
         let mut writer = start(out, scenario).map_err(err)?;
         let mut metadata = BTreeMap::from([
-            ("format".to_string(), FORMAT.to_string()),
+            ("format".to_string(), format.name().to_string()),
             ("version".to_string(), bus::RIG_VERSION.to_string()),
             (
                 "law".to_string(),
@@ -183,12 +194,22 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .map_err(err)?;
         let mut channel_ids = Vec::with_capacity(CHANNELS.len());
         for c in &CHANNELS {
+            let declared = c.declared(format);
             let schema_id = writer
-                .add_schema(c.schema_name, "jsonschema", &(c.schema)(scenario))
+                .add_schema(
+                    declared.schema_name,
+                    declared.schema_encoding,
+                    &c.schema_in(format, scenario),
+                )
                 .map_err(err)?;
             channel_ids.push(
                 writer
-                    .add_channel(schema_id, c.name, "json", &BTreeMap::new())
+                    .add_channel(
+                        schema_id,
+                        c.name,
+                        declared.message_encoding,
+                        &BTreeMap::new(),
+                    )
                     .map_err(err)?,
             );
         }
@@ -197,7 +218,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             path,
             sequences: vec![0; channel_ids.len()],
             channel_ids,
-            context: Context::new(scenario),
+            context: Context::new(scenario).in_format(format),
             buffer: Vec::with_capacity(4096),
             mirror: None,
             next_flush_ns: FLUSH_EVERY_NS,

@@ -107,6 +107,10 @@ pub struct RunArgs {
     /// how to attach one.
     #[arg(long, value_enum, default_value_t = ControllerArg::Builtin)]
     pub controller: ControllerArg,
+    /// Recording format: 2 writes every channel as JSON; 3 writes the state, command and
+    /// diagnostics samples as they were on the bus (ROS 1 messages; `rig cat` prints them).
+    #[arg(long, value_name = "2|3", default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
+    pub format: u8,
 }
 
 impl From<RunArgs> for launch::Request {
@@ -125,6 +129,7 @@ impl From<RunArgs> for launch::Request {
                 linger: a.live_linger,
             }),
             external_controller: a.controller == ControllerArg::External,
+            format: a.format,
         }
     }
 }

@@ -287,15 +287,10 @@ fn cell(
             }
         };
         let output = request.output(path, *law);
-        let options = RunOptions {
-            namespace: Namespace::new(&request.namespace(namespace.as_deref(), *law))?,
-            output: output.clone(),
-            quiet: true,
-            peer_timeout: runtime::peers::DEFAULT_PEER_TIMEOUT,
-            force: false,
-            live: None,
-            external_controller: false,
-        };
+        let options = RunOptions::quiet(
+            Namespace::new(&request.namespace(namespace.as_deref(), *law))?,
+            output.clone(),
+        );
         let mut trace = Trace::default();
         let end = closed_loop::run(&scenario, &mut trace);
         let outcome = run::run_scenario(&scenario, &options)?;

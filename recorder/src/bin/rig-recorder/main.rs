@@ -9,6 +9,7 @@ use std::process::ExitCode;
 use bus::Role;
 use recorder::live::DEFAULT_ADDR;
 use recorder::session::{self, Request};
+use recording::channels::Format;
 use runtime::ProcessArgs;
 
 /// The recorder of the rig: writes every state, command and diagnostics sample to MCAP,
@@ -35,6 +36,14 @@ struct Args {
     /// or until Ctrl-C [s].
     #[arg(long, value_name = "SECONDS", default_value_t = 0.0, value_parser = seconds)]
     live_linger: f64,
+    /// Recording format: 2 writes every channel as JSON; 3 writes the state, command and
+    /// diagnostics samples as they were on the bus (ROS 1 messages, `rig cat` prints them).
+    #[arg(long, value_name = "2|3", default_value = "2", value_parser = format)]
+    format: Format,
+}
+
+fn format(s: &str) -> Result<Format, String> {
+    Format::from_name(s).ok_or_else(|| format!("`{s}` is not a recording format: 2 or 3"))
 }
 
 fn seconds(s: &str) -> Result<f64, String> {
@@ -59,6 +68,7 @@ fn run() -> anyhow::Result<()> {
         progress: std::io::stderr().is_terminal(),
         live: args.live,
         live_linger_ns: (args.live_linger * 1e9) as u64,
+        format: args.format,
     };
     let recorded =
         session::record(&mut p, &request).map_err(recorder::RecorderError::into_error)?;
