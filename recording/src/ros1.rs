@@ -7,8 +7,9 @@
 //! message, copied once, and viewers (Foxglove, Lichtblick) and `mcap-ros1-support` decode it
 //! by field name. ROS 2's CDR would need a 4-byte header before the same bytes.
 //!
-//! Named values become ROS constants (drive states, status bits, a law's flags), which viewers
-//! show next to the field's value.
+//! Named values become ROS constants (drive states, status bits, a law's flags), each group
+//! right before its field: Foxglove and Lichtblick give a field the constants of its type that
+//! precede it, and show the name with the value (Raw Messages, State Transitions).
 
 use std::fmt::Write as _;
 
@@ -41,19 +42,26 @@ fn declaration(scalar: Scalar, len: Option<usize>, name: &str) -> String {
     }
 }
 
-/// A ROS 1 definition of `fields`, with `constants` first; `expand` may replace a field by
-/// others that take the same bytes (a law's names for `law_values`).
+/// Named values of one field: `(field, [(name, value)])`, declared right before it.
+type Constants = (&'static str, Vec<(String, u64)>);
+
+/// A ROS 1 definition of `fields`, each field after its `constants`; `expand` may replace a
+/// field by others that take the same bytes (a law's names for `law_values`).
 fn definition(
     title: &str,
-    constants: &[(Scalar, String, u64)],
+    constants: &[Constants],
     fields: &[WireField],
     expand: impl Fn(&WireField) -> Option<Vec<String>>,
 ) -> String {
     let mut out = format!("# {title}\n");
-    for (scalar, name, value) in constants {
-        let _ = writeln!(out, "{} {name}={value}", type_name(*scalar));
-    }
     for f in fields {
+        for (name, value) in constants
+            .iter()
+            .filter(|c| c.0 == f.name)
+            .flat_map(|c| &c.1)
+        {
+            let _ = writeln!(out, "{} {name}={value}", type_name(f.scalar));
+        }
         match expand(f) {
             Some(lines) => lines.iter().for_each(|l| {
                 let _ = writeln!(out, "{l}");
@@ -67,28 +75,21 @@ fn definition(
 }
 
 /// The status bits' and drive states' names, as constants.
-fn state_constants() -> Vec<(Scalar, String, u64)> {
-    let mut out: Vec<_> = status::NAMES
+fn state_constants() -> Vec<Constants> {
+    let bits = status::NAMES
         .iter()
         .map(|(name, bit)| {
             (
-                Scalar::U32,
                 format!("STATUS_{}", name.to_ascii_uppercase()),
                 u64::from(*bit),
             )
         })
         .collect();
-    out.extend(DriveState::ALL.iter().map(|d| {
-        (
-            Scalar::U8,
-            format!(
-                "DRIVE_{}",
-                d.as_str().replace('-', "_").to_ascii_uppercase()
-            ),
-            *d as u64,
-        )
-    }));
-    out
+    let states = DriveState::ALL
+        .iter()
+        .map(|d| (d.as_str().replace('-', "_").to_ascii_uppercase(), *d as u64))
+        .collect();
+    vec![("status", bits), ("drive_state", states)]
 }
 
 /// `/plant/state`'s schema: `PlantStateV2` as on the bus.
@@ -109,18 +110,18 @@ pub fn plain(title: &str, fields: &[WireField]) -> String {
 /// `/controller/diagnostics`'s schema for a run of `spec`: `law_values` named by the law's own
 /// fields, its flags as constants, the unused slots as `law_values_unused`.
 pub fn diagnostics(spec: &LawSpec) -> String {
-    let constants: Vec<_> = spec
+    let flags = spec
         .diagnostics
         .iter()
         .filter_map(|f| match f.kind {
             FieldKind::Flag(bit) => Some((
-                Scalar::U32,
                 format!("FLAG_{}", f.name.to_ascii_uppercase()),
                 u64::from(bit),
             )),
             _ => None,
         })
         .collect();
+    let constants = [("flags", flags)];
     let expand = |w: &WireField| {
         if w.name != "law_values" {
             return None;
@@ -197,9 +198,13 @@ mod tests {
     fn names_follow_the_wire_type_and_the_law() {
         let s = plant_state();
         assert!(s.contains("\nuint64 tick\nfloat64[2] q\n"), "{s}");
-        assert!(s.contains("uint8[2] drive_state\n"), "{s}");
-        assert!(s.contains("uint8 DRIVE_OPERATION_ENABLED=4\n"), "{s}");
-        assert!(s.contains("uint32 STATUS_FINAL=1\n"), "{s}");
+        // The constants right before their field, as the viewers associate them.
+        assert!(s.contains("uint8 FAULT=7\nuint8[2] drive_state\n"), "{s}");
+        assert!(s.contains("uint8 OPERATION_ENABLED=4\n"), "{s}");
+        assert!(
+            s.contains("uint32 STATUS_ABORTED=64\nuint32 status\n"),
+            "{s}"
+        );
         let rfpt = controller::laws::spec(scenario::LawName::Rfpt);
         let d = diagnostics(rfpt);
         let first = rfpt.diagnostics[0].name;
