@@ -159,6 +159,22 @@ impl Channel {
         }
     }
 
+    /// The bytes of a raw sample of this channel that hold the machine's clock
+    /// ([`Raw::wall_clock`]).
+    pub fn wall_clock_bytes(&self) -> Vec<core::ops::Range<usize>> {
+        let (Some(raw), Source::Topic(topic)) = (&self.raw, self.source) else {
+            return Vec::new();
+        };
+        let Some((_, fields)) = Sample::fields(topic) else {
+            return Vec::new();
+        };
+        fields
+            .iter()
+            .filter(|f| raw.wall_clock.contains(&f.name))
+            .map(|f| f.range())
+            .collect()
+    }
+
     /// The JSON record of a raw message of this channel (format 3): what comparison, replay
     /// and `rig cat` read, the same as format 2 holds. `None` if it is not a sample of the
     /// channel's topic.

@@ -5,7 +5,7 @@
 use scenario::Scenario;
 
 use crate::RecordingError;
-use crate::channels::{self, CHANNELS, Context, Input, Sample};
+use crate::channels::{self, CHANNELS, Context, Format, Input, Sample};
 use crate::records::EventRecord;
 
 /// Every channel's messages, in [`CHANNELS`] order.
@@ -19,8 +19,13 @@ pub struct Messages {
 impl Messages {
     /// No messages yet, for a run of `scenario`.
     pub fn new(scenario: &Scenario) -> Self {
+        Self::in_format(scenario, Format::Json)
+    }
+
+    /// No messages yet, for a run of `scenario`, encoded as `format` writes them.
+    pub fn in_format(scenario: &Scenario, format: Format) -> Self {
         Self {
-            context: Context::new(scenario),
+            context: Context::new(scenario).in_format(format),
             buffer: Vec::with_capacity(4096),
             channels: vec![Vec::new(); CHANNELS.len()],
         }

@@ -8,7 +8,7 @@
 //! never a recording that compares as different. Anything wrong names the file and what is
 //! wrong; corrupt or truncated input never panics (a property test feeds it garbage).
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::fs::File;
 use std::io::{BufReader, Read};
 use std::ops::ControlFlow;
@@ -46,6 +46,9 @@ pub struct Recording {
     /// Messages per channel topic, in file order: every channel for [`Recording::open`], the
     /// channels asked for for [`Recording::open_only`].
     pub channels: BTreeMap<String, Vec<Message>>,
+    /// The kept channels whose messages are raw samples ([`Recording::open_raw`] of format 3);
+    /// every other channel's messages are JSON records.
+    pub raw: BTreeSet<String>,
 }
 
 /// The format a recording's metadata names (format 2 if it names none: refused later).
@@ -77,6 +80,8 @@ struct Records {
     raw: BTreeMap<String, &'static Channel>,
     cx: Option<Context>,
     buffer: Vec<u8>,
+    /// Keep raw messages as they are.
+    keep_raw: bool,
 }
 
 impl Records {
@@ -96,7 +101,7 @@ impl Records {
         data: &[u8],
         metadata: Option<&BTreeMap<String, String>>,
     ) -> Result<Vec<u8>, String> {
-        let Some(c) = self.raw.get(topic) else {
+        let Some(c) = self.raw.get(topic).filter(|_| !self.keep_raw) else {
             return Ok(data.to_vec());
         };
         let cx = self.cx.get_or_insert_with(|| reading_context(metadata));
@@ -218,7 +223,23 @@ impl Recording {
     /// Reads a whole recording, every channel's messages kept (for tests and small files;
     /// tools keep only what they need with [`Recording::open_only`]).
     pub fn open(path: &Path) -> Result<Self, RecordingError> {
-        Self::read(Reader::open(path, &ReadOptions::default())?, path, None)
+        Self::read(
+            Reader::open(path, &ReadOptions::default())?,
+            path,
+            None,
+            false,
+        )
+    }
+
+    /// [`Recording::open`], but the raw samples of format 3 are kept as they are ([`Self::raw`]
+    /// names their channels): what replay compares byte for byte.
+    pub fn open_raw(path: &Path) -> Result<Self, RecordingError> {
+        Self::read(
+            Reader::open(path, &ReadOptions::default())?,
+            path,
+            None,
+            true,
+        )
     }
 
     /// Reads and checks a whole recording, keeping only the messages of `channels` (none for
@@ -228,6 +249,7 @@ impl Recording {
             Reader::open(path, &ReadOptions::default())?,
             path,
             Some(channels),
+            false,
         )
     }
 
@@ -237,6 +259,7 @@ impl Recording {
             Reader::new(bytes, path, &ReadOptions::default()),
             path,
             None,
+            false,
         )
     }
 
@@ -244,6 +267,7 @@ impl Recording {
         mut reader: Reader<R>,
         path: &Path,
         keep: Option<&[&str]>,
+        keep_raw: bool,
     ) -> Result<Self, RecordingError> {
         let mut collect = Collect {
             path,
@@ -253,7 +277,10 @@ impl Recording {
             metadata: None,
             declared: BTreeMap::new(),
             channels: BTreeMap::new(),
-            records: Records::default(),
+            records: Records {
+                keep_raw,
+                ..Records::default()
+            },
             error: None,
         };
         let result = reader.read_until(&mut collect);
@@ -283,12 +310,19 @@ impl Recording {
         let config = collect
             .config
             .ok_or_else(|| RecordingError::MissingConfig { path: path.clone() })?;
+        let raw = if keep_raw {
+            let kept = |t: &&String| collect.channels.contains_key(*t);
+            collect.records.raw.keys().filter(kept).cloned().collect()
+        } else {
+            BTreeSet::new()
+        };
         Ok(Self {
             path,
             config,
             metadata,
             declared: collect.declared,
             channels: collect.channels,
+            raw,
         })
     }
 
@@ -300,6 +334,15 @@ impl Recording {
                 detail: e.to_string(),
             }
         })
+    }
+
+    /// The format of the kept messages: [`Format::Raw`] if raw samples were kept.
+    pub fn kept_format(&self) -> Format {
+        if self.raw.is_empty() {
+            Format::Json
+        } else {
+            Format::Raw
+        }
     }
 
     /// The kept messages of `channel` (none for a channel that was not kept).
@@ -316,17 +359,40 @@ impl Recording {
         channel: &str,
     ) -> Result<Vec<T>, RecordingError> {
         let messages = self.messages(channel);
+        let raw = self
+            .raw
+            .contains(channel)
+            .then(|| channels::channel(channel))
+            .flatten();
+        let cx = reading_context(Some(&self.metadata));
         let decode = |offset: usize, share: &[Message]| -> Result<Vec<T>, RecordingError> {
+            let mut buffer = Vec::new();
             share
                 .iter()
                 .enumerate()
                 .map(|(i, m)| {
-                    serde_json::from_slice(&m.data).map_err(|e| RecordingError::BadMessage {
+                    let bad = |detail: String| RecordingError::BadMessage {
                         path: self.path.clone(),
                         channel: channel.to_string(),
                         index: offset + i,
-                        detail: e.to_string(),
-                    })
+                        detail,
+                    };
+                    let json = match raw {
+                        Some(c) => {
+                            match c.record_of_raw(&m.data, &cx, &mut buffer) {
+                                Some(r) => r.map_err(|e| bad(e.to_string()))?,
+                                None => {
+                                    return Err(bad(format!(
+                                        "{} bytes are not a sample of `{channel}`",
+                                        m.data.len()
+                                    )));
+                                }
+                            }
+                            buffer.as_slice()
+                        }
+                        None => m.data.as_slice(),
+                    };
+                    serde_json::from_slice(json).map_err(|e| bad(e.to_string()))
                 })
                 .collect()
         };

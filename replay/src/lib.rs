@@ -80,7 +80,8 @@ pub(crate) struct Input {
 
 pub(crate) fn load(path: &Path, answers_needed: &[&str]) -> Result<Input> {
     let started = Instant::now();
-    let recording = Recording::open(path)?;
+    // Raw samples stay raw: decoding a state is a copy, and answers compare byte for byte.
+    let recording = Recording::open_raw(path)?;
     let scenario = recording.scenario()?;
     let states = recording.states()?;
     let decode = started.elapsed();
@@ -180,6 +181,7 @@ pub fn replay(args: &Request) -> Result<bool> {
         &replayed,
         Some(Context::new(&input.scenario).log_time(wire.len() as u64)),
         tolerance,
+        &Context::new(&input.scenario),
     )?;
     if args.in_process {
         speed.end_to_end(wire.len(), started.elapsed());
@@ -215,6 +217,7 @@ fn compare_replayed(
     replayed: &[bus::TopicName],
     until_ns: Option<u64>,
     tolerance: Tolerance,
+    cx: &Context,
 ) -> Result<Vec<ChannelComparison>> {
     let mut results = Vec::new();
     for name in rerecord::compared(replayed) {
@@ -227,13 +230,15 @@ fn compare_replayed(
             .iter()
             .filter(|m| !of_topic || until_ns.is_none_or(|u| m.log_time < u))
             .map(|m| m.data.as_slice());
-        results.push(compare::compare_messages(
-            name,
-            ("recorded", "replayed"),
-            recorded,
-            ours.of(name).iter().map(Vec::as_slice),
-            tolerance,
-        )?);
+        let replayed = ours.of(name).iter().map(Vec::as_slice);
+        let sides = ("recorded", "replayed");
+        results.push(match channels::channel(name) {
+            Some(c) if recording.raw.contains(name) => {
+                let (a, b): (Vec<&[u8]>, Vec<&[u8]>) = (recorded.collect(), replayed.collect());
+                compare::compare_raw(c, sides, &a, &b, tolerance, cx)?
+            }
+            _ => compare::compare_messages(name, sides, recorded, replayed, tolerance)?,
+        });
     }
     Ok(results)
 }
@@ -300,7 +305,7 @@ fn replay_plant(args: &Request, tolerance: Tolerance) -> Result<bool> {
     }
     let elapsed = started.elapsed();
     // The plant's states with the recorded commands (their gaps are the recorder's events).
-    let mut rerecording = Rerecording::new(&input.scenario);
+    let mut rerecording = Rerecording::new(&input.scenario, &input.recording);
     let mut recorded_commands: Vec<_> = commands.values().collect();
     recorded_commands.sort_by_key(|c| c.tick);
     let mut recorded_commands = recorded_commands.into_iter().peekable();
@@ -316,6 +321,7 @@ fn replay_plant(args: &Request, tolerance: Tolerance) -> Result<bool> {
         &[bus::PLANT_STATE.name()],
         None,
         tolerance,
+        &Context::new(&input.scenario),
     )?;
     note_not_replayed(bus::Role::Plant, &[bus::PLANT_STATE.name()]);
     Ok(report(

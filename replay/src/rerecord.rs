@@ -47,11 +47,13 @@ impl Sink for Collect {
 }
 
 impl Rerecording {
-    pub fn new(scenario: &Scenario) -> Self {
+    /// A re-recording of `recorded`'s run, its messages in the form the recording's are kept
+    /// in ([`Recording::kept_format`]).
+    pub fn new(scenario: &Scenario, recorded: &Recording) -> Self {
         Self {
             assembler: Assembler::new(),
             sink: Collect {
-                messages: Messages::new(scenario),
+                messages: Messages::in_format(scenario, recorded.kept_format()),
                 events: Vec::new(),
             },
             fed: Vec::new(),
@@ -92,7 +94,7 @@ pub fn run(
     limits: [usize; 2],
     recorded: &Recording,
 ) -> crate::Result<Messages> {
-    let mut rerecording = Rerecording::new(scenario);
+    let mut rerecording = Rerecording::new(scenario, recorded);
     for (k, state) in states.iter().enumerate() {
         rerecording.sample(&Sample::State(*state))?;
         if let Some((command, diagnostics)) = answers.get(k) {
