@@ -84,13 +84,13 @@ pub enum RecordingError {
         known: String,
     },
     #[error(
-        "{path}: channel `{channel}` has schema `{schema}` ({encoding}), expected `{expected}` ({expected_encoding})"
+        "{path}: channel `{channel}` has schema {found}, expected `{expected}` ({expected_encoding})"
     )]
     UnknownSchema {
         path: PathBuf,
         channel: String,
-        schema: String,
-        encoding: String,
+        /// The schema's name and encodings, as found.
+        found: String,
         expected: &'static str,
         expected_encoding: &'static str,
     },

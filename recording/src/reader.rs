@@ -167,8 +167,7 @@ impl Visitor for Collect<'_> {
                         return self.fail(RecordingError::UnknownSchema {
                             path: self.path.to_path_buf(),
                             channel: topic.to_string(),
-                            schema,
-                            encoding: format!("{encoding}/{message_encoding}"),
+                            found: format!("`{schema}` ({encoding}/{message_encoding})"),
                             expected: expected.schema_name,
                             expected_encoding: expected.message_encoding,
                         });
