@@ -11,7 +11,9 @@
 //!    in `rig-bench-helper loops`;
 //! 5. peak RSS of each process ([`rigrun`]) and MCAP bytes per simulated second;
 //! 6. [`external`]: controllers of the user's own (Python, C) through libhilrig beside the
-//!    built-in one, in lockstep and in realtime.
+//!    built-in one, in lockstep and in realtime;
+//! 7. [`across`] (with `--across`): lockstep and realtime with the controller on another
+//!    "host" (network and mount namespaces joined by a veth pair, over `rig-bridge`).
 //!
 //! [`soak`] is `rig soak`: one long realtime run of `rig run`, watched minute by minute.
 //!
@@ -23,6 +25,7 @@
 //!
 //! This crate never changes what the rig does: it drives the rig's own binaries and loops.
 
+pub mod across;
 pub mod alloc;
 pub mod external;
 pub mod loops;
@@ -127,6 +130,12 @@ pub struct BenchArgs {
     /// examples/c/pd.c through libhilrig) beside the built-in one.
     #[arg(long)]
     pub controllers_only: bool,
+    /// Also measure lockstep and realtime with the controller on another host: two network
+    /// namespaces with private /dev/shm joined by a veth pair, over rig-bridge, beside the
+    /// local rows. Needs root, ip, unshare, nsenter and rig-bridge next to rig; skipped with
+    /// the reason otherwise.
+    #[arg(long)]
+    pub across: bool,
 }
 
 /// A wait strategy of the realtime loops (`realtime.wait` of a scenario).
@@ -272,6 +281,7 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
         realtime: Vec::new(),
         allocations: Vec::new(),
         external,
+        across: None,
         peak_rss_kb: Default::default(),
         recording_bytes: 0,
         recording_simulated_s: 0.0,
@@ -285,6 +295,11 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
         lockstep.duration = plan.lockstep_s;
         let full = throughput(&lockstep, plan.limit_repeat, &dir, &mut report, progress)?;
         report.realtime = realtime_runs(args, &base, plan.realtime_s, &dir, progress)?;
+        if args.across {
+            report.across = Some(across_rows(
+                args, &base, &lockstep, &full, plan, &dir, progress,
+            )?);
+        }
         progress("allocations: the process loops in threads over iceoryx2, in rig-bench-helper");
         report.allocations = loops::counted_by_helper(plan.alloc_s)?;
         report.peak_rss_kb = full.peak_rss_kb;
@@ -384,6 +399,58 @@ fn throughput(
     report.recording_simulated_s = lockstep.duration;
     report.recording_bytes_per_simulated_s = bytes as f64 / lockstep.duration;
     Ok(full)
+}
+
+/// The rows across two hosts, beside the local full rig's lockstep run `full` of `lockstep`;
+/// skipped with the reason where they cannot be measured.
+fn across_rows(
+    args: &BenchArgs,
+    base: &Scenario,
+    lockstep: &Scenario,
+    full: &rigrun::Ran,
+    plan: Plan,
+    dir: &roundtrip::TempDir,
+    progress: &mut dyn FnMut(&str),
+) -> Result<across::Across, BenchError> {
+    if let Some(why) = across::skip_here() {
+        progress(&format!("across two hosts: skipped: {why}"));
+        return Ok(across::Across {
+            skipped: Some(why),
+            ..Default::default()
+        });
+    }
+    let hosts = across::Hosts::up(0)?;
+    progress(&format!(
+        "across two hosts ({} and {}): lockstep, {} s of logical time",
+        hosts.names.addr_a, hosts.names.addr_b, lockstep.duration
+    ));
+    let local = full
+        .recording
+        .as_ref()
+        .ok_or_else(|| BenchError::Failed("no local recording".into()))?;
+    let mut out = across::Across {
+        lockstep: Some(across::lockstep(
+            &hosts,
+            lockstep,
+            local,
+            full.loop_rate(),
+            dir,
+        )?),
+        ..Default::default()
+    };
+    let local_waits: Vec<_> = args.wait.iter().map(|w| (*w).into()).collect();
+    if let (Some(wait), true) = (
+        across::wait_of(base.realtime.wait, &local_waits),
+        plan.realtime_s > 0.0,
+    ) {
+        progress(&format!(
+            "across two hosts: realtime, {} s at 1 kHz, wait = {}",
+            plan.realtime_s,
+            wait.as_str()
+        ));
+        out.realtime = Some(across::realtime(&hosts, base, wait, plan.realtime_s, dir)?);
+    }
+    Ok(out)
 }
 
 /// A realtime run of `seconds` per wait strategy asked for, with cyclictest beside it where

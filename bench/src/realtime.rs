@@ -120,13 +120,27 @@ pub fn measure_with(
     let path = ran
         .recording
         .ok_or_else(|| BenchError::Failed("no recording".into()))?;
+    let mut row = read(&path, wait, duration, load, ran.peak_rss_kb)?;
+    let _ = std::fs::remove_file(&path);
+    row.cyclictest = ct;
+    Ok(row)
+}
+
+/// A realtime run's row from its recording (`/rig/state` and `/rig/timing`), without
+/// cyclictest; `load` is the load average at its start.
+pub(crate) fn read(
+    path: &std::path::Path,
+    wait: WaitStrategy,
+    duration: f64,
+    load: [f64; 3],
+    peak_rss_kb: std::collections::BTreeMap<&'static str, u64>,
+) -> Result<Realtime, BenchError> {
     let r = recording::Recording::open_only(
-        &path,
+        path,
         &[recording::channels::STATE, recording::channels::TIMING],
     )?;
     let states = r.states()?;
     let timing = r.timing()?;
-    let _ = std::fs::remove_file(&path);
     let mut period: Vec<i64> = timing.iter().map(|t| t.period_error_ns).collect();
     let mut latency: Vec<i64> = timing.iter().map(|t| t.state_to_command_ns).collect();
     let last = states.last();
@@ -141,8 +155,8 @@ pub fn measure_with(
         period_error: Percentiles::of_ns(&mut period),
         state_to_command: Percentiles::of_ns(&mut latency),
         load,
-        peak_rss_kb: ran.peak_rss_kb,
-        cyclictest: ct,
+        peak_rss_kb,
+        cyclictest: None,
     })
 }
 

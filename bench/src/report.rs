@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
+use crate::across::Across;
 use crate::external::ExternalRow;
 use crate::loops::LoopAllocations;
 use crate::machine::Machine;
@@ -25,6 +26,8 @@ pub struct Report {
     pub allocations: Vec<LoopAllocations>,
     /// Your own controllers through libhilrig beside the built-in one (the first row).
     pub external: Vec<ExternalRow>,
+    /// Lockstep and realtime with the controller on another host (`--across`), or why not.
+    pub across: Option<Across>,
     /// Peak RSS per process of the full lockstep run with recording [kB].
     pub peak_rss_kb: BTreeMap<&'static str, u64>,
     pub recording_bytes: u64,
@@ -82,7 +85,54 @@ impl Report {
         self.realtime_targets(&mut out);
         self.external_targets(&mut out);
         self.round_trip_targets(&mut out);
+        self.across_targets(&mut out);
         out
+    }
+
+    /// The local realtime row of the same wait as `r`.
+    fn local_realtime(&self, r: &Realtime) -> Option<&Realtime> {
+        self.realtime.iter().find(|l| l.wait == r.wait)
+    }
+
+    /// The issue-19 targets across two hosts.
+    fn across_targets(&self, out: &mut Vec<Target>) {
+        let Some(across) = &self.across else { return };
+        if let Some(l) = &across.lockstep {
+            out.push(Target {
+                what: "across two hosts, lockstep recording".to_string(),
+                target: "identical to the local one on every deterministic channel",
+                measured: match (&l.failed, l.identical) {
+                    (Some(f), _) => format!("the run failed: {f}"),
+                    (None, true) => format!("identical on {} channels", l.channels_compared),
+                    (None, false) => format!("{} channels differ", l.differing.len()),
+                },
+                met: l.failed.is_none() && l.identical,
+            });
+        }
+        let Some(rt) = &across.realtime else { return };
+        let Some(r) = &rt.run else {
+            out.push(Target {
+                what: "across two hosts, realtime 1 kHz".to_string(),
+                target: "the run completes",
+                measured: format!("failed: {}", rt.failed.as_deref().unwrap_or("")),
+                met: false,
+            });
+            return;
+        };
+        out.push(Target {
+            what: realtime_what(r.wait, "across two hosts, state-to-command p99"),
+            target: "<= 500 µs",
+            measured: format!("{:.1} µs", r.state_to_command.p99_us),
+            met: r.state_to_command.p99_us <= 500.0,
+        });
+        if let Some(local) = self.local_realtime(r) {
+            out.push(Target {
+                what: realtime_what(r.wait, "across two hosts, deadline misses"),
+                target: "<= 2x the local rig's in the same run",
+                measured: format!("{} vs {} locally", r.misses, local.misses),
+                met: r.misses <= 2 * local.misses,
+            });
+        }
     }
 
     /// Lockstep ticks per second of the full rig and of `rig replay --in-process`.
@@ -275,7 +325,8 @@ impl Report {
         self.realtime_table(&mut s);
         self.allocation_table(&mut s);
         self.memory_table(&mut s);
-        s += "\nTargets (issue 11)\n\n";
+        self.across_table(&mut s);
+        s += "\nTargets (issues 11 and 19)\n\n";
         s += &targets_table(&self.targets());
         let [a, b, c] = self.load_at_end;
         let _ = write!(
@@ -403,6 +454,72 @@ impl Report {
                     r.period_error.max_us,
                     r.state_to_command.p50_us,
                     r.state_to_command.p99_us,
+                );
+            }
+        }
+    }
+
+    /// Lockstep and realtime across two hosts beside the local rows of the same run.
+    fn across_table(&self, s: &mut String) {
+        *s += "\nAcross two hosts (network namespaces with private /dev/shm joined by a veth pair; rig-bridge over zenoh; the controller on B)";
+        let across = match &self.across {
+            None => {
+                *s += ": not measured (`rig bench --across`, as root)\n";
+                return;
+            }
+            Some(Across {
+                skipped: Some(why), ..
+            }) => {
+                let _ = writeln!(s, ": skipped: {why}");
+                return;
+            }
+            Some(a) => a,
+        };
+        *s += "\n\n| lockstep | ticks | ticks/s | recording |\n|---|---:|---:|---|\n";
+        if let Some(l) = &across.lockstep {
+            if let Some(local) = self.throughput_of("full rig") {
+                let _ = writeln!(
+                    s,
+                    "| local | {} | {:.0} | - |",
+                    local.ticks, local.ticks_per_s
+                );
+            }
+            let recording = match (&l.failed, l.identical) {
+                (Some(f), _) => format!("run failed: {f}"),
+                (None, true) => format!(
+                    "identical to local on {} channels (`rig compare`)",
+                    l.channels_compared
+                ),
+                (None, false) => format!("DIFFERS: {}", l.differing.join("; ")),
+            };
+            let _ = writeln!(
+                s,
+                "| across | {} | {:.0} | {recording} |",
+                l.ticks, l.ticks_per_s
+            );
+        }
+        let Some(rt) = &across.realtime else { return };
+        *s += "\n| realtime 1 kHz | wait | ticks | missed | late | state-to-command p50 / p99 / max [µs] |\n|---|---|---:|---:|---:|---:|\n";
+        let row = |s: &mut String, at: &str, r: &Realtime| {
+            let l = &r.state_to_command;
+            let _ = writeln!(
+                s,
+                "| {at} | `{}` | {} | {} | {} | {:.1} / {:.1} / {:.0} |",
+                r.wait, r.ticks, r.misses, r.late, l.p50_us, l.p99_us, l.max_us
+            );
+        };
+        match &rt.run {
+            Some(r) => {
+                if let Some(local) = self.local_realtime(r) {
+                    row(s, "local", local);
+                }
+                row(s, "across", r);
+            }
+            None => {
+                let _ = writeln!(
+                    s,
+                    "| across | - | - | - | - | run failed: {} |",
+                    rt.failed.as_deref().unwrap_or("")
                 );
             }
         }

@@ -36,11 +36,16 @@ pub struct Ran {
 impl Ran {
     /// Ticks per second of the loop, first state to last.
     pub fn loop_rate(&self) -> f64 {
-        if self.first_to_last_ns == 0 {
-            return 0.0;
-        }
-        (self.states.saturating_sub(1)) as f64 / (self.first_to_last_ns as f64 * 1e-9)
+        rate(self.states, self.first_to_last_ns)
     }
+}
+
+/// Ticks per second of `states` published over `first_to_last_ns`, first to last.
+pub(crate) fn rate(states: u64, first_to_last_ns: u64) -> f64 {
+    if first_to_last_ns == 0 {
+        return 0.0;
+    }
+    (states.saturating_sub(1)) as f64 / (first_to_last_ns as f64 * 1e-9)
 }
 
 /// The processes of a run, in the order they are started.
@@ -158,7 +163,7 @@ fn rss_file(dir: &TempDir, namespace: &Namespace, name: &str) -> PathBuf {
 }
 
 /// States recorded and the time from the first to the last one's publication.
-fn timing(recording: &Path) -> Result<(u64, u64), BenchError> {
+pub(crate) fn timing(recording: &Path) -> Result<(u64, u64), BenchError> {
     let r = recording::Recording::open_only(recording, &[recording::channels::TIMING])?;
     let timing = r.timing()?;
     match (timing.first(), timing.last()) {
