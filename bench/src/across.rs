@@ -153,12 +153,32 @@ impl Names {
 }
 
 /// Two hosts, up; dropping it ends their processes and removes the veth and the namespaces.
+///
+/// The removal is [`REAPER`]'s, a process started before anything is set up that waits for its
+/// standard input to close: it closes when the hosts are dropped, and also when the bench is
+/// killed or interrupted (Ctrl-C, which the reaper ignores), so nothing is left either way.
 #[derive(Debug)]
 pub struct Hosts {
     pub names: Names,
     /// The processes holding each host's mount namespace (A, B), once started.
     holders: Vec<Child>,
+    reaper: Child,
 }
+
+/// The reaper of a pair of hosts (`sh -c REAPER reaper NETNS_A NETNS_B VETH_A`): ignores the
+/// stop signals, waits for its standard input to close, then kills every process in the two
+/// network namespaces and removes the veth and the namespaces.
+const REAPER: &str = r#"trap '' INT TERM HUP
+cat >/dev/null
+for ns in "$1" "$2"; do
+  pids=$(ip netns pids "$ns" 2>/dev/null)
+  [ -n "$pids" ] && kill -KILL $pids 2>/dev/null
+done
+ip -n "$1" link del "$3" 2>/dev/null
+ip link del "$3" 2>/dev/null
+ip netns del "$1" 2>/dev/null
+ip netns del "$2" 2>/dev/null
+exit 0"#;
 
 /// Runs `ip ARGS`; an error names the command and what it said.
 fn ip(args: &[&str]) -> Result<(), BenchError> {
@@ -185,9 +205,18 @@ impl Hosts {
     /// Sets up the pair `n` of this process; on error, what was set up is removed.
     pub fn up(n: u32) -> Result<Self, BenchError> {
         let names = Names::new(std::process::id(), n);
+        let reaper = Command::new("sh")
+            .args(["-c", REAPER, "reaper", &names.netns_a, &names.netns_b])
+            .arg(&names.veth_a)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .map_err(|e| BenchError::io("starting the hosts' reaper", e))?;
         let mut hosts = Hosts {
             names,
             holders: Vec::new(),
+            reaper,
         };
         let nm = hosts.names.clone();
         let (a, b) = (nm.netns_a.as_str(), nm.netns_b.as_str());
@@ -304,16 +333,13 @@ impl Hosts {
 
 impl Drop for Hosts {
     fn drop(&mut self) {
+        // The reaper kills the holders and whatever else runs on the hosts, then removes them.
+        drop(self.reaper.stdin.take());
+        let _ = self.reaper.wait();
         for holder in &mut self.holders {
             let _ = holder.kill();
             let _ = holder.wait();
         }
-        let nm = &self.names;
-        // The veth is in A's namespace once moved there, in the machine's before.
-        let _ = ip(&["-n", &nm.netns_a, "link", "del", &nm.veth_a]);
-        let _ = ip(&["link", "del", &nm.veth_a]);
-        let _ = ip(&["netns", "del", &nm.netns_a]);
-        let _ = ip(&["netns", "del", &nm.netns_b]);
     }
 }
 

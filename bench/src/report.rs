@@ -575,3 +575,144 @@ impl Report {
         v
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::across::{LockstepAcross, RealtimeAcross};
+    use crate::stats::Percentiles;
+
+    fn realtime(misses: u64, p99_us: f64) -> Realtime {
+        let p = Percentiles {
+            samples: 1001,
+            p50_us: 80.0,
+            p99_us,
+            p999_us: p99_us,
+            max_us: 900.0,
+        };
+        Realtime {
+            wait: "hybrid",
+            duration_s: 1.0,
+            ticks: 1001,
+            misses,
+            miss_fraction: misses as f64 / 1000.0,
+            late: misses,
+            period_error: p,
+            state_to_command: p,
+            load: [0.0; 3],
+            peak_rss_kb: BTreeMap::new(),
+            cyclictest: None,
+        }
+    }
+
+    fn report(across: Option<Across>) -> Report {
+        Report {
+            machine: Machine::describe(),
+            quick: true,
+            scenario: "s".into(),
+            round_trips: Vec::new(),
+            throughput: Vec::new(),
+            realtime: vec![realtime(2, 9.0)],
+            allocations: Vec::new(),
+            external: Vec::new(),
+            across,
+            peak_rss_kb: BTreeMap::new(),
+            recording_bytes: 0,
+            recording_simulated_s: 0.0,
+            recording_bytes_per_simulated_s: 0.0,
+            seconds: 0.0,
+            load_at_end: [0.0; 3],
+        }
+    }
+
+    fn lockstep(identical: bool) -> LockstepAcross {
+        LockstepAcross {
+            ticks: 5001,
+            ticks_per_s: 4000.0,
+            wall_s: 1.5,
+            local_ticks_per_s: 35000.0,
+            identical,
+            channels_compared: 8,
+            differing: if identical {
+                Vec::new()
+            } else {
+                vec!["/rig/state: DIFFERS from tick 7".into()]
+            },
+            failed: None,
+        }
+    }
+
+    fn table_of(r: &Report) -> String {
+        let mut s = String::new();
+        r.across_table(&mut s);
+        s
+    }
+
+    #[test]
+    fn across_rows_not_asked_for_or_skipped_are_one_line() {
+        let none = table_of(&report(None));
+        assert!(
+            none.trim_end()
+                .ends_with("not measured (`rig bench --across`, as root)")
+        );
+        assert_eq!(none.trim().lines().count(), 1);
+        let skipped = report(Some(Across {
+            skipped: Some("not root".into()),
+            ..Default::default()
+        }));
+        assert!(
+            table_of(&skipped)
+                .trim_end()
+                .ends_with(": skipped: not root")
+        );
+        assert!(skipped.targets().iter().all(|t| !t.what.contains("across")));
+    }
+
+    #[test]
+    fn across_rows_stand_beside_the_local_ones_with_the_issue_19_targets() {
+        let measured = report(Some(Across {
+            skipped: None,
+            lockstep: Some(lockstep(true)),
+            realtime: Some(RealtimeAcross {
+                run: Some(realtime(5, 600.0)),
+                failed: None,
+            }),
+        }));
+        let table = table_of(&measured);
+        assert!(
+            table.contains("| across | 5001 | 4000 | identical to local on 8 channels"),
+            "{table}"
+        );
+        assert!(
+            table.contains("| local | `hybrid` | 1001 | 2 | 2 | 80.0 / 9.0 / 900 |"),
+            "{table}"
+        );
+        assert!(
+            table.contains("| across | `hybrid` | 1001 | 5 | 5 | 80.0 / 600.0 / 900 |"),
+            "{table}"
+        );
+        let targets = measured.targets();
+        let met = |what: &str| {
+            targets
+                .iter()
+                .find(|t| t.what.contains(what))
+                .map(|t| t.met)
+                .unwrap_or_else(|| panic!("no target {what}"))
+        };
+        assert!(met("lockstep recording"));
+        assert!(!met("state-to-command p99"), "600 µs > 500 µs");
+        assert!(!met("across two hosts, deadline misses"), "5 > 2 x 2");
+
+        let differs = report(Some(Across {
+            lockstep: Some(lockstep(false)),
+            ..Default::default()
+        }));
+        assert!(table_of(&differs).contains("DIFFERS: /rig/state: DIFFERS from tick 7"));
+        assert!(
+            !differs
+                .targets()
+                .iter()
+                .any(|t| t.what.contains("lockstep") && t.met)
+        );
+    }
+}
