@@ -409,29 +409,38 @@ fn run(
         std::thread::sleep(Duration::from_millis(5));
     }
     let wall = started.elapsed();
+    // A bridge that ended by itself (e.g. judging the link too slow) has a say in the failure.
+    let bridges_ended: Vec<String> = PROCESSES
+        .iter()
+        .map(|(p, h)| child_name(p, *h))
+        .filter(|name| name.starts_with("rig-bridge") && children.status(name).is_some())
+        .collect();
     // The bridges run until told to stop; then whatever still runs is stopped.
     children.signal(Signal::SIGTERM);
     children.reap_or_kill(Duration::from_secs(3));
     let _ = std::fs::remove_file(&config);
-    let failed: Vec<String> = PROCESSES
-        .iter()
-        .map(|(p, h)| child_name(p, *h))
-        .filter(|name| !children.status(name).is_some_and(|s| s.success()))
-        .collect::<Vec<_>>()
-        .into_iter()
-        .map(|name| {
-            let said = children.last_line(&name).unwrap_or_default();
-            format!("{name}: {said}")
-        })
-        .collect();
     if rig
         .iter()
         .all(|p| children.status(p).is_some_and(|s| s.success()))
     {
-        Ok(Ok((output, wall)))
-    } else {
-        Ok(Err(failed.join("; ")))
+        return Ok(Ok((output, wall)));
     }
+    let failed: Vec<String> = rig
+        .iter()
+        .map(|p| p.to_string())
+        .filter(|name| !children.status(name).is_some_and(|s| s.success()))
+        .chain(bridges_ended)
+        .collect::<Vec<_>>()
+        .into_iter()
+        .map(|name| {
+            let status = children
+                .status(&name)
+                .map_or("still running".into(), |s| s.to_string());
+            let said = children.last_line(&name).unwrap_or_default();
+            format!("{name} ({status}): {said}")
+        })
+        .collect();
+    Ok(Err(failed.join("; ")))
 }
 
 /// Lockstep across: `lockstep` is the local full rig's scenario, `local` its recording and
