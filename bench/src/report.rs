@@ -326,7 +326,7 @@ impl Report {
         self.allocation_table(&mut s);
         self.memory_table(&mut s);
         self.across_table(&mut s);
-        s += "\nTargets (issues 11 and 19)\n\n";
+        s += "\nTargets (issue 11)\n\n";
         s += &targets_table(&self.targets());
         let [a, b, c] = self.load_at_end;
         let _ = write!(

@@ -18,6 +18,9 @@ fn the_quick_bench_prints_its_table_writes_its_json_and_counts_no_allocation_of_
         "Heap allocations in the steady state",
         "Memory and recording size",
         "Targets (issue 11)",
+        // Without --across the rows across two hosts are one line saying how to get them.
+        "Across two hosts (network namespaces",
+        "not measured (`rig bench --across`, as root)",
     ] {
         assert!(table.contains(heading), "no `{heading}` in:\n{table}");
     }
@@ -47,6 +50,11 @@ fn the_quick_bench_prints_its_table_writes_its_json_and_counts_no_allocation_of_
     assert_eq!(len("realtime"), 3, "spin, event, hybrid");
     assert!(v["recording_bytes"].as_u64().is_some_and(|b| b > 0));
     assert!(len("targets") > 0);
+    assert!(
+        v["across"].is_null(),
+        "across without --across: {}",
+        v["across"]
+    );
 
     let loops = v["allocations"].as_array().unwrap();
     let names: Vec<&str> = loops.iter().filter_map(|a| a["process"].as_str()).collect();
