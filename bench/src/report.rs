@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
+use crate::across::Across;
 use crate::external::ExternalRow;
 use crate::loops::LoopAllocations;
 use crate::machine::Machine;
@@ -25,6 +26,8 @@ pub struct Report {
     pub allocations: Vec<LoopAllocations>,
     /// Your own controllers through libhilrig beside the built-in one (the first row).
     pub external: Vec<ExternalRow>,
+    /// Lockstep and realtime with the controller on another host (`--across`), or why not.
+    pub across: Option<Across>,
     /// Peak RSS per process of the full lockstep run with recording [kB].
     pub peak_rss_kb: BTreeMap<&'static str, u64>,
     pub recording_bytes: u64,
@@ -82,7 +85,54 @@ impl Report {
         self.realtime_targets(&mut out);
         self.external_targets(&mut out);
         self.round_trip_targets(&mut out);
+        self.across_targets(&mut out);
         out
+    }
+
+    /// The local realtime row of the same wait as `r`.
+    fn local_realtime(&self, r: &Realtime) -> Option<&Realtime> {
+        self.realtime.iter().find(|l| l.wait == r.wait)
+    }
+
+    /// The issue-19 targets across two hosts.
+    fn across_targets(&self, out: &mut Vec<Target>) {
+        let Some(across) = &self.across else { return };
+        if let Some(l) = &across.lockstep {
+            out.push(Target {
+                what: "across two hosts, lockstep recording".to_string(),
+                target: "identical to the local one on every deterministic channel",
+                measured: match (&l.failed, l.identical) {
+                    (Some(f), _) => format!("the run failed: {f}"),
+                    (None, true) => format!("identical on {} channels", l.channels_compared),
+                    (None, false) => format!("{} channels differ", l.differing.len()),
+                },
+                met: l.failed.is_none() && l.identical,
+            });
+        }
+        let Some(rt) = &across.realtime else { return };
+        let Some(r) = &rt.run else {
+            out.push(Target {
+                what: "across two hosts, realtime 1 kHz".to_string(),
+                target: "the run completes",
+                measured: format!("failed: {}", rt.failed.as_deref().unwrap_or("")),
+                met: false,
+            });
+            return;
+        };
+        out.push(Target {
+            what: realtime_what(r.wait, "across two hosts, state-to-command p99"),
+            target: "<= 500 µs",
+            measured: format!("{:.1} µs", r.state_to_command.p99_us),
+            met: r.state_to_command.p99_us <= 500.0,
+        });
+        if let Some(local) = self.local_realtime(r) {
+            out.push(Target {
+                what: realtime_what(r.wait, "across two hosts, deadline misses"),
+                target: "<= 2x the local rig's in the same run",
+                measured: format!("{} vs {} locally", r.misses, local.misses),
+                met: r.misses <= 2 * local.misses,
+            });
+        }
     }
 
     /// Lockstep ticks per second of the full rig and of `rig replay --in-process`.
@@ -275,6 +325,7 @@ impl Report {
         self.realtime_table(&mut s);
         self.allocation_table(&mut s);
         self.memory_table(&mut s);
+        self.across_table(&mut s);
         s += "\nTargets (issue 11)\n\n";
         s += &targets_table(&self.targets());
         let [a, b, c] = self.load_at_end;
@@ -408,6 +459,72 @@ impl Report {
         }
     }
 
+    /// Lockstep and realtime across two hosts beside the local rows of the same run.
+    fn across_table(&self, s: &mut String) {
+        *s += "\nAcross two hosts (network namespaces with private /dev/shm joined by a veth pair; rig-bridge over zenoh; the controller on B)";
+        let across = match &self.across {
+            None => {
+                *s += ": not measured (`rig bench --across`, as root)\n";
+                return;
+            }
+            Some(Across {
+                skipped: Some(why), ..
+            }) => {
+                let _ = writeln!(s, ": skipped: {why}");
+                return;
+            }
+            Some(a) => a,
+        };
+        *s += "\n\n| lockstep | ticks | ticks/s | recording |\n|---|---:|---:|---|\n";
+        if let Some(l) = &across.lockstep {
+            if let Some(local) = self.throughput_of("full rig") {
+                let _ = writeln!(
+                    s,
+                    "| local | {} | {:.0} | - |",
+                    local.ticks, local.ticks_per_s
+                );
+            }
+            let recording = match (&l.failed, l.identical) {
+                (Some(f), _) => format!("run failed: {f}"),
+                (None, true) => format!(
+                    "identical to local on {} channels (`rig compare`)",
+                    l.channels_compared
+                ),
+                (None, false) => format!("DIFFERS: {}", l.differing.join("; ")),
+            };
+            let _ = writeln!(
+                s,
+                "| across | {} | {:.0} | {recording} |",
+                l.ticks, l.ticks_per_s
+            );
+        }
+        let Some(rt) = &across.realtime else { return };
+        *s += "\n| realtime 1 kHz | wait | ticks | missed | late | state-to-command p50 / p99 / max [µs] |\n|---|---|---:|---:|---:|---:|\n";
+        let row = |s: &mut String, at: &str, r: &Realtime| {
+            let l = &r.state_to_command;
+            let _ = writeln!(
+                s,
+                "| {at} | `{}` | {} | {} | {} | {:.1} / {:.1} / {:.0} |",
+                r.wait, r.ticks, r.misses, r.late, l.p50_us, l.p99_us, l.max_us
+            );
+        };
+        match &rt.run {
+            Some(r) => {
+                if let Some(local) = self.local_realtime(r) {
+                    row(s, "local", local);
+                }
+                row(s, "across", r);
+            }
+            None => {
+                let _ = writeln!(
+                    s,
+                    "| across | - | - | - | - | run failed: {} |",
+                    rt.failed.as_deref().unwrap_or("")
+                );
+            }
+        }
+    }
+
     /// Heap allocations per process loop.
     fn allocation_table(&self, s: &mut String) {
         *s += "\nHeap allocations in the steady state of each process loop (in threads over iceoryx2)\n\n";
@@ -456,5 +573,146 @@ impl Report {
             );
         }
         v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::across::{LockstepAcross, RealtimeAcross};
+    use crate::stats::Percentiles;
+
+    fn realtime(misses: u64, p99_us: f64) -> Realtime {
+        let p = Percentiles {
+            samples: 1001,
+            p50_us: 80.0,
+            p99_us,
+            p999_us: p99_us,
+            max_us: 900.0,
+        };
+        Realtime {
+            wait: "hybrid",
+            duration_s: 1.0,
+            ticks: 1001,
+            misses,
+            miss_fraction: misses as f64 / 1000.0,
+            late: misses,
+            period_error: p,
+            state_to_command: p,
+            load: [0.0; 3],
+            peak_rss_kb: BTreeMap::new(),
+            cyclictest: None,
+        }
+    }
+
+    fn report(across: Option<Across>) -> Report {
+        Report {
+            machine: Machine::describe(),
+            quick: true,
+            scenario: "s".into(),
+            round_trips: Vec::new(),
+            throughput: Vec::new(),
+            realtime: vec![realtime(2, 9.0)],
+            allocations: Vec::new(),
+            external: Vec::new(),
+            across,
+            peak_rss_kb: BTreeMap::new(),
+            recording_bytes: 0,
+            recording_simulated_s: 0.0,
+            recording_bytes_per_simulated_s: 0.0,
+            seconds: 0.0,
+            load_at_end: [0.0; 3],
+        }
+    }
+
+    fn lockstep(identical: bool) -> LockstepAcross {
+        LockstepAcross {
+            ticks: 5001,
+            ticks_per_s: 4000.0,
+            wall_s: 1.5,
+            local_ticks_per_s: 35000.0,
+            identical,
+            channels_compared: 8,
+            differing: if identical {
+                Vec::new()
+            } else {
+                vec!["/rig/state: DIFFERS from tick 7".into()]
+            },
+            failed: None,
+        }
+    }
+
+    fn table_of(r: &Report) -> String {
+        let mut s = String::new();
+        r.across_table(&mut s);
+        s
+    }
+
+    #[test]
+    fn across_rows_not_asked_for_or_skipped_are_one_line() {
+        let none = table_of(&report(None));
+        assert!(
+            none.trim_end()
+                .ends_with("not measured (`rig bench --across`, as root)")
+        );
+        assert_eq!(none.trim().lines().count(), 1);
+        let skipped = report(Some(Across {
+            skipped: Some("not root".into()),
+            ..Default::default()
+        }));
+        assert!(
+            table_of(&skipped)
+                .trim_end()
+                .ends_with(": skipped: not root")
+        );
+        assert!(skipped.targets().iter().all(|t| !t.what.contains("across")));
+    }
+
+    #[test]
+    fn across_rows_stand_beside_the_local_ones_with_the_issue_19_targets() {
+        let measured = report(Some(Across {
+            skipped: None,
+            lockstep: Some(lockstep(true)),
+            realtime: Some(RealtimeAcross {
+                run: Some(realtime(5, 600.0)),
+                failed: None,
+            }),
+        }));
+        let table = table_of(&measured);
+        assert!(
+            table.contains("| across | 5001 | 4000 | identical to local on 8 channels"),
+            "{table}"
+        );
+        assert!(
+            table.contains("| local | `hybrid` | 1001 | 2 | 2 | 80.0 / 9.0 / 900 |"),
+            "{table}"
+        );
+        assert!(
+            table.contains("| across | `hybrid` | 1001 | 5 | 5 | 80.0 / 600.0 / 900 |"),
+            "{table}"
+        );
+        let targets = measured.targets();
+        let met = |what: &str| {
+            targets
+                .iter()
+                .find(|t| t.what.contains(what))
+                .map(|t| t.met)
+                .unwrap_or_else(|| panic!("no target {what}"))
+        };
+        assert!(met("lockstep recording"));
+        assert!(!met("state-to-command p99"), "600 µs > 500 µs");
+        assert!(!met("across two hosts, deadline misses"), "5 > 2 x 2");
+
+        let differs = report(Some(Across {
+            lockstep: Some(lockstep(false)),
+            ..Default::default()
+        }));
+        assert!(table_of(&differs).contains("DIFFERS: /rig/state: DIFFERS from tick 7"));
+        assert!(
+            !differs
+                .targets()
+                .iter()
+                .any(|t| t.what.contains("lockstep") && t.met)
+        );
     }
 }
