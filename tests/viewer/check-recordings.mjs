@@ -18,6 +18,10 @@
 //  [schema]        every message of every json channel against its own JSON schema (ajv; the
 //      draft its "$schema" names, draft-07 when it names none).
 //  [big integer]   integers beyond 2^53 - 1 in JSON messages: JSON.parse in the viewer rounds them.
+//  [ros1]          ros1 channels (format 3's raw samples, schema encoding ros1msg), decoded as
+//      Foxglove and Lichtblick do: the definition parsed by @foxglove/rosmsg, every message read by
+//      @foxglove/rosmsg-serialization's MessageReader; it must consume the message's bytes
+//      exactly and yield the definition's fields (constants excepted), in its order.
 //  [foxglove.NAME] channels whose schema is a Foxglove well-known schema: the embedded schema text
 //      must equal the one of the pinned @foxglove/schemas, as published (JSON.stringify(schema,
 //      null, 2), a trailing newline allowed) or compact (JSON.stringify(schema), what the recorder
@@ -37,6 +41,8 @@ const HERE = dirname(fileURLToPath(import.meta.url));
 const pkgVersion = (name) => JSON.parse(readFileSync(join(HERE, "node_modules", name, "package.json"), "utf8")).version;
 const { loadDecompressHandlers } = require("@mcap/support");
 const foxgloveSchemas = require("@foxglove/schemas/jsonschema");
+const { parse: parseRosmsg } = require("@foxglove/rosmsg");
+const { MessageReader, StandardTypeReader } = require("@foxglove/rosmsg-serialization");
 
 const LIBS = [
   { pkg: "mcap-core-2.0.2", what: "Lichtblick 1.10's, the last open-source Foxglove Studio's" },
@@ -135,7 +141,15 @@ async function checkFile(file) {
     for (const e of ch.strictErrors) problems.push(["viewer schema", `${label}, schema ${schemaName}: ${e}`]);
     for (const [layer, msg] of ch.setupProblems) problems.push([layer, msg]);
     if (ch.encoding === "json" && !ch.schema) notes.push(["schema", `${label} has no schema: its messages are not validated`]);
-    if (ch.encoding !== "json") notes.push(["schema", `${label}: message encoding ${ch.encoding} is not checked here`]);
+    if (ch.encoding !== "json" && ch.encoding !== "ros1")
+      notes.push(["schema", `${label}: message encoding ${ch.encoding} is not checked here`]);
+    if (ch.ros1 && ch.ros1.bad)
+      problems.push([
+        "ros1",
+        `${label}: ${ch.ros1.bad.n} of ${ch.n} messages do not decode with schema ${schemaName}, first (log time ${ch.ros1.bad.at} s): ${ch.ros1.bad.first}`,
+      ]);
+    if (ch.ros1 && !ch.ros1.bad && ch.n)
+      notes.push(["ros1", `${label}: ${ch.n} messages of ${ch.ros1.size} bytes decoded with ${ch.ros1.fields.length} fields of ${schemaName}`]);
     if (ch.notJson) problems.push(["json", `${label}: ${ch.notJson.n} messages are not JSON, first: ${ch.notJson.first}`]);
     if (ch.invalid)
       problems.push([
@@ -290,6 +304,10 @@ function newChannel(c, schemas) {
     ch.setupProblems.push(["viewer schema", `${label}: schema id ${c.schemaId} is not defined before the channel`]);
     return ch;
   }
+  if (c.messageEncoding === "ros1") {
+    ch.ros1 = ros1Reader(schema, label, ch.setupProblems);
+    return ch;
+  }
   if (c.messageEncoding !== "json") return ch;
   ch.viewerErrors = viewerSchemaErrors(schema, c.messageEncoding);
   ch.strictErrors = strictSchemaErrors(schema);
@@ -332,9 +350,53 @@ function newChannel(c, schemas) {
   return ch;
 }
 
+// A ros1 channel's reader, as the viewers' parseChannel makes it: parse(definition, { ros2: false })
+// and MessageReader over the parsed definitions.
+function ros1Reader(schema, label, setupProblems) {
+  if (schema?.encoding !== "ros1msg") {
+    setupProblems.push(["ros1", `${label}: message encoding ros1 needs schema encoding ros1msg, not ${schema?.encoding ?? "no schema"}`]);
+    return undefined;
+  }
+  try {
+    const definitions = parseRosmsg(td.decode(schema.data), { ros2: false });
+    const fields = definitions[0].definitions.filter((f) => !f.isConstant).map((f) => f.name);
+    return { reader: new MessageReader(definitions), fields, size: undefined };
+  } catch (e) {
+    setupProblems.push(["ros1", `${label}: schema ${schema.name} does not parse as ros1msg: ${e.message} (the viewer drops this channel)`]);
+    return undefined;
+  }
+}
+
+// One ros1 message: read with the definition's reader, its bytes consumed exactly, its fields the
+// definition's. Returns what is wrong, or undefined.
+function ros1Fault(r, data) {
+  const std = new StandardTypeReader(data);
+  let msg;
+  try {
+    msg = new r.reader.reader(std); // what MessageReader.readMessage does, keeping the reader's offset
+  } catch (e) {
+    return `${e.message} (${data.byteLength} bytes)`;
+  }
+  if (std.offset !== data.byteLength) return `the definition reads ${std.offset} of the message's ${data.byteLength} bytes`;
+  const keys = Object.keys(msg);
+  if (keys.join(",") !== r.fields.join(",")) return `decoded fields ${keys.join(", ")}, the definition's are ${r.fields.join(", ")}`;
+  const again = r.reader.readMessage(data); // the public API gives the same message
+  if (Object.keys(again).join(",") !== keys.join(",")) return "MessageReader.readMessage yields other fields";
+  r.size ??= data.byteLength;
+  return undefined;
+}
+
 function onMessage(ch, m) {
   if (!ch) return;
   ch.n++;
+  if (ch.ros1) {
+    const fault = ros1Fault(ch.ros1, m.data);
+    if (fault) {
+      ch.ros1.bad ??= { n: 0, at: sec(m.logTime), first: fault };
+      ch.ros1.bad.n++;
+    }
+    return;
+  }
   if (ch.encoding !== "json") return;
   const text = td.decode(m.data);
   let value;
