@@ -362,7 +362,7 @@ function ros1Reader(schema, label, setupProblems) {
     const fields = definitions[0].definitions.filter((f) => !f.isConstant).map((f) => f.name);
     return { reader: new MessageReader(definitions), fields, size: undefined };
   } catch (e) {
-    setupProblems.push(["ros1", `${label}: schema ${schema.name} does not parse as ros1msg: ${e.message} (the viewer drops this channel)`]);
+    setupProblems.push(["ros1", `${label}: schema ${schema.name} does not parse as ros1msg: ${e.message.split("\n")[0]} (the viewer drops this channel)`]);
     return undefined;
   }
 }

@@ -1,8 +1,8 @@
 #!/usr/bin/env node
 // Self-test of check-recordings.mjs on MCAP files written here, at test time, with the npm
 // @mcap/core writer (zstd chunks): a good recording (hilrig-like JSON channels plus
-// foxglove.FrameTransforms, foxglove.SceneUpdate and foxglove.Log) that must pass, and bad ones
-// that must fail with the expected problems. Optional arguments: recordings known to fail with
+// foxglove.FrameTransforms, foxglove.SceneUpdate and foxglove.Log, and a ros1 channel as format 3
+// writes them) that must pass, and bad ones that must fail with the expected problems. Optional arguments: recordings known to fail with
 // hilrig's three known problem kinds (the goldens recorded before the writer fix).
 //   node selftest.mjs [--keep DIR] [KNOWN-BAD.mcap...]
 // Exit status 0 when every expectation holds.
@@ -30,7 +30,7 @@ const dir = keep ?? mkdtempSync(join(tmpdir(), "hilrig-viewer-selftest-"));
 mkdirSync(dir, { recursive: true });
 
 const te = new TextEncoder();
-const bytes = (v) => te.encode(typeof v === "string" ? v : JSON.stringify(v));
+const bytes = (v) => (v instanceof Uint8Array ? v : te.encode(typeof v === "string" ? v : JSON.stringify(v)));
 const foxText = (name) => `${JSON.stringify(fox[name], null, 2)}\n`; // as vendored in recording/schemas/foxglove
 
 async function writeMcap(file, channels, { ticks = 50 } = {}) {
@@ -51,8 +51,11 @@ async function writeMcap(file, channels, { ticks = 50 } = {}) {
   await w.start({ profile: "", library: "hilrig viewer selftest" });
   const ids = [];
   for (const c of channels) {
-    const schemaId = c.schema ? await w.registerSchema({ name: c.schema.name, encoding: "jsonschema", data: bytes(c.schema.text) }) : 0;
-    ids.push(await w.registerChannel({ topic: c.topic, messageEncoding: "json", schemaId, metadata: new Map() }));
+    const ros1 = c.encoding === "ros1";
+    const schemaId = c.schema
+      ? await w.registerSchema({ name: c.schema.name, encoding: c.schema.encoding ?? (ros1 ? "ros1msg" : "jsonschema"), data: bytes(c.schema.text) })
+      : 0;
+    ids.push(await w.registerChannel({ topic: c.topic, messageEncoding: c.encoding ?? "json", schemaId, metadata: new Map() }));
   }
   for (let k = 0; k < ticks; k++) {
     const ns = BigInt(k) * 10_000_000n;
@@ -118,7 +121,21 @@ const scene = (k, ns) => ({
 const log = (k, ns) =>
   k % 10 === 0 ? { timestamp: time(ns), level: 2, message: `tick ${k}`, name: "rig", file: "selftest.mjs", line: k } : undefined;
 
+// A raw sample as format 3 records it: a ROS 1 message of fixed-size fields, little-endian, no
+// padding, the drive states as constants right before their field (26 bytes).
+const rawDefinition = "# hilrig-like raw state\nuint64 tick\nfloat64[2] q\nuint8 SWITCHED_ON=3\nuint8 OPERATION_ENABLED=4\nuint8[2] drive_state\n";
+const rawState = (k, extra = 0) => {
+  const b = new DataView(new ArrayBuffer(26 + extra));
+  b.setBigUint64(0, BigInt(k), true);
+  b.setFloat64(8, Math.sin(k * 0.01), true);
+  b.setFloat64(16, 1, true);
+  b.setUint8(24, k > 2 ? 4 : 3);
+  b.setUint8(25, 4);
+  return new Uint8Array(b.buffer);
+};
+
 const good = () => [
+  { topic: "/raw/state", encoding: "ros1", schema: { name: "hilrig/PlantStateV2", text: rawDefinition }, message: (k) => rawState(k) },
   { topic: "/plant/state", schema: { name: "hilrig.PlantState", text: JSON.stringify(stateSchema, null, 2) }, message: state },
   { topic: "/tf", schema: { name: "foxglove.FrameTransforms", text: foxText("FrameTransforms") }, message: tf },
   // compact, as the recorder writes it
@@ -165,8 +182,22 @@ const bad = {
     { topic: "/garbage", schema: { name: "hilrig.G", text: JSON.stringify({ type: "object" }) }, message: (k) => (k === 3 ? "{not json" : {}) },
   ],
 };
+bad["bad-ros1"] = [
+  // one message a byte too long: the definition does not consume it
+  { topic: "/long", encoding: "ros1", schema: { name: "hilrig/S", text: rawDefinition }, message: (k) => rawState(k, k === 7 ? 1 : 0) },
+  // a field more than the bytes hold
+  { topic: "/short", encoding: "ros1", schema: { name: "hilrig/S2", text: `${rawDefinition}uint32 extra\n` }, message: (k) => rawState(k) },
+  { topic: "/unparsed", encoding: "ros1", schema: { name: "hilrig/S3", text: "float64[2 q\n" }, message: (k) => rawState(k) },
+  { topic: "/jsonschema", encoding: "ros1", schema: { name: "hilrig/S4", encoding: "jsonschema", text: "{}" }, message: (k) => rawState(k) },
+];
 const expected = {
   good: [],
+  "bad-ros1": [
+    "[ros1] /long (channel 0): 1 of 50 messages do not decode with schema hilrig/S, first (log time 0.070 s): the definition reads 26 of the message's 27 bytes",
+    "[ros1] /short (channel 1): 50 of 50 messages do not decode with schema hilrig/S2",
+    "[ros1] /unparsed (channel 2): schema hilrig/S3 does not parse as ros1msg: Syntax error",
+    "[ros1] /jsonschema (channel 3): message encoding ros1 needs schema encoding ros1msg, not jsonschema",
+  ],
   "bad-schema": [
     'Unsupported type ["integer","null"] for list', "Unsupported type undefined for none", 'Unsupported type "null" for nul',
     "Unsupported type undefined for ref", "Unsupported type undefined for any", 'all: "allOf" is ignored',
