@@ -187,8 +187,15 @@ def differences(topic, record, log_time, decoded, fields, definition):
             if f"of law `{want}`" not in definition.split("\n", 1)[0]:
                 out.append(f"law {want} but the schema's title is {definition.splitlines()[0]!r}")
             continue
+        # an array of the record may be one scalar field per element in the schema (`name_1`, ...)
+        split = [by_name.get(f"{name}_{i + 1}") for i in range(len(want))] if isinstance(want, list) else []
+        if name not in by_name and split and all(split):
+            by_name[name] = (name, split[0][1], len(split), split[0][3])
+            elements = [getattr(decoded, f[0]) for f in split]
+        else:
+            elements = None
         if name in by_name:
-            got = getattr(decoded, name)
+            got = getattr(decoded, name) if elements is None else elements
             _, ty, length, constants = by_name[name]
             if name == "drive_state":
                 got = [constants.get(v, "UNKNOWN").lower().replace("_", "-") for v in as_list(got)]
