@@ -526,8 +526,9 @@ pub fn json_table() -> String {
 
 /// The channels as a markdown table, for the README.
 pub fn markdown() -> String {
-    let mut out =
-        String::from("| channel | schema | from | time | what |\n|---|---|---|---|---|\n");
+    let mut out = String::from(
+        "| channel | schema | format 3 | from | time | what |\n|---|---|---|---|---|---|\n",
+    );
     for c in &CHANNELS {
         let source = match c.source {
             Source::Topic(t) => format!("`rig/<namespace>/{}`", t.suffix()),
@@ -537,8 +538,23 @@ pub fn markdown() -> String {
             TimeBase::Logical => "logical",
             TimeBase::WallClock => "clock (not compared)",
         };
+        let raw = match &c.raw {
+            Some(r) if r.wall_clock.is_empty() => {
+                format!("the sample as on the bus: `{}` (`ros1msg`)", r.schema_name)
+            }
+            Some(r) => format!(
+                "the sample as on the bus: `{}` (`ros1msg`); clock fields (not compared): {}",
+                r.schema_name,
+                r.wall_clock
+                    .iter()
+                    .map(|f| format!("`{f}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            None => "as format 2".to_string(),
+        };
         out += &format!(
-            "| `{}` | `{}` | {source} | {time} | {} |\n",
+            "| `{}` | `{}` | {raw} | {source} | {time} | {} |\n",
             c.name, c.schema_name, c.description
         );
     }
