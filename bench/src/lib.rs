@@ -179,7 +179,12 @@ pub enum Helper {
     },
     /// Counts the heap allocations per tick of the three process loops on the bench's
     /// scenario run for SECONDS (lockstep) and prints them as JSON.
-    Loops { seconds: f64 },
+    Loops {
+        seconds: f64,
+        /// The recorder's recording format (2 or 3).
+        #[arg(long, default_value_t = 2)]
+        format: u8,
+    },
 }
 
 /// Runs a helper; its exit code.
@@ -190,9 +195,11 @@ pub fn helper(args: HelperArgs) -> Result<i32, BenchError> {
             rendezvous,
         } => roundtrip::peer(&transport, &rendezvous).map(|()| 0),
         Helper::Rusage { file, command } => rigrun::rusage(&file, &command),
-        Helper::Loops { seconds } => {
+        Helper::Loops { seconds, format } => {
             let scenario = loops::scenario(seconds)?;
-            let counted = loops::measure(&scenario, loops::window(&scenario))?;
+            let format = recording::channels::Format::from_name(&format.to_string())
+                .ok_or_else(|| BenchError::Failed(format!("no recording format {format}")))?;
+            let counted = loops::measure(&scenario, loops::window(&scenario), format)?;
             let json = serde_json::to_string(&counted)
                 .map_err(|e| BenchError::Failed(format!("the counts as JSON: {e}")))?;
             println!("{json}");
@@ -284,6 +291,8 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
         across: None,
         peak_rss_kb: Default::default(),
         recording_bytes: 0,
+        recording_bytes_raw: 0,
+        recording_bytes_raw_per_simulated_s: 0.0,
         recording_simulated_s: 0.0,
         recording_bytes_per_simulated_s: 0.0,
         seconds: 0.0,
@@ -301,7 +310,13 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
             )?);
         }
         progress("allocations: the process loops in threads over iceoryx2, in rig-bench-helper");
-        report.allocations = loops::counted_by_helper(plan.alloc_s)?;
+        report.allocations = loops::counted_by_helper(plan.alloc_s, 2)?;
+        progress("allocations: the same, the recorder writing format 3");
+        let raw = loops::counted_by_helper(plan.alloc_s, 3)?;
+        report.allocations.extend(
+            raw.into_iter()
+                .filter(|a| a.process.starts_with("rig-recorder")),
+        );
         report.peak_rss_kb = full.peak_rss_kb;
     }
     report.seconds = started.elapsed().as_secs_f64();
@@ -334,21 +349,27 @@ fn throughput(
 ) -> Result<rigrun::Ran, BenchError> {
     progress("throughput: the no-bus limit");
     let (limit_ticks, limit_rate, limit_wall) = throughput::no_bus(lockstep, limit_repeat);
-    progress("throughput: full rig with recording");
+    progress("throughput: full rig with recording, format 2");
     let full = rigrun::run(lockstep, dir, true)?;
+    progress("throughput: full rig with recording, format 3");
+    let full_raw = rigrun::run_in(lockstep, dir, true, None, 3)?;
     progress("throughput: plant and controller without a recorder");
     let bare = rigrun::run(lockstep, dir, false)?;
-    let recording = full
-        .recording
-        .clone()
-        .ok_or_else(|| BenchError::Failed("no recording".into()))?;
+    let recordings = [&full, &full_raw].map(|r| r.recording.clone());
+    let [Some(recording), Some(recording_raw)] = recordings else {
+        return Err(BenchError::Failed("no recording".into()));
+    };
     progress("throughput: rig replay through rig-controller");
     let through = throughput::replay(&recording, false)?;
-    progress("throughput: rig replay --in-process");
+    progress("throughput: rig replay --in-process, format 2 and 3");
     let in_process = throughput::replay(&recording, true)?;
-    let bytes = std::fs::metadata(&recording)
-        .map_err(|e| BenchError::io("reading the recording's size", e))?
-        .len();
+    let in_process_raw = throughput::replay(&recording_raw, true)?;
+    let size = |path: &std::path::Path| {
+        std::fs::metadata(path)
+            .map(|m| m.len())
+            .map_err(|e| BenchError::io("reading the recording's size", e))
+    };
+    let (bytes, bytes_raw) = (size(&recording)?, size(&recording_raw)?);
 
     let row = |what, ticks, rate: f64, wall_s, measured| throughput::Throughput {
         what,
@@ -360,11 +381,18 @@ fn throughput(
     };
     report.throughput = vec![
         row(
-            "full rig with recording",
+            "full rig with recording, format 2",
             full.states,
             full.loop_rate(),
             full.wall.as_secs_f64(),
             "first to last state published (/rig/timing); wall: process start to end",
+        ),
+        row(
+            "full rig with recording, format 3",
+            full_raw.states,
+            full_raw.loop_rate(),
+            full_raw.wall.as_secs_f64(),
+            "the same, the recorder writing the samples as on the bus",
         ),
         row(
             "plant + controller, no recorder",
@@ -381,11 +409,18 @@ fn throughput(
             "rig replay's own line: round trips, controller start and stop included",
         ),
         row(
-            "rig replay --in-process, end to end",
+            "rig replay --in-process, end to end, format 2",
             in_process.ticks,
             in_process.ticks as f64 / in_process.seconds,
             in_process.wall_s,
             "rig replay's own line: read, decode, law, encode, compare",
+        ),
+        row(
+            "rig replay --in-process, end to end, format 3",
+            in_process_raw.ticks,
+            in_process_raw.ticks as f64 / in_process_raw.seconds,
+            in_process_raw.wall_s,
+            "the same on the format-3 recording: decoding a copy, answers compared as bytes",
         ),
         row(
             "plant + controller in one loop, no bus (limit)",
@@ -398,6 +433,8 @@ fn throughput(
     report.recording_bytes = bytes;
     report.recording_simulated_s = lockstep.duration;
     report.recording_bytes_per_simulated_s = bytes as f64 / lockstep.duration;
+    report.recording_bytes_raw = bytes_raw;
+    report.recording_bytes_raw_per_simulated_s = bytes_raw as f64 / lockstep.duration;
     Ok(full)
 }
 

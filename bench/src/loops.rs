@@ -19,6 +19,7 @@ use bus::{BusError, Namespace, RigNode, Role};
 use controller::Controller;
 use recorder::assemble::{Assembler, Sink};
 use recording::RecordingError;
+use recording::channels::Format;
 use recording::channels::Sample;
 use recording::writer::RecordingWriter;
 use runtime::peers::{PeerEvent, Peers, Watch};
@@ -250,10 +251,11 @@ pub fn window(scenario: &Scenario) -> (u64, u64) {
 }
 
 /// [`measure`] in `rig-bench-helper loops`, the binary whose allocator counts.
-pub fn counted_by_helper(seconds: f64) -> Result<Vec<LoopAllocations>, BenchError> {
+pub fn counted_by_helper(seconds: f64, format: u8) -> Result<Vec<LoopAllocations>, BenchError> {
     let out = std::process::Command::new(crate::helper_binary()?)
         .arg("loops")
         .arg(seconds.to_string())
+        .arg(format!("--format={format}"))
         .stdin(std::process::Stdio::null())
         .output()
         .map_err(|e| BenchError::io("running rig-bench-helper loops", e))?;
@@ -272,6 +274,7 @@ pub fn counted_by_helper(seconds: f64) -> Result<Vec<LoopAllocations>, BenchErro
 pub fn measure(
     scenario: &Scenario,
     window: (u64, u64),
+    format: Format,
 ) -> Result<Vec<LoopAllocations>, BenchError> {
     if !alloc::installed() {
         return Err(BenchError::Failed(
@@ -295,7 +298,7 @@ pub fn measure(
         let recorder = {
             let (ns, s, stop) = (&namespace, &scenario, stop.clone());
             let path = dir.0.join("alloc.mcap");
-            scope.spawn(move || guarded(&stop, || record(ns, s, window, &path, &stop)))
+            scope.spawn(move || guarded(&stop, || record(ns, s, window, &path, &stop, format)))
         };
         let controller = {
             let (ns, s, stop) = (&namespace, &scenario, stop.clone());
@@ -448,6 +451,7 @@ fn record(
     window: (u64, u64),
     path: &std::path::Path,
     stop: &Arc<AtomicBool>,
+    format: Format,
 ) -> Result<LoopAllocations, BenchError> {
     let (node, mut peers) = join(ns, Role::Recorder, scenario)?;
     let topics = recorder::process::open(&node)?;
@@ -456,8 +460,15 @@ fn record(
     })?;
     let mut sources = recorder::process::subscribe(topics, node.qos().recorder_buffer())?;
     peers.raise(heartbeat::READY);
-    let mut writer = RecordingWriter::create(path, scenario, &Default::default())
-        .map_err(|e| BenchError::Failed(e.to_string()))?;
+    let file = std::fs::File::create(path).map_err(|e| BenchError::io("the recording", e))?;
+    let mut writer = RecordingWriter::in_format(
+        std::io::BufWriter::new(file),
+        path,
+        scenario,
+        &Default::default(),
+        format,
+    )
+    .map_err(|e| BenchError::Failed(e.to_string()))?;
     let mut assembler = Assembler::new();
     let tally = Tally::new(window);
     let mut sink = Marked {
@@ -479,7 +490,10 @@ fn record(
         &mut |_| {},
     )
     .map_err(|e| BenchError::Failed(format!("the recorder loop: {e}")))?;
-    let result = tally.borrow().result("rig-recorder");
+    let result = tally.borrow().result(match format {
+        Format::Json => "rig-recorder",
+        Format::Raw => "rig-recorder (format 3)",
+    });
     assembler
         .finish("completed", &mut writer)
         .and_then(|_| writer.finish().map(drop))

@@ -33,6 +33,9 @@ pub struct Report {
     pub recording_bytes: u64,
     pub recording_simulated_s: f64,
     pub recording_bytes_per_simulated_s: f64,
+    /// The same run's recording in format 3 (the samples as on the bus).
+    pub recording_bytes_raw: u64,
+    pub recording_bytes_raw_per_simulated_s: f64,
     /// How long the bench took [s].
     pub seconds: f64,
     pub load_at_end: [f64; 3],
@@ -137,17 +140,26 @@ impl Report {
 
     /// Lockstep ticks per second of the full rig and of `rig replay --in-process`.
     fn throughput_targets(&self, out: &mut Vec<Target>) {
-        if let Some(t) = self.throughput_of("full rig") {
+        if let Some(t) = self.throughput_of("full rig with recording, format 3") {
             out.push(Target {
-                what: "full rig, lockstep, recording on".to_string(),
+                what: "full rig, lockstep, recording on (format 3)".to_string(),
                 target: ">= 100 000 ticks/s",
                 measured: format!("{:.0} ticks/s", t.ticks_per_s),
                 met: t.ticks_per_s >= 100_000.0,
             });
+            if let Some(bare) = self.throughput_of("plant + controller, no recorder") {
+                let ratio = t.ticks_per_s / bare.ticks_per_s;
+                out.push(Target {
+                    what: "full rig (format 3) against plant + controller, no recorder".to_string(),
+                    target: ">= 0.5x",
+                    measured: format!("{ratio:.2}x"),
+                    met: ratio >= 0.5,
+                });
+            }
         }
-        if let Some(t) = self.throughput_of("rig replay --in-process") {
+        if let Some(t) = self.throughput_of("rig replay --in-process, end to end, format 3") {
             out.push(Target {
-                what: "rig replay --in-process, end to end".to_string(),
+                what: "rig replay --in-process, end to end (format 3)".to_string(),
                 target: ">= 1 000 000 ticks/s",
                 measured: format!("{:.0} ticks/s", t.ticks_per_s),
                 met: t.ticks_per_s >= 1_000_000.0,
@@ -184,10 +196,14 @@ impl Report {
             });
         }
         out.push(Target {
-            what: "recording size".to_string(),
+            what: "recording size (format 3)".to_string(),
             target: "<= 250 KB per simulated second",
-            measured: format!("{:.0} KB", self.recording_bytes_per_simulated_s / 1000.0),
-            met: self.recording_bytes_per_simulated_s <= 250_000.0,
+            measured: format!(
+                "{:.0} KB (format 2: {:.0} KB)",
+                self.recording_bytes_raw_per_simulated_s / 1000.0,
+                self.recording_bytes_per_simulated_s / 1000.0
+            ),
+            met: self.recording_bytes_raw_per_simulated_s <= 250_000.0,
         });
     }
 
@@ -558,8 +574,12 @@ impl Report {
         }
         let _ = writeln!(
             s,
-            "\nrecording: {} bytes for {} s simulated = {:.0} bytes per simulated second",
-            self.recording_bytes, self.recording_simulated_s, self.recording_bytes_per_simulated_s
+            "\nrecording: {} bytes for {} s simulated = {:.0} bytes per simulated second (format 2); {} bytes = {:.0} per simulated second (format 3)",
+            self.recording_bytes,
+            self.recording_simulated_s,
+            self.recording_bytes_per_simulated_s,
+            self.recording_bytes_raw,
+            self.recording_bytes_raw_per_simulated_s
         );
     }
 
@@ -618,6 +638,8 @@ mod tests {
             across,
             peak_rss_kb: BTreeMap::new(),
             recording_bytes: 0,
+            recording_bytes_raw: 0,
+            recording_bytes_raw_per_simulated_s: 0.0,
             recording_simulated_s: 0.0,
             recording_bytes_per_simulated_s: 0.0,
             seconds: 0.0,

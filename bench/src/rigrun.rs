@@ -59,7 +59,7 @@ fn processes(with_recorder: bool) -> &'static [&'static str] {
 
 /// Runs `scenario` through the real processes in `dir`.
 pub fn run(scenario: &Scenario, dir: &TempDir, with_recorder: bool) -> Result<Ran, BenchError> {
-    run_with(scenario, dir, with_recorder, None)
+    run_in(scenario, dir, with_recorder, None, 2)
 }
 
 /// [`run`] with `controller` (a program and its first arguments; it is given `--config FILE
@@ -69,6 +69,17 @@ pub fn run_with(
     dir: &TempDir,
     with_recorder: bool,
     controller: Option<&[std::ffi::OsString]>,
+) -> Result<Ran, BenchError> {
+    run_in(scenario, dir, with_recorder, controller, 2)
+}
+
+/// [`run_with`], the recorder writing recording format `format` (2 or 3).
+pub fn run_in(
+    scenario: &Scenario,
+    dir: &TempDir,
+    with_recorder: bool,
+    controller: Option<&[std::ffi::OsString]>,
+    format: u8,
 ) -> Result<Ran, BenchError> {
     let namespace = crate::fresh_namespace("run")?;
     let config = dir.0.join(format!("{namespace}.toml"));
@@ -108,7 +119,9 @@ pub fn run_with(
             .stdin(Stdio::null())
             .stdout(Stdio::null());
         if *name == "rig-recorder" {
-            cmd.arg("--output").arg(&output);
+            cmd.arg("--output")
+                .arg(&output)
+                .arg(format!("--format={format}"));
         }
         children
             .spawn_quiet(name, &mut cmd)
