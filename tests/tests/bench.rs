@@ -46,7 +46,12 @@ fn the_quick_bench_prints_its_table_writes_its_json_and_counts_no_allocation_of_
         9,
         "iceoryx2 x 4 waits, UDP x 2, Unix x 2, zenoh x 1"
     );
-    assert_eq!(len("throughput"), 5);
+    assert_eq!(
+        len("throughput"),
+        7,
+        "full rig in formats 2 and 3, no recorder, replay through, in process in formats 2 and 3, the limit"
+    );
+    assert!(v["recording_bytes_raw"].as_u64().is_some_and(|b| b > 0));
     assert_eq!(len("realtime"), 3, "spin, event, hybrid");
     assert!(v["recording_bytes"].as_u64().is_some_and(|b| b > 0));
     assert!(len("targets") > 0);

@@ -830,7 +830,7 @@ fn a_recording_of_the_old_format_is_refused_with_advice() {
     rewrite(&golden("pd-disturbed"), &path, true, "hilrig-recording/1");
     assert_refused(
         &path,
-        "recording format `hilrig-recording/1` is too old for this build (it reads hilrig-recording/2): record it again",
+        "recording format `hilrig-recording/1` is too old for this build (it reads hilrig-recording/2, hilrig-recording/3): record it again",
     );
 }
 
