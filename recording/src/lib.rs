@@ -22,11 +22,13 @@
 //! records are made from, and the controller only for the laws' declarations of their
 //! diagnostic fields.
 
+pub mod cat;
 pub mod channels;
 pub mod compare;
 pub mod diff;
 mod error;
 pub mod messages;
+pub mod migrate;
 pub mod output;
 pub mod reader;
 pub mod records;

@@ -375,6 +375,50 @@ impl DiagnosticsRecord {
     pub fn flag(&self, name: &str) -> Option<bool> {
         self.law_fields.get(name)?.as_bool()
     }
+
+    /// The wire diagnostics this record was made from: the inverse of [`DiagnosticsJson`]. The
+    /// law's fields go back into their slots of `law_values` ([`LawSpec::slots`]) and its flags
+    /// into `flags`; what a record never holds comes back as zero (slots after the law's last
+    /// field, flag bits the law does not declare). A law this build does not know, or one of its
+    /// fields missing or of another shape, is the error (in words).
+    pub fn to_wire(&self) -> Result<DiagnosticsV2, String> {
+        let spec = scenario::LawName::from_name(&self.law)
+            .map(laws::spec)
+            .ok_or_else(|| format!("law `{}` is not one this build knows", self.law))?;
+        let mut d = DiagnosticsV2 {
+            tick: self.tick,
+            q_nominal: self.q_nominal,
+            qd_nominal: self.qd_nominal,
+            qdd_nominal: self.qdd_nominal,
+            qdd_desired: self.qdd_desired,
+            error: self.error,
+            law: spec.name as u32,
+            ..DiagnosticsV2::ZERO
+        };
+        for (field, at) in spec.slots() {
+            let shape = || {
+                format!(
+                    "field `{}` is missing or not a {:?}",
+                    field.name, field.kind
+                )
+            };
+            if let FieldKind::Flag(bit) = field.kind {
+                if self.flag(field.name).ok_or_else(shape)? {
+                    d.flags |= bit;
+                }
+                continue;
+            }
+            let values = self
+                .values(field.name)
+                .filter(|xs| xs.len() == field.kind.len())
+                .ok_or_else(shape)?;
+            d.law_values
+                .get_mut(at..at + values.len())
+                .ok_or_else(shape)?
+                .copy_from_slice(&values);
+        }
+        Ok(d)
+    }
 }
 
 /// The JSON schema of a record type, as written into the recording (compact: MCAP repeats

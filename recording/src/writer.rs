@@ -133,6 +133,11 @@ pub(crate) fn start<W: Write + Seek>(
     out: W,
     scenario: &Scenario,
 ) -> Result<mcap::Writer<W>, McapError> {
+    start_with(out, scenario.to_toml())
+}
+
+/// [`start`] with the scenario attached as `config`, its text as given.
+fn start_with<W: Write + Seek>(out: W, config: String) -> Result<mcap::Writer<W>, McapError> {
     let options = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
         .chunk_size(Some(CHUNK_SIZE))
@@ -144,7 +149,7 @@ pub(crate) fn start<W: Write + Seek>(
         create_time: 0,
         name: CONFIG_ATTACHMENT.to_string(),
         media_type: "application/toml".to_string(),
-        data: scenario.to_toml().into_bytes().into(),
+        data: config.into_bytes().into(),
     })?;
     Ok(writer)
 }
@@ -171,9 +176,6 @@ impl<W: Write + Seek> RecordingWriter<W> {
         extra: &BTreeMap<String, String>,
         format: Format,
     ) -> Result<Self, RecordingError> {
-        let path = path.to_path_buf();
-        let err = |cause| RecordingError::of(&path, 0, cause);
-        let mut writer = start(out, scenario).map_err(err)?;
         let mut metadata = BTreeMap::from([
             ("format".to_string(), format.name().to_string()),
             ("version".to_string(), bus::RIG_VERSION.to_string()),
@@ -186,6 +188,23 @@ impl<W: Write + Seek> RecordingWriter<W> {
             ("period".to_string(), scenario.period.to_string()),
         ]);
         metadata.extend(extra.iter().map(|(k, v)| (k.clone(), v.clone())));
+        Self::copying(out, path, scenario, scenario.to_toml(), metadata, format)
+    }
+
+    /// A recording of `scenario` in `format` whose `config.toml` attachment is `config` and
+    /// whose `rig` metadata is `metadata`, both exactly as given (a migration keeps an older
+    /// recording's).
+    pub fn copying(
+        out: W,
+        path: &Path,
+        scenario: &Scenario,
+        config: String,
+        metadata: BTreeMap<String, String>,
+        format: Format,
+    ) -> Result<Self, RecordingError> {
+        let path = path.to_path_buf();
+        let err = |cause| RecordingError::of(&path, 0, cause);
+        let mut writer = start_with(out, config).map_err(err)?;
         writer
             .write_metadata(&Metadata {
                 name: METADATA_NAME.to_string(),
@@ -249,10 +268,33 @@ impl<W: Write + Seek> RecordingWriter<W> {
         live: bool,
         message: &[u8],
     ) -> Result<(), RecordingError> {
+        self.write_at(channel, tick, self.context.log_time(tick), live, message)
+    }
+
+    /// Writes `message` as it is to the channel `CHANNELS[channel]` at `log_time` [ns]: a
+    /// message copied from another recording (its tick, for closing chunks each second, is
+    /// the one of its log time). Nothing goes to the mirror.
+    pub fn copy(
+        &mut self,
+        channel: usize,
+        log_time: u64,
+        message: &[u8],
+    ) -> Result<(), RecordingError> {
+        let tick = (log_time as f64 / (self.context.period * 1e9)).round() as u64;
+        self.write_at(channel, tick, log_time, false, message)
+    }
+
+    fn write_at(
+        &mut self,
+        channel: usize,
+        tick: u64,
+        log_time: u64,
+        live: bool,
+        message: &[u8],
+    ) -> Result<(), RecordingError> {
         if self.failed {
             return Err(self.fail(tick, McapError::AttemptedWriteAfterFailure));
         }
-        let log_time = self.context.log_time(tick);
         let header = MessageHeader {
             channel_id: self.channel_ids[channel],
             sequence: self.sequences[channel],

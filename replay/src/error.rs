@@ -60,6 +60,18 @@ pub enum ReplayError {
     #[error(transparent)]
     Recorder(#[from] recorder::RecorderError),
     #[error(
+        "{path}: already format `{}`: nothing to migrate",
+        recording::FORMAT_RAW
+    )]
+    AlreadyMigrated { path: PathBuf },
+    /// A migrated recording that is not the same as the old one.
+    #[error("{path}: the migration changed {channel}, so it is not kept: {what}")]
+    Migration {
+        path: PathBuf,
+        channel: String,
+        what: String,
+    },
+    #[error(
         "rig-controller answered state {tick} with command {command} and diagnostics {diagnostics}"
     )]
     Misanswered {
@@ -83,6 +95,7 @@ impl ReplayError {
             ReplayError::Runtime(e) => e.is_bad_input(),
             ReplayError::Bus(e) => e.is_bad_input(),
             ReplayError::Launch(e) => e.is_bad_input(),
+            ReplayError::AlreadyMigrated { .. } => true,
             _ => false,
         }
     }

@@ -18,6 +18,7 @@
 //! channel of logical time it feeds is compared, with the recorder's events and log.
 
 mod error;
+pub mod migrate;
 pub mod regress;
 pub mod rerecord;
 mod through;
@@ -194,7 +195,7 @@ pub fn replay(args: &Request) -> Result<bool> {
 /// The ABORTED bit is the plant's news of a lost peer, which the replay's stand-in is not: it
 /// is cleared, so that the controller answers the final state as any other (the law never
 /// reads it).
-fn answered_states(states: &[StateRecord], recorded: [usize; 2]) -> Vec<PlantStateV2> {
+pub(crate) fn answered_states(states: &[StateRecord], recorded: [usize; 2]) -> Vec<PlantStateV2> {
     let answered = recorded[0].max(recorded[1]).min(states.len());
     states[..answered]
         .iter()
@@ -209,7 +210,7 @@ fn answered_states(states: &[StateRecord], recorded: [usize; 2]) -> Vec<PlantSta
 /// Compares every channel a replay of the `replayed` topics makes ([`rerecord::compared`])
 /// with the recording's; of a replayed topic's channels only the recorded messages logged before
 /// `until_ns` (those of the states that were replayed).
-fn compare_replayed(
+pub(crate) fn compare_replayed(
     recording: &Recording,
     ours: &Messages,
     replayed: &[bus::TopicName],

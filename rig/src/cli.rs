@@ -45,6 +45,32 @@ pub enum Command {
     Sweep(SweepArgs),
     /// Rewrite a damaged recording (recorder killed, disk full) from its intact chunks.
     Recover(RecoverArgs),
+    /// Rewrite a format-2 recording in format 3, and prove by comparing and replaying both
+    /// that nothing changed.
+    #[command(
+        long_about = "Rewrite a format-2 recording (every channel JSON) in format 3 (state, command \
+and diagnostics as the samples' bus bytes, ROS 1 messages). The scenario attachment and the `rig` \
+metadata are kept (the format becomes hilrig-recording/3); the samples are rebuilt from their \
+records, their clock fields from /rig/timing (as offsets from the first state's publication: the \
+absolute clock readings are not in a format-2 file); every other channel is copied message for \
+message. Then OLD and NEW are compared on every channel, as `rig compare` does, and both are \
+replayed through the controller in this process, as `rig replay --in-process` does: both replays \
+must make the same messages. Any difference is an error naming the channel, and NEW is removed. \
+Exit codes: 0 migrated and proved, 1 a difference (NEW not kept), 2 bad input (not a recording, \
+already format 3, an existing NEW without --force)."
+    )]
+    Migrate(MigrateArgs),
+    /// Print a recording's messages as JSON lines, in log-time order: `{"topic": ...,
+    /// "log_time": ns, "message": <the record>}`.
+    #[command(
+        long_about = "Print a recording's messages as JSON lines, one per message, in log-time \
+order across the topics chosen (all by default): {\"topic\": \"/plant/state\", \"log_time\": ns, \
+\"message\": <the channel's JSON record>}. The raw samples of a format-3 file are printed as the \
+records the reader makes of them, the same fields and names as format 2 holds, so that jq sees \
+names: `rig cat run.mcap --topic /plant/state | jq -c '.message.q'`. A pipe closed early \
+(`| head`) ends it quietly with exit code 0."
+    )]
+    Cat(CatArgs),
     /// Measure the rig near its limits on this machine: round trips against UDP and Unix
     /// sockets, throughput, the realtime loop per wait strategy with cyclictest beside it,
     /// allocations, memory and recording size.
@@ -365,4 +391,36 @@ pub struct RecoverArgs {
     /// Where to write the recovered recording; it must not exist.
     #[arg(long, short)]
     pub output: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct MigrateArgs {
+    /// The format-2 recording.
+    pub old: PathBuf,
+    /// Where to write the format-3 recording; it must not exist, unless `--force` is given.
+    #[arg(long, short, value_name = "NEW")]
+    pub output: PathBuf,
+    /// Replace an existing NEW, once the migration is proved (until then it is kept).
+    #[arg(long)]
+    pub force: bool,
+}
+
+impl From<MigrateArgs> for replay::migrate::Request {
+    fn from(a: MigrateArgs) -> Self {
+        Self {
+            old: a.old,
+            output: a.output,
+            force: a.force,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct CatArgs {
+    /// The recording (format 2 or 3).
+    pub file: PathBuf,
+    /// Print only this topic (a channel of the recording, e.g. `/plant/state`); repeat for
+    /// several. Default: every channel.
+    #[arg(long, value_name = "T")]
+    pub topic: Vec<String>,
 }

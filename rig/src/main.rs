@@ -7,6 +7,7 @@
 extern crate launch;
 
 mod bench;
+mod cat;
 mod cli;
 mod compare;
 mod exit;
@@ -52,6 +53,13 @@ fn dispatch(cli: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Regress(args) => Ok(replay::regress::run(args.into())?),
         cli::Command::Sweep(args) => sweep::run(args),
         cli::Command::Recover(args) => recover::run(args),
+        cli::Command::Migrate(args) => {
+            let request = args.into();
+            let migration = replay::migrate::migrate(&request)?;
+            say!("{}", migration.summary(&request));
+            Ok(ExitCode::SUCCESS)
+        }
+        cli::Command::Cat(args) => cat::run(args),
         cli::Command::Bench(args) => bench::run(args),
         cli::Command::Soak(args) => soak::run(args),
     }
