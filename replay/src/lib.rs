@@ -162,30 +162,45 @@ pub fn replay(args: &Request) -> Result<bool> {
         (answers, Speed::process(wire.len(), started.elapsed()))
     };
 
-    // Recorded exactly as the recorder records them, each channel over the replayed ticks it
-    // has: a file cut by `rig recover` may end a channel a tick early, or hold answers to
-    // states cut off.
-    let states: Vec<PlantStateV2> = input.states.iter().map(StateRecord::to_wire).collect();
-    let ours = rerecord::run(
-        &input.scenario,
-        &states,
-        &answers,
-        recorded,
-        &input.recording,
-    )?;
-    let replayed = [bus::COMMAND.name(), bus::DIAGNOSTICS.name()];
-    note_not_replayed(bus::Role::Controller, &replayed);
-    let results = compare_replayed(
-        &input.recording,
-        &ours,
-        &replayed,
-        Some(Context::new(&input.scenario).log_time(wire.len() as u64)),
-        tolerance,
-    )?;
+    note_not_replayed(bus::Role::Controller, &CONTROLLER_TOPICS);
+    let (_, results) = rerecord_answers(&input, &answers, recorded, wire.len(), tolerance)?;
     if args.in_process {
         speed.end_to_end(wire.len(), started.elapsed());
     }
     Ok(report(&results, &speed))
+}
+
+/// The topics a controller replay makes.
+pub(crate) const CONTROLLER_TOPICS: [bus::TopicName; 2] =
+    [bus::COMMAND.name(), bus::DIAGNOSTICS.name()];
+
+/// The controller's `answers` to the first `answered` states of `input`, recorded exactly as
+/// the recorder records them, each channel over the replayed ticks it has (a file cut by `rig
+/// recover` may end a channel a tick early, or hold answers to states cut off; `recorded`: the
+/// commands and diagnostics it holds), and compared with the recording.
+pub(crate) fn rerecord_answers(
+    input: &Input,
+    answers: &[(CommandV3, bus::wire::DiagnosticsV2)],
+    recorded: [usize; 2],
+    answered: usize,
+    tolerance: Tolerance,
+) -> Result<(Messages, Vec<ChannelComparison>)> {
+    let states: Vec<PlantStateV2> = input.states.iter().map(StateRecord::to_wire).collect();
+    let ours = rerecord::run(
+        &input.scenario,
+        &states,
+        answers,
+        recorded,
+        &input.recording,
+    )?;
+    let results = compare_replayed(
+        &input.recording,
+        &ours,
+        &CONTROLLER_TOPICS,
+        Some(Context::new(&input.scenario).log_time(answered as u64)),
+        tolerance,
+    )?;
+    Ok((ours, results))
 }
 
 /// The states the controller answered in the recording, as it received them: those with a
@@ -210,7 +225,7 @@ pub(crate) fn answered_states(states: &[StateRecord], recorded: [usize; 2]) -> V
 /// Compares every channel a replay of the `replayed` topics makes ([`rerecord::compared`])
 /// with the recording's; of a replayed topic's channels only the recorded messages logged before
 /// `until_ns` (those of the states that were replayed).
-pub(crate) fn compare_replayed(
+fn compare_replayed(
     recording: &Recording,
     ours: &Messages,
     replayed: &[bus::TopicName],

@@ -18,7 +18,9 @@ use recording::output::Output;
 use recording::{Messages, Recording, RecordingError};
 use runtime::RuntimeError;
 
-use crate::{ReplayError, Result, answered_states, compare_replayed, load, rerecord};
+use crate::{
+    CONTROLLER_TOPICS, ReplayError, Result, answered_states, load, rerecord, rerecord_answers,
+};
 
 /// What `rig migrate` was asked for.
 #[derive(Debug, Clone)]
@@ -139,7 +141,7 @@ fn write_and_prove(old: &Recording, file: File, new: &Path) -> Result<Migration>
     }
     let (old_replay, old_results, replayed) = replay_in_process(&old.path)?;
     let (new_replay, new_results, _) = replay_in_process(new)?;
-    for name in rerecord::compared(&REPLAYED) {
+    for name in rerecord::compared(&CONTROLLER_TOPICS) {
         if old_replay.of(name) != new_replay.of(name) {
             return Err(differs(
                 new,
@@ -169,9 +171,6 @@ fn write_and_prove(old: &Recording, file: File, new: &Path) -> Result<Migration>
     })
 }
 
-/// The topics a controller replay makes.
-const REPLAYED: [bus::TopicName; 2] = [bus::COMMAND.name(), bus::DIAGNOSTICS.name()];
-
 fn differs(new: &Path, channel: &str, what: String) -> ReplayError {
     ReplayError::Migration {
         path: new.to_path_buf(),
@@ -190,25 +189,7 @@ fn replay_in_process(path: &Path) -> Result<(Messages, Vec<ChannelComparison>, u
     let wire = answered_states(&input.states, recorded);
     let mut controller = controller::Controller::new(&input.scenario);
     let answers: Vec<_> = wire.iter().map(|s| controller.step(s)).collect();
-    let states: Vec<_> = input
-        .states
-        .iter()
-        .map(recording::StateRecord::to_wire)
-        .collect();
-    let ours = rerecord::run(
-        &input.scenario,
-        &states,
-        &answers,
-        recorded,
-        &input.recording,
-    )?;
-    let until = channels::Context::new(&input.scenario).log_time(wire.len() as u64);
-    let results = compare_replayed(
-        &input.recording,
-        &ours,
-        &REPLAYED,
-        Some(until),
-        Tolerance::EXACT,
-    )?;
+    let (ours, results) =
+        rerecord_answers(&input, &answers, recorded, wire.len(), Tolerance::EXACT)?;
     Ok((ours, results, wire.len()))
 }
