@@ -86,7 +86,7 @@ pub fn migrate(request: &Request) -> Result<Migration> {
             e => e.into(),
         })?;
     let written = output.on_disk().to_path_buf();
-    let result = write_and_prove(&old, file, &written);
+    let result = write_and_prove(&old, file, &written, &request.output);
     match result {
         Ok(mut migration) => {
             output.start().map_err(|cause| RecordingError::Replace {
@@ -108,20 +108,22 @@ fn size(path: &Path) -> u64 {
     std::fs::metadata(path).map_or(0, |m| m.len())
 }
 
-fn write_and_prove(old: &Recording, file: File, new: &Path) -> Result<Migration> {
+/// Writes `old` in format 3 to `file`, at `new` on disk (the output, or the file beside an
+/// output it is to replace, which errors name as `output`), and proves the two the same.
+fn write_and_prove(old: &Recording, file: File, new: &Path, output: &Path) -> Result<Migration> {
     let (_, written) = recording::migrate::write(old, BufWriter::new(file), new)?;
     let a = Recording::open_only(&old.path, &[])?;
     let b = Recording::open_only(new, &[])?;
     if b.metadata.get("format").map(String::as_str) != Some(recording::FORMAT_RAW) {
         return Err(differs(
-            new,
+            output,
             "the `rig` metadata",
             "does not name format 3".into(),
         ));
     }
     if b.config != a.config {
         return Err(differs(
-            new,
+            output,
             "config.toml",
             "is not the old attachment".into(),
         ));
@@ -136,7 +138,7 @@ fn write_and_prove(old: &Recording, file: File, new: &Path) -> Result<Migration>
     names.dedup();
     for r in compare::compare_recordings(&a, &b, &names, Tolerance::EXACT)? {
         if !r.is_identical() {
-            return Err(differs(new, &r.channel, r.summary("OLD", "NEW")));
+            return Err(differs(output, &r.channel, r.summary("OLD", "NEW")));
         }
     }
     let (old_replay, old_results, replayed) = replay_in_process(&old.path)?;
@@ -144,7 +146,7 @@ fn write_and_prove(old: &Recording, file: File, new: &Path) -> Result<Migration>
     for name in rerecord::compared(&CONTROLLER_TOPICS) {
         if old_replay.of(name) != new_replay.of(name) {
             return Err(differs(
-                new,
+                output,
                 name,
                 "the replays of OLD and NEW make different messages".into(),
             ));
@@ -153,7 +155,7 @@ fn write_and_prove(old: &Recording, file: File, new: &Path) -> Result<Migration>
     for (a, b) in old_results.iter().zip(&new_results) {
         if a != b {
             return Err(differs(
-                new,
+                output,
                 &a.channel,
                 format!(
                     "the replays compare differently: {} / {}",
