@@ -9,11 +9,12 @@
 //! are there either way.
 
 use std::io::{self, Write};
+use std::path::{Path, PathBuf};
 
 use serde::de::IgnoredAny;
 
-use crate::channels;
-use crate::reader::Recording;
+use crate::reader::{ChannelMessages, Message, Recording};
+use crate::{RecordingError, channels};
 
 /// The channels `asked` for (all that `recording` declares if none), each checked to be one
 /// it declares: the error says which is not, in words.
@@ -34,54 +35,72 @@ pub fn topics(recording: &Recording, asked: &[String]) -> Result<Vec<String>, St
     Ok(asked.to_vec())
 }
 
-/// Writes the messages of `topics` (kept by `recording`) to `out`, one JSON line each, and
-/// returns how many. A message that is not JSON is an error of kind `InvalidData`; a closed
-/// pipe is the writer's `BrokenPipe`, which a command treats as the reader having seen enough.
+/// Writes the messages of `topics` of the recording at `path` to `out`, one JSON line each,
+/// and returns how many. Each channel is streamed from the file ([`ChannelMessages`]), so
+/// memory holds a chunk per channel whatever the file's size. A damaged file or a message that
+/// is not JSON is the reading's error; a failed write is [`RecordingError::WriteIo`] (a closed
+/// pipe: `BrokenPipe`, which a command takes for the reader having seen enough).
 pub fn write_lines(
-    recording: &Recording,
+    path: &Path,
     topics: &[String],
     out: &mut dyn Write,
-) -> io::Result<u64> {
+) -> Result<u64, RecordingError> {
     let rank = |topic: &str| channels::index(topic).unwrap_or(channels::CHANNELS.len());
     let mut chosen: Vec<&String> = topics.iter().collect();
     chosen.sort_by_key(|t| (rank(t), t.as_str()));
     chosen.dedup();
-    let mut order: Vec<(u64, usize, usize)> = chosen
-        .iter()
-        .enumerate()
-        .flat_map(|(c, topic)| {
-            recording
-                .messages(topic)
-                .iter()
-                .enumerate()
-                .map(move |(i, m)| (m.log_time, c, i))
-        })
-        .collect();
-    order.sort_unstable();
+    let mut streams = Vec::with_capacity(chosen.len());
+    for topic in &chosen {
+        streams.push(ChannelMessages::open(path, topic)?);
+    }
+    let mut heads: Vec<Option<Message>> = Vec::with_capacity(streams.len());
+    for s in &mut streams {
+        heads.push(s.next().transpose()?);
+    }
     let names: Vec<String> = chosen
         .iter()
         .map(|t| serde_json::to_string(t).unwrap_or_default())
         .collect();
-    for &(log_time, c, i) in &order {
-        let data = &recording.messages(chosen[c])[i].data;
-        if let Err(e) = serde_json::from_slice::<IgnoredAny>(data) {
-            return Err(io::Error::new(
-                io::ErrorKind::InvalidData,
-                format!(
-                    "{}: channel `{}` message {i} is not JSON: {e}",
-                    recording.path.display(),
-                    chosen[c]
-                ),
-            ));
+    let mut index = vec![0usize; chosen.len()];
+    let mut written = 0;
+    // The earliest head; within a log time, the first channel of the table.
+    while let Some(c) = (0..heads.len())
+        .filter_map(|c| heads[c].as_ref().map(|m| (m.log_time, c)))
+        .min()
+        .map(|(_, c)| c)
+    {
+        let m = heads[c]
+            .take()
+            .unwrap_or_else(|| unreachable!("chosen among the heads"));
+        if let Err(e) = serde_json::from_slice::<IgnoredAny>(&m.data) {
+            return Err(RecordingError::BadMessage {
+                path: path.to_path_buf(),
+                channel: chosen[c].clone(),
+                index: index[c],
+                detail: format!("not JSON: {e}"),
+            });
         }
-        write!(
+        let line = write!(
             out,
-            "{{\"topic\":{},\"log_time\":{log_time},\"message\":",
-            names[c]
-        )?;
-        out.write_all(data)?;
-        out.write_all(b"}\n")?;
+            "{{\"topic\":{},\"log_time\":{},\"message\":",
+            names[c], m.log_time
+        )
+        .and_then(|()| out.write_all(&m.data))
+        .and_then(|()| out.write_all(b"}\n"));
+        line.map_err(|cause| written_error(m.log_time, cause))?;
+        written += 1;
+        index[c] += 1;
+        heads[c] = streams[c].next().transpose()?;
     }
-    out.flush()?;
-    Ok(order.len() as u64)
+    out.flush().map_err(|cause| written_error(0, cause))?;
+    Ok(written)
+}
+
+/// The error of a failed write to the output (stdout).
+fn written_error(log_time: u64, cause: io::Error) -> RecordingError {
+    RecordingError::WriteIo {
+        path: PathBuf::from("<stdout>"),
+        tick: log_time,
+        cause,
+    }
 }

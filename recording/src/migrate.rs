@@ -17,6 +17,9 @@
 //! every one of them non-negative (0 when no offset is negative); and any clock field of a tick
 //! that `/rig/timing` has no record of (a state nobody answered), which stays 0. The clock
 //! fields are never compared, and a format-3 reader leaves them out of the records.
+//!
+//! The old recording is held in memory whole while it is rewritten (as a replay holds it), not
+//! streamed: a migration takes memory of the order of the old file's messages, uncompressed.
 
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};

@@ -5,19 +5,19 @@
 use std::io::{self, BufWriter};
 use std::process::ExitCode;
 
-use recording::{Recording, cat};
+use recording::{Recording, RecordingError, cat};
 
 use crate::cli::CatArgs;
 
 pub fn run(args: CatArgs) -> anyhow::Result<ExitCode> {
     let all = Recording::open_only(&args.file, &[])?;
     let topics = cat::topics(&all, &args.topic).map_err(runtime::RuntimeError::BadInput)?;
-    let names: Vec<&str> = topics.iter().map(String::as_str).collect();
-    let recording = Recording::open_only(&args.file, &names)?;
     let mut out = BufWriter::new(io::stdout().lock());
-    match cat::write_lines(&recording, &topics, &mut out) {
+    match cat::write_lines(&args.file, &topics, &mut out) {
         Ok(_) => Ok(ExitCode::SUCCESS),
-        Err(e) if e.kind() == io::ErrorKind::BrokenPipe => Ok(ExitCode::SUCCESS),
+        Err(RecordingError::WriteIo { cause, .. }) if cause.kind() == io::ErrorKind::BrokenPipe => {
+            Ok(ExitCode::SUCCESS)
+        }
         Err(e) => Err(e.into()),
     }
 }
