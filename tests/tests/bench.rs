@@ -63,7 +63,15 @@ fn the_quick_bench_prints_its_table_writes_its_json_and_counts_no_allocation_of_
 
     let loops = v["allocations"].as_array().unwrap();
     let names: Vec<&str> = loops.iter().filter_map(|a| a["process"].as_str()).collect();
-    assert_eq!(names, ["rig-plant", "rig-controller", "rig-recorder"]);
+    assert_eq!(
+        names,
+        [
+            "rig-plant",
+            "rig-controller",
+            "rig-recorder",
+            "rig-recorder (format 3)"
+        ]
+    );
     for a in loops {
         assert!(a["ticks"].as_u64().is_some_and(|t| t > 0), "{a}");
         assert_eq!(
