@@ -18,14 +18,18 @@
 #     within the watchdog's 10 cycles, and the run ends naming the remote controller;
 #   * the controller back within --peer-timeout (host B's controller and bridge restarted; and,
 #     as section `link-back`, the link restored): the drives are enabled again and its commands
-#     applied to the end.
+#     applied to the end;
+#   * your controller on host B: examples/python/pd.py and examples/c/pd.c, unchanged, in
+#     lockstep: bit-identical on /plant/state and /controller/command to the built-in pd's local
+#     run (needs the hilrig Python package, pip install ./bindings/python, and cc).
 # Removes its namespaces, veths and processes however it ends. Needs root, ip, unshare,
 # nsenter, python3 with the `mcap` package, and the release binaries (CI builds them before).
 # Usage: tests/net/two-hosts.sh [SECTION...]  (bad-input lockstep realtime slow cut takeover
-# link-back; all but link-back without arguments: after the outage the bridge sometimes judges
-# the backlog as a link too slow and ends the run, 1 of 2 CI runs, so it is not yet run in CI)
+# external link-back; all but link-back without arguments: after the outage the bridge sometimes
+# judges the backlog as a link too slow and ends the run, 1 of 2 CI runs, so it is not yet run in
+# CI)
 set -euo pipefail
-sections=" ${*:-bad-input lockstep realtime slow cut takeover} "
+sections=" ${*:-bad-input lockstep realtime slow cut takeover external} "
 want() { [[ $sections == *" $1 "* ]]; }
 cd "$(dirname "$0")/../.."
 bin=$PWD/target/release
@@ -72,6 +76,12 @@ for tool in ip unshare nsenter python3; do
   command -v "$tool" >/dev/null || fail "$tool is missing"
 done
 python3 -c 'import mcap' 2>/dev/null || fail "python3 lacks the mcap package (pip install mcap)"
+if want external; then
+  python3 -c 'import hilrig' 2>/dev/null ||
+    fail "section external: python3 lacks the hilrig package (pip install ./bindings/python)"
+  command -v cc >/dev/null || fail "section external: cc is missing (it builds examples/c/pd.c)"
+  [[ -e $bin/libhilrig.so ]] || fail "section external: $bin/libhilrig.so is missing: cargo build --release --workspace"
+fi
 
 # --- Two hosts ---------------------------------------------------------------------------------
 ip netns add "$nsa"
@@ -121,10 +131,11 @@ done
 [[ $(on A stat -c %d /dev/shm) != $(stat -c %d /dev/shm) ]] || fail "A shares the machine's /dev/shm"
 say "hosts A ($addr_a) and B ($addr_b): own network, own /dev/shm and /tmp/iceoryx2"
 
-# A scenario: the default one, MODE and DURATION [s] set, and the PERIOD [s] if given.
+# A scenario named NAME: the default one (or SOURCE), MODE and DURATION [s] set, and the PERIOD
+# [s] if given. scenario MODE DURATION NAME [PERIOD] [SOURCE]
 scenario() {
   sed -e "s/^mode = .*/mode = \"$1\"/" -e "s/^duration = .*/duration = $2/" \
-    -e "s/^period = .*/period = ${4:-0.001}/" "$config_src" >"$work/$3.toml"
+    -e "s/^period = .*/period = ${4:-0.001}/" "${5:-$config_src}" >"$work/$3.toml"
   echo "$work/$3.toml"
 }
 
@@ -149,11 +160,16 @@ if want bad-input; then
 fi
 
 # --- One run across the hosts ------------------------------------------------------------------
-# run_across NAME CONFIG [PEER_TIMEOUT] [BRIDGE_A_CONNECT]: starts the bridges, the recorder and
+# The controller that start_across starts on B, as the command before its --config and
+# --namespace: rig-controller when empty.
+controller_cmd=()
+# start_across NAME CONFIG [PEER_TIMEOUT] [BRIDGE_A_CONNECT]: starts the bridges, the recorder and
 # the plant on A, the controller on B; leaves their pids in pa_* and pb_* variables.
 start_across() {
   port=$((port + 2))
   local name=$1 config=$2 timeout=${3:-3} connect=${4:-tcp/$addr_a:$port}
+  local controller=("$bin/rig-controller" --peer-timeout "$timeout" --start-timeout 30)
+  [[ ${#controller_cmd[@]} -eq 0 ]] || controller=("${controller_cmd[@]}")
   on A "$bin/rig-bridge" --side plant --config "$config" --namespace "$name" --listen "tcp/$addr_a:$port" \
     >"$work/$name.bridge-a.out" 2>"$work/$name.bridge-a.err" &
   pa_bridge=$!
@@ -163,7 +179,7 @@ start_across() {
   on A "$bin/rig-recorder" --config "$config" --namespace "$name" --peer-timeout "$timeout" --start-timeout 30 --output "$work/$name.mcap" \
     >"$work/$name.recorder.out" 2>"$work/$name.recorder.err" &
   pa_recorder=$!
-  on B "$bin/rig-controller" --config "$config" --namespace "$name" --peer-timeout "$timeout" --start-timeout 30 \
+  on B "${controller[@]}" --config "$config" --namespace "$name" \
     >"$work/$name.controller.out" 2>"$work/$name.controller.err" &
   pb_controller=$!
   on A "$bin/rig-plant" --config "$config" --namespace "$name" --peer-timeout "$timeout" --start-timeout 30 \
@@ -348,6 +364,31 @@ if want takeover; then
   grep -q "joined at tick" "$work/again-$id.plant.err" ||
     fail "controller host restarted: the plant does not name the new controller (pid $pb_controller, was $first_controller) as joined"
   python3 "$repo"/tests/net/check.py back "$work/again-$id.mcap"
+fi
+
+# --- Your controller on host B: the Python and the C example, unchanged -------------------------
+if want external; then
+  pd=$(scenario lockstep 1.0 pd-lockstep 0.001 "$repo/configs/paper/pd.toml")
+  "$bin/rig" run "$pd" --namespace "local-pd-$id" --output "$work/local-pd.mcap" >"$work/local-pd.out" 2>&1 ||
+    { cat "$work/local-pd.out"; fail "the local run of the built-in pd failed"; }
+  cc -std=c99 -O2 -Wall -Wextra -Werror -ffp-contract=off -o "$work/pd" "$repo/examples/c/pd.c" \
+    -I"$repo/ffi/include" -L"$bin" -lhilrig -Wl,-rpath,"$bin" || fail "examples/c/pd.c did not build"
+  for lang in python c; do
+    case $lang in
+      python) controller_cmd=(python3 "$repo/examples/python/pd.py") ;;
+      c) controller_cmd=("$work/pd") ;;
+    esac
+    start_across "ext-$lang-$id" "$pd"
+    controller_cmd=()
+    end_run "ext-$lang-$id"
+    [[ $plant$recorder$controller == 000 ]] || fail "your $lang controller on host B: plant $plant, recorder $recorder, controller $controller"
+    grep -qh "answered 1001 states" "$work/ext-$lang-$id".controller.* ||
+      fail "your $lang controller on host B did not answer the 1001 states"
+    "$bin/rig" compare "$work/local-pd.mcap" "$work/ext-$lang-$id.mcap" --channels /plant/state,/controller/command \
+      >"$work/compare-$lang.out" 2>&1 ||
+      { cat "$work/compare-$lang.out"; fail "your $lang controller on host B differs from the built-in pd's local run"; }
+    say "your $lang controller on host B (examples/$lang/pd.*): identical to the built-in pd's local run: $(tr '\n' ' ' <"$work/compare-$lang.out")"
+  done
 fi
 
 say "passed"
