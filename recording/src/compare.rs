@@ -102,6 +102,26 @@ pub struct ChannelComparison {
 }
 
 impl ChannelComparison {
+    /// `len_a` and `len_b` messages on `channel`, none of them differing (yet).
+    pub(crate) fn identical(
+        channel: &str,
+        len_a: usize,
+        len_b: usize,
+        tolerance: Tolerance,
+    ) -> ChannelComparison {
+        ChannelComparison {
+            channel: channel.to_string(),
+            len_a,
+            len_b,
+            differing: 0,
+            beyond_tolerance: 0,
+            first: None,
+            largest_absolute: None,
+            largest_relative: None,
+            tolerance,
+        }
+    }
+
     /// Same number of messages, each byte for byte the same.
     pub fn is_identical(&self) -> bool {
         self.len_a == self.len_b && self.differing == 0
@@ -222,17 +242,7 @@ pub fn compare_timed(
     tolerance: Tolerance,
     fields: &[(String, Tolerance)],
 ) -> Result<ChannelComparison, RecordingError> {
-    let mut out = ChannelComparison {
-        channel: channel.to_string(),
-        len_a: 0,
-        len_b: 0,
-        differing: 0,
-        beyond_tolerance: 0,
-        first: None,
-        largest_absolute: None,
-        largest_relative: None,
-        tolerance,
-    };
+    let mut out = ChannelComparison::identical(channel, 0, 0, tolerance);
     let (mut a, mut b) = (a.into_iter(), b.into_iter());
     let parse = |side: &str, index: usize, bytes: &[u8]| {
         serde_json::from_slice::<Value>(bytes).map_err(|e| RecordingError::InvalidJson {

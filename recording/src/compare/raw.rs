@@ -32,17 +32,12 @@ pub fn compare_raw(
             && x[from..] == y[from..]
     };
     if tolerance.is_exact() && a.len() == b.len() && a.iter().zip(b).all(|(x, y)| same(x, y)) {
-        return Ok(ChannelComparison {
-            channel: channel.name.to_string(),
-            len_a: a.len(),
-            len_b: b.len(),
-            differing: 0,
-            beyond_tolerance: 0,
-            first: None,
-            largest_absolute: None,
-            largest_relative: None,
+        return Ok(ChannelComparison::identical(
+            channel.name,
+            a.len(),
+            b.len(),
             tolerance,
-        });
+        ));
     }
     let records = |side: &str, messages: &[&[u8]]| -> Result<Vec<Vec<u8>>, RecordingError> {
         let mut out = Vec::with_capacity(messages.len());
