@@ -24,7 +24,7 @@ use crate::reader::ChannelMessages;
 
 mod raw;
 use crate::{Recording, RecordingError, channels};
-pub use raw::compare_raw;
+pub use raw::{compare_raw, compare_raw_per_field, records_of_raw};
 
 /// How close two floats must be to count as the same.
 #[derive(Debug, Clone, Copy, PartialEq)]

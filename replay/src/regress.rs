@@ -275,7 +275,7 @@ fn replay_one(file: &Path, index: usize, suite: &Suite, options: &Options) -> Re
         if options.in_process {
             closed_loop_in_process(scenario, &input.recording)?
         } else {
-            closed_loop_through_rig(scenario, &namespace()?, index)?
+            closed_loop_through_rig(scenario, &input.recording, &namespace()?, index)?
         }
     } else {
         let bus = if options.in_process {
@@ -286,20 +286,31 @@ fn replay_one(file: &Path, index: usize, suite: &Suite, options: &Options) -> Re
         controller_replay(scenario, &input.recording, &input.states, bus)?
     };
     let mut comparisons = Vec::with_capacity(replayed.channels.len());
+    let cx = channels::Context::new(scenario);
     for (channel, ours) in &replayed.channels {
         let (tolerance, fields) = suite.tolerance(channel);
-        comparisons.push(compare::compare_messages_per_field(
-            channel,
-            ("recorded", "replayed"),
-            input
-                .recording
-                .messages(channel)
-                .iter()
-                .map(|m| m.data.as_slice()),
-            ours.iter().map(Vec::as_slice),
-            tolerance,
-            fields,
-        )?);
+        let recorded = input
+            .recording
+            .messages(channel)
+            .iter()
+            .map(|m| m.data.as_slice());
+        let sides = ("recorded", "replayed");
+        // Both sides in the recording's format (the replay makes what it reads).
+        comparisons.push(match channels::channel(channel) {
+            Some(c) if input.recording.raw.contains(*channel) => {
+                let (a, b): (Vec<&[u8]>, Vec<&[u8]>) =
+                    (recorded.collect(), ours.iter().map(Vec::as_slice).collect());
+                compare::compare_raw_per_field(c, sides, &a, &b, tolerance, fields, &cx)?
+            }
+            _ => compare::compare_messages_per_field(
+                channel,
+                sides,
+                recorded,
+                ours.iter().map(Vec::as_slice),
+                tolerance,
+                fields,
+            )?,
+        });
     }
     let passes = comparisons.iter().all(ChannelComparison::passes);
     let first = first_difference(&comparisons);
@@ -372,9 +383,11 @@ fn closed_loop_in_process(scenario: &Scenario, recorded: &Recording) -> Result<R
     })
 }
 
-/// The scenario through the rig's three processes, recorded to a temporary file.
+/// The scenario through the rig's three processes, recorded to a temporary file in the format
+/// of the `recorded` messages.
 fn closed_loop_through_rig(
     scenario: &Scenario,
+    recorded: &Recording,
     namespace: &Namespace,
     index: usize,
 ) -> Result<Replayed> {
@@ -387,7 +400,11 @@ fn closed_loop_through_rig(
         }
     }
     let _remove = Remove(&output);
-    let options = RunOptions::quiet(namespace.clone(), output.clone());
+    let mut options = RunOptions::quiet(namespace.clone(), output.clone());
+    options.format = match recorded.kept_format() {
+        channels::Format::Json => 2,
+        channels::Format::Raw => 3,
+    };
     let outcome = run::run_scenario(scenario, &options)?;
     if outcome.interrupted.is_some() {
         return Err(ReplayError::RerunInterrupted);
@@ -399,7 +416,7 @@ fn closed_loop_through_rig(
     {
         return Err(ReplayError::RerunFailed(e));
     }
-    let rerun = Recording::open(&output)?;
+    let rerun = Recording::open_raw(&output)?;
     Ok(Replayed {
         how: "closed loop through the bus",
         channels: rerecord::compared(&bus::topics::ALL)

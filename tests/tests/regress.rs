@@ -40,7 +40,9 @@ fn copy_with_gain(from: &Path, to: &Path, k: f64) {
 
 /// [`copy_with_gain`], and with the embedded scenario's `mode` set to `mode`.
 fn copy_with(from: &Path, to: &Path, k: f64, mode: Option<&str>) {
-    let rec = Recording::open(from).unwrap();
+    // Raw samples kept raw: the copy is in the format of `from`.
+    let rec = Recording::open_raw(from).unwrap();
+    let format = rec.kept_format();
     let mut config: toml::Table = toml::from_str(&rec.config).unwrap();
     if let Some(mode) = mode {
         config.insert("mode".into(), toml::Value::String(mode.into()));
@@ -69,11 +71,16 @@ fn copy_with(from: &Path, to: &Path, k: f64, mode: Option<&str>) {
     })
     .unwrap();
     for c in &channels::CHANNELS {
+        let declared = c.declared(format);
         let schema = w
-            .add_schema(c.schema_name, "jsonschema", &(c.schema)(&scenario))
+            .add_schema(
+                declared.schema_name,
+                declared.schema_encoding,
+                &c.schema_in(format, &scenario),
+            )
             .unwrap();
         let id = w
-            .add_channel(schema, c.name, "json", &BTreeMap::new())
+            .add_channel(schema, c.name, declared.message_encoding, &BTreeMap::new())
             .unwrap();
         for (i, m) in rec.messages(c.name).iter().enumerate() {
             let header = mcap::records::MessageHeader {

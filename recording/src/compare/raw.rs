@@ -1,6 +1,6 @@
 //! Comparing raw samples (format 3): as bytes, outside the clock's fields.
 
-use super::{ChannelComparison, Tolerance, compare_messages};
+use super::{ChannelComparison, Tolerance, compare_messages_per_field};
 use crate::RecordingError;
 use crate::channels::{Channel, Context};
 
@@ -14,6 +14,20 @@ pub fn compare_raw(
     a: &[&[u8]],
     b: &[&[u8]],
     tolerance: Tolerance,
+    cx: &Context,
+) -> Result<ChannelComparison, RecordingError> {
+    compare_raw_per_field(channel, sides, a, b, tolerance, &[], cx)
+}
+
+/// [`compare_raw`] with tolerances of their own for some fields, as
+/// [`compare_messages_per_field`] takes them (`rig regress`'s suite files).
+pub fn compare_raw_per_field(
+    channel: &Channel,
+    sides: (&str, &str),
+    a: &[&[u8]],
+    b: &[&[u8]],
+    tolerance: Tolerance,
+    fields: &[(String, Tolerance)],
     cx: &Context,
 ) -> Result<ChannelComparison, RecordingError> {
     // The stretches of bytes between the clock's fields.
@@ -31,7 +45,8 @@ pub fn compare_raw(
             && compared.iter().all(|r| x[r.clone()] == y[r.clone()])
             && x[from..] == y[from..]
     };
-    if tolerance.is_exact() && a.len() == b.len() && a.iter().zip(b).all(|(x, y)| same(x, y)) {
+    // Identical outside the clock is identical under any tolerance.
+    if a.len() == b.len() && a.iter().zip(b).all(|(x, y)| same(x, y)) {
         return Ok(ChannelComparison::identical(
             channel.name,
             a.len(),
@@ -39,32 +54,41 @@ pub fn compare_raw(
             tolerance,
         ));
     }
-    let records = |side: &str, messages: &[&[u8]]| -> Result<Vec<Vec<u8>>, RecordingError> {
-        let mut out = Vec::with_capacity(messages.len());
-        for (index, m) in messages.iter().enumerate() {
-            let mut json = Vec::new();
-            match channel.record_of_raw(m, cx, &mut json) {
-                Some(Ok(())) => out.push(json),
-                Some(Err(e)) => return Err(e),
-                None => {
-                    return Err(RecordingError::InvalidJson {
-                        side: side.to_string(),
-                        channel: channel.name.to_string(),
-                        index,
-                        detail: format!("{} bytes are not one sample of the channel", m.len()),
-                    });
-                }
-            }
-        }
-        Ok(out)
-    };
-    compare_messages(
+    compare_messages_per_field(
         channel.name,
         sides,
-        records(sides.0, a)?,
-        records(sides.1, b)?,
+        records_of_raw(channel, sides.0, a, cx)?,
+        records_of_raw(channel, sides.1, b, cx)?,
         tolerance,
+        fields,
     )
+}
+
+/// The JSON records (what format 2 holds) of raw samples of `channel`; `side` names them in
+/// errors.
+pub fn records_of_raw(
+    channel: &Channel,
+    side: &str,
+    messages: &[&[u8]],
+    cx: &Context,
+) -> Result<Vec<Vec<u8>>, RecordingError> {
+    let mut out = Vec::with_capacity(messages.len());
+    for (index, m) in messages.iter().enumerate() {
+        let mut json = Vec::new();
+        match channel.record_of_raw(m, cx, &mut json) {
+            Some(Ok(())) => out.push(json),
+            Some(Err(e)) => return Err(e),
+            None => {
+                return Err(RecordingError::InvalidJson {
+                    side: side.to_string(),
+                    channel: channel.name.to_string(),
+                    index,
+                    detail: format!("{} bytes are not one sample of the channel", m.len()),
+                });
+            }
+        }
+    }
+    Ok(out)
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use recording::compare::ChannelComparison;
+use recording::compare::{self, ChannelComparison};
 use recording::diff::{self, DiffChannel, FirstDifference};
 use recording::{Recording, channels};
 use scenario::Scenario;
@@ -52,22 +52,43 @@ pub fn write_diff(
     replayed: &[(&str, Vec<Vec<u8>>)],
     first: Option<&FirstDifference>,
 ) -> crate::Result<u64> {
-    let mut list = Vec::with_capacity(replayed.len());
+    let recorded_raw = &recorded.raw;
+    // A diff recording holds JSON records: raw samples (format 3) become theirs.
+    let cx = channels::Context::new(scenario);
+    let mut records = Vec::new();
     for (name, ours) in replayed {
         let Some(c) = channels::channel(name) else {
             continue;
         };
-        list.push(DiffChannel {
-            name: c.name,
-            schema: (c.schema)(scenario),
-            recorded: recorded
-                .messages(name)
-                .iter()
-                .map(|m| m.data.as_slice())
-                .collect(),
-            replayed: ours.iter().map(Vec::as_slice).collect(),
+        let recorded: Vec<&[u8]> = recorded
+            .messages(name)
+            .iter()
+            .map(|m| m.data.as_slice())
+            .collect();
+        let ours: Vec<&[u8]> = ours.iter().map(Vec::as_slice).collect();
+        records.push(if recorded_raw.contains(*name) {
+            (
+                c,
+                compare::records_of_raw(c, sides.0, &recorded, &cx)?,
+                compare::records_of_raw(c, sides.1, &ours, &cx)?,
+            )
+        } else {
+            (
+                c,
+                recorded.iter().map(|m| m.to_vec()).collect(),
+                ours.iter().map(|m| m.to_vec()).collect(),
+            )
         });
     }
+    let list: Vec<DiffChannel<'_>> = records
+        .iter()
+        .map(|(c, recorded, ours)| DiffChannel {
+            name: c.name,
+            schema: (c.schema)(scenario),
+            recorded: recorded.iter().map(Vec::as_slice).collect(),
+            replayed: ours.iter().map(Vec::as_slice).collect(),
+        })
+        .collect();
     Ok(diff::write(path, replace, scenario, sides, &list, first)?)
 }
 
