@@ -53,19 +53,42 @@ fn messages(path: &Path) -> (Messages, stream::ReadSummary) {
     (m, s)
 }
 
+/// The offset of the last chunk record (opcode 0x06) of an MCAP file: a cut there leaves every
+/// chunk before it whole.
+fn last_chunk(bytes: &[u8]) -> usize {
+    let (mut at, mut last) = (8, 0);
+    while at + 9 <= bytes.len() - 8 {
+        if bytes[at] == 0x06 {
+            last = at;
+        }
+        at += 9 + u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+    }
+    last
+}
+
 #[test]
 fn every_cut_of_a_golden_recovers_to_an_exact_prefix() {
-    let path = golden("slotine-li-undisturbed");
-    let bytes = std::fs::read(&path).unwrap();
-    let (want, _) = messages(&path);
+    // A golden in format 3 (a chunk per second) and one in format 2 (of smaller chunks).
+    let format_2 = golden("slotine-li-undisturbed")
+        .parent()
+        .unwrap()
+        .join("../golden-format-2/slotine-li-undisturbed.mcap");
+    for path in [golden("slotine-li-undisturbed"), format_2] {
+        cuts_recover_to_an_exact_prefix(&path);
+    }
+}
+
+fn cuts_recover_to_an_exact_prefix(path: &Path) {
+    let bytes = std::fs::read(path).unwrap();
+    let (want, _) = messages(path);
     let dir = tempfile::tempdir().unwrap();
     let mut saved = Vec::new();
-    for i in 0..12u64 {
-        // Seeded offsets over the whole file, and the complete file.
-        let cut = if i == 11 {
-            bytes.len()
-        } else {
-            (i.wrapping_mul(0x9E37_79B9_7F4A_7C15) % bytes.len() as u64) as usize
+    for i in 0..13u64 {
+        // Seeded offsets over the whole file, the start of its last chunk, the complete file.
+        let cut = match i {
+            11 => bytes.len(),
+            12 => last_chunk(&bytes),
+            _ => (i.wrapping_mul(0x9E37_79B9_7F4A_7C15) % bytes.len() as u64) as usize,
         };
         let damaged = dir.path().join(format!("cut-{i}.mcap"));
         let fixed = dir.path().join(format!("cut-{i}.fixed.mcap"));
@@ -102,7 +125,7 @@ fn every_cut_of_a_golden_recovers_to_an_exact_prefix() {
             Recording::open(&fixed).unwrap();
         }
     }
-    eprintln!("(cut, complete ticks saved): {saved:?}");
+    eprintln!("{}: (cut, complete ticks saved): {saved:?}", path.display());
     assert!(saved.iter().any(|(_, t)| *t > 0 && *t < 1001));
     // The output is never overwritten.
     let damaged = dir.path().join("cut-11.mcap");

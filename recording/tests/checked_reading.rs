@@ -110,15 +110,25 @@ fn flip_at(original: &[u8], want: &Recording, positions: &[usize], rng: &mut Rng
 /// (attachment, metadata, indexes, summary) are refused too, or change nothing.
 #[test]
 fn flipped_bits_in_a_golden_are_refused_as_damage() {
-    let path = golden("pd-disturbed");
-    let bytes = std::fs::read(&path).unwrap();
+    // A golden in format 3 and one in format 2 (tests/golden-format-2).
+    let format_2 = golden("pd-disturbed")
+        .parent()
+        .unwrap()
+        .join("../golden-format-2/pd-disturbed.mcap");
+    for path in [golden("pd-disturbed"), format_2] {
+        flipped_bits_are_refused(&path);
+    }
+}
+
+fn flipped_bits_are_refused(path: &Path) {
+    let bytes = std::fs::read(path).unwrap();
     let want = Recording::from_bytes(&bytes, &path).unwrap();
     let chunks: Vec<(usize, usize)> = records(&bytes)
         .into_iter()
         .filter(|r| r.0 == 0x06)
         .map(|r| (r.1, r.2))
         .collect();
-    assert!(chunks.len() >= 3, "{chunks:?}");
+    assert!(chunks.len() >= 2, "{chunks:?}");
     let chunk_bytes: usize = chunks.iter().map(|(a, b)| b - a).sum();
     let mut rng = Rng(20260613);
     let in_chunks: Vec<usize> = (0..2000)

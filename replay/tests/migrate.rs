@@ -17,8 +17,9 @@ use recording::{CommandRecord, Recording, RecordingWriter, StateRecord};
 use replay::ReplayError;
 use replay::migrate::{Request, migrate};
 
+/// The format-2 goldens the shipped (format-3) goldens were migrated from.
 fn goldens() -> Vec<PathBuf> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/golden");
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/golden-format-2");
     let mut all: Vec<PathBuf> = std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -105,6 +106,23 @@ fn every_golden_migrates_to_format_3_and_is_the_same_recording() {
                 std::fs::metadata(&new).unwrap().len()
             )
         );
+        // The shipped golden of the same name is the same run (`rig compare`'s channels).
+        let shipped = golden
+            .parent()
+            .unwrap()
+            .join("../golden")
+            .join(golden.file_name().unwrap());
+        let shipped = Recording::open(&shipped).unwrap();
+        assert_eq!(shipped.metadata["format"], recording::FORMAT_RAW);
+        let names = compare::default_channels(&shipped, &b);
+        for r in compare::compare_recordings(&shipped, &b, &names, Tolerance::EXACT).unwrap() {
+            assert!(
+                r.is_identical(),
+                "{}: the shipped golden differs: {}",
+                golden.display(),
+                r.summary("shipped", "migrated")
+            );
+        }
     }
 }
 

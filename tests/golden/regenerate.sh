@@ -42,30 +42,37 @@ tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 
 changed=0
+# Each scenario's golden in format 3 (tests/golden, the samples as on the bus), and in format 2
+# where the archive of the old format has one (tests/golden-format-2: the goldens from before
+# format 3, which the tests read as users' old recordings). rig compare reads either format.
 for scenario in tests/golden/*.toml; do
     name="$(basename "$scenario" .toml)"
-    golden="tests/golden/$name.mcap"
-    fresh="$tmp/$name.mcap"
-    "$rig" run "$scenario" --mode lockstep --namespace "golden-$name-$$" --quiet --output "$fresh" >/dev/null
-    if [[ ! -f "$golden" ]]; then
-        cp "$fresh" "$golden"
-        chmod 644 "$golden"
-        echo "$name: new golden, $(stat -c %s "$golden") bytes"
-        continue
-    fi
-    if diff_lines="$("$rig" compare "$golden" "$fresh" 2>&1)"; then
-        echo "$name: unchanged"
-        continue
-    fi
-    changed=$((changed + 1))
-    printf '%s\n' "$diff_lines" | sed "s|^|$name: |"
-    if $accept; then
-        cp "$fresh" "$golden"
-        chmod 644 "$golden"
-        echo "$name: replaced, $(stat -c %s "$golden") bytes"
-    else
-        echo "$name: NOT replaced (rerun with --accept to replace it)"
-    fi
+    for kept in "tests/golden 3" "tests/golden-format-2 2"; do
+        read -r dir format <<<"$kept"
+        golden="$dir/$name.mcap"
+        [[ $format == 2 && ! -f "$golden" ]] && continue
+        fresh="$tmp/$format-$name.mcap"
+        "$rig" run "$scenario" --mode lockstep --format "$format" --namespace "golden-$format-$name-$$" --quiet --output "$fresh" >/dev/null
+        if [[ ! -f "$golden" ]]; then
+            cp "$fresh" "$golden"
+            chmod 644 "$golden"
+            echo "$golden: new golden, $(stat -c %s "$golden") bytes"
+            continue
+        fi
+        if diff_lines="$("$rig" compare "$golden" "$fresh" 2>&1)"; then
+            echo "$golden: unchanged"
+            continue
+        fi
+        changed=$((changed + 1))
+        printf '%s\n' "$diff_lines" | sed "s|^|$golden: |"
+        if $accept; then
+            cp "$fresh" "$golden"
+            chmod 644 "$golden"
+            echo "$golden: replaced, $(stat -c %s "$golden") bytes"
+        else
+            echo "$golden: NOT replaced (rerun with --accept to replace it)"
+        fi
+    done
 done
 du -cb tests/golden/*.mcap | tail -n 1
 if [[ $changed -gt 0 ]] && ! $accept; then

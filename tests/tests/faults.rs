@@ -138,7 +138,10 @@ fn recordings_with_unanswered_states_replay_identically() {
             "{what}: {states} states, {commands} commands"
         );
     }
-    let golden = std::fs::read(workspace().join("tests/golden/slotine-li-disturbed.mcap")).unwrap();
+    // A golden of format 2, whose chunks of about 130 ms hold the channels unevenly: cut at 55 %,
+    // it keeps more states than answers. (Format 3 closes a chunk per second, all channels in it.)
+    let golden =
+        std::fs::read(workspace().join("tests/golden-format-2/slotine-li-disturbed.mcap")).unwrap();
     let cut = dir.path().join("cut.mcap");
     std::fs::write(&cut, &golden[..golden.len() * 11 / 20]).unwrap();
     let recovered = dir.path().join("recovered.mcap");

@@ -414,7 +414,8 @@ fn a_flipped_bit_is_reported_as_damage_by_replay_and_compare() {
         }
         at += 9 + len;
     }
-    assert!(chunks.len() >= 3);
+    // Format 3 writes a chunk per second of logical time: the golden's second and its last tick.
+    assert!(chunks.len() >= 2, "{chunks:?}");
     let dir = tempfile::tempdir().unwrap();
     let gs = g.to_str().unwrap();
     let mut tried = 0;
