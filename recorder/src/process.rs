@@ -151,7 +151,7 @@ pub fn run(
                 }
             }
         }
-        let got = drain(sources, assembler, sink)?;
+        let got = drain_up_to(sources, assembler, sink, PASS)?;
         if assembler.complete() {
             return Ok(Outcome::Completed);
         }
@@ -206,9 +206,27 @@ fn drain(
     assembler: &mut Assembler,
     sink: &mut impl Sink,
 ) -> Result<bool, RecorderError> {
+    drain_up_to(sources, assembler, sink, usize::MAX)
+}
+
+/// Samples of one source taken per pass of the loop at most: a plant in lockstep refills what
+/// the recorder takes, so a pass without a bound could last the whole run, and the recorder
+/// would neither tell its tick in its heartbeat nor look at its peers.
+const PASS: usize = 64;
+
+/// [`drain`], at most `most` samples of each source.
+fn drain_up_to(
+    sources: &mut [Box<dyn SampleSource>],
+    assembler: &mut Assembler,
+    sink: &mut impl Sink,
+    most: usize,
+) -> Result<bool, RecorderError> {
     let mut got = false;
     for source in sources.iter_mut() {
-        while let Some(sample) = source.take()? {
+        for _ in 0..most {
+            let Some(sample) = source.take()? else {
+                break;
+            };
             assembler.sample(&sample, sink)?;
             got = true;
         }

@@ -462,11 +462,14 @@ impl Peers {
     }
 
     fn beat(&mut self, now_ns: u64, tick: u64) -> Result<(), BusError> {
+        // The first tick is told at once: a lockstep run passes thousands of ticks in a beat's
+        // time, and a peer lost before its next beat would be named as lost before its first.
+        let first = self.tick == NO_COMMAND && tick != NO_COMMAND;
         if tick != NO_COMMAND {
             self.tick = tick;
         }
         let tick = self.tick;
-        if now_ns < self.next_beat_ns && self.published_flags == Some(self.flags) {
+        if now_ns < self.next_beat_ns && self.published_flags == Some(self.flags) && !first {
             return Ok(());
         }
         self.sequence += 1;
