@@ -419,10 +419,53 @@ impl Recording {
     }
 
     pub fn states(&self) -> Result<Vec<StateRecord>, RecordingError> {
+        if self.raw.contains(channels::STATE) {
+            let period = reading_context(Some(&self.metadata)).period;
+            return self.records_of_samples(channels::STATE, |b| {
+                bus::wire::from_bytes::<bus::PlantStateV2>(b)
+                    .map(|s| StateRecord::from_wire(&s, period))
+            });
+        }
         self.decode(channels::STATE)
     }
     pub fn commands(&self) -> Result<Vec<CommandRecord>, RecordingError> {
+        if self.raw.contains(channels::COMMAND) {
+            let period = reading_context(Some(&self.metadata)).period;
+            return self.records_of_samples(channels::COMMAND, |b| {
+                bus::wire::from_bytes::<bus::CommandV3>(b)
+                    .map(|c| CommandRecord::from_wire(&c, period))
+            });
+        }
         self.decode(channels::COMMAND)
+    }
+
+    /// The records of a channel whose raw samples were kept (format 3), each made from its
+    /// wire sample (`record`; `None` for bytes of the wrong size) as the recorder makes it: a
+    /// copy and the record's checks, without the JSON that [`Recording::decode`] goes through.
+    fn records_of_samples<T>(
+        &self,
+        channel: &str,
+        record: impl Fn(&[u8]) -> Option<Result<T, RecordingError>>,
+    ) -> Result<Vec<T>, RecordingError> {
+        self.messages(channel)
+            .iter()
+            .enumerate()
+            .map(|(index, m)| {
+                let bad = |detail: String| RecordingError::BadMessage {
+                    path: self.path.clone(),
+                    channel: channel.to_string(),
+                    index,
+                    detail,
+                };
+                match record(&m.data) {
+                    Some(r) => r.map_err(|e| bad(e.to_string())),
+                    None => Err(bad(format!(
+                        "{} bytes are not a sample of `{channel}`",
+                        m.data.len()
+                    ))),
+                }
+            })
+            .collect()
     }
     pub fn diagnostics(&self) -> Result<Vec<DiagnosticsRecord>, RecordingError> {
         self.decode(channels::DIAGNOSTICS)
