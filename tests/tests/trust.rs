@@ -732,7 +732,14 @@ fn realtime_loss_is_counted_and_fails_a_lossless_run() {
         .spawn()
         .unwrap();
     let recorder = child_named(&mut run, "rig-recorder");
-    std::thread::sleep(Duration::from_secs(1));
+    // Until the run records (its first second's chunk is in the file): a loaded machine can
+    // take seconds to start it, and a pause during the start loses nothing.
+    let mut waited = 0;
+    while std::fs::metadata(&out_path).map_or(0, |m| m.len()) < 20_000 {
+        assert!(waited < 6000, "the run did not record its first second in 60 s");
+        std::thread::sleep(Duration::from_millis(10));
+        waited += 1;
+    }
     // 4096 samples (4.1 s at 1 ms) fit the recorder's buffer; a 6 s pause loses some.
     signal(recorder, Signal::SIGSTOP);
     std::thread::sleep(Duration::from_secs(6));
