@@ -736,7 +736,10 @@ fn realtime_loss_is_counted_and_fails_a_lossless_run() {
     // take seconds to start it, and a pause during the start loses nothing.
     let mut waited = 0;
     while std::fs::metadata(&out_path).map_or(0, |m| m.len()) < 20_000 {
-        assert!(waited < 6000, "the run did not record its first second in 60 s");
+        assert!(
+            waited < 6000,
+            "the run did not record its first second in 60 s"
+        );
         std::thread::sleep(Duration::from_millis(10));
         waited += 1;
     }
