@@ -122,7 +122,7 @@ fn flipped_bits_in_a_golden_are_refused_as_damage() {
 
 fn flipped_bits_are_refused(path: &Path) {
     let bytes = std::fs::read(path).unwrap();
-    let want = Recording::from_bytes(&bytes, &path).unwrap();
+    let want = Recording::from_bytes(&bytes, path).unwrap();
     let chunks: Vec<(usize, usize)> = records(&bytes)
         .into_iter()
         .filter(|r| r.0 == 0x06)
