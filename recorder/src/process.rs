@@ -9,6 +9,7 @@
 //! events. Every record is made from one sample as it arrives: nothing waits for another
 //! topic's sample of the same tick, so nothing is ever written half assembled.
 
+use bus::Qos;
 use bus::wire::heartbeat;
 use bus::{BusError, RigNode, Role};
 use runtime::{Backoff, Clock, Pause, PeerEvent, Watch};
@@ -20,6 +21,13 @@ use crate::sources::{self, OpenTopic, SampleSource};
 /// After a stop request, or once the peers are gone, the recorder drains this long, then
 /// finishes [ns].
 pub const LINGER_NS: u64 = 500_000_000;
+
+/// In lockstep, the recorder's wait once it has taken every queued sample [ns]: a nap, not a
+/// spin. The plant waits while the recorder's buffer is full, so a nap loses nothing, and on two
+/// cores a recorder that polls takes the core that the plant or the controller needs next: the
+/// lockstep round trip is the run's pace. What queued meanwhile (about 50 ticks at 100 000 ticks
+/// a second, far below [`bus::ports::LOCKSTEP_RECORDER_BUFFER`]) is taken in one pass.
+pub const LOCKSTEP_NAP_NS: u64 = 500_000;
 
 /// How the recording ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -88,6 +96,21 @@ pub struct Options {
     pub peer_timeout_ns: Option<u64>,
     /// Report progress this often [ns].
     pub progress_every_ns: Option<u64>,
+    /// Once the queues are empty, sleep this long instead of backing off from a spin
+    /// ([`LOCKSTEP_NAP_NS`] in lockstep, see [`Options::for_qos`]).
+    pub nap_ns: Option<u64>,
+}
+
+impl Options {
+    /// The options of a run of `qos`: a recorder in lockstep naps ([`LOCKSTEP_NAP_NS`]); in
+    /// realtime it backs off as every poll loop does, to keep the live view and the heartbeat's
+    /// tick close to the plant.
+    pub fn for_qos(qos: Qos) -> Self {
+        Self {
+            nap_ns: (qos == Qos::Lockstep).then_some(LOCKSTEP_NAP_NS),
+            ..Self::default()
+        }
+    }
 }
 
 /// Records until the run ends; the `stop` event is the caller's to write (with
@@ -184,7 +207,10 @@ pub fn run(
                 return Ok(Outcome::PeersGone);
             }
         }
-        backoff.snooze(clock);
+        match options.nap_ns {
+            Some(ns) => clock.pause(Pause::Sleep(ns)),
+            None => backoff.snooze(clock),
+        }
     }
 }
 
@@ -336,6 +362,59 @@ mod tests {
         assert_eq!(outcome, Outcome::Completed);
         assert_eq!(kept.samples.len(), 21 * TOPICS);
         assert_eq!(kept.events, [(0, "start".into()), (20, "stop".into())]);
+    }
+
+    /// A lockstep recorder waits for samples by napping, never by spinning or yielding, and
+    /// still takes every sample; a realtime one backs off from a spin.
+    #[test]
+    fn a_lockstep_recorder_naps_between_passes_and_records_everything() {
+        struct Pauses(SimulatedClock, Vec<Pause>);
+        impl Clock for Pauses {
+            fn now_ns(&self) -> u64 {
+                self.0.now_ns()
+            }
+            fn pause(&mut self, pause: Pause) {
+                self.1.push(pause);
+                self.0.pause(pause);
+            }
+        }
+        for (qos, naps) in [(Qos::Lockstep, true), (Qos::Realtime, false)] {
+            let mut r = rig(64);
+            for k in 0..10 {
+                tick(&mut r, k, u64::MAX);
+            }
+            r.publishers.clear();
+            let mut clock = Pauses(SimulatedClock::default(), Vec::new());
+            let mut kept = Kept::default();
+            let mut assembler = Assembler::new();
+            let options = Options {
+                peer_timeout_ns: Some(20_000_000),
+                ..Options::for_qos(qos)
+            };
+            let outcome = run(
+                &mut r.sources,
+                &mut assembler,
+                &mut kept,
+                &mut runtime::Alone,
+                &mut clock,
+                options,
+                &|| false,
+                &mut |_| {},
+            )
+            .unwrap();
+            // States came, then the publishers went: the recorder waits until it lingered, and
+            // keeps every sample it was given.
+            assert_eq!(kept.samples.len(), 10 * TOPICS, "{qos:?}");
+            assert_eq!(outcome, Outcome::PeersGone, "{qos:?}");
+            let nap = Pause::Sleep(LOCKSTEP_NAP_NS);
+            assert!(!clock.1.is_empty());
+            assert_eq!(
+                clock.1.iter().all(|p| *p == nap),
+                naps,
+                "{qos:?}: {:?}",
+                &clock.1[..4]
+            );
+        }
     }
 
     /// A realtime recorder that fell behind loses the oldest samples of a full subscriber:

@@ -365,6 +365,7 @@ pub fn receive(
     let options = Options {
         peer_timeout_ns: p.start_timeout.map(|t| t.as_nanos() as u64),
         progress_every_ns,
+        ..Options::for_qos(p.node.qos())
     };
     let stop = p.stop.clone();
     process::run(

@@ -76,12 +76,9 @@ pub fn is_storage_full(e: &McapError) -> bool {
     }
 }
 
-/// The writer options of a recovered file: the rig's (zstd, chunks of
-/// [`crate::writer::CHUNK_SIZE`]).
+/// The writer options of a recovered file: the rig's ([`crate::writer::write_options`]).
 pub fn default_write_options() -> WriteOptions {
-    WriteOptions::new()
-        .compression(Some(mcap::Compression::Zstd))
-        .chunk_size(Some(crate::writer::CHUNK_SIZE))
+    crate::writer::write_options()
 }
 
 /// Recovers `damaged` into `fixed` (which must not exist) with [`default_write_options`].

@@ -127,6 +127,21 @@ impl RecordingWriter<BufWriter<File>> {
     }
 }
 
+/// The MCAP writer options of every file the rig writes: zstd chunks of [`CHUNK_SIZE`],
+/// compressed in the writing thread. The `mcap` crate's default, one compression thread per
+/// core, makes the compressed bytes depend on the machine's cores and costs its threads'
+/// hand-offs; in a lockstep run the plant and the controller need both cores anyway.
+pub fn write_options() -> mcap::WriteOptions {
+    mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .compression_level(COMPRESSION_LEVEL)
+        .compression_threads(0)
+        .chunk_size(Some(CHUNK_SIZE))
+}
+
+/// zstd's level of the chunks.
+const COMPRESSION_LEVEL: u32 = 1;
+
 /// An MCAP writer of the rig's options (zstd chunks of [`CHUNK_SIZE`]) on `out`, with the
 /// scenario attached: the start of a recording and of a diff recording.
 pub(crate) fn start<W: Write + Seek>(
@@ -138,9 +153,7 @@ pub(crate) fn start<W: Write + Seek>(
 
 /// [`start`] with the scenario attached as `config`, its text as given.
 fn start_with<W: Write + Seek>(out: W, config: String) -> Result<mcap::Writer<W>, McapError> {
-    let options = mcap::WriteOptions::new()
-        .compression(Some(mcap::Compression::Zstd))
-        .chunk_size(Some(CHUNK_SIZE))
+    let options = write_options()
         .library(format!("hilrig {}", bus::RIG_VERSION))
         .profile("");
     let mut writer = mcap::Writer::with_options(out, options)?;

@@ -188,16 +188,26 @@ impl TickSchedule {
 #[derive(Debug, Clone)]
 pub struct Backoff {
     step: u32,
+    yields: u32,
     max_sleep_ns: u64,
 }
 
 impl Backoff {
     const SPINS: u32 = 64;
     const YIELDS: u32 = 64;
+    /// Yields of a lockstep peer before it naps: a few milliseconds. Its input comes from the
+    /// other peer's next publish, microseconds away unless that peer lost its core, and a
+    /// yield hands the core over at once, while the shortest nap costs the kernel's timer slack
+    /// (50 µs) and stalls the round trip that paces the run. Measured here (`rig run --mode
+    /// lockstep`, 2 cores): 64 yields, about 46 000 ticks/s; 4096, about 90 000.
+    const LOCKSTEP_YIELDS: u32 = 4096;
 
     /// For lockstep peers: latency matters less than leaving the cores to others.
     pub fn lockstep() -> Self {
-        Self::with_max_sleep(Duration::from_micros(200))
+        Self {
+            yields: Self::LOCKSTEP_YIELDS,
+            ..Self::with_max_sleep(Duration::from_micros(200))
+        }
     }
 
     /// For realtime peers, after a time-triggered sleep: the sample is due within
@@ -209,6 +219,7 @@ impl Backoff {
     pub fn with_max_sleep(max_sleep: Duration) -> Self {
         Self {
             step: 0,
+            yields: Self::YIELDS,
             max_sleep_ns: max_sleep.as_nanos().min(u64::MAX as u128) as u64,
         }
     }
@@ -221,10 +232,10 @@ impl Backoff {
     pub fn next_pause(&mut self) -> Pause {
         let pause = if self.step < Self::SPINS {
             Pause::Spin
-        } else if self.step < Self::SPINS + Self::YIELDS {
+        } else if self.step < Self::SPINS + self.yields {
             Pause::Yield
         } else {
-            let n = (self.step - Self::SPINS - Self::YIELDS).min(6);
+            let n = (self.step - Self::SPINS - self.yields).min(6);
             Pause::Sleep((10_000u64 << n).min(self.max_sleep_ns))
         };
         self.step = self.step.saturating_add(1);
@@ -252,6 +263,17 @@ mod tests {
         assert_eq!(*pauses.last().unwrap(), Pause::Sleep(100_000));
         b.reset();
         assert_eq!(b.next_pause(), Pause::Spin);
+    }
+
+    #[test]
+    fn a_lockstep_backoff_yields_for_longer_before_it_naps() {
+        let mut b = Backoff::lockstep();
+        let pauses: Vec<Pause> = (0..5000).map(|_| b.next_pause()).collect();
+        let yields = Backoff::LOCKSTEP_YIELDS as usize;
+        assert!(pauses[..64].iter().all(|p| *p == Pause::Spin));
+        assert!(pauses[64..64 + yields].iter().all(|p| *p == Pause::Yield));
+        assert_eq!(pauses[64 + yields], Pause::Sleep(10_000));
+        assert_eq!(*pauses.last().unwrap(), Pause::Sleep(200_000));
     }
 
     #[test]
