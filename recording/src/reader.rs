@@ -185,9 +185,18 @@ impl Visitor for Collect<'_> {
                 data,
                 ..
             } => {
-                let index = self.declared.entry(topic.to_string()).or_insert(0);
-                let at = *index as usize;
-                *index += 1;
+                // Looked up before inserting: a key made per message would be an allocation
+                // per message.
+                let at = match self.declared.get_mut(topic) {
+                    Some(n) => {
+                        *n += 1;
+                        *n as usize - 1
+                    }
+                    None => {
+                        self.declared.insert(topic.to_string(), 1);
+                        0
+                    }
+                };
                 if self.keeps(topic) {
                     let data = match self.records.message(topic, data, self.metadata.as_ref()) {
                         Ok(d) => d,
@@ -200,10 +209,13 @@ impl Visitor for Collect<'_> {
                             });
                         }
                     };
-                    self.channels
-                        .entry(topic.to_string())
-                        .or_default()
-                        .push(Message { log_time, data });
+                    let message = Message { log_time, data };
+                    match self.channels.get_mut(topic) {
+                        Some(kept) => kept.push(message),
+                        None => {
+                            self.channels.insert(topic.to_string(), vec![message]);
+                        }
+                    }
                 }
             }
             Item::Attachment { name, data, .. } if name == CONFIG_ATTACHMENT => {
