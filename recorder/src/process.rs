@@ -412,7 +412,7 @@ mod tests {
                 clock.1.iter().all(|p| *p == nap),
                 naps,
                 "{qos:?}: {:?}",
-                &clock.1[..4]
+                &clock.1[..clock.1.len().min(4)]
             );
         }
     }

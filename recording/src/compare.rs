@@ -489,12 +489,7 @@ pub fn check_ticks(rec: &Recording, names: &[String]) -> Result<(), RecordingErr
             .iter()
             .enumerate()
             .map(|(index, m)| {
-                let bad = |detail: String| RecordingError::BadMessage {
-                    path: rec.path.clone(),
-                    channel: name.clone(),
-                    index,
-                    detail,
-                };
+                let bad = |detail| rec.bad_message(name, index, detail);
                 match topic {
                     Some(t) => Sample::from_bytes(t, &m.data)
                         .map(|s| s.tick())

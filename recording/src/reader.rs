@@ -382,12 +382,7 @@ impl Recording {
                 .iter()
                 .enumerate()
                 .map(|(i, m)| {
-                    let bad = |detail: String| RecordingError::BadMessage {
-                        path: self.path.clone(),
-                        channel: channel.to_string(),
-                        index: offset + i,
-                        detail,
-                    };
+                    let bad = |detail| self.bad_message(channel, offset + i, detail);
                     let json = match raw {
                         Some(c) => {
                             match c.record_of_raw(&m.data, &cx, &mut buffer) {
@@ -451,6 +446,21 @@ impl Recording {
         self.decode(channels::COMMAND)
     }
 
+    /// Message `index` of `channel` cannot be read: `detail` says why.
+    pub(crate) fn bad_message(
+        &self,
+        channel: &str,
+        index: usize,
+        detail: String,
+    ) -> RecordingError {
+        RecordingError::BadMessage {
+            path: self.path.clone(),
+            channel: channel.to_string(),
+            index,
+            detail,
+        }
+    }
+
     /// The records of a channel whose raw samples were kept (format 3), each made from its
     /// wire sample (`record`; `None` for bytes of the wrong size) as the recorder makes it: a
     /// copy and the record's checks, without the JSON that [`Recording::decode`] goes through.
@@ -463,12 +473,7 @@ impl Recording {
             .iter()
             .enumerate()
             .map(|(index, m)| {
-                let bad = |detail: String| RecordingError::BadMessage {
-                    path: self.path.clone(),
-                    channel: channel.to_string(),
-                    index,
-                    detail,
-                };
+                let bad = |detail| self.bad_message(channel, index, detail);
                 match record(&m.data) {
                     Some(r) => r.map_err(|e| bad(e.to_string())),
                     None => Err(bad(format!(

@@ -76,14 +76,10 @@ pub fn is_storage_full(e: &McapError) -> bool {
     }
 }
 
-/// The writer options of a recovered file: the rig's ([`crate::writer::write_options`]).
-pub fn default_write_options() -> WriteOptions {
-    crate::writer::write_options()
-}
-
-/// Recovers `damaged` into `fixed` (which must not exist) with [`default_write_options`].
+/// Recovers `damaged` into `fixed` (which must not exist) with the rig's writer options
+/// ([`crate::writer::write_options`]).
 pub fn recover(damaged: &Path, fixed: &Path) -> Result<RecoverReport, RecordingError> {
-    recover_with(damaged, fixed, default_write_options())
+    recover_with(damaged, fixed, crate::writer::write_options())
 }
 
 /// Recovers `damaged` into `fixed` (which must not exist), writing with `options` (its library
