@@ -178,6 +178,9 @@ impl Assembler {
         let last = self.last_state.map_or(0, |s| s.tick);
         let detail = match self.last_state {
             Some(s) if s.status & status::STOPPED != 0 => "stopped early by request".to_string(),
+            Some(s) if s.status & status::ABORTED != 0 => {
+                "ended early by rig-plant, which lost a peer".to_string()
+            }
             _ => reason.to_string(),
         };
         out.event(last, "stop", detail.clone())?;
@@ -479,6 +482,13 @@ mod tests {
             state(1, 0, 0, status::FINAL | status::ABORTED),
         ]);
         assert!(a.complete());
+        // Complete, but not "completed": the plant ended the run early.
+        let mut out = Lines::default();
+        a.finish("completed", &mut out).unwrap();
+        assert_eq!(
+            out.0,
+            ["event stop 1: ended early by rig-plant, which lost a peer"]
+        );
     }
 
     #[test]

@@ -10,7 +10,7 @@
 //! topic's sample of the same tick, so nothing is ever written half assembled.
 
 use bus::Qos;
-use bus::wire::heartbeat;
+use bus::wire::{heartbeat, status};
 use bus::{BusError, RigNode, Role};
 use runtime::{Backoff, Clock, Pause, PeerEvent, Watch};
 
@@ -154,16 +154,7 @@ pub fn run(
                     PeerEvent::Stop { role: Role::Plant } => plant_stopped = true,
                     _ => {}
                 }
-                let detail = match &event {
-                    PeerEvent::Lost(l) => l.to_string(),
-                    PeerEvent::Joined { role, pid } if tick > 0 => {
-                        format!("{role} (pid {pid}) joined")
-                    }
-                    PeerEvent::Stop { role } => format!("{role} asked to stop the run"),
-                    _ => continue,
-                };
-                eprintln!("rig-recorder: {detail} (at tick {tick})");
-                sink.event(tick, "peer", detail)?;
+                tell(&event, tick, sink)?;
                 if matches!(&event, PeerEvent::Lost(l) if l.role == Role::Plant) {
                     // Name every peer that is gone, not only the plant.
                     peers.settle(now);
@@ -176,6 +167,11 @@ pub fn run(
         }
         let got = drain_up_to(sources, assembler, sink, PASS)?;
         if assembler.complete() {
+            if let Some(last) = assembler.last_state()
+                && last.status & status::ABORTED != 0
+            {
+                hear_the_plant_out(peers, clock, sink, last.tick)?;
+            }
             return Ok(Outcome::Completed);
         }
         let now = clock.now_ns();
@@ -211,6 +207,47 @@ pub fn run(
             Some(ns) => clock.pause(Pause::Sleep(ns)),
             None => backoff.snooze(clock),
         }
+    }
+}
+
+/// A `peer` event and a line for what happened to a peer, if it is news for the recording.
+fn tell(event: &PeerEvent, tick: u64, sink: &mut impl Sink) -> Result<(), RecorderError> {
+    let detail = match event {
+        PeerEvent::Lost(l) => l.to_string(),
+        PeerEvent::Joined { role, pid } if tick > 0 => format!("{role} (pid {pid}) joined"),
+        PeerEvent::Stop { role } => format!("{role} asked to stop the run"),
+        _ => return Ok(()),
+    };
+    eprintln!("rig-recorder: {detail} (at tick {tick})");
+    sink.event(tick, "peer", detail)?;
+    Ok(())
+}
+
+/// After the plant's final, aborted state: its goodbye, which says which peer it lost, so that
+/// the recording and the recorder's error name the cause even when the plant noticed the loss
+/// first (a controller across a cut link falls silent for both at once; whoever times out first
+/// decides). Waits [`LINGER_NS`] at most: a plant that leaves says goodbye at once.
+fn hear_the_plant_out(
+    peers: &mut impl Watch,
+    clock: &mut impl Clock,
+    sink: &mut impl Sink,
+    tick: u64,
+) -> Result<(), RecorderError> {
+    let until = clock.now_ns().saturating_add(LINGER_NS);
+    loop {
+        let now = clock.now_ns();
+        // Read before the news: a loss is known no later than its event is queued.
+        let lost = peers.is_lost(Role::Plant);
+        while let Some(event) = peers.poll(now, tick)? {
+            tell(&event, tick, sink)?;
+            if matches!(&event, PeerEvent::Finished { role: Role::Plant }) {
+                return Ok(());
+            }
+        }
+        if lost || now >= until {
+            return Ok(());
+        }
+        clock.pause(Pause::Sleep(5_000_000));
     }
 }
 
@@ -535,5 +572,83 @@ mod tests {
         .unwrap();
         assert_eq!(outcome, Outcome::PlantLost);
         assert_eq!(kept.samples.len(), 10 * TOPICS);
+    }
+
+    /// The plant ends the run with an aborted state and says why in its goodbye, which comes
+    /// after that state: the recorder waits for it (at most [`LINGER_NS`]), so that the
+    /// recording names the cause; a goodbye that never comes does not hold it longer.
+    #[test]
+    fn after_an_aborted_final_state_the_recorder_hears_the_plant_out() {
+        struct GoodbyeAt {
+            ns: u64,
+            said: bool,
+        }
+        impl Watch for GoodbyeAt {
+            fn poll(&mut self, now_ns: u64, _: u64) -> Result<Option<PeerEvent>, BusError> {
+                if self.said || now_ns < self.ns {
+                    return Ok(None);
+                }
+                self.said = true;
+                Ok(Some(PeerEvent::Lost(runtime::LostPeer {
+                    role: Role::Plant,
+                    pid: Some(7),
+                    tick: Some(5),
+                    loss: runtime::peers::Loss::Aborted {
+                        cause: Some(Role::Controller),
+                    },
+                    noticed_ns: now_ns,
+                })))
+            }
+            fn raise(&mut self, _: u32) {}
+            fn is_lost(&self, role: Role) -> bool {
+                self.said && role == Role::Plant
+            }
+            fn is_ready(&self, _: Role) -> bool {
+                true
+            }
+            fn losses(&self) -> Vec<runtime::LostPeer> {
+                Vec::new()
+            }
+            fn timeout_ns(&self) -> u64 {
+                1_000_000_000
+            }
+        }
+        for (goodbye_ns, heard) in [(40_000_000, true), (u64::MAX, false)] {
+            let mut r = rig(64);
+            for k in 0..5 {
+                tick(&mut r, k, 100);
+            }
+            let mut aborted = Sample::at_tick(bus::PLANT_STATE.name(), 5).unwrap();
+            if let Sample::State(s) = &mut aborted {
+                s.status = status::FINAL | status::ABORTED;
+            }
+            r.publishers[0].1.publish(&aborted).unwrap();
+            let mut kept = Kept::default();
+            let mut clock = SimulatedClock::default();
+            let mut watch = GoodbyeAt {
+                ns: goodbye_ns,
+                said: false,
+            };
+            let outcome = run(
+                &mut r.sources,
+                &mut Assembler::new(),
+                &mut kept,
+                &mut watch,
+                &mut clock,
+                Options::default(),
+                &|| false,
+                &mut |_| {},
+            )
+            .unwrap();
+            assert_eq!(outcome, Outcome::Completed);
+            let peer = kept.events.iter().find(|(_, kind)| kind == "peer");
+            assert_eq!(peer.is_some(), heard, "{:?}", kept.events);
+            if heard {
+                assert_eq!(peer.unwrap().0, 5);
+                assert!(clock.now_ns() < LINGER_NS, "{}", clock.now_ns());
+            } else {
+                assert!(clock.now_ns() >= LINGER_NS, "{}", clock.now_ns());
+            }
+        }
     }
 }

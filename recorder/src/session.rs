@@ -92,8 +92,12 @@ impl Recorded {
             });
         }
         // A controller lost and replaced is no error: the run went on.
-        if !self.lost.is_empty() && (self.aborted || self.outcome == Outcome::PlantLost) {
-            let lost: Vec<String> = self.lost.iter().map(|l| l.to_string()).collect();
+        if self.aborted || (!self.lost.is_empty() && self.outcome == Outcome::PlantLost) {
+            let mut lost: Vec<String> = self.lost.iter().map(|l| l.to_string()).collect();
+            if lost.is_empty() {
+                // Its goodbye never came: the final state is all there is to go by.
+                lost.push("rig-plant ended the run early (its final state is aborted)".into());
+            }
             return Err(RecorderError::PeersLost {
                 last_tick: self.last_tick,
                 lost: lost.join("; "),

@@ -210,6 +210,60 @@ fn a_killed_controller_without_a_replacement_aborts_the_run() {
     }
 }
 
+/// A frozen controller that the plant gives up on before the recorder does (the recorder waits
+/// 30 s, as across a cut link one of the two times out first): the plant ends the run with an
+/// aborted state, and the recorder, which never lost the controller itself, still exits 1 and
+/// names the cause from the plant's goodbye, in its error and in the recording.
+#[test]
+fn a_run_the_plant_aborts_first_is_an_error_for_the_recorder_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = scenario(dir.path(), "realtime", REALTIME);
+    let ns = namespace("abort");
+    let out = dir.path().join(format!("{ns}.mcap"));
+    let output = ["--output", out.to_str().unwrap()];
+    let mut recorder = start_with("rig-recorder", &cfg, &ns, dir.path(), &output, "30");
+    let controller = start("rig-controller", &cfg, &ns, dir.path(), &[]);
+    let mut plant = start("rig-plant", &cfg, &ns, dir.path(), &[]);
+    let_it_run(&ns, 1000);
+    controller.signal(Signal::SIGSTOP);
+    let cause = format!(
+        "rig-controller (pid {}) stopped responding",
+        controller.child.id()
+    );
+    let status = plant.wait(20);
+    assert_eq!(code(status), Some(1), "{}", plant.err());
+    assert!(plant.err().contains(&cause), "{}", plant.err());
+    let status = recorder.wait(20);
+    let err = recorder.err();
+    assert_eq!(code(status), Some(1), "{err}");
+    let goodbye = format!(
+        "rig-plant (pid {}) gave up (rig-controller was lost)",
+        plant.child.id()
+    );
+    assert!(err.contains(&goodbye), "{err}");
+    assert!(
+        !err.contains(&cause),
+        "the recorder lost the controller itself: {err}"
+    );
+    let rec = valid(&out);
+    let states = rec.states().unwrap();
+    let last = states.last().unwrap();
+    assert_ne!(
+        last.status & status::ABORTED,
+        0,
+        "status {:#x}",
+        last.status
+    );
+    let peers: Vec<String> = rec
+        .events()
+        .unwrap()
+        .into_iter()
+        .filter(|e| e.kind == "peer")
+        .map(|e| e.detail)
+        .collect();
+    assert!(peers.iter().any(|d| d.contains(&goodbye)), "{peers:?}");
+}
+
 /// A killed recorder: the plant ends the run at once (nothing would be recorded), and plant
 /// and controller name the recorder. Its own file is left unfinished, as a killed writer's is.
 #[test]
