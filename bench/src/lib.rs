@@ -44,6 +44,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use bus::{BusError, Namespace};
+use recording::channels::Format;
 use scenario::{Mode, Scenario};
 
 pub use report::Report;
@@ -182,8 +183,8 @@ pub enum Helper {
     Loops {
         seconds: f64,
         /// The recorder's recording format (2 or 3).
-        #[arg(long, default_value_t = 2)]
-        format: u8,
+        #[arg(long, default_value = "2", value_parser = Format::from_arg)]
+        format: Format,
     },
 }
 
@@ -197,8 +198,6 @@ pub fn helper(args: HelperArgs) -> Result<i32, BenchError> {
         Helper::Rusage { file, command } => rigrun::rusage(&file, &command),
         Helper::Loops { seconds, format } => {
             let scenario = loops::scenario(seconds)?;
-            let format = recording::channels::Format::from_name(&format.to_string())
-                .ok_or_else(|| BenchError::Failed(format!("no recording format {format}")))?;
             let counted = loops::measure(&scenario, loops::window(&scenario), format)?;
             let json = serde_json::to_string(&counted)
                 .map_err(|e| BenchError::Failed(format!("the counts as JSON: {e}")))?;
@@ -310,9 +309,9 @@ pub fn run(args: &BenchArgs, progress: &mut dyn FnMut(&str)) -> Result<Report, B
             )?);
         }
         progress("allocations: the process loops in threads over iceoryx2, in rig-bench-helper");
-        report.allocations = loops::counted_by_helper(plan.alloc_s, 2)?;
+        report.allocations = loops::counted_by_helper(plan.alloc_s, Format::Json)?;
         progress("allocations: the same, the recorder writing format 3");
-        let raw = loops::counted_by_helper(plan.alloc_s, 3)?;
+        let raw = loops::counted_by_helper(plan.alloc_s, Format::Raw)?;
         report.allocations.extend(
             raw.into_iter()
                 .filter(|a| a.process.starts_with("rig-recorder")),
@@ -352,7 +351,7 @@ fn throughput(
     progress("throughput: full rig with recording, format 2");
     let full = rigrun::run(lockstep, dir, true)?;
     progress("throughput: full rig with recording, format 3");
-    let full_raw = rigrun::run_in(lockstep, dir, true, None, 3)?;
+    let full_raw = rigrun::run_in(lockstep, dir, true, None, Format::Raw)?;
     progress("throughput: plant and controller without a recorder");
     let bare = rigrun::run(lockstep, dir, false)?;
     let recordings = [&full, &full_raw].map(|r| r.recording.clone());

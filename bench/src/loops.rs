@@ -251,7 +251,7 @@ pub fn window(scenario: &Scenario) -> (u64, u64) {
 }
 
 /// [`measure`] in `rig-bench-helper loops`, the binary whose allocator counts.
-pub fn counted_by_helper(seconds: f64, format: u8) -> Result<Vec<LoopAllocations>, BenchError> {
+pub fn counted_by_helper(seconds: f64, format: Format) -> Result<Vec<LoopAllocations>, BenchError> {
     let out = std::process::Command::new(crate::helper_binary()?)
         .arg("loops")
         .arg(seconds.to_string())

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use bus::wire::heartbeat;
 use bus::{Namespace, RigNode, Role};
-use recording::channels::Sample;
+use recording::channels::{Format, Sample};
 use runtime::peers::{Peers, Watch};
 use runtime::supervise::{Children, sibling_binary};
 use runtime::{Backoff, Clock, MonotonicClock};
@@ -59,7 +59,7 @@ fn processes(with_recorder: bool) -> &'static [&'static str] {
 
 /// Runs `scenario` through the real processes in `dir`.
 pub fn run(scenario: &Scenario, dir: &TempDir, with_recorder: bool) -> Result<Ran, BenchError> {
-    run_in(scenario, dir, with_recorder, None, 2)
+    run_in(scenario, dir, with_recorder, None, Format::Json)
 }
 
 /// [`run`] with `controller` (a program and its first arguments; it is given `--config FILE
@@ -70,16 +70,16 @@ pub fn run_with(
     with_recorder: bool,
     controller: Option<&[std::ffi::OsString]>,
 ) -> Result<Ran, BenchError> {
-    run_in(scenario, dir, with_recorder, controller, 2)
+    run_in(scenario, dir, with_recorder, controller, Format::Json)
 }
 
-/// [`run_with`], the recorder writing recording format `format` (2 or 3).
+/// [`run_with`], the recorder writing recording format `format`.
 pub fn run_in(
     scenario: &Scenario,
     dir: &TempDir,
     with_recorder: bool,
     controller: Option<&[std::ffi::OsString]>,
-    format: u8,
+    format: Format,
 ) -> Result<Ran, BenchError> {
     let namespace = crate::fresh_namespace("run")?;
     let config = dir.0.join(format!("{namespace}.toml"));

@@ -30,6 +30,7 @@ use std::time::{Duration, Instant};
 use bus::{Namespace, RigNode};
 use nix::sys::signal::Signal;
 use recorder::summary::RunSummary;
+use recording::channels::Format;
 use runtime::RuntimeError::BadInput;
 use runtime::supervise::{Children, sibling_binary};
 use scenario::{Mode, Scenario};
@@ -60,8 +61,8 @@ pub struct Request {
     pub live: Option<Live>,
     /// Start only the plant and the recorder; a controller of the user's attaches.
     pub external_controller: bool,
-    /// The recording's format (`rig-recorder --format`): 2 or 3.
-    pub format: u8,
+    /// The recording's format (`rig-recorder --format`).
+    pub format: Format,
 }
 
 /// `rig run`: runs the request's scenario, prints the summary; the exit code of the run.
@@ -175,8 +176,8 @@ pub struct RunOptions {
     pub live: Option<Live>,
     /// Start only the plant and the recorder; a controller of the user's attaches.
     pub external_controller: bool,
-    /// The recording's format: 2 or 3.
-    pub format: u8,
+    /// The recording's format.
+    pub format: Format,
 }
 
 impl RunOptions {
@@ -191,7 +192,7 @@ impl RunOptions {
             force: false,
             live: None,
             external_controller: false,
-            format: 2,
+            format: Format::Json,
         }
     }
 }

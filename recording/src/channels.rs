@@ -119,6 +119,21 @@ impl Format {
             _ => None,
         }
     }
+
+    /// `--format` on a command line (a clap value parser): `2` or `3`, or a metadata name.
+    pub fn from_arg(s: &str) -> Result<Format, String> {
+        Format::from_name(s).ok_or_else(|| format!("`{s}` is not a recording format: 2 or 3"))
+    }
+}
+
+/// The format's number, as `--format` takes it.
+impl std::fmt::Display for Format {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Format::Json => "2",
+            Format::Raw => "3",
+        })
+    }
 }
 
 /// How a channel is declared in a recording of `format`.

@@ -227,6 +227,29 @@ pub fn compare_messages_per_field(
     )
 }
 
+/// Compares `ours` with `recorded`, messages of `recording`'s channel `name`, both in the
+/// recording's format (a replay makes what it reads): byte for byte outside the clock's fields
+/// where the recording holds the channel's samples raw ([`compare_raw_per_field`]), as JSON
+/// records otherwise ([`compare_messages_per_field`]). `fields` as the latter takes them.
+#[allow(clippy::too_many_arguments)]
+pub fn compare_as_recorded(
+    recording: &Recording,
+    name: &str,
+    sides: (&str, &str),
+    recorded: &[&[u8]],
+    ours: &[&[u8]],
+    tolerance: Tolerance,
+    fields: &[(String, Tolerance)],
+    cx: &channels::Context,
+) -> Result<ChannelComparison, RecordingError> {
+    match channels::channel(name) {
+        Some(c) if recording.raw.contains(name) => {
+            compare_raw_per_field(c, sides, recorded, ours, tolerance, fields, cx)
+        }
+        _ => compare_messages_per_field(name, sides, recorded, ours, tolerance, fields),
+    }
+}
+
 /// The field a differing MCAP log time is reported as.
 pub const LOG_TIME: &str = "log_time";
 

@@ -241,20 +241,23 @@ fn compare_replayed(
             channels::channel(name).map(|c| c.source),
             Some(Source::Topic(_))
         );
-        let recorded = recording
+        let recorded: Vec<&[u8]> = recording
             .messages(name)
             .iter()
             .filter(|m| !of_topic || until_ns.is_none_or(|u| m.log_time < u))
-            .map(|m| m.data.as_slice());
-        let replayed = ours.of(name).iter().map(Vec::as_slice);
-        let sides = ("recorded", "replayed");
-        results.push(match channels::channel(name) {
-            Some(c) if recording.raw.contains(name) => {
-                let (a, b): (Vec<&[u8]>, Vec<&[u8]>) = (recorded.collect(), replayed.collect());
-                compare::compare_raw(c, sides, &a, &b, tolerance, cx)?
-            }
-            _ => compare::compare_messages(name, sides, recorded, replayed, tolerance)?,
-        });
+            .map(|m| m.data.as_slice())
+            .collect();
+        let replayed: Vec<&[u8]> = ours.of(name).iter().map(Vec::as_slice).collect();
+        results.push(compare::compare_as_recorded(
+            recording,
+            name,
+            ("recorded", "replayed"),
+            &recorded,
+            &replayed,
+            tolerance,
+            &[],
+            cx,
+        )?);
     }
     Ok(results)
 }
@@ -377,7 +380,7 @@ impl Speed {
                     rate(n, law)
                 ),
                 format!(
-                    "speed: decoding {n} states in {:.3} ms = {} (file read, zstd, MCAP records, JSON)",
+                    "speed: decoding {n} states in {:.3} ms = {} (file read, zstd, MCAP records, JSON or raw samples)",
                     decode.as_secs_f64() * 1e3,
                     rate(n, decode)
                 ),

@@ -289,28 +289,23 @@ fn replay_one(file: &Path, index: usize, suite: &Suite, options: &Options) -> Re
     let cx = channels::Context::new(scenario);
     for (channel, ours) in &replayed.channels {
         let (tolerance, fields) = suite.tolerance(channel);
-        let recorded = input
+        let recorded: Vec<&[u8]> = input
             .recording
             .messages(channel)
             .iter()
-            .map(|m| m.data.as_slice());
-        let sides = ("recorded", "replayed");
-        // Both sides in the recording's format (the replay makes what it reads).
-        comparisons.push(match channels::channel(channel) {
-            Some(c) if input.recording.raw.contains(*channel) => {
-                let (a, b): (Vec<&[u8]>, Vec<&[u8]>) =
-                    (recorded.collect(), ours.iter().map(Vec::as_slice).collect());
-                compare::compare_raw_per_field(c, sides, &a, &b, tolerance, fields, &cx)?
-            }
-            _ => compare::compare_messages_per_field(
-                channel,
-                sides,
-                recorded,
-                ours.iter().map(Vec::as_slice),
-                tolerance,
-                fields,
-            )?,
-        });
+            .map(|m| m.data.as_slice())
+            .collect();
+        let ours: Vec<&[u8]> = ours.iter().map(Vec::as_slice).collect();
+        comparisons.push(compare::compare_as_recorded(
+            &input.recording,
+            channel,
+            ("recorded", "replayed"),
+            &recorded,
+            &ours,
+            tolerance,
+            fields,
+            &cx,
+        )?);
     }
     let passes = comparisons.iter().all(ChannelComparison::passes);
     let first = first_difference(&comparisons);
@@ -401,10 +396,7 @@ fn closed_loop_through_rig(
     }
     let _remove = Remove(&output);
     let mut options = RunOptions::quiet(namespace.clone(), output.clone());
-    options.format = match recorded.kept_format() {
-        channels::Format::Json => 2,
-        channels::Format::Raw => 3,
-    };
+    options.format = recorded.kept_format();
     let outcome = run::run_scenario(scenario, &options)?;
     if outcome.interrupted.is_some() {
         return Err(ReplayError::RerunInterrupted);

@@ -4,6 +4,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
+use recording::channels::Format;
 use scenario::{LawName, Mode};
 
 #[derive(Debug, Parser)]
@@ -135,8 +136,8 @@ pub struct RunArgs {
     pub controller: ControllerArg,
     /// Recording format: 2 writes every channel as JSON; 3 writes the state, command and
     /// diagnostics samples as they were on the bus (ROS 1 messages; `rig cat` prints them).
-    #[arg(long, value_name = "2|3", default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
-    pub format: u8,
+    #[arg(long, value_name = "2|3", default_value = "2", value_parser = Format::from_arg)]
+    pub format: Format,
 }
 
 impl From<RunArgs> for launch::Request {

@@ -38,12 +38,8 @@ struct Args {
     live_linger: f64,
     /// Recording format: 2 writes every channel as JSON; 3 writes the state, command and
     /// diagnostics samples as they were on the bus (ROS 1 messages, `rig cat` prints them).
-    #[arg(long, value_name = "2|3", default_value = "2", value_parser = format)]
+    #[arg(long, value_name = "2|3", default_value = "2", value_parser = Format::from_arg)]
     format: Format,
-}
-
-fn format(s: &str) -> Result<Format, String> {
-    Format::from_name(s).ok_or_else(|| format!("`{s}` is not a recording format: 2 or 3"))
 }
 
 fn seconds(s: &str) -> Result<f64, String> {
