@@ -520,40 +520,46 @@ mod tests {
         assert_eq!(kept.events.last().unwrap().1, "stop");
     }
 
+    /// A plant that gives up at `ns`: its goodbye names the lost controller.
+    struct GoodbyeAt {
+        ns: u64,
+        said: bool,
+    }
+    impl Watch for GoodbyeAt {
+        fn poll(&mut self, now_ns: u64, _: u64) -> Result<Option<PeerEvent>, BusError> {
+            if self.said || now_ns < self.ns {
+                return Ok(None);
+            }
+            self.said = true;
+            Ok(Some(PeerEvent::Lost(runtime::LostPeer {
+                role: Role::Plant,
+                pid: Some(7),
+                tick: Some(5),
+                loss: runtime::peers::Loss::Aborted {
+                    cause: Some(Role::Controller),
+                },
+                noticed_ns: now_ns,
+            })))
+        }
+        fn raise(&mut self, _: u32) {}
+        fn is_lost(&self, role: Role) -> bool {
+            self.said && role == Role::Plant
+        }
+        fn is_ready(&self, _: Role) -> bool {
+            true
+        }
+        fn losses(&self) -> Vec<runtime::LostPeer> {
+            Vec::new()
+        }
+        fn timeout_ns(&self) -> u64 {
+            1_000_000_000
+        }
+    }
+
     /// A plant that gives up announces it after its last samples: the recorder, however far
     /// behind, records every one of them before it ends the recording.
     #[test]
     fn samples_queued_when_the_plant_is_lost_are_recorded() {
-        struct GaveUp(bool);
-        impl Watch for GaveUp {
-            fn poll(&mut self, now_ns: u64, _: u64) -> Result<Option<PeerEvent>, BusError> {
-                if std::mem::replace(&mut self.0, true) {
-                    return Ok(None);
-                }
-                Ok(Some(PeerEvent::Lost(runtime::LostPeer {
-                    role: Role::Plant,
-                    pid: Some(7),
-                    tick: Some(9),
-                    loss: runtime::peers::Loss::Aborted {
-                        cause: Some(Role::Controller),
-                    },
-                    noticed_ns: now_ns,
-                })))
-            }
-            fn raise(&mut self, _: u32) {}
-            fn is_lost(&self, role: Role) -> bool {
-                self.0 && role == Role::Plant
-            }
-            fn is_ready(&self, _: Role) -> bool {
-                true
-            }
-            fn losses(&self) -> Vec<runtime::LostPeer> {
-                Vec::new()
-            }
-            fn timeout_ns(&self) -> u64 {
-                1_000_000_000
-            }
-        }
         let mut r = rig(64);
         for k in 0..10 {
             tick(&mut r, k, 100);
@@ -563,7 +569,7 @@ mod tests {
             &mut r.sources,
             &mut Assembler::new(),
             &mut kept,
-            &mut GaveUp(false),
+            &mut GoodbyeAt { ns: 0, said: false },
             &mut SimulatedClock::default(),
             Options::default(),
             &|| false,
@@ -579,40 +585,6 @@ mod tests {
     /// recording names the cause; a goodbye that never comes does not hold it longer.
     #[test]
     fn after_an_aborted_final_state_the_recorder_hears_the_plant_out() {
-        struct GoodbyeAt {
-            ns: u64,
-            said: bool,
-        }
-        impl Watch for GoodbyeAt {
-            fn poll(&mut self, now_ns: u64, _: u64) -> Result<Option<PeerEvent>, BusError> {
-                if self.said || now_ns < self.ns {
-                    return Ok(None);
-                }
-                self.said = true;
-                Ok(Some(PeerEvent::Lost(runtime::LostPeer {
-                    role: Role::Plant,
-                    pid: Some(7),
-                    tick: Some(5),
-                    loss: runtime::peers::Loss::Aborted {
-                        cause: Some(Role::Controller),
-                    },
-                    noticed_ns: now_ns,
-                })))
-            }
-            fn raise(&mut self, _: u32) {}
-            fn is_lost(&self, role: Role) -> bool {
-                self.said && role == Role::Plant
-            }
-            fn is_ready(&self, _: Role) -> bool {
-                true
-            }
-            fn losses(&self) -> Vec<runtime::LostPeer> {
-                Vec::new()
-            }
-            fn timeout_ns(&self) -> u64 {
-                1_000_000_000
-            }
-        }
         for (goodbye_ns, heard) in [(40_000_000, true), (u64::MAX, false)] {
             let mut r = rig(64);
             for k in 0..5 {

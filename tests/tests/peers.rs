@@ -78,6 +78,16 @@ fn valid(out: &Path) -> Recording {
     rec
 }
 
+/// The details of the recording's `peer` events.
+fn peer_events(rec: &Recording) -> Vec<String> {
+    rec.events()
+        .unwrap()
+        .into_iter()
+        .filter(|e| e.kind == "peer")
+        .map(|e| e.detail)
+        .collect()
+}
+
 /// Ctrl-C (SIGINT) or SIGTERM in any one of the three terminals ends the run at the next tick
 /// for all three: the signalled process exits 128 + the signal, the others 0, and the
 /// recording ends with a final stopped state.
@@ -153,13 +163,7 @@ fn a_killed_or_frozen_plant_is_named_by_both_peers() {
             }
             let rec = valid(&out);
             // The recorder noted the plant's loss (the controller's giving up may come first).
-            let peers: Vec<String> = rec
-                .events()
-                .unwrap()
-                .into_iter()
-                .filter(|e| e.kind == "peer")
-                .map(|e| e.detail)
-                .collect();
+            let peers = peer_events(&rec);
             assert!(peers.iter().any(|d| d.contains("rig-plant")), "{peers:?}");
         }
     }
@@ -254,13 +258,7 @@ fn a_run_the_plant_aborts_first_is_an_error_for_the_recorder_too() {
         "status {:#x}",
         last.status
     );
-    let peers: Vec<String> = rec
-        .events()
-        .unwrap()
-        .into_iter()
-        .filter(|e| e.kind == "peer")
-        .map(|e| e.detail)
-        .collect();
+    let peers = peer_events(&rec);
     assert!(peers.iter().any(|d| d.contains(&goodbye)), "{peers:?}");
 }
 
