@@ -336,9 +336,14 @@ pub fn on_command(stats: Arc<LinkStats>, stages: Arc<Stages>) -> Seen<CommandV3>
 }
 
 /// Fails the bridge when a relayed state shows the watchdog fault of drives whose commands
-/// still arrive (the last one less than the watchdog's time ago): the link is too slow for the
-/// deadline. A cut link (no command at all, or states held up by the link) is left to the
-/// peers' timeout.
+/// still arrive: a fresh command comes in after the fault, within the watchdog's time. The link
+/// is too slow for the deadline. A cut link, or a controller that is gone (killed, or about to
+/// be replaced), sends nothing after the fault, and is left to the peers' timeout.
+///
+/// The judgement waits for a command after the fault rather than looking back at the last
+/// one: the fault comes a watchdog's time of ticks after the last command applied, and a last
+/// command that came late, or ticks caught up late, put that less than a watchdog's time of
+/// wall clock after its arrival.
 pub fn watch_states(
     stats: Arc<LinkStats>,
     link: String,
@@ -346,24 +351,190 @@ pub fn watch_states(
     failed: Arc<AtomicBool>,
 ) -> Inspect<PlantStateV2> {
     let mut faulted = false;
+    // The fault being judged: when it was relayed [ns], and the state that showed it.
+    let mut pending: Option<(u64, PlantStateV2)> = None;
     Box::new(move |s: &PlantStateV2, now_ns| {
         let fault = s.error_code.contains(&error_code::WATCHDOG);
         let rising = fault && !faulted;
         faulted = fault;
-        let last = stats.last_command_ns.load(Ordering::Relaxed);
         // A state relayed a watchdog's time after its publication was held up by the link
         // itself (down, then back: the put waited): not a link too slow for the deadline.
         let fresh = now_ns.saturating_sub(s.published_ns) < watchdog_ns;
-        if rising && fresh && last != 0 && now_ns.saturating_sub(last) < watchdog_ns {
+        if rising && fresh {
+            pending = Some((now_ns, *s));
+        }
+        let Some((seen_ns, state)) = pending else {
+            return Ok(());
+        };
+        if stats.last_command_ns.load(Ordering::Relaxed) > seen_ns {
             failed.store(true, Ordering::Relaxed);
             return Err(BridgeError::TooSlow {
                 link: link.clone(),
-                tick: s.tick,
-                missed: s.missed_commands,
-                late: s.late_commands,
+                tick: state.tick,
+                missed: state.missed_commands,
+                late: state.late_commands,
                 summary: stats.summary(),
             });
         }
+        if now_ns.saturating_sub(seen_ns) >= watchdog_ns {
+            pending = None;
+        }
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+    /// The drives' watchdog of a 1 kHz run: 10 cycles.
+    const WATCHDOG_NS: u64 = 10 * MS;
+    const HOP_NS: u64 = 30_000;
+
+    /// The plant's side of a 1 kHz run: the states it relays, the watchdog fault from
+    /// `fault_tick` on, and the commands that come back.
+    struct Side {
+        stats: Arc<LinkStats>,
+        watch: Inspect<PlantStateV2>,
+        fault_tick: u64,
+    }
+
+    /// State k's deadline: 1 s + k ms.
+    fn tick_ns(k: u64) -> u64 {
+        1_000 * MS + k * MS
+    }
+
+    impl Side {
+        fn new(fault_tick: u64) -> Self {
+            let stats = Arc::new(LinkStats::new(MS, WATCHDOG_NS));
+            let watch = watch_states(
+                stats.clone(),
+                "tcp/10.77.0.1:7447".into(),
+                WATCHDOG_NS,
+                Arc::new(AtomicBool::new(false)),
+            );
+            Self {
+                stats,
+                watch,
+                fault_tick,
+            }
+        }
+
+        /// State `k`, published at `published_ns` and relayed `relayed_after` later.
+        fn state_at(
+            &mut self,
+            k: u64,
+            published_ns: u64,
+            relayed_after: u64,
+        ) -> Result<(), BridgeError> {
+            let mut s = PlantStateV2 {
+                tick: k,
+                published_ns,
+                ..Default::default()
+            };
+            if k >= self.fault_tick {
+                s.error_code = [error_code::WATCHDOG; 2];
+            }
+            (self.watch)(&s, published_ns + relayed_after)
+        }
+
+        /// State `k`, published on time and relayed at once.
+        fn state(&mut self, k: u64) -> Result<(), BridgeError> {
+            self.state_at(k, tick_ns(k), HOP_NS)
+        }
+
+        /// The command answering state `k` arrives `after` its deadline.
+        fn command(&self, k: u64, after: u64) {
+            let c = CommandV3 {
+                tick: k,
+                state_published_ns: tick_ns(k),
+                ..Default::default()
+            };
+            self.stats.command(&c, tick_ns(k) + after);
+        }
+    }
+
+    #[test]
+    fn a_controller_killed_before_the_plant_catches_up_is_not_a_link_too_slow() {
+        // The last command answers state 99 and is applied at tick 100. The plant then stalls
+        // (a loaded machine) and runs ticks 101 to 111 back to back from 5 ms on, to meet its
+        // absolute deadlines: the watchdog's 10 missed cycles fault the drives at tick 110,
+        // 6 ms after that command arrived. Nothing comes after the fault: the controller is
+        // gone.
+        let mut side = Side::new(110);
+        for k in 0..101 {
+            side.state(k).unwrap();
+            if k < 100 {
+                side.command(k, 200_000);
+            }
+        }
+        for k in 101..112 {
+            side.state_at(k, tick_ns(105) + (k - 101) * 10_000, HOP_NS)
+                .unwrap();
+        }
+        for k in 112..200 {
+            side.state(k).unwrap();
+        }
+    }
+
+    #[test]
+    fn a_watchdog_fault_while_commands_still_arrive_is_a_link_too_slow() {
+        // Every command comes 3 ms after its state: each misses its cycle, the watchdog
+        // faults at tick 10, and the commands keep coming.
+        let mut side = Side::new(10);
+        let mut failed_at = None;
+        for k in 0..40 {
+            if k >= 3 {
+                side.command(k - 3, 3 * MS);
+            }
+            if let Err(e) = side.state(k) {
+                failed_at = Some((k, e.to_string()));
+                break;
+            }
+        }
+        let (k, e) = failed_at.expect("the slow link was not judged");
+        assert!(
+            (10..20).contains(&k),
+            "judged at the state of tick {k}, not within the watchdog's time of the fault: {e}"
+        );
+        assert!(
+            e.starts_with(
+                "link tcp/10.77.0.1:7447 too slow: the drives' watchdog faulted at tick 10 "
+            ),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn commands_of_a_controller_that_takes_over_later_are_not_judged() {
+        // The controller is killed after state 49; a new one answers from state 3000 on,
+        // while the drives are still faulted.
+        let mut side = Side::new(60);
+        for k in 0..50 {
+            side.state(k).unwrap();
+            side.command(k, 200_000);
+        }
+        for k in 50..4000 {
+            side.state(k).unwrap();
+            if k >= 3000 {
+                side.command(k, 200_000);
+            }
+        }
+    }
+
+    #[test]
+    fn states_held_up_by_the_link_are_not_judged() {
+        // The link is down from tick 10: the faulted states are relayed 0.5 s after their
+        // publication (the put waited), and the commands of the states before the outage
+        // come after them.
+        let mut side = Side::new(10);
+        for k in 0..10 {
+            side.state(k).unwrap();
+        }
+        for k in 10..20 {
+            side.state_at(k, tick_ns(k), 500 * MS).unwrap();
+            side.command(k - 10, 9 * MS);
+        }
+    }
 }

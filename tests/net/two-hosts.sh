@@ -25,11 +25,9 @@
 # Removes its namespaces, veths and processes however it ends. Needs root, ip, unshare,
 # nsenter, python3 with the `mcap` package, and the release binaries (CI builds them before).
 # Usage: tests/net/two-hosts.sh [SECTION...]  (bad-input lockstep realtime slow cut takeover
-# external link-back; all but link-back without arguments: after the outage the bridge sometimes
-# judges the backlog as a link too slow and ends the run, 1 of 2 CI runs, so it is not yet run in
-# CI)
+# link-back external; all without arguments)
 set -euo pipefail
-sections=" ${*:-bad-input lockstep realtime slow cut takeover external} "
+sections=" ${*:-bad-input lockstep realtime slow cut takeover link-back external} "
 want() { [[ $sections == *" $1 "* ]]; }
 cd "$(dirname "$0")/../.."
 bin=$PWD/target/release
