@@ -119,7 +119,8 @@ pub trait Watch {
     fn is_lost(&self, role: Role) -> bool;
     /// Whether `role` has said it is ready for tick 0.
     fn is_ready(&self, role: Role) -> bool;
-    /// Every peer lost during the run, earliest first.
+    /// Every peer lost during the run, earliest first, except that a peer another one gave up
+    /// over comes before it: the first is the cause.
     fn losses(&self) -> Vec<LostPeer>;
     /// The peer timeout [ns].
     fn timeout_ns(&self) -> u64;
@@ -308,7 +309,7 @@ impl Peers {
             noticed_ns: now_ns,
         };
         p.lost = Some(lost);
-        self.losses.push(lost);
+        record_loss(&mut self.losses, lost);
         PeerEvent::Lost(lost)
     }
 
@@ -566,6 +567,17 @@ impl Watch for Peers {
     }
 }
 
+/// Adds a loss to those of the run, earliest last, but before a peer's that gave up over this
+/// one: both peers may lose a frozen third within a poll of each other, and whichever noticed
+/// it first says goodbye naming it, so its goodbye can come before the loss it names.
+fn record_loss(losses: &mut Vec<LostPeer>, lost: LostPeer) {
+    let at = losses
+        .iter()
+        .position(|l| matches!(l.loss, Loss::Aborted { cause: Some(c) } if c == lost.role))
+        .unwrap_or(losses.len());
+    losses.insert(at, lost);
+}
+
 /// The pid in the last heartbeat of a role, to name the process holding it.
 fn last_pid(topic: &RigTopic<HeartbeatV1>) -> Option<u32> {
     let sub = topic.subscriber(4).ok()?;
@@ -584,6 +596,49 @@ mod tests {
     use super::*;
     use crate::clock::monotonic_ns;
     use bus::{Namespace, Qos};
+
+    fn lost(role: Role, loss: Loss, noticed_ns: u64) -> LostPeer {
+        LostPeer {
+            role,
+            pid: Some(7),
+            tick: Some(5154),
+            loss,
+            noticed_ns,
+        }
+    }
+
+    #[test]
+    fn a_peer_another_gave_up_over_is_named_first_whenever_it_was_noticed() {
+        let recorder = lost(Role::Recorder, Loss::Silent { ns: 2_000_000_000 }, 2);
+        let plant = lost(
+            Role::Plant,
+            Loss::Aborted {
+                cause: Some(Role::Recorder),
+            },
+            1,
+        );
+        // The plant's goodbye came first, then this process lost the recorder itself.
+        let mut losses = Vec::new();
+        record_loss(&mut losses, plant);
+        record_loss(&mut losses, recorder);
+        assert_eq!(losses, vec![recorder, plant]);
+        let text: Vec<String> = losses.iter().map(|l| l.to_string()).collect();
+        assert!(
+            text.join("; ")
+                .starts_with("rig-recorder (pid 7) stopped responding"),
+            "{text:?}"
+        );
+        // Otherwise the earliest first.
+        let controller = lost(Role::Controller, Loss::Died, 3);
+        let mut losses = Vec::new();
+        record_loss(&mut losses, recorder);
+        record_loss(&mut losses, controller);
+        assert_eq!(losses, vec![recorder, controller]);
+        let mut losses = Vec::new();
+        record_loss(&mut losses, plant);
+        record_loss(&mut losses, controller);
+        assert_eq!(losses, vec![plant, controller]);
+    }
 
     fn node(ns: &Namespace, name: &str) -> RigNode {
         RigNode::new(ns, name, Qos::Lockstep).unwrap()
