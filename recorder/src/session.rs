@@ -172,13 +172,23 @@ fn start_live<W: Write + Seek>(
     Ok(Some(view))
 }
 
-/// Tells the peers how the recorder leaves, then keeps the live view up as asked.
-fn leave(p: &mut Process, no_loss: bool, live: Option<LiveView>, request: &Request) {
-    p.leave(if no_loss {
+/// The recorder's goodbye: ABORTED only when a lost peer kept the run from its end. A
+/// controller lost and replaced is no reason: the run went on, and a peer still reading
+/// heartbeats (the replacement, answering the final state) would take ABORTED for a recorder
+/// that gave up on it.
+fn goodbye(outcome: Outcome, aborted: bool, lost: &[LostPeer]) -> u32 {
+    let ended_well = matches!(outcome, Outcome::Completed | Outcome::Interrupted) && !aborted;
+    if lost.is_empty() || ended_well {
         heartbeat::FINISHED
     } else {
         heartbeat::ABORTED
-    });
+    }
+}
+
+/// Tells the peers how the recorder leaves (`flags`, from [`goodbye`]), then keeps the live
+/// view up as asked.
+fn leave(p: &mut Process, flags: u32, live: Option<LiveView>, request: &Request) {
+    p.leave(flags);
     if let Some(view) = live {
         if request.live_linger_ns > 0 && !p.stopping() {
             eprintln!(
@@ -257,7 +267,7 @@ pub fn record(p: &mut Process, request: &Request) -> Result<Recorded, RecorderEr
     let aborted = assembler
         .last_state()
         .is_some_and(|s| s.status & bus::wire::status::ABORTED != 0);
-    leave(p, lost.is_empty(), live, request);
+    leave(p, goodbye(outcome, aborted, &lost), live, request);
     Ok(Recorded {
         outcome,
         summary,
@@ -382,4 +392,51 @@ pub fn receive(
         &|| stop.load(std::sync::atomic::Ordering::Relaxed),
         &mut progress,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bus::Role;
+    use runtime::peers::Loss;
+
+    fn lost(role: Role, loss: Loss) -> LostPeer {
+        LostPeer {
+            role,
+            pid: Some(7),
+            tick: Some(999),
+            loss,
+            noticed_ns: 1,
+        }
+    }
+
+    #[test]
+    fn a_run_that_went_on_past_a_lost_controller_is_left_as_finished() {
+        let died = [lost(Role::Controller, Loss::Died)];
+        assert_eq!(
+            goodbye(Outcome::Completed, false, &died),
+            heartbeat::FINISHED
+        );
+        assert_eq!(
+            goodbye(Outcome::Interrupted, false, &died),
+            heartbeat::FINISHED
+        );
+        assert_eq!(goodbye(Outcome::Completed, false, &[]), heartbeat::FINISHED);
+    }
+
+    #[test]
+    fn a_run_a_lost_peer_cut_short_is_left_as_aborted() {
+        let died = [lost(Role::Controller, Loss::Died)];
+        // The plant ended the run over the loss: its final state says so.
+        assert_eq!(goodbye(Outcome::Completed, true, &died), heartbeat::ABORTED);
+        let plant = [lost(Role::Plant, Loss::Silent { ns: 3_000_000_000 })];
+        assert_eq!(
+            goodbye(Outcome::PlantLost, false, &plant),
+            heartbeat::ABORTED
+        );
+        assert_eq!(
+            goodbye(Outcome::PeersGone, false, &died),
+            heartbeat::ABORTED
+        );
+    }
 }
