@@ -351,7 +351,9 @@ fn join(ns: &Namespace, role: Role, scenario: &Scenario) -> Result<(RigNode, Pee
     Ok((node, peers))
 }
 
-/// Polls the heartbeats until `ready` holds (as `Process::wait_for_peers` does).
+/// Polls the heartbeats until both peers are present and `ready` holds (as
+/// `Process::wait_for_peers` does): a peer first heard during the run would be a `joined`
+/// event, whose words the window would count as the rig's allocations.
 fn wait_peers(
     stop: &AtomicBool,
     what: &str,
@@ -361,7 +363,7 @@ fn wait_peers(
     let clock = MonotonicClock;
     wait(stop, what, || {
         while let Ok(Some(_)) = peers.poll(clock.now_ns(), bus::wire::NO_COMMAND) {}
-        ready(peers)
+        peers.all_present() && ready(peers)
     })
 }
 

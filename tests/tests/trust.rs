@@ -392,9 +392,15 @@ fn a_recorder_out_of_space_stops_cleanly_and_leaves_a_recoverable_file() {
     assert!(out.status.success(), "{stdout}{err}");
     let saved = complete_ticks(&Recording::open(&fixed).unwrap());
     eprintln!("stopped at tick {stopped_at}: {saved} complete ticks recovered");
-    // The recorder stopped before writing tick `stopped_at`: ticks saved..stopped_at are lost,
-    // at most the second of logical time (1000 ticks) whose chunk did not fit.
-    assert!(saved > 0 && stopped_at - saved <= 1000, "{stdout}");
+    // What is lost is the open chunk, whose compressed bytes the file could not take: its
+    // second of logical time (1000 ticks) from `saved`, which every chunk before it ends at,
+    // and the few ticks the other channels were written ahead of the slowest (the recorder
+    // takes up to 64 samples of a topic at a time; `stopped_at` is the newest tick written).
+    // A chunk lost besides would be 1000 ticks more.
+    assert!(
+        saved > 0 && saved.is_multiple_of(1000) && saved <= stopped_at && stopped_at - saved < 1100,
+        "stopped at tick {stopped_at}, {saved} complete ticks saved: {stdout}"
+    );
 }
 
 /// Seeded positions in the message chunks of a golden: a flipped bit there is damage (exit
