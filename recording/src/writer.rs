@@ -21,6 +21,7 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{self, BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, OnceLock};
 
 use mcap::McapError;
 use mcap::records::{MessageHeader, Metadata};
@@ -65,7 +66,12 @@ impl RecordingError {
 
 /// What a full storage is called, if `e` says the storage is full.
 fn full(e: &io::Error) -> Option<&'static str> {
-    match e.kind() {
+    full_kind(e.kind())
+}
+
+/// [`full`] by the error's kind.
+fn full_kind(kind: io::ErrorKind) -> Option<&'static str> {
+    match kind {
         io::ErrorKind::StorageFull => Some("no space left on the device"),
         io::ErrorKind::QuotaExceeded => Some("the disk quota is exhausted"),
         io::ErrorKind::FileTooLarge => Some("the file has reached the largest size allowed"),
@@ -79,9 +85,47 @@ pub trait Mirror {
     fn message(&mut self, channel: usize, log_time: u64, data: &[u8]);
 }
 
+/// The file under the MCAP writer, noting the kind of its first failed write or seek: mcap
+/// wraps an I/O error of a message's header in an error of its own, whose kind is `Other`, and
+/// a full disk would then be reported as an unknown write error.
+struct Noting<W> {
+    inner: W,
+    first_error: Arc<OnceLock<io::ErrorKind>>,
+}
+
+impl<W> Noting<W> {
+    fn note<T>(&self, result: io::Result<T>) -> io::Result<T> {
+        if let Err(e) = &result {
+            let _ = self.first_error.set(e.kind());
+        }
+        result
+    }
+}
+
+impl<W: Write> Write for Noting<W> {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let result = self.inner.write(buf);
+        self.note(result)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        let result = self.inner.flush();
+        self.note(result)
+    }
+}
+
+impl<W: Seek> Seek for Noting<W> {
+    fn seek(&mut self, pos: io::SeekFrom) -> io::Result<u64> {
+        let result = self.inner.seek(pos);
+        self.note(result)
+    }
+}
+
 /// An MCAP file being written.
 pub struct RecordingWriter<W: Write + Seek> {
-    writer: mcap::Writer<W>,
+    writer: mcap::Writer<Noting<W>>,
+    /// The kind of the file's first I/O error, which [`Noting`] keeps.
+    first_error: Arc<OnceLock<io::ErrorKind>>,
     path: PathBuf,
     /// Per row of [`CHANNELS`]: its MCAP channel id and the next sequence number.
     channel_ids: Vec<u16>,
@@ -216,6 +260,11 @@ impl<W: Write + Seek> RecordingWriter<W> {
         format: Format,
     ) -> Result<Self, RecordingError> {
         let path = path.to_path_buf();
+        let first_error = Arc::new(OnceLock::new());
+        let out = Noting {
+            inner: out,
+            first_error: first_error.clone(),
+        };
         let err = |cause| RecordingError::of(&path, 0, cause);
         let mut writer = start_with(out, config).map_err(err)?;
         writer
@@ -247,6 +296,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
         }
         Ok(Self {
             writer,
+            first_error,
             path,
             sequences: vec![0; channel_ids.len()],
             channel_ids,
@@ -271,7 +321,16 @@ impl<W: Write + Seek> RecordingWriter<W> {
 
     fn fail(&mut self, tick: u64, cause: McapError) -> RecordingError {
         self.failed = true;
-        RecordingError::of(&self.path, tick, cause)
+        let refused = matches!(cause, McapError::AttemptedWriteAfterFailure);
+        let error = RecordingError::of(&self.path, tick, cause);
+        match self.first_error.get().copied().and_then(full_kind) {
+            Some(what) if !error.is_full() && !refused => RecordingError::Full {
+                path: self.path.clone(),
+                tick,
+                what,
+            },
+            _ => error,
+        }
     }
 
     fn write(
@@ -393,7 +452,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             return Err(self.fail(tick, McapError::AttemptedWriteAfterFailure));
         }
         self.writer.finish().map_err(|e| self.fail(tick, e))?;
-        let mut out = self.writer.into_inner();
+        let mut out = self.writer.into_inner().inner;
         out.flush()
             .map_err(|e| RecordingError::of(&self.path, tick, McapError::Io(e)))?;
         Ok(out)
@@ -452,6 +511,69 @@ mod tests {
         w.write_event(ticks.saturating_sub(1), "stop", "interrupted")
             .unwrap();
         w.finish().unwrap().into_inner()
+    }
+
+    /// A file of `capacity` bytes whose writes past it fail as `ulimit -f` makes them (EFBIG).
+    struct Limited {
+        file: Cursor<Vec<u8>>,
+        capacity: u64,
+    }
+
+    impl Write for Limited {
+        fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+            let room = self.capacity.saturating_sub(self.file.position()) as usize;
+            if room == 0 {
+                return Err(io::Error::from_raw_os_error(27));
+            }
+            self.file.write(&buf[..buf.len().min(room)])
+        }
+
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl Seek for Limited {
+        fn seek(&mut self, pos: io::SeekFrom) -> io::Result<u64> {
+            self.file.seek(pos)
+        }
+    }
+
+    /// However the file's limit meets the writes (a chunk's compressed bytes, a message's
+    /// header inside mcap, the summary), the error says the file has reached its largest
+    /// size, with the `rig recover` advice.
+    #[test]
+    fn a_file_at_its_size_limit_is_named_full_wherever_the_write_fails() {
+        let scenario = Scenario::default();
+        for capacity in (2_000..200_000).step_by(997) {
+            let mut w = RecordingWriter::new(
+                Limited {
+                    file: Cursor::new(Vec::new()),
+                    capacity,
+                },
+                Path::new("limited.mcap"),
+                &scenario,
+                &BTreeMap::new(),
+            )
+            .unwrap();
+            let failed = (0..10_000u64)
+                .find_map(|tick| {
+                    let state = PlantStateV2 {
+                        tick,
+                        q: [tick as f64 * 1e-3, 0.1 / (tick + 1) as f64],
+                        ..PlantStateV2::ZERO
+                    };
+                    w.write_sample(&Sample::State(state)).err()
+                })
+                .or_else(|| w.finish().err());
+            let e = failed.unwrap_or_else(|| panic!("{capacity} bytes held everything"));
+            assert!(e.is_full(), "{capacity} bytes: {e}");
+            assert!(
+                e.to_string()
+                    .contains("the file has reached the largest size allowed"),
+                "{e}"
+            );
+        }
     }
 
     /// The chunk indexes that the writer keeps for the summary grow by one per second of logical
